@@ -1,0 +1,7 @@
+//! The Active Efficient Coding agent and the experiments of Lelais et al. (2019).
+//!
+//! This crate will hold the agent (scales, sparse coders and the natural actor-critic composed
+//! as in Figure 1), the `Environment` trait and its iCub implementation, the training and testing
+//! protocols, the ablations as configuration, runs with checkpoints, the analysis of section 3.1
+//! and the figures.
+#![warn(missing_docs)]
