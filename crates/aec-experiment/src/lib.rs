@@ -5,3 +5,6 @@
 //! protocols, the ablations as configuration, runs with checkpoints, the analysis of section 3.1
 //! and the figures.
 #![warn(missing_docs)]
+
+pub mod checkpoint;
+pub mod seed;
