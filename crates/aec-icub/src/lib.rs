@@ -1,7 +1,22 @@
 //! The simulated binocular world of Active Efficient Coding (Lelais et al. 2019, sections 2.2
 //! and 2.6).
-//!
-//! This crate will hold the iCub eye rig (common tilt, pan and vergence, joint limits and gaze
-//! reset), the moving textured stimulus, the background, the interval set-up of the training
-//! protocol and the ground-truth errors (eq. 15). It renders with `aec-render`.
 #![warn(missing_docs)]
+
+mod bounds;
+mod error;
+mod ground_truth;
+mod protocol;
+mod rig;
+mod stimulus;
+
+pub use bounds::Bounds;
+pub use error::{IcubError, IcubParamsError, Result};
+pub use ground_truth::GroundTruth;
+pub use protocol::{IntervalSetup, TrainingDraw, TrainingDrawParams};
+pub use rig::{
+    Eye, EyeCommand, EyePose, EyeRig, EyeRigParams, EyeRigValidParams, JointsOutOfRange, RigState,
+    RigStepOutcome, azimuth_elevation_deg, direction, fixation_vergence_deg, rotation,
+};
+pub use stimulus::{
+    Reversals, Stimulus, StimulusParams, StimulusShape, StimulusState, StimulusValidParams,
+};
