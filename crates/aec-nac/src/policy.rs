@@ -1,0 +1,154 @@
+//! Small traits so that other code (the agent, a control experiment) can swap policies, and the
+//! uniform-random control policy.
+
+use rand::{Rng, RngExt};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{NacError, Result};
+
+/// How a policy picks each actor's action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionMode {
+    /// Draw from the softmax policy of eq. 11 (training; one uniform number per actor).
+    Sample,
+    /// The action with the largest logit, lowest index on ties (testing; uses no random numbers).
+    Greedy,
+    /// Every action equally likely, whatever the features (the random-policy control; one random
+    /// number per actor).
+    Uniform,
+}
+
+/// Chooses one action per actor from a feature vector. Actions are indices into action sets that
+/// the caller holds (actor `k` has `actions_per_actor()[k]` of them).
+pub trait Policy {
+    /// Length of the feature vectors the policy accepts.
+    fn n_features(&self) -> usize;
+
+    /// Number of actions of each actor; its length is the number of actors.
+    fn actions_per_actor(&self) -> &[usize];
+
+    /// Chooses one action per actor for `features`, without learning and without touching the
+    /// learning history. The returned slice has one index per actor.
+    ///
+    /// # Errors
+    /// [`NacError::FeatureLength`] or [`NacError::NonFiniteFeature`] for bad features.
+    fn act(&mut self, features: &[f32], mode: ActionMode, rng: &mut dyn Rng) -> Result<&[usize]>;
+}
+
+/// A policy that learns from a reward signal, called once per iteration.
+pub trait Learner: Policy {
+    /// One iteration: learn from `reward` (the reward that came with `features`), then choose the
+    /// actions for `features` and remember the decision for later credit. See
+    /// [`crate::NaturalActorCritic::step`] for the exact order.
+    ///
+    /// # Errors
+    /// As [`Policy::act`], plus [`NacError::NonFiniteReward`]. On error nothing changes.
+    fn step(
+        &mut self,
+        features: &[f32],
+        reward: f64,
+        mode: ActionMode,
+        rng: &mut dyn Rng,
+    ) -> Result<&[usize]>;
+
+    /// Forgets the decisions taken so far (a new episode, interval or gaze reset), so that no update
+    /// credits a decision across the reset. Learned weights are kept.
+    fn begin_episode(&mut self);
+}
+
+/// Checks the length and finiteness of a feature vector.
+pub(crate) fn check_features(features: &[f32], expected: usize) -> Result<()> {
+    if features.len() != expected {
+        return Err(NacError::FeatureLength {
+            expected,
+            actual: features.len(),
+        });
+    }
+    match features.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(NacError::NonFiniteFeature {
+            index,
+            value: features[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Checks a list of action counts: at least one actor, each with at least one action.
+pub(crate) fn check_actions(actions_per_actor: &[usize]) -> Result<()> {
+    if actions_per_actor.is_empty() {
+        return Err(NacError::NoActors);
+    }
+    match actions_per_actor.iter().position(|&n| n == 0) {
+        Some(actor) => Err(NacError::NoActions { actor }),
+        None => Ok(()),
+    }
+}
+
+/// The random-policy control: every action of every actor equally likely, whatever the features
+/// and the [`ActionMode`]; as a [`Learner`] it learns nothing (it only checks its inputs).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct UniformRandomPolicy {
+    n_features: usize,
+    actions_per_actor: Vec<usize>,
+    actions: Vec<usize>,
+}
+
+impl UniformRandomPolicy {
+    /// A uniform policy over `actions_per_actor[k]` actions for each actor `k`, accepting feature
+    /// vectors of length `n_features`.
+    ///
+    /// # Errors
+    /// [`NacError::NoFeatures`], [`NacError::NoActors`] or [`NacError::NoActions`].
+    pub fn new(n_features: usize, actions_per_actor: &[usize]) -> Result<Self> {
+        if n_features == 0 {
+            return Err(NacError::NoFeatures);
+        }
+        check_actions(actions_per_actor)?;
+        Ok(Self {
+            n_features,
+            actions_per_actor: actions_per_actor.to_vec(),
+            actions: vec![0; actions_per_actor.len()],
+        })
+    }
+
+    fn draw(&mut self, rng: &mut dyn Rng) -> &[usize] {
+        for (a, &n) in self.actions.iter_mut().zip(&self.actions_per_actor) {
+            *a = rng.random_range(0..n);
+        }
+        &self.actions
+    }
+}
+
+impl Policy for UniformRandomPolicy {
+    fn n_features(&self) -> usize {
+        self.n_features
+    }
+
+    fn actions_per_actor(&self) -> &[usize] {
+        &self.actions_per_actor
+    }
+
+    fn act(&mut self, features: &[f32], _mode: ActionMode, rng: &mut dyn Rng) -> Result<&[usize]> {
+        check_features(features, self.n_features)?;
+        Ok(self.draw(rng))
+    }
+}
+
+impl Learner for UniformRandomPolicy {
+    fn step(
+        &mut self,
+        features: &[f32],
+        reward: f64,
+        _mode: ActionMode,
+        rng: &mut dyn Rng,
+    ) -> Result<&[usize]> {
+        check_features(features, self.n_features)?;
+        if !reward.is_finite() {
+            return Err(NacError::NonFiniteReward { value: reward });
+        }
+        Ok(self.draw(rng))
+    }
+
+    fn begin_episode(&mut self) {}
+}
