@@ -1,0 +1,717 @@
+//! The sparse coder: batched matching pursuit with the Gram-matrix update (section 2.4, eqs. 1-2),
+//! dictionary learning (eq. 7) with an exact incremental Gram update, and the state features.
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
+use serde::{Deserialize, Serialize};
+
+use crate::dictionary::Dictionary;
+use crate::error::{Result, SparseCoderParamsError, SparseError};
+use crate::simd::Isa;
+
+/// Parameters of [`SparseCoder`], checked by [`SparseCoderParams::check`] into
+/// [`SparseCoderValidParams`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SparseCoderParams {
+    /// Matching-pursuit iterations per patch (the paper: 10). An atom may be picked more than
+    /// once; its coefficients then add up, so a patch has at most this many distinct atoms.
+    pub atoms_per_patch: usize,
+    /// Learning rate `eta` of eq. 7 (the paper: 0.5).
+    pub learning_rate: f32,
+    /// Every this many learning steps the Gram matrix `G = D^T D` is recomputed exactly; in
+    /// between it is updated incrementally (exact in exact arithmetic, so only rounding drifts).
+    /// `1` recomputes every step.
+    pub gram_refresh_interval: usize,
+}
+
+impl Default for SparseCoderParams {
+    /// The paper's values (10 atoms, `eta = 0.5`) and a Gram refresh every 1000 steps.
+    fn default() -> Self {
+        Self {
+            atoms_per_patch: 10,
+            learning_rate: 0.5,
+            gram_refresh_interval: 1000,
+        }
+    }
+}
+
+impl SparseCoderParams {
+    /// The defaults (see [`Default`]).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Sets [`Self::atoms_per_patch`].
+    pub fn atoms_per_patch(mut self, n: usize) -> Self {
+        self.atoms_per_patch = n;
+        self
+    }
+
+    /// Sets [`Self::learning_rate`].
+    pub fn learning_rate(mut self, eta: f32) -> Self {
+        self.learning_rate = eta;
+        self
+    }
+
+    /// Sets [`Self::gram_refresh_interval`].
+    pub fn gram_refresh_interval(mut self, steps: usize) -> Self {
+        self.gram_refresh_interval = steps;
+        self
+    }
+
+    /// Checks the values.
+    ///
+    /// # Errors
+    /// [`SparseCoderParamsError`] naming the bad value.
+    pub fn check(&self) -> std::result::Result<SparseCoderValidParams, SparseCoderParamsError> {
+        if self.atoms_per_patch == 0 {
+            return Err(SparseCoderParamsError::ZeroAtomsPerPatch);
+        }
+        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
+            return Err(SparseCoderParamsError::InvalidLearningRate(
+                self.learning_rate,
+            ));
+        }
+        if self.gram_refresh_interval == 0 {
+            return Err(SparseCoderParamsError::ZeroGramRefreshInterval);
+        }
+        Ok(SparseCoderValidParams(self.clone()))
+    }
+}
+
+/// Checked [`SparseCoderParams`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "SparseCoderParams", into = "SparseCoderParams")]
+pub struct SparseCoderValidParams(SparseCoderParams);
+
+impl TryFrom<SparseCoderParams> for SparseCoderValidParams {
+    type Error = SparseCoderParamsError;
+    fn try_from(p: SparseCoderParams) -> std::result::Result<Self, Self::Error> {
+        p.check()
+    }
+}
+
+impl From<SparseCoderValidParams> for SparseCoderParams {
+    fn from(p: SparseCoderValidParams) -> Self {
+        p.0
+    }
+}
+
+impl SparseCoderValidParams {
+    /// Matching-pursuit iterations per patch.
+    pub fn atoms_per_patch(&self) -> usize {
+        self.0.atoms_per_patch
+    }
+    /// Learning rate `eta` (eq. 7).
+    pub fn learning_rate(&self) -> f32 {
+        self.0.learning_rate
+    }
+    /// Learning steps between exact Gram recomputations.
+    pub fn gram_refresh_interval(&self) -> usize {
+        self.0.gram_refresh_interval
+    }
+}
+
+/// The sparse code of a batch: per patch the distinct chosen atoms and their coefficients
+/// `kappa_i^j` (eq. 1), in the order the pursuit first chose them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SparseCode {
+    atoms_per_patch: usize,
+    n_patches: usize,
+    counts: Vec<usize>,
+    atoms: Vec<usize>,
+    coefs: Vec<f32>,
+}
+
+impl SparseCode {
+    /// Patches in the batch `P`.
+    pub fn n_patches(&self) -> usize {
+        self.n_patches
+    }
+
+    /// Pursuit iterations per patch (an upper bound on the distinct atoms of a patch).
+    pub fn atoms_per_patch(&self) -> usize {
+        self.atoms_per_patch
+    }
+
+    /// Atom indices and coefficients of patch `j` (same length). Panics if `j >= P`.
+    pub fn patch(&self, j: usize) -> (&[usize], &[f32]) {
+        assert!(
+            j < self.n_patches,
+            "patch {j} out of range (P = {})",
+            self.n_patches
+        );
+        let s = j * self.atoms_per_patch;
+        let e = s + self.counts[j];
+        (&self.atoms[s..e], &self.coefs[s..e])
+    }
+
+    /// Per atom, the mean over patches of the squared coefficient `(1/P) sum_j (kappa_i^j)^2`:
+    /// the state features of section 2.4 (complex-cell-like pooling). Writes `K` values.
+    ///
+    /// # Errors
+    /// [`SparseError::CodeMismatch`] if the code uses an atom index `>= out.len()`.
+    pub fn mean_squared_coefficients(&self, out: &mut [f32]) -> Result<()> {
+        out.fill(0.0);
+        if self.n_patches == 0 {
+            return Ok(());
+        }
+        for j in 0..self.n_patches {
+            let (atoms, coefs) = self.patch(j);
+            for (&a, &k) in atoms.iter().zip(coefs) {
+                let n_atoms = out.len();
+                let slot = out
+                    .get_mut(a)
+                    .ok_or(SparseError::CodeMismatch { atom: a, n_atoms })?;
+                *slot += k * k;
+            }
+        }
+        let inv = 1.0 / self.n_patches as f32;
+        out.iter_mut().for_each(|v| *v *= inv);
+        Ok(())
+    }
+
+    fn reset(&mut self, atoms_per_patch: usize, n_patches: usize) {
+        self.atoms_per_patch = atoms_per_patch;
+        self.n_patches = n_patches;
+        let slots = atoms_per_patch * n_patches;
+        self.counts.clear();
+        self.counts.resize(n_patches, 0);
+        if self.atoms.len() < slots {
+            self.atoms.resize(slots, 0);
+            self.coefs.resize(slots, 0.0);
+        }
+    }
+
+    /// Adds `c` to atom `a`'s coefficient in patch `j` (a repeated pick accumulates).
+    #[inline]
+    fn add(&mut self, j: usize, a: usize, c: f32) {
+        let s = j * self.atoms_per_patch;
+        let n = self.counts[j];
+        for t in s..s + n {
+            if self.atoms[t] == a {
+                self.coefs[t] += c;
+                return;
+            }
+        }
+        self.atoms[s + n] = a;
+        self.coefs[s + n] = c;
+        self.counts[j] = n + 1;
+    }
+}
+
+/// What [`SparseCoder::encode`] measured on the batch.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EncodeInfo {
+    /// Patches in the batch.
+    pub n_patches: usize,
+    /// `E_S = sum_j ||p_j - p^_j||^2 / ||p_j||^2` (eq. 2), from the explicit residual; a
+    /// zero-norm patch contributes 0.
+    pub reconstruction_error: f32,
+    /// `sum_j ||p_j - p^_j||^2`.
+    pub residual_energy: f32,
+    /// `sum_j ||p_j||^2`.
+    pub input_energy: f32,
+}
+
+/// What [`SparseCoder::learn`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LearnInfo {
+    /// Distinct atoms changed by this step.
+    pub atoms_updated: usize,
+    /// Whether the Gram matrix was recomputed exactly in this step (else updated incrementally).
+    pub gram_refreshed: bool,
+}
+
+/// Encodes a batch of patches (any patch data: `dim x P` column-major `f32`).
+pub trait Encoder {
+    /// Patch dimension `n` this encoder accepts.
+    fn patch_dim(&self) -> usize;
+
+    /// Encodes `n_patches` patches (column-major, `patch_dim() * n_patches` values).
+    ///
+    /// # Errors
+    /// Mismatched lengths, an empty batch, non-finite input.
+    fn encode(&mut self, patches: &[f32], n_patches: usize) -> Result<EncodeInfo>;
+
+    /// The sparse code of the last encoded batch.
+    fn code(&self) -> &SparseCode;
+
+    /// Size of the feature vector of [`Encoder::features`].
+    fn n_features(&self) -> usize;
+
+    /// State features of the last batch: per atom the mean squared coefficient.
+    ///
+    /// # Errors
+    /// [`SparseError::OutputLengthMismatch`] if `out.len() != n_features()`.
+    fn features(&self, out: &mut [f32]) -> Result<()> {
+        if out.len() != self.n_features() {
+            return Err(SparseError::OutputLengthMismatch {
+                expected: self.n_features(),
+                actual: out.len(),
+            });
+        }
+        self.code().mean_squared_coefficients(out)
+    }
+}
+
+/// Learns the dictionary from the last encoded batch.
+pub trait DictionaryLearner: Encoder {
+    /// One learning step from the batch of the last [`Encoder::encode`].
+    ///
+    /// # Errors
+    /// [`SparseError::NoEncodedBatch`] without a fresh encode.
+    fn learn(&mut self) -> Result<LearnInfo>;
+
+    /// Encode then learn: one full sparse-coding step. Returns the encode info (the error
+    /// before the update, as the reward of the step).
+    ///
+    /// # Errors
+    /// The errors of [`Encoder::encode`] and [`DictionaryLearner::learn`].
+    fn encode_and_learn(&mut self, patches: &[f32], n_patches: usize) -> Result<EncodeInfo> {
+        let info = self.encode(patches, n_patches)?;
+        self.learn()?;
+        Ok(info)
+    }
+}
+
+/// Workspaces (not persisted: rebuilt on the first encode after deserialisation).
+#[derive(Clone, Debug, Default)]
+struct Workspace {
+    isa: Isa,
+    /// `C = D^T X` (K x P), after the pursuit `D^T R`.
+    corr: Vec<f32>,
+    /// Residual `R` (n x P).
+    residual: Vec<f32>,
+    /// `W = R^T R` (P x P).
+    rtr: Vec<f32>,
+    /// `V = W Coef^T` (P x K).
+    v: Vec<f32>,
+    /// `E = (eta/P) C + (eta/P)^2 / 2 V^T` (K x P).
+    e: Vec<f32>,
+    /// `H = E Coef^T = A + B / 2` (K x K).
+    h: Vec<f32>,
+    /// Per-atom normalisation factors.
+    scale: Vec<f32>,
+    /// Atoms touched by the current batch.
+    touched: Vec<bool>,
+    code: SparseCode,
+    /// Whether `code`/`corr`/`residual` hold a batch not yet learned from.
+    fresh: bool,
+}
+
+/// Sparse coder (section 2.4): owns the dictionary, its Gram matrix and all workspaces.
+///
+/// `encode` runs the batched matching pursuit with the Gram trick; `learn` applies eq. 7 and keeps
+/// `G = D^T D` right incrementally, with an exact recomputation every
+/// [`SparseCoderParams::gram_refresh_interval`] steps. After a warm-up encode at the largest batch
+/// size, neither allocates.
+///
+/// Serialisation persists the parameters, the dictionary, the incrementally updated Gram matrix and
+/// the refresh counter, so a run resumed from a checkpoint is bit-identical to an uninterrupted one.
+/// The last batch's code is not persisted (checkpoint after `learn`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(try_from = "SparseCoderState")]
+pub struct SparseCoder {
+    params: SparseCoderValidParams,
+    dictionary: Dictionary,
+    /// `G = D^T D`, K x K column-major.
+    gram: Vec<f32>,
+    /// Incremental Gram updates since the last exact one.
+    steps_since_refresh: usize,
+    #[serde(skip)]
+    par: ParSetting,
+    #[serde(skip)]
+    ws: Workspace,
+}
+
+/// `faer::Par` wrapper with a `Default` (sequential), since `Par` itself is not serde.
+#[derive(Clone, Copy, Debug)]
+struct ParSetting(Par);
+
+impl Default for ParSetting {
+    fn default() -> Self {
+        ParSetting(Par::Seq)
+    }
+}
+
+#[derive(Deserialize)]
+struct SparseCoderState {
+    params: SparseCoderValidParams,
+    dictionary: Dictionary,
+    gram: Vec<f32>,
+    steps_since_refresh: usize,
+}
+
+impl TryFrom<SparseCoderState> for SparseCoder {
+    type Error = SparseError;
+    fn try_from(s: SparseCoderState) -> Result<Self> {
+        let k = s.dictionary.n_atoms();
+        if s.params.atoms_per_patch() > k {
+            return Err(SparseError::TooManyAtoms {
+                atoms_per_patch: s.params.atoms_per_patch(),
+                n_atoms: k,
+            });
+        }
+        if s.gram.len() != k * k {
+            return Err(SparseError::InconsistentState("Gram matrix is not K x K"));
+        }
+        if s.gram.iter().any(|v| !v.is_finite()) {
+            return Err(SparseError::InconsistentState("Gram matrix is not finite"));
+        }
+        if s.steps_since_refresh >= s.params.gram_refresh_interval() {
+            return Err(SparseError::InconsistentState(
+                "Gram refresh counter beyond the interval",
+            ));
+        }
+        Ok(Self {
+            params: s.params,
+            dictionary: s.dictionary,
+            gram: s.gram,
+            steps_since_refresh: s.steps_since_refresh,
+            par: ParSetting::default(),
+            ws: Workspace::default(),
+        })
+    }
+}
+
+fn col_major(data: &[f32], nrows: usize, ncols: usize) -> MatRef<'_, f32> {
+    MatRef::from_column_major_slice(&data[..nrows * ncols], nrows, ncols)
+}
+
+fn col_major_mut(data: &mut [f32], nrows: usize, ncols: usize) -> MatMut<'_, f32> {
+    MatMut::from_column_major_slice_mut(&mut data[..nrows * ncols], nrows, ncols)
+}
+
+fn grow(v: &mut Vec<f32>, len: usize) {
+    if v.len() < len {
+        v.resize(len, 0.0);
+    }
+}
+
+impl SparseCoder {
+    /// A coder for `dictionary` (the Gram matrix is computed exactly here).
+    ///
+    /// # Errors
+    /// [`SparseError::Params`] for bad parameters, [`SparseError::TooManyAtoms`] if
+    /// `atoms_per_patch > K`.
+    pub fn new(dictionary: Dictionary, params: &SparseCoderParams) -> Result<Self> {
+        let params = params.check()?;
+        let k = dictionary.n_atoms();
+        if params.atoms_per_patch() > k {
+            return Err(SparseError::TooManyAtoms {
+                atoms_per_patch: params.atoms_per_patch(),
+                n_atoms: k,
+            });
+        }
+        let mut coder = Self {
+            params,
+            dictionary,
+            gram: vec![0.0; k * k],
+            steps_since_refresh: 0,
+            par: ParSetting::default(),
+            ws: Workspace::default(),
+        };
+        coder.refresh_gram();
+        Ok(coder)
+    }
+
+    /// Sets the parallelism of the dense products (default `Par::Seq`). Not persisted.
+    pub fn set_par(&mut self, par: Par) {
+        self.par = ParSetting(par);
+    }
+
+    /// The checked parameters.
+    pub fn params(&self) -> &SparseCoderValidParams {
+        &self.params
+    }
+
+    /// The dictionary.
+    pub fn dictionary(&self) -> &Dictionary {
+        &self.dictionary
+    }
+
+    /// Consumes the coder, returning the dictionary.
+    pub fn into_dictionary(self) -> Dictionary {
+        self.dictionary
+    }
+
+    /// The maintained Gram matrix `G = D^T D` (K x K column-major), incrementally updated.
+    pub fn gram(&self) -> &[f32] {
+        &self.gram
+    }
+
+    /// Learning steps since the last exact Gram recomputation.
+    pub fn steps_since_gram_refresh(&self) -> usize {
+        self.steps_since_refresh
+    }
+
+    /// Residual `R = X - D Coef` of the last encoded batch (`n x P` column-major).
+    pub fn residual(&self) -> &[f32] {
+        &self.ws.residual[..self.dictionary.dim() * self.ws.code.n_patches()]
+    }
+
+    /// Recomputes `G = D^T D` exactly (faer GEMM) and restarts the refresh counter.
+    pub fn refresh_gram(&mut self) {
+        let (n, k) = (self.dictionary.dim(), self.dictionary.n_atoms());
+        let d = col_major(self.dictionary.as_slice(), n, k);
+        matmul(
+            col_major_mut(&mut self.gram, k, k),
+            Accum::Replace,
+            d.transpose(),
+            d,
+            1.0,
+            self.par.0,
+        );
+        self.steps_since_refresh = 0;
+    }
+
+    fn ensure_workspace(&mut self, p: usize) {
+        let (n, k) = (self.dictionary.dim(), self.dictionary.n_atoms());
+        let ws = &mut self.ws;
+        if ws.scale.len() != k {
+            ws.isa = Isa::detect();
+            ws.scale.resize(k, 0.0);
+            ws.touched.resize(k, false);
+            grow(&mut ws.h, k * k);
+        }
+        grow(&mut ws.corr, k * p);
+        grow(&mut ws.residual, n * p);
+        grow(&mut ws.rtr, p * p);
+        grow(&mut ws.v, p * k);
+        grow(&mut ws.e, k * p);
+    }
+
+    fn encode_impl(&mut self, patches: &[f32], p: usize) -> Result<EncodeInfo> {
+        let (n, k) = (self.dictionary.dim(), self.dictionary.n_atoms());
+        if p == 0 {
+            return Err(SparseError::ZeroPatches);
+        }
+        let expected = n.checked_mul(p).ok_or(SparseError::PatchLengthMismatch {
+            expected: usize::MAX,
+            actual: patches.len(),
+        })?;
+        if patches.len() != expected {
+            return Err(SparseError::PatchLengthMismatch {
+                expected,
+                actual: patches.len(),
+            });
+        }
+        if let Some(index) = patches.iter().position(|v| !v.is_finite()) {
+            return Err(SparseError::NonFiniteInput { index });
+        }
+        self.ensure_workspace(p);
+        let l = self.params.atoms_per_patch();
+        let par = self.par.0;
+        let ws = &mut self.ws;
+        let isa = ws.isa;
+
+        // C = D^T X, once.
+        let d = col_major(self.dictionary.as_slice(), n, k);
+        let x = col_major(patches, n, p);
+        matmul(
+            col_major_mut(&mut ws.corr, k, p),
+            Accum::Replace,
+            d.transpose(),
+            x,
+            1.0,
+            par,
+        );
+
+        // Pursuit: per patch, L times: i* = argmax |C[:, j]|, kappa += C[i*, j],
+        // C[:, j] -= G[:, i*] C[i*, j]  (fused with the next argmax).
+        ws.code.reset(l, p);
+        for (j, c) in ws.corr[..k * p].chunks_exact_mut(k).enumerate() {
+            let mut best = isa.argmax_abs(c);
+            for t in 0..l {
+                let a = c[best];
+                ws.code.add(j, best, a);
+                let g = &self.gram[best * k..(best + 1) * k];
+                if t + 1 < l {
+                    best = isa.sub_scaled_argmax_abs(c, a, g);
+                } else {
+                    isa.axpy(c, -a, g);
+                }
+            }
+        }
+
+        // Explicit sparse residual r_j = x_j - sum_s kappa_s d_{a_s} and eq. 2.
+        let mut info = EncodeInfo {
+            n_patches: p,
+            reconstruction_error: 0.0,
+            residual_energy: 0.0,
+            input_energy: 0.0,
+        };
+        for (j, (r, xj)) in ws.residual[..n * p]
+            .chunks_exact_mut(n)
+            .zip(patches.chunks_exact(n))
+            .enumerate()
+        {
+            r.copy_from_slice(xj);
+            let (atoms, coefs) = ws.code.patch(j);
+            for (&a, &kap) in atoms.iter().zip(coefs) {
+                isa.axpy(r, -kap, self.dictionary.atom(a));
+            }
+            let (rr, xx) = (isa.norm_sq(r), isa.norm_sq(xj));
+            info.residual_energy += rr;
+            info.input_energy += xx;
+            if xx > 0.0 {
+                info.reconstruction_error += rr / xx;
+            }
+        }
+        ws.fresh = true;
+        Ok(info)
+    }
+
+    fn learn_impl(&mut self) -> Result<LearnInfo> {
+        if !self.ws.fresh {
+            return Err(SparseError::NoEncodedBatch);
+        }
+        self.ws.fresh = false;
+        let (n, k) = (self.dictionary.dim(), self.dictionary.n_atoms());
+        let p = self.ws.code.n_patches();
+        let s = self.params.learning_rate() / p as f32;
+        let par = self.par.0;
+        let refresh = self.steps_since_refresh + 1 >= self.params.gram_refresh_interval();
+        let ws = &mut self.ws;
+        let isa = ws.isa;
+
+        // Eq. 7: D += (eta / P) R Coef^T, sparsely (U = (eta/P) R Coef^T has a column per used atom).
+        ws.touched.fill(false);
+        let atoms = self.dictionary.as_mut_slice();
+        for j in 0..p {
+            let (aj, kj) = ws.code.patch(j);
+            let r = &ws.residual[j * n..(j + 1) * n];
+            for (&a, &kap) in aj.iter().zip(kj) {
+                isa.axpy(&mut atoms[a * n..(a + 1) * n], s * kap, r);
+                ws.touched[a] = true;
+            }
+        }
+        let atoms_updated = ws.touched.iter().filter(|&&t| t).count();
+
+        // Renormalise the changed atoms (the others are unchanged and already unit norm).
+        for (i, atom) in atoms.chunks_exact_mut(n).enumerate() {
+            if !ws.touched[i] {
+                ws.scale[i] = 1.0;
+                continue;
+            }
+            let norm = isa.norm_sq(atom).sqrt();
+            if !(norm > 0.0 && norm.is_finite()) {
+                return Err(SparseError::DegenerateAtom { atom: i });
+            }
+            let inv = 1.0 / norm;
+            ws.scale[i] = inv;
+            atom.iter_mut().for_each(|v| *v *= inv);
+        }
+
+        if refresh {
+            self.refresh_gram();
+            return Ok(LearnInfo {
+                atoms_updated,
+                gram_refreshed: true,
+            });
+        }
+
+        // Incremental Gram update. With D' = D + U and C = D^T R (the pursuit's final C):
+        //   D'^T D' = G + A + A^T + B,  A = D^T U = (eta/P) C Coef^T,
+        //   B = U^T U = (eta/P)^2 Coef (R^T R) Coef^T,
+        // and after normalisation G' = S (G + H + H^T) S with H = A + B / 2 = E Coef^T,
+        //   E = (eta/P) C + (eta/P)^2 / 2 (W Coef^T)^T,  W = R^T R.
+        let r = col_major(&ws.residual, n, p);
+        matmul(
+            col_major_mut(&mut ws.rtr, p, p),
+            Accum::Replace,
+            r.transpose(),
+            r,
+            1.0,
+            par,
+        );
+        // V = W Coef^T (P x K): column a accumulates kappa_{a,j} W[:, j].
+        let v = &mut ws.v[..p * k];
+        v.fill(0.0);
+        for j in 0..p {
+            let (aj, kj) = ws.code.patch(j);
+            let wj = &ws.rtr[j * p..(j + 1) * p];
+            for (&a, &kap) in aj.iter().zip(kj) {
+                isa.axpy(&mut v[a * p..(a + 1) * p], kap, wj);
+            }
+        }
+        // E[i, j] = s C[i, j] + s^2 / 2 V[j, i] (blocked transpose of V).
+        let half_s2 = 0.5 * s * s;
+        const TB: usize = 32;
+        let (e, corr) = (&mut ws.e[..k * p], &ws.corr[..k * p]);
+        for jb in (0..p).step_by(TB) {
+            for ib in (0..k).step_by(TB) {
+                for j in jb..(jb + TB).min(p) {
+                    for i in ib..(ib + TB).min(k) {
+                        e[j * k + i] = s * corr[j * k + i] + half_s2 * v[i * p + j];
+                    }
+                }
+            }
+        }
+        // H = E Coef^T (K x K): column a accumulates kappa_{a,j} E[:, j].
+        let h = &mut ws.h[..k * k];
+        h.fill(0.0);
+        for j in 0..p {
+            let (aj, kj) = ws.code.patch(j);
+            let ej = &e[j * k..(j + 1) * k];
+            for (&a, &kap) in aj.iter().zip(kj) {
+                isa.axpy(&mut h[a * k..(a + 1) * k], kap, ej);
+            }
+        }
+        // G' = S (G + H + H^T) S, blocked for the transposed access.
+        let (g, sc) = (&mut self.gram, &ws.scale);
+        for cb in (0..k).step_by(TB) {
+            for rb in (0..k).step_by(TB) {
+                for c in cb..(cb + TB).min(k) {
+                    let s_c = sc[c];
+                    for rr in rb..(rb + TB).min(k) {
+                        let idx = c * k + rr;
+                        g[idx] = sc[rr] * s_c * (g[idx] + h[idx] + h[rr * k + c]);
+                    }
+                }
+            }
+        }
+        self.steps_since_refresh += 1;
+        Ok(LearnInfo {
+            atoms_updated,
+            gram_refreshed: false,
+        })
+    }
+}
+
+impl Encoder for SparseCoder {
+    fn patch_dim(&self) -> usize {
+        self.dictionary.dim()
+    }
+
+    /// Batched matching pursuit (section 2.4): `C = D^T X` once (faer GEMM), then per patch and
+    /// iteration `i* = argmax |C[:, j]|`, `kappa_{i*}^j += C[i*, j]`,
+    /// `C[:, j] -= G[:, i*] C[i*, j]`. Then the explicit residual and eq. 2.
+    ///
+    /// # Errors
+    /// [`SparseError::ZeroPatches`], [`SparseError::PatchLengthMismatch`],
+    /// [`SparseError::NonFiniteInput`].
+    fn encode(&mut self, patches: &[f32], n_patches: usize) -> Result<EncodeInfo> {
+        self.encode_impl(patches, n_patches)
+    }
+
+    fn code(&self) -> &SparseCode {
+        &self.ws.code
+    }
+
+    fn n_features(&self) -> usize {
+        self.dictionary.n_atoms()
+    }
+}
+
+impl DictionaryLearner for SparseCoder {
+    /// Eq. 7: `D += eta R Coef^T / P`, renormalise the atoms, keep `G` right (incrementally, or
+    /// exactly every `gram_refresh_interval` steps).
+    ///
+    /// # Errors
+    /// [`SparseError::NoEncodedBatch`], [`SparseError::DegenerateAtom`].
+    fn learn(&mut self) -> Result<LearnInfo> {
+        self.learn_impl()
+    }
+}
