@@ -7,4 +7,5 @@
 #![warn(missing_docs)]
 
 pub mod checkpoint;
+pub mod run_dir;
 pub mod seed;
