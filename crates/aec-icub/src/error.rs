@@ -154,6 +154,15 @@ pub enum IcubError {
         /// Largest allowed value.
         max: f64,
     },
+    /// `aec-render` rejected a surface.
+    #[error(transparent)]
+    Surface(#[from] aec_render::SurfaceError),
+    /// `aec-render` rejected the camera.
+    #[error(transparent)]
+    Camera(#[from] aec_render::CameraError),
+    /// `aec-render` could not render (ROI outside the frame, wrong buffer length).
+    #[error(transparent)]
+    Render(#[from] aec_render::RenderError),
     /// The training draw was asked to pick from an empty texture set.
     #[error("cannot draw an interval from an empty texture set")]
     NoTextures,

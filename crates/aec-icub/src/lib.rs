@@ -8,6 +8,7 @@ mod ground_truth;
 mod protocol;
 mod rig;
 mod stimulus;
+mod world;
 
 pub use bounds::Bounds;
 pub use error::{IcubError, IcubParamsError, Result};
@@ -20,3 +21,4 @@ pub use rig::{
 pub use stimulus::{
     Reversals, Stimulus, StimulusParams, StimulusShape, StimulusState, StimulusValidParams,
 };
+pub use world::{BackgroundParams, StepOutcome, World, WorldParams, WorldState, WorldValidParams};
