@@ -21,16 +21,20 @@ fn features(rng: &mut ChaCha8Rng, n: usize, count: usize) -> Vec<Vec<f32>> {
 
 fn bench_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("nac_step");
-    for &(n_features, actors, actions) in &[(1200usize, 3usize, 13usize), (600, 3, 13), (1200, 1, 13)]
+    for &(n_features, actors, actions) in
+        &[(1200usize, 3usize, 13usize), (600, 3, 13), (1200, 1, 13)]
     {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let params = NacParams::default().check().expect("paper params are valid");
+        let params = NacParams::default()
+            .check()
+            .expect("paper params are valid");
         let mut nac = NaturalActorCritic::new(params, n_features, &vec![actions; actors], &mut rng)
             .expect("valid shape");
         let inputs = features(&mut rng, n_features, 64);
         // Fill the history so that every measured step learns.
         for s in inputs.iter().take(4) {
-            nac.step(s, -1.0, ActionMode::Sample, &mut rng).expect("valid input");
+            nac.step(s, -1.0, ActionMode::Sample, &mut rng)
+                .expect("valid input");
         }
         let id = format!("{actors}x{actions}x{n_features}");
         let mut i = 0usize;

@@ -13,7 +13,7 @@ pub const MAX_UPDATE_DELAY: usize = 1000;
 /// uniformly from `[-range, range]`). The advantage parameters `w` always start at zero: they are
 /// a regression estimate (eq. 13) and zero is the unbiased start.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum WeightInit {
     /// All weights zero (for the actors: the uniform policy).
     Zero,

@@ -61,11 +61,7 @@ pub(crate) fn advantage_actor_row(
     g: f32,
     eta: f32,
 ) -> f32 {
-    let n = w
-        .len()
-        .min(theta.len())
-        .min(s_old.len())
-        .min(s_new.len());
+    let n = w.len().min(theta.len()).min(s_old.len()).min(s_new.len());
     let split = n - n % LANES;
     let (w, w_tail) = w[..n].split_at_mut(split);
     let (theta, theta_tail) = theta[..n].split_at_mut(split);

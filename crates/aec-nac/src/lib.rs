@@ -120,7 +120,14 @@
 //! }
 //!
 //! let mut rng = ChaCha8Rng::seed_from_u64(7);
-//! let params = NacParams::default().update_delay(1).check()?;
+//! // The paper's rates are tuned for AEC's state vector (1200 small values); for unit one-hot
+//! // features, ten times smaller actor and natural-gradient rates keep the softmax from
+//! // committing to an action before the alternatives have been tried.
+//! let params = NacParams::default()
+//!     .update_delay(1)
+//!     .actor_rate(0.04)
+//!     .natural_rate(0.016)
+//!     .check()?;
 //! let mut nac = NaturalActorCritic::new(params, 4, &[3], &mut rng)?;
 //! let mut env = Bandit { state: 0 };
 //! let mut reward = 0.0;
