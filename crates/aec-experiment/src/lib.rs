@@ -6,6 +6,8 @@
 //! and the figures.
 #![warn(missing_docs)]
 
+pub mod analysis;
 pub mod checkpoint;
+pub mod plot;
 pub mod run_dir;
 pub mod seed;
