@@ -1,7 +1,106 @@
 //! Anti-aliased ray casting of textured surfaces for the AEC world.
 //!
-//! This crate will hold the renderer that replaces the paper's Gazebo simulation: grayscale
-//! textures with mip-map pyramids (procedural dead-leaves generators as the embedded default,
-//! PNG/JPEG files), pinhole cameras, textured rectangles, spheres and backgrounds, and the
-//! rendering of whole frames or of regions of interest. It depends on no other `aec-*` crate.
+//! # The big picture
+//!
+//! The paper (Lelais et al. 2019, section 2.2) renders its iCub world with Gazebo: two
+//! 320 x 240 px cameras with a 90 deg horizontal field of view look at a 1.5 m x 1.5 m plane
+//! textured with a 600 x 600 px natural image, in front of a textured background. This crate
+//! replaces that with an analytic renderer that is exact, fast and deterministic:
+//!
+//! - [`Texture`]: grayscale `f32` image (values in `[0, 1]`) with a mip-map pyramid and
+//!   trilinear sampling by pixel footprint; see [`texture`] for texture coordinates and
+//!   [`Address`] for what lies outside `[0, 1]`.
+//! - [`Camera`]: pinhole, width x height, horizontal field of view, [`Pose`].
+//! - [`Surface`]: the ray-hit trait (one required method); [`TexturedRect`] (any orientation,
+//!   for slant and tilt; with tiling for a background wall) and [`TexturedSphere`].
+//! - [`Scene`]: surfaces, nearest hit, rendering of the full frame or of a region of interest
+//!   ([`Roi`]) into a caller buffer, allocation-free.
+//!
+//! The anti-aliasing matters: at 2.5 m one camera pixel covers about 6 texels of the stimulus,
+//! and point sampling would alias exactly the statistics the sparse coders learn. Every pixel
+//! reads the texture trilinearly at the level of detail of its footprint (the Jacobian of the
+//! pixel-to-texture map). Planes are rendered through a per-frame pixel-to-texture
+//! homography (a few multiply-adds and one division per pixel and plane); other surfaces
+//! through [`Surface::cast_ray`] with ray differentials. Both give the same result (tested).
+//! Design decisions are in `docs/rendering.md`.
+//!
+//! # Frames and pixels (the convention every user of this crate relies on)
+//!
+//! **Camera frame**: right-handed, `+x` = image right, `+y` = image down, `+z` = forward along
+//! the optical axis (the OpenCV convention).
+//!
+//! **World frame**: right-handed, and identical to the camera frame of a camera whose pose
+//! rotation is the identity: `+x` right, `+y` **down**, `+z` forward. World "up" is `-y`
+//! (`DVec3::NEG_Y`). Lengths are metres.
+//!
+//! **Pose**: [`Pose::rotation`] is the camera-to-world rotation: its matrix columns are the
+//! camera's right, down and forward axes in world coordinates; a world point `p` has camera
+//! coordinates `q = rotation^-1 (p - position)`. With glam's constructors,
+//! `DQuat::from_rotation_y(a)` with `a > 0` turns the gaze to the right (forward `+z` towards
+//! `+x`), and `DQuat::from_rotation_x(a)` with `a > 0` turns it **up** (towards `-y`).
+//!
+//! **Pixels**: row-major, row 0 at the top; pixel `(x, y)` covers the continuous image square
+//! `[x, x+1) x [y, y+1)` and its centre is at `(x + 0.5, y + 0.5)`. The principal point is
+//! `(W/2, H/2)`, exactly between the four central pixels. The focal length in pixels is
+//! `f = (W/2) / tan(hfov/2)` (160 px for the iCub camera), square pixels.
+//!
+//! **Pixel to ray**: the image point `(px, py)` (pixel centre `px = x + 0.5`, `py = y + 0.5`)
+//! has camera-frame direction `((px - W/2) / f, (py - H/2) / f, 1)`; the world ray is
+//! `position + t * rotation * that`, so the ray parameter `t` is the depth along the optical
+//! axis. [`Camera::project`] is the inverse map.
+//!
+//! **Textures on surfaces**: texture `u` grows to the right, `v` downwards. A
+//! [`TexturedRect`] built from a pose ([`TexturedRect::from_pose`]) spans the pose's x and y
+//! axes, so a rectangle given the rotation of a camera that looks at it appears upright and
+//! unmirrored to that camera; its normal is the pose's z axis (pointing away from the viewer).
+//!
+//! # Example
+//!
+//! A checkerboard on a 1.5 m plane 1 m in front of an iCub-like camera, rendered in full and in
+//! the central 160 x 160 region of interest:
+//!
+//! ```
+//! use std::sync::Arc;
+//! use aec_render::{Camera, Pose, Roi, Scene, Texture, TexturedRect};
+//! use glam::{DQuat, DVec3};
+//!
+//! let texture = Arc::new(Texture::checkerboard(600, 600, 20)?);
+//! let plane = TexturedRect::from_pose(
+//!     Pose::new(DVec3::new(0.0, 0.0, 1.0), DQuat::IDENTITY),
+//!     1.5,
+//!     1.5,
+//!     texture,
+//! )?;
+//! let mut scene = Scene::new();
+//! scene.push(plane);
+//!
+//! let camera = Camera::new(320, 240, 90f64.to_radians(), Pose::default())?;
+//! let mut frame = vec![0.0f32; 320 * 240];
+//! scene.render(&camera, &mut frame)?;
+//!
+//! let roi = Roi::centred(&camera, 160, 160);
+//! assert_eq!((roi.x0, roi.y0), (80, 40));
+//! let mut window = vec![0.0f32; roi.len()];
+//! scene.render_roi(&camera, roi, &mut window)?;
+//! assert_eq!(window[0], frame[40 * 320 + 80]);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 #![warn(missing_docs)]
+
+pub mod camera;
+pub mod error;
+pub mod ray;
+pub mod rect;
+pub mod scene;
+pub mod sphere;
+pub mod surface;
+pub mod texture;
+
+pub use camera::{Camera, Pose};
+pub use error::{CameraError, RenderError, SurfaceError, TextureError};
+pub use ray::Ray;
+pub use rect::TexturedRect;
+pub use scene::{MAX_FAST_PLANES, Roi, Scene, SurfaceId};
+pub use sphere::TexturedSphere;
+pub use surface::{PlanarMap, Surface, SurfaceHit, T_MIN};
+pub use texture::{Address, Texture};

@@ -1,0 +1,422 @@
+//! Grayscale textures with a mip-map pyramid and trilinear sampling by footprint.
+//!
+//! Texture coordinates `(u, v)` are continuous: `u` runs from 0 at the left edge to 1 at the
+//! right edge, `v` from 0 at the top row to 1 at the bottom row, on every mip level. Texel
+//! `(i, j)` of a `w x h` level covers `[i/w, (i+1)/w) x [j/h, (j+1)/h)` and its centre is at
+//! `((i + 0.5)/w, (j + 0.5)/h)`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::TextureError;
+
+/// What texture coordinates outside `[0, 1]` read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Address {
+    /// Clamp to edge: outside `[0, 1]` the edge texels repeat (bilinear filtering near the edge
+    /// also uses the edge texel). The default; used for the stimulus plane, whose surface ends at
+    /// the texture edge anyway.
+    #[default]
+    Clamp,
+    /// Mirrored repeat with period 2: `u` in `[1, 2]` reads the texture mirrored, `[2, 3]`
+    /// straight again, and so on, so tiled copies meet without seams. Used to tile a background
+    /// and for the back half of a sphere.
+    Mirror,
+}
+
+/// One level of the pyramid.
+#[derive(Debug, Clone, PartialEq)]
+struct Level {
+    width: usize,
+    height: usize,
+    data: Vec<f32>,
+}
+
+/// A grayscale `f32` texture (values in `[0, 1]`) with its mip-map pyramid.
+///
+/// Level 0 is the image itself; level `k + 1` has size `max(1, floor(w_k / 2))` x
+/// `max(1, floor(h_k / 2))` and is the exact area-weighted box average of level `k` (each
+/// output texel averages the input area it covers, with fractional weights when the size is
+/// odd), down to 1 x 1. Building the pyramid costs about a third more memory than the image.
+///
+/// Sampling ([`Texture::sample`]) is trilinear: bilinear on the two levels whose texel size
+/// brackets the footprint, linearly blended in `log2(footprint)` (the level-`k` texel is taken
+/// as `2^k` level-0 texels).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Texture {
+    levels: Vec<Level>,
+}
+
+impl Texture {
+    /// A texture from row-major texels (row 0 at the top), building the pyramid.
+    ///
+    /// # Errors
+    /// [`TextureError::ZeroSize`], [`TextureError::LengthMismatch`], and
+    /// [`TextureError::TexelOutOfRange`] for a texel that is not finite or outside `[0, 1]`.
+    pub fn from_pixels(
+        width: usize,
+        height: usize,
+        pixels: Vec<f32>,
+    ) -> Result<Self, TextureError> {
+        if width == 0 || height == 0 {
+            return Err(TextureError::ZeroSize { width, height });
+        }
+        if pixels.len() != width * height {
+            return Err(TextureError::LengthMismatch {
+                width,
+                height,
+                len: pixels.len(),
+            });
+        }
+        if let Some((index, &value)) = pixels
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !(0.0..=1.0).contains(*v))
+        {
+            return Err(TextureError::TexelOutOfRange { index, value });
+        }
+        let mut levels = vec![Level {
+            width,
+            height,
+            data: pixels,
+        }];
+        loop {
+            // The vector holds at least level 0.
+            let last = &levels[levels.len() - 1];
+            if last.width == 1 && last.height == 1 {
+                break;
+            }
+            let next = reduce(last);
+            levels.push(next);
+        }
+        Ok(Self { levels })
+    }
+
+    /// A checkerboard of `cell` x `cell` texel squares, 0 and 1, texel (0, 0) black.
+    ///
+    /// # Errors
+    /// [`TextureError::ZeroSize`], [`TextureError::ZeroCell`].
+    pub fn checkerboard(width: usize, height: usize, cell: usize) -> Result<Self, TextureError> {
+        if cell == 0 {
+            return Err(TextureError::ZeroCell { cell });
+        }
+        let mut px = Vec::with_capacity(width * height);
+        for y in 0..height {
+            for x in 0..width {
+                px.push(((x / cell + y / cell) % 2) as f32);
+            }
+        }
+        Self::from_pixels(width, height, px)
+    }
+
+    /// A texture of one constant value (clamped to `[0, 1]`; NaN reads as 0).
+    ///
+    /// # Errors
+    /// [`TextureError::ZeroSize`].
+    pub fn constant(width: usize, height: usize, value: f32) -> Result<Self, TextureError> {
+        let v = if value.is_nan() {
+            0.0
+        } else {
+            value.clamp(0.0, 1.0)
+        };
+        Self::from_pixels(width, height, vec![v; width * height])
+    }
+
+    /// Width of level 0 in texels.
+    pub fn width(&self) -> usize {
+        self.levels[0].width
+    }
+
+    /// Height of level 0 in texels.
+    pub fn height(&self) -> usize {
+        self.levels[0].height
+    }
+
+    /// Level-0 texels, row-major.
+    pub fn pixels(&self) -> &[f32] {
+        &self.levels[0].data
+    }
+
+    /// Number of mip levels (level 0 included; the last one is 1 x 1).
+    pub fn level_count(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// `(width, height, texels)` of mip level `k`, or `None` past the last level.
+    pub fn level(&self, k: usize) -> Option<(usize, usize, &[f32])> {
+        self.levels
+            .get(k)
+            .map(|l| (l.width, l.height, l.data.as_slice()))
+    }
+
+    /// Bilinear sample of mip level `k` (clamped to the last level) at `(u, v)`.
+    pub fn sample_level(&self, k: usize, u: f32, v: f32, address: Address) -> f32 {
+        let l = &self.levels[k.min(self.levels.len() - 1)];
+        bilinear(l, u, v, address)
+    }
+
+    /// Trilinear sample at `(u, v)` for a pixel footprint of `texels_per_pixel` level-0 texels
+    /// (the length of the larger of the two screen-axis derivatives of the texel coordinates).
+    ///
+    /// A footprint `<= 1` (magnification) samples level 0 bilinearly; larger footprints blend
+    /// the two levels around `log2(texels_per_pixel)`; beyond the pyramid, the 1 x 1 level.
+    /// NaN or negative footprints read as magnification.
+    #[inline]
+    pub fn sample(&self, u: f32, v: f32, texels_per_pixel: f32, address: Address) -> f32 {
+        let lod = if texels_per_pixel > 1.0 {
+            fast_log2(texels_per_pixel)
+        } else {
+            0.0
+        };
+        self.sample_lod(u, v, lod, address)
+    }
+
+    /// Trilinear sample at level of detail `lod` (`log2` of the footprint in level-0 texels).
+    #[inline]
+    pub fn sample_lod(&self, u: f32, v: f32, lod: f32, address: Address) -> f32 {
+        let top = self.levels.len() - 1;
+        if lod.is_nan() || lod <= 0.0 {
+            return bilinear(&self.levels[0], u, v, address);
+        }
+        let k = lod as usize; // lod > 0: truncation is floor
+        if k >= top {
+            return bilinear(&self.levels[top], u, v, address);
+        }
+        let frac = lod - k as f32;
+        let a = bilinear(&self.levels[k], u, v, address);
+        let b = bilinear(&self.levels[k + 1], u, v, address);
+        a + frac * (b - a)
+    }
+}
+
+/// `log2(x)` for finite `x > 0`, absolute error below 1e-4 (exponent bits plus a polynomial
+/// for the mantissa); used for the level of detail only.
+#[inline]
+pub(crate) fn fast_log2(x: f32) -> f32 {
+    let bits = x.to_bits();
+    let e = ((bits >> 23) & 0xff) as i32 - 127;
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000); // mantissa in [1, 2)
+    // Least-squares fit of log2(1 + t) on [0, 1) by t * (degree-4 polynomial); max error 3e-5.
+    let t = m - 1.0;
+    let p = t
+        * (1.441_825_5
+            + t * (-0.708_678_9 + t * (0.415_411_2 + t * (-0.194_408_3 + t * 0.045_878_95))));
+    e as f32 + p
+}
+
+#[inline]
+fn address_index(i: i64, n: usize, address: Address) -> usize {
+    let n = n as i64;
+    match address {
+        Address::Clamp => i.clamp(0, n - 1) as usize,
+        Address::Mirror => {
+            let m = i.rem_euclid(2 * n);
+            (if m >= n { 2 * n - 1 - m } else { m }) as usize
+        }
+    }
+}
+
+#[inline]
+fn bilinear(l: &Level, u: f32, v: f32, address: Address) -> f32 {
+    let x = u * l.width as f32 - 0.5;
+    let y = v * l.height as f32 - 0.5;
+    // Large or non-finite coordinates saturate in the casts and are then addressed.
+    let xf = x.floor();
+    let yf = y.floor();
+    let fx = x - xf;
+    let fy = y - yf;
+    let (x0, x1, y0, y1);
+    if address == Address::Clamp && xf >= 0.0 && yf >= 0.0 {
+        let xi = xf as usize;
+        let yi = yf as usize;
+        x0 = xi.min(l.width - 1);
+        x1 = (xi + 1).min(l.width - 1);
+        y0 = yi.min(l.height - 1);
+        y1 = (yi + 1).min(l.height - 1);
+    } else {
+        let xi = xf as i64;
+        let yi = yf as i64;
+        x0 = address_index(xi, l.width, address);
+        x1 = address_index(xi + 1, l.width, address);
+        y0 = address_index(yi, l.height, address);
+        y1 = address_index(yi + 1, l.height, address);
+    }
+    let r0 = &l.data[y0 * l.width..(y0 + 1) * l.width];
+    let r1 = &l.data[y1 * l.width..(y1 + 1) * l.width];
+    let a = r0[x0] + fx * (r0[x1] - r0[x0]);
+    let b = r1[x0] + fx * (r1[x1] - r1[x0]);
+    let s = a + fy * (b - a);
+    if s.is_nan() { 0.0 } else { s }
+}
+
+/// Area weights for reducing `n` samples to `m`: for each output index, `(first input, weights)`.
+fn box_weights(n: usize, m: usize) -> Vec<(usize, Vec<f32>)> {
+    let r = n as f64 / m as f64;
+    (0..m)
+        .map(|j| {
+            let a = j as f64 * r;
+            let b = (j + 1) as f64 * r;
+            let first = a.floor() as usize;
+            let last = ((b.ceil() as usize).min(n)).max(first + 1);
+            let w = (first..last)
+                .map(|i| {
+                    let lo = a.max(i as f64);
+                    let hi = b.min(i as f64 + 1.0);
+                    ((hi - lo).max(0.0) / r) as f32
+                })
+                .collect();
+            (first, w)
+        })
+        .collect()
+}
+
+/// The next pyramid level: exact area-weighted box reduction to half size (floor, min 1).
+fn reduce(l: &Level) -> Level {
+    let w2 = (l.width / 2).max(1);
+    let h2 = (l.height / 2).max(1);
+    let wx = box_weights(l.width, w2);
+    let wy = box_weights(l.height, h2);
+    // Rows first (width w -> w2), then columns.
+    let mut tmp = vec![0.0f32; w2 * l.height];
+    for y in 0..l.height {
+        let src = &l.data[y * l.width..(y + 1) * l.width];
+        for (x, (first, w)) in wx.iter().enumerate() {
+            tmp[y * w2 + x] = w.iter().enumerate().map(|(k, c)| c * src[first + k]).sum();
+        }
+    }
+    let mut data = vec![0.0f32; w2 * h2];
+    for (y, (first, w)) in wy.iter().enumerate() {
+        for (k, c) in w.iter().enumerate() {
+            let src = &tmp[(first + k) * w2..(first + k + 1) * w2];
+            let dst = &mut data[y * w2..(y + 1) * w2];
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d += c * s;
+            }
+        }
+    }
+    // Area weights sum to one, so values stay in [0, 1] up to rounding; clamp the rounding.
+    for d in &mut data {
+        *d = d.clamp(0.0, 1.0);
+    }
+    Level {
+        width: w2,
+        height: h2,
+        data,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn mean(d: &[f32]) -> f64 {
+        d.iter().map(|&v| v as f64).sum::<f64>() / d.len() as f64
+    }
+
+    #[test]
+    fn pyramid_sizes_of_a_600_texture() {
+        let t = Texture::constant(600, 600, 0.25).unwrap();
+        let sizes: Vec<usize> = (0..t.level_count())
+            .map(|k| t.level(k).unwrap().0)
+            .collect();
+        assert_eq!(sizes, vec![600, 300, 150, 75, 37, 18, 9, 4, 2, 1]);
+        for k in 0..t.level_count() {
+            assert!(
+                t.level(k)
+                    .unwrap()
+                    .2
+                    .iter()
+                    .all(|&v| (v - 0.25).abs() < 1e-6)
+            );
+        }
+    }
+
+    #[test]
+    fn box_reduction_preserves_the_mean_for_odd_and_rectangular_sizes() {
+        let (w, h) = (75, 13);
+        let px: Vec<f32> = (0..w * h)
+            .map(|i| ((i * 37) % 101) as f32 / 100.0)
+            .collect();
+        let m0 = mean(&px);
+        let t = Texture::from_pixels(w, h, px).unwrap();
+        for k in 1..t.level_count() {
+            let (lw, lh, d) = t.level(k).unwrap();
+            assert_eq!(d.len(), lw * lh);
+            assert!((mean(d) - m0).abs() < 1e-5, "level {k}");
+        }
+        assert_eq!(t.level(t.level_count() - 1).unwrap().0, 1);
+    }
+
+    #[test]
+    fn one_texel_checker_averages_to_half_from_level_one() {
+        let t = Texture::checkerboard(600, 600, 1).unwrap();
+        let (_, _, d) = t.level(1).unwrap();
+        assert!(d.iter().all(|&v| (v - 0.5).abs() < 1e-6));
+    }
+
+    #[test]
+    fn bilinear_hits_texel_centres_and_addresses_edges() {
+        let t = Texture::from_pixels(2, 1, vec![0.0, 1.0]).unwrap();
+        let s = |u: f32, a| t.sample_level(0, u, 0.5, a);
+        assert_eq!(s(0.25, Address::Clamp), 0.0);
+        assert_eq!(s(0.75, Address::Clamp), 1.0);
+        assert!((s(0.5, Address::Clamp) - 0.5).abs() < 1e-6);
+        assert_eq!(s(-3.0, Address::Clamp), 0.0);
+        assert_eq!(s(7.0, Address::Clamp), 1.0);
+        // Mirror: [1, 2] is the texture reversed, [2, 3] straight again.
+        assert_eq!(s(1.25, Address::Mirror), 1.0);
+        assert_eq!(s(1.75, Address::Mirror), 0.0);
+        assert_eq!(s(2.25, Address::Mirror), 0.0);
+        assert_eq!(s(-0.25, Address::Mirror), 0.0);
+    }
+
+    #[test]
+    fn bad_texels_are_typed_errors() {
+        assert!(matches!(
+            Texture::from_pixels(2, 2, vec![0.0; 3]),
+            Err(TextureError::LengthMismatch { len: 3, .. })
+        ));
+        assert!(matches!(
+            Texture::from_pixels(2, 1, vec![0.0, f32::NAN]),
+            Err(TextureError::TexelOutOfRange { index: 1, .. })
+        ));
+        assert!(matches!(
+            Texture::from_pixels(2, 1, vec![1.5, 0.0]),
+            Err(TextureError::TexelOutOfRange { index: 0, .. })
+        ));
+        assert!(matches!(
+            Texture::from_pixels(0, 1, vec![]),
+            Err(TextureError::ZeroSize { .. })
+        ));
+        assert!(Texture::checkerboard(4, 4, 0).is_err());
+    }
+
+    #[test]
+    fn trilinear_blends_levels_by_log2_footprint() {
+        let t = Texture::checkerboard(64, 64, 1).unwrap();
+        let (u, v) = (0.5 / 64.0, 0.5 / 64.0); // centre of texel (0, 0), black
+        assert_eq!(t.sample(u, v, 1.0, Address::Clamp), 0.0);
+        assert_eq!(t.sample(u, v, 0.3, Address::Clamp), 0.0);
+        // Footprint sqrt(2): half way between level 0 (0) and level 1 (0.5).
+        let s = t.sample(u, v, 2f32.sqrt(), Address::Clamp);
+        assert!((s - 0.25).abs() < 1e-3, "{s}");
+        assert!((t.sample(u, v, 1e9, Address::Clamp) - 0.5).abs() < 1e-6);
+        assert_eq!(t.sample(u, v, f32::NAN, Address::Clamp), 0.0);
+    }
+
+    proptest! {
+        #[test]
+        fn fast_log2_is_accurate(x in 1e-6f32..1e6) {
+            prop_assert!((fast_log2(x) - x.log2()).abs() < 1e-4);
+        }
+
+        #[test]
+        fn samples_stay_in_range(u in -5.0f32..5.0, v in -5.0f32..5.0, f in 0.0f32..1e4, mirror in any::<bool>()) {
+            let px: Vec<f32> = (0..35 * 21).map(|i| ((i * 7919) % 1000) as f32 / 999.0).collect();
+            let t = Texture::from_pixels(35, 21, px).unwrap();
+            let a = if mirror { Address::Mirror } else { Address::Clamp };
+            let s = t.sample(u, v, f, a);
+            prop_assert!((0.0..=1.0).contains(&s));
+        }
+    }
+}
