@@ -1,6 +1,11 @@
 //! The f32 inner loops of a step, written so that the compiler vectorises them on any target
 //! (independent lanes, fixed reduction order, no fused multiply-add) and so that the result is the
 //! same bit pattern on every machine and build.
+//!
+//! On x86-64 the two reductions also have an AVX2 version, picked at run time.
+//! Each lane does the same IEEE operations in the same order whatever the vector width (16
+//! independent accumulators, a fixed final tree, separate multiply and add), so every path gives
+//! the same bits; a test checks it.
 
 /// Number of independent accumulators (lanes) of the reductions.
 const LANES: usize = 16;
@@ -22,22 +27,29 @@ fn reduce(acc: [f32; LANES]) -> f32 {
 /// `<a, b>` over the common length.
 #[inline]
 pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { x86::dot_avx2(a, b) };
+        }
+    }
+    dot_portable(a, b)
+}
+
+/// The portable body of [`dot`].
+#[inline(always)]
+fn dot_portable(a: &[f32], b: &[f32]) -> f32 {
     let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
+    let (a_chunks, a_tail) = a[..n].as_chunks::<LANES>();
+    let (b_chunks, b_tail) = b[..n].as_chunks::<LANES>();
     let mut acc = [0.0f32; LANES];
-    let ca = a.chunks_exact(LANES);
-    let cb = b.chunks_exact(LANES);
-    let tail: f32 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
+    for (x, y) in a_chunks.iter().zip(b_chunks) {
         for i in 0..LANES {
             acc[i] += x[i] * y[i];
         }
     }
+    let tail: f32 = a_tail.iter().zip(b_tail).map(|(x, y)| x * y).sum();
     reduce(acc) + tail
 }
 
@@ -61,37 +73,161 @@ pub(crate) fn advantage_actor_row(
     g: f32,
     eta: f32,
 ) -> f32 {
-    let n = w.len().min(theta.len()).min(s_old.len()).min(s_new.len());
-    let split = n - n % LANES;
-    let (w, w_tail) = w[..n].split_at_mut(split);
-    let (theta, theta_tail) = theta[..n].split_at_mut(split);
-    let (s_old, s_old_tail) = s_old[..n].split_at(split);
-    let (s_new, s_new_tail) = s_new[..n].split_at(split);
-    let mut acc = [0.0f32; LANES];
-    for (((wb, tb), ob), nb) in w
-        .chunks_exact_mut(LANES)
-        .zip(theta.chunks_exact_mut(LANES))
-        .zip(s_old.chunks_exact(LANES))
-        .zip(s_new.chunks_exact(LANES))
+    #[cfg(target_arch = "x86_64")]
     {
-        for i in 0..LANES {
-            wb[i] += g * ob[i];
-            tb[i] += eta * wb[i];
-            acc[i] += tb[i] * nb[i];
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { x86::advantage_actor_row_avx2(w, theta, s_old, s_new, g, eta) };
         }
+    }
+    advantage_actor_row_portable(w, theta, s_old, s_new, g, eta)
+}
+
+/// The portable body of [`advantage_actor_row`].
+#[inline(always)]
+fn advantage_actor_row_portable(
+    w: &mut [f32],
+    theta: &mut [f32],
+    s_old: &[f32],
+    s_new: &[f32],
+    g: f32,
+    eta: f32,
+) -> f32 {
+    let n = w.len().min(theta.len()).min(s_old.len()).min(s_new.len());
+    let (w_chunks, w_tail) = w[..n].as_chunks_mut::<LANES>();
+    let (theta_chunks, theta_tail) = theta[..n].as_chunks_mut::<LANES>();
+    let (old_chunks, old_tail) = s_old[..n].as_chunks::<LANES>();
+    let (new_chunks, new_tail) = s_new[..n].as_chunks::<LANES>();
+    let mut acc = [0.0f32; LANES];
+    for (((wb, tb), ob), nb) in w_chunks
+        .iter_mut()
+        .zip(theta_chunks.iter_mut())
+        .zip(old_chunks)
+        .zip(new_chunks)
+    {
+        let (mut wv, mut tv) = (*wb, *tb);
+        for i in 0..LANES {
+            wv[i] += g * ob[i];
+            tv[i] += eta * wv[i];
+            acc[i] += tv[i] * nb[i];
+        }
+        (*wb, *tb) = (wv, tv);
     }
     let mut tail = 0.0f32;
     for (((wi, ti), oi), ni) in w_tail
         .iter_mut()
         .zip(theta_tail.iter_mut())
-        .zip(s_old_tail)
-        .zip(s_new_tail)
+        .zip(old_tail)
+        .zip(new_tail)
     {
         *wi += g * oi;
         *ti += eta * *wi;
         tail += *ti * ni;
     }
     reduce(acc) + tail
+}
+
+/// AVX2 versions of the reductions: lanes `0..8` and `8..16` of the portable code's 16
+/// accumulators are two 256-bit registers, with the same separate multiply and add per lane, the
+/// same final tree and the same scalar tail, hence the same bits.
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::arch::x86_64::{
+        __m256, _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps, _mm256_setzero_ps,
+        _mm256_storeu_ps,
+    };
+
+    use super::{LANES, reduce};
+
+    /// Spills two 8-lane accumulators into the portable layout.
+    #[target_feature(enable = "avx2")]
+    fn spill(lo: __m256, hi: __m256) -> [f32; LANES] {
+        let mut acc = [0.0f32; LANES];
+        let (first, second) = acc.split_at_mut(8);
+        // SAFETY: each half holds exactly 8 f32 (unaligned stores are allowed).
+        unsafe {
+            _mm256_storeu_ps(first.as_mut_ptr(), lo);
+            _mm256_storeu_ps(second.as_mut_ptr(), hi);
+        }
+        acc
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn dot_avx2(a: &[f32], b: &[f32]) -> f32 {
+        let n = a.len().min(b.len());
+        let (a_chunks, a_tail) = a[..n].as_chunks::<LANES>();
+        let (b_chunks, b_tail) = b[..n].as_chunks::<LANES>();
+        let (mut lo, mut hi) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+        for (x, y) in a_chunks.iter().zip(b_chunks) {
+            // SAFETY: every chunk holds exactly 16 f32, read as two unaligned halves of 8.
+            unsafe {
+                let p = _mm256_mul_ps(_mm256_loadu_ps(x.as_ptr()), _mm256_loadu_ps(y.as_ptr()));
+                lo = _mm256_add_ps(lo, p);
+                let p = _mm256_mul_ps(
+                    _mm256_loadu_ps(x.as_ptr().add(8)),
+                    _mm256_loadu_ps(y.as_ptr().add(8)),
+                );
+                hi = _mm256_add_ps(hi, p);
+            }
+        }
+        let tail: f32 = a_tail.iter().zip(b_tail).map(|(x, y)| x * y).sum();
+        reduce(spill(lo, hi)) + tail
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn advantage_actor_row_avx2(
+        w: &mut [f32],
+        theta: &mut [f32],
+        s_old: &[f32],
+        s_new: &[f32],
+        g: f32,
+        eta: f32,
+    ) -> f32 {
+        let n = w.len().min(theta.len()).min(s_old.len()).min(s_new.len());
+        let (w_chunks, w_tail) = w[..n].as_chunks_mut::<LANES>();
+        let (theta_chunks, theta_tail) = theta[..n].as_chunks_mut::<LANES>();
+        let (old_chunks, old_tail) = s_old[..n].as_chunks::<LANES>();
+        let (new_chunks, new_tail) = s_new[..n].as_chunks::<LANES>();
+        let (gv, etav) = (_mm256_set1_ps(g), _mm256_set1_ps(eta));
+        let mut acc = [_mm256_setzero_ps(), _mm256_setzero_ps()];
+        for (((wb, tb), ob), nb) in w_chunks
+            .iter_mut()
+            .zip(theta_chunks.iter_mut())
+            .zip(old_chunks)
+            .zip(new_chunks)
+        {
+            for (half, acc) in acc.iter_mut().enumerate() {
+                let k = 8 * half;
+                // SAFETY: every chunk holds exactly 16 f32; `k + 8 <= 16`. Unaligned loads and
+                // stores are allowed, and `wb`, `tb` are distinct `&mut` chunks.
+                unsafe {
+                    let wp = wb.as_mut_ptr().add(k);
+                    let tp = tb.as_mut_ptr().add(k);
+                    let wv = _mm256_add_ps(
+                        _mm256_loadu_ps(wp),
+                        _mm256_mul_ps(gv, _mm256_loadu_ps(ob.as_ptr().add(k))),
+                    );
+                    _mm256_storeu_ps(wp, wv);
+                    let tv = _mm256_add_ps(_mm256_loadu_ps(tp), _mm256_mul_ps(etav, wv));
+                    _mm256_storeu_ps(tp, tv);
+                    *acc =
+                        _mm256_add_ps(*acc, _mm256_mul_ps(tv, _mm256_loadu_ps(nb.as_ptr().add(k))));
+                }
+            }
+        }
+        let mut tail = 0.0f32;
+        for (((wi, ti), oi), ni) in w_tail
+            .iter_mut()
+            .zip(theta_tail.iter_mut())
+            .zip(old_tail)
+            .zip(new_tail)
+        {
+            *wi += g * oi;
+            *ti += eta * *wi;
+            tail += *ti * ni;
+        }
+        reduce(spill(acc[0], acc[1])) + tail
+    }
 }
 
 /// Index of the first largest value (ties go to the lowest index; NaN never wins).
@@ -108,20 +244,34 @@ pub(crate) fn argmax(values: &[f32]) -> usize {
     best
 }
 
+/// Probabilities below this are set to exactly zero (see [`softmax_in_place`]).
+pub(crate) const PROBABILITY_FLOOR: f32 = 1e-20;
+
 /// Turns logits `z` into the softmax probabilities of eq. 11, in place:
 /// `pi_a = exp(z_a / T) / sum_n exp(z_n / T)`, computed as `exp((z_a - max z) / T)` for range
 /// safety.
+///
+/// Probabilities below [`PROBABILITY_FLOOR`] (1e-20) become exactly 0. An `f32` uniform draw
+/// cannot pick such an action anyway (its resolution is 2^-24), and in eq. 12 they only change
+/// `onehot - pi` by less than 1e-20; but left in, a near-deterministic policy fills the
+/// natural-gradient update with subnormal products, which are about ten times slower on x86.
 #[inline]
 pub(crate) fn softmax_in_place(z: &mut [f32], inv_temperature: f32) {
+    // exp(-46) < 1e-20: such terms are flushed below whatever the sum is (it is >= 1).
+    const SMALLEST_EXPONENT: f32 = -46.0;
     let max = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
     let mut sum = 0.0f32;
     for v in z.iter_mut() {
-        *v = ((*v - max) * inv_temperature).exp();
+        let x = (*v - max) * inv_temperature;
+        *v = if x < SMALLEST_EXPONENT { 0.0 } else { x.exp() };
         sum += *v;
     }
     let inv_sum = 1.0 / sum;
     for v in z.iter_mut() {
         *v *= inv_sum;
+        if *v < PROBABILITY_FLOOR {
+            *v = 0.0;
+        }
     }
 }
 
@@ -158,6 +308,23 @@ mod tests {
         }
     }
 
+    /// Every vector width gives the same bits as the portable code.
+    #[test]
+    fn dispatched_kernels_are_bit_identical_to_portable_ones() {
+        for n in [1usize, 7, 16, 33, 1200] {
+            let a: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin() * 1e-3).collect();
+            let b: Vec<f32> = (0..n).map(|i| (i as f32 * 0.11).cos()).collect();
+            assert_eq!(dot(&a, &b).to_bits(), dot_portable(&a, &b).to_bits());
+            let (mut w1, mut t1) = (b.clone(), a.clone());
+            let (mut w2, mut t2) = (b.clone(), a.clone());
+            let z1 = advantage_actor_row(&mut w1, &mut t1, &a, &b, 0.3, 0.4);
+            let z2 = advantage_actor_row_portable(&mut w2, &mut t2, &a, &b, 0.3, 0.4);
+            assert_eq!(z1.to_bits(), z2.to_bits());
+            assert_eq!(w1, w2);
+            assert_eq!(t1, t2);
+        }
+    }
+
     #[test]
     fn fused_row_matches_separate_updates() {
         for n in [1usize, 15, 16, 17, 40, 1200] {
@@ -182,6 +349,20 @@ mod tests {
         softmax_in_place(&mut z, 1.0);
         assert!((z.iter().sum::<f32>() - 1.0).abs() < 1e-6);
         assert!(z[0] > z[1] && z[2] == 0.0);
+    }
+
+    #[test]
+    fn softmax_never_returns_subnormal_or_tiny_probabilities() {
+        for gap in [10.0f32, 40.0, 45.0, 46.5, 50.0, 87.0, 104.0, 200.0] {
+            let mut z = [0.0f32, -gap, -gap / 2.0];
+            softmax_in_place(&mut z, 1.0);
+            assert!(
+                z.iter().all(|&p| p == 0.0 || p >= PROBABILITY_FLOOR),
+                "{z:?}"
+            );
+            assert!(z.iter().all(|p| !p.is_subnormal()));
+            assert!((z.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        }
     }
 
     #[test]
