@@ -74,13 +74,16 @@
 //! of the work and of a checkpoint); the reward, `J` and the arithmetic of `delta` are `f64`
 //! (rewards are sums of errors of order 1 and `J` is a long low-pass, where `f32` rounding would
 //! accumulate). The inner loops use a fixed summation order and no fused multiply-add, so a
-//! seeded run gives the same bits on every machine. The learner owns no random number generator:
+//! seeded run gives the same bits on every machine (with or without AVX2). The learner owns no random number generator:
 //! every call that needs randomness takes the caller's `rng` (one `f32` per actor for
 //! [`ActionMode::Sample`], one index per actor for [`ActionMode::Uniform`], none for
 //! [`ActionMode::Greedy`]; construction draws the initial weights). The whole learning state is
 //! `Serialize`/`Deserialize`; checkpoint the generator with it and a resumed run is bit-identical to
 //! an uninterrupted one. Deserialising checks that the parts fit together
-//! ([`NacError::InconsistentState`] otherwise).
+//! ([`NacError::InconsistentState`] otherwise). Text formats must round-trip floats exactly
+//! (serde_json: enable its `float_roundtrip` feature).
+//!
+//! The design decisions are written down in `docs/learner.md`.
 //!
 //! Weight initialisation is not given by the paper: [`WeightInit::DEFAULT`] is uniform on
 //! `[-0.01, 0.01)` for critic and actors; the advantage parameters start at zero and `J` at
@@ -90,8 +93,11 @@
 //!
 //! A step allocates nothing and reads each actor weight and advantage parameter twice (once for
 //! `zeta^T w`, once for the fused update and the next logits): about 4 multiply-adds per weight.
-//! For 3 actors x 13 actions x 1200 features that is well under the 50 us budget on one core; see
-//! `docs/PERFORMANCE.md` and `benches/step.rs`.
+//! On x86-64 the two reductions run as AVX2 kernels when the CPU has AVX2 (picked at run time, same
+//! bits as the portable code). Softmax probabilities below `1e-20` are set to exactly zero: no
+//! `f32` draw could pick such an action, and a near-deterministic policy would otherwise fill the
+//! update with slow subnormal numbers. For 3 actors x 13 actions x 1200 features a step takes
+//! about 16 us of CPU time (budget 50 us); see `docs/PERFORMANCE.md` and `benches/step.rs`.
 //!
 //! # Example: a user-defined toy environment
 //!
