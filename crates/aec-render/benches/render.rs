@@ -6,13 +6,13 @@
 use std::hint::black_box;
 use std::sync::Arc;
 
-use aec_render::{Camera, Pose, Roi, Scene, Texture, TexturedRect};
+use aec_render::{Camera, DeadLeavesParams, Pose, Roi, Scene, TexturedRect};
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::{DQuat, DVec3};
 
 fn two_eye_scene() -> (Scene, [Camera; 2]) {
-    let stimulus_tex = Arc::new(Texture::checkerboard(600, 600, 7).unwrap());
-    let background_tex = Arc::new(Texture::checkerboard(600, 600, 13).unwrap());
+    let stimulus_tex = Arc::new(DeadLeavesParams::man_made().seed(1).generate().unwrap());
+    let background_tex = Arc::new(DeadLeavesParams::natural().seed(2).generate().unwrap());
     let mut scene = Scene::new();
     // Stimulus 1.5 m ahead, slightly off-centre; background wall at 6 m tiled every 1.5 m.
     let centre = DVec3::new(0.1, -0.05, 1.5);

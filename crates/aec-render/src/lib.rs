@@ -89,6 +89,8 @@
 
 pub mod camera;
 pub mod error;
+pub mod io;
+pub mod procedural;
 pub mod ray;
 pub mod rect;
 pub mod scene;
@@ -97,7 +99,11 @@ pub mod surface;
 pub mod texture;
 
 pub use camera::{Camera, Pose};
-pub use error::{CameraError, RenderError, SurfaceError, TextureError};
+pub use error::{
+    CameraError, DeadLeavesParamsError, ImageFileError, RenderError, SurfaceError, TextureError,
+};
+pub use io::{ImageLoader, NamedTexture, SplitSizes, TextureSplit, write_png};
+pub use procedural::{DeadLeaves, DeadLeavesParams, LeafShape};
 pub use ray::Ray;
 pub use rect::TexturedRect;
 pub use scene::{MAX_FAST_PLANES, Roi, Scene, SurfaceId};

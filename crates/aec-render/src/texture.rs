@@ -29,6 +29,30 @@ struct Level {
     width: usize,
     height: usize,
     data: Vec<f32>,
+    /// `width` and `height` as `f32`, the last column/row index as `f32` and `usize`,
+    /// precomputed for the sampling hot path.
+    width_f: f32,
+    height_f: f32,
+    last_xf: f32,
+    last_yf: f32,
+    last_x: usize,
+    last_y: usize,
+}
+
+impl Level {
+    fn new(width: usize, height: usize, data: Vec<f32>) -> Self {
+        Self {
+            width,
+            height,
+            data,
+            width_f: width as f32,
+            height_f: height as f32,
+            last_xf: (width - 1) as f32,
+            last_yf: (height - 1) as f32,
+            last_x: width - 1,
+            last_y: height - 1,
+        }
+    }
 }
 
 /// A grayscale `f32` texture (values in `[0, 1]`) with its mip-map pyramid.
@@ -74,11 +98,7 @@ impl Texture {
         {
             return Err(TextureError::TexelOutOfRange { index, value });
         }
-        let mut levels = vec![Level {
-            width,
-            height,
-            data: pixels,
-        }];
+        let mut levels = vec![Level::new(width, height, pixels)];
         loop {
             // The vector holds at least level 0.
             let last = &levels[levels.len() - 1];
@@ -151,7 +171,7 @@ impl Texture {
     /// Bilinear sample of mip level `k` (clamped to the last level) at `(u, v)`.
     pub fn sample_level(&self, k: usize, u: f32, v: f32, address: Address) -> f32 {
         let l = &self.levels[k.min(self.levels.len() - 1)];
-        bilinear(l, u, v, address)
+        bilinear(l, address_coord(u, address), address_coord(v, address))
     }
 
     /// Trilinear sample at `(u, v)` for a pixel footprint of `texels_per_pixel` level-0 texels
@@ -170,21 +190,24 @@ impl Texture {
         self.sample_lod(u, v, lod, address)
     }
 
-    /// Trilinear sample at level of detail `lod` (`log2` of the footprint in level-0 texels).
-    #[inline]
+    /// Trilinear sample at level of detail `lod` (`log2` of the footprint in level-0 texels;
+    /// `<= 0` or NaN reads level 0 bilinearly). NaN texture coordinates read the edge texel.
+    #[inline(always)]
     pub fn sample_lod(&self, u: f32, v: f32, lod: f32, address: Address) -> f32 {
+        let u = address_coord(u, address);
+        let v = address_coord(v, address);
         let top = self.levels.len() - 1;
         if lod.is_nan() || lod <= 0.0 {
-            return bilinear(&self.levels[0], u, v, address);
+            return bilinear(&self.levels[0], u, v);
         }
-        let k = lod as usize; // lod > 0: truncation is floor
-        if k >= top {
-            return bilinear(&self.levels[top], u, v, address);
+        let k = floor_small(lod).min(top);
+        let a = bilinear(&self.levels[k], u, v);
+        if k == top {
+            a
+        } else {
+            let b = bilinear(&self.levels[k + 1], u, v);
+            a + (lod - k as f32) * (b - a)
         }
-        let frac = lod - k as f32;
-        let a = bilinear(&self.levels[k], u, v, address);
-        let b = bilinear(&self.levels[k + 1], u, v, address);
-        a + frac * (b - a)
     }
 }
 
@@ -203,49 +226,57 @@ pub(crate) fn fast_log2(x: f32) -> f32 {
     e as f32 + p
 }
 
-#[inline]
-fn address_index(i: i64, n: usize, address: Address) -> usize {
-    let n = n as i64;
+/// `floor(x)` for `x >= 0` (truncation; NaN reads 0, huge values saturate).
+#[inline(always)]
+fn floor_small(x: f32) -> usize {
+    x as u32 as usize
+}
+
+/// Folds a coordinate into `[0, 1]` by mirrored repeat (a triangle wave of period 2).
+/// Bilinear filtering with clamp-to-edge on the folded coordinate equals bilinear filtering
+/// with mirrored-repeat texel addressing: both read the edge texel twice across a fold.
+#[inline(always)]
+fn mirror_fold(u: f32) -> f32 {
+    // |u| <= 1e6 here, so the i32 conversion is exact after truncation.
+    let q = 0.5 * u;
+    let t = q as i32 as f32;
+    let fl = if t > q { t - 1.0 } else { t };
+    let m = u - 2.0 * fl; // in [0, 2)
+    if m > 1.0 { 2.0 - m } else { m }
+}
+
+/// Clamp addressing needs nothing here (each level clamps to its edge texels); mirror
+/// addressing folds into `[0, 1]`. NaN is left to the level clamp, which maps it to texel 0.
+#[inline(always)]
+#[allow(clippy::manual_clamp)] // max/min on purpose: they drop NaN, clamp would keep it
+fn address_coord(u: f32, address: Address) -> f32 {
     match address {
-        Address::Clamp => i.clamp(0, n - 1) as usize,
-        Address::Mirror => {
-            let m = i.rem_euclid(2 * n);
-            (if m >= n { 2 * n - 1 - m } else { m }) as usize
-        }
+        Address::Clamp => u,
+        Address::Mirror => mirror_fold(u.max(-1.0e6).min(1.0e6)),
     }
 }
 
-#[inline]
-fn bilinear(l: &Level, u: f32, v: f32, address: Address) -> f32 {
-    let x = u * l.width as f32 - 0.5;
-    let y = v * l.height as f32 - 0.5;
-    // Large or non-finite coordinates saturate in the casts and are then addressed.
-    let xf = x.floor();
-    let yf = y.floor();
-    let fx = x - xf;
-    let fy = y - yf;
-    let (x0, x1, y0, y1);
-    if address == Address::Clamp && xf >= 0.0 && yf >= 0.0 {
-        let xi = xf as usize;
-        let yi = yf as usize;
-        x0 = xi.min(l.width - 1);
-        x1 = (xi + 1).min(l.width - 1);
-        y0 = yi.min(l.height - 1);
-        y1 = (yi + 1).min(l.height - 1);
-    } else {
-        let xi = xf as i64;
-        let yi = yf as i64;
-        x0 = address_index(xi, l.width, address);
-        x1 = address_index(xi + 1, l.width, address);
-        y0 = address_index(yi, l.height, address);
-        y1 = address_index(yi + 1, l.height, address);
-    }
-    let r0 = &l.data[y0 * l.width..(y0 + 1) * l.width];
-    let r1 = &l.data[y1 * l.width..(y1 + 1) * l.width];
-    let a = r0[x0] + fx * (r0[x1] - r0[x0]);
-    let b = r1[x0] + fx * (r1[x1] - r1[x0]);
-    let s = a + fy * (b - a);
-    if s.is_nan() { 0.0 } else { s }
+/// Bilinear sample of one level with clamp-to-edge: the continuous texel-centre coordinate is
+/// clamped to `[0, w - 1]` first (reading the edge texel beyond it, exactly as clamped texel
+/// indices would), so every index is in range and no NaN gets through (`max`/`min` drop NaN).
+#[inline(always)]
+#[allow(clippy::manual_clamp)] // max/min on purpose: they drop NaN, clamp would keep it
+fn bilinear(l: &Level, u: f32, v: f32) -> f32 {
+    let x = (u * l.width_f - 0.5).max(0.0).min(l.last_xf);
+    let y = (v * l.height_f - 0.5).max(0.0).min(l.last_yf);
+    let x0 = floor_small(x);
+    let y0 = floor_small(y);
+    let fx = x - x0 as f32;
+    let fy = y - y0 as f32;
+    let x1 = (x0 + 1).min(l.last_x);
+    let y1 = (y0 + 1).min(l.last_y);
+    let r0 = y0 * l.width;
+    let r1 = y1 * l.width;
+    let d = &l.data;
+    let (a0, a1, b0, b1) = (d[r0 + x0], d[r0 + x1], d[r1 + x0], d[r1 + x1]);
+    let a = a0 + fx * (a1 - a0);
+    let b = b0 + fx * (b1 - b0);
+    a + fy * (b - a)
 }
 
 /// Area weights for reducing `n` samples to `m`: for each output index, `(first input, weights)`.
@@ -297,11 +328,7 @@ fn reduce(l: &Level) -> Level {
     for d in &mut data {
         *d = d.clamp(0.0, 1.0);
     }
-    Level {
-        width: w2,
-        height: h2,
-        data,
-    }
+    Level::new(w2, h2, data)
 }
 
 #[cfg(test)]
