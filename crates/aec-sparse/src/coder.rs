@@ -636,18 +636,11 @@ impl SparseCoder {
                 isa.axpy(&mut v[a * p..(a + 1) * p], kap, wj);
             }
         }
-        // E[i, j] = s C[i, j] + s^2 / 2 V[j, i] (blocked transpose of V).
+        // E[:, j] = s C[:, j] + s^2 / 2 V[j, :]^T (a strided read of V's row j).
         let half_s2 = 0.5 * s * s;
-        const TB: usize = 32;
         let (e, corr) = (&mut ws.e[..k * p], &ws.corr[..k * p]);
-        for jb in (0..p).step_by(TB) {
-            for ib in (0..k).step_by(TB) {
-                for j in jb..(jb + TB).min(p) {
-                    for i in ib..(ib + TB).min(k) {
-                        e[j * k + i] = s * corr[j * k + i] + half_s2 * v[i * p + j];
-                    }
-                }
-            }
+        for (j, (ej, cj)) in e.chunks_exact_mut(k).zip(corr.chunks_exact(k)).enumerate() {
+            isa.combine_strided(ej, s, cj, half_s2, &v[j..], p);
         }
         // H = E Coef^T (K x K): column a accumulates kappa_{a,j} E[:, j].
         let h = &mut ws.h[..k * k];
@@ -659,18 +652,10 @@ impl SparseCoder {
                 isa.axpy(&mut h[a * k..(a + 1) * k], kap, ej);
             }
         }
-        // G' = S (G + H + H^T) S, blocked for the transposed access.
+        // G' = S (G + H + H^T) S, column by column; H^T[:, c] is H's row c (a strided read).
         let (g, sc) = (&mut self.gram, &ws.scale);
-        for cb in (0..k).step_by(TB) {
-            for rb in (0..k).step_by(TB) {
-                for c in cb..(cb + TB).min(k) {
-                    let s_c = sc[c];
-                    for rr in rb..(rb + TB).min(k) {
-                        let idx = c * k + rr;
-                        g[idx] = sc[rr] * s_c * (g[idx] + h[idx] + h[rr * k + c]);
-                    }
-                }
-            }
+        for (c, gc) in g.chunks_exact_mut(k).enumerate() {
+            isa.gram_column_update(gc, &h[c * k..(c + 1) * k], &h[c..], k, sc, sc[c]);
         }
         self.steps_since_refresh += 1;
         Ok(LearnInfo {

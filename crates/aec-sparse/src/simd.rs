@@ -68,6 +68,55 @@ impl Isa {
         }
     }
 
+    /// `out[i] = alpha * a[i] + beta * b[i * stride]` (a strided read: one row of a column-major
+    /// matrix with `stride` rows, i.e. a transposed column). `b` must hold index
+    /// `(out.len() - 1) * stride`, `a.len() == out.len()`.
+    #[inline]
+    pub(crate) fn combine_strided(
+        self,
+        out: &mut [f32],
+        alpha: f32,
+        a: &[f32],
+        beta: f32,
+        b: &[f32],
+        stride: usize,
+    ) {
+        assert_eq!(out.len(), a.len());
+        assert!(out.is_empty() || (out.len() - 1) * stride < b.len());
+        assert!(b.len() <= i32::MAX as usize);
+        match self {
+            Isa::Scalar => scalar::combine_strided(out, alpha, a, beta, b, stride),
+            // SAFETY: avx512f detected; bounds checked above (gather indices < b.len() <= i32::MAX).
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { avx512::combine_strided(out, alpha, a, beta, b, stride) },
+        }
+    }
+
+    /// Symmetric scaled update of one Gram column:
+    /// `g[i] = s_c * scale[i] * (g[i] + h[i] + ht[i * stride])` (with `ht` starting at `H[c, 0]`,
+    /// so `ht[i * stride] = H[c, i]`). Bounds as in [`Isa::combine_strided`].
+    #[inline]
+    pub(crate) fn gram_column_update(
+        self,
+        g: &mut [f32],
+        h: &[f32],
+        ht: &[f32],
+        stride: usize,
+        scale: &[f32],
+        s_c: f32,
+    ) {
+        assert_eq!(g.len(), h.len());
+        assert_eq!(g.len(), scale.len());
+        assert!(g.is_empty() || (g.len() - 1) * stride < ht.len());
+        assert!(ht.len() <= i32::MAX as usize);
+        match self {
+            Isa::Scalar => scalar::gram_column_update(g, h, ht, stride, scale, s_c),
+            // SAFETY: avx512f detected; bounds checked above.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { avx512::gram_column_update(g, h, ht, stride, scale, s_c) },
+        }
+    }
+
     /// `sum_i x_i^2`.
     #[inline]
     pub(crate) fn norm_sq(self, x: &[f32]) -> f32 {
@@ -103,6 +152,32 @@ mod scalar {
     pub(super) fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
         for (yi, &xi) in y.iter_mut().zip(x) {
             *yi += a * xi;
+        }
+    }
+
+    pub(super) fn combine_strided(
+        out: &mut [f32],
+        alpha: f32,
+        a: &[f32],
+        beta: f32,
+        b: &[f32],
+        stride: usize,
+    ) {
+        for (i, (o, &ai)) in out.iter_mut().zip(a).enumerate() {
+            *o = alpha * ai + beta * b[i * stride];
+        }
+    }
+
+    pub(super) fn gram_column_update(
+        g: &mut [f32],
+        h: &[f32],
+        ht: &[f32],
+        stride: usize,
+        scale: &[f32],
+        s_c: f32,
+    ) {
+        for (i, ((gi, &hi), &si)) in g.iter_mut().zip(h).zip(scale).enumerate() {
+            *gi = s_c * si * (*gi + hi + ht[i * stride]);
         }
     }
 
@@ -266,6 +341,77 @@ mod avx512 {
         }
     }
 
+    /// Gather indices `(p + lane) * stride` for the block starting at `p`.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn strided_index(p: usize, stride: usize) -> __m512i {
+        let lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        _mm512_add_epi32(
+            _mm512_mullo_epi32(lanes, _mm512_set1_epi32(stride as i32)),
+            _mm512_set1_epi32((p * stride) as i32),
+        )
+    }
+
+    /// # Safety
+    /// avx512f must be available; `a.len() == out.len()`; `(out.len() - 1) * stride < b.len()`;
+    /// `b.len() <= i32::MAX`.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn combine_strided(
+        out: &mut [f32],
+        alpha: f32,
+        a: &[f32],
+        beta: f32,
+        b: &[f32],
+        stride: usize,
+    ) {
+        let n = out.len();
+        let (va, vb) = (_mm512_set1_ps(alpha), _mm512_set1_ps(beta));
+        let mut p = 0;
+        while p < n {
+            let m = tail_mask_or_full(n - p);
+            let idx = strided_index(p, stride);
+            // SAFETY: masked lanes only; every gathered index (p + lane) * stride < b.len().
+            unsafe {
+                let x = _mm512_maskz_loadu_ps(m, a.as_ptr().add(p));
+                let y = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), m, idx, b.as_ptr());
+                let r = _mm512_fmadd_ps(va, x, _mm512_mul_ps(vb, y));
+                _mm512_mask_storeu_ps(out.as_mut_ptr().add(p), m, r);
+            }
+            p += 16;
+        }
+    }
+
+    /// # Safety
+    /// avx512f must be available; `g`, `h`, `scale` of equal length `n`;
+    /// `(n - 1) * stride < ht.len()`; `ht.len() <= i32::MAX`.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn gram_column_update(
+        g: &mut [f32],
+        h: &[f32],
+        ht: &[f32],
+        stride: usize,
+        scale: &[f32],
+        s_c: f32,
+    ) {
+        let n = g.len();
+        let vs = _mm512_set1_ps(s_c);
+        let mut p = 0;
+        while p < n {
+            let m = tail_mask_or_full(n - p);
+            let idx = strided_index(p, stride);
+            // SAFETY: masked lanes only; gathered indices < ht.len().
+            unsafe {
+                let vg = _mm512_maskz_loadu_ps(m, g.as_ptr().add(p));
+                let vh = _mm512_maskz_loadu_ps(m, h.as_ptr().add(p));
+                let vt = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), m, idx, ht.as_ptr());
+                let sc = _mm512_mul_ps(vs, _mm512_maskz_loadu_ps(m, scale.as_ptr().add(p)));
+                let r = _mm512_mul_ps(sc, _mm512_add_ps(_mm512_add_ps(vg, vh), vt));
+                _mm512_mask_storeu_ps(g.as_mut_ptr().add(p), m, r);
+            }
+            p += 16;
+        }
+    }
+
     /// # Safety
     /// avx512f must be available.
     #[target_feature(enable = "avx512f")]
@@ -343,6 +489,32 @@ mod tests {
                 }
                 let (s1, s2) = (simd.norm_sq(&c), Isa::Scalar.norm_sq(&c));
                 assert!((s1 - s2).abs() <= 1e-5 * s2.max(1.0), "norm_sq n={n}");
+            }
+        }
+    }
+
+    /// The gather-based strided kernels agree with the scalar ones (lengths around 16, strides).
+    #[test]
+    fn strided_kernels_match_scalar() {
+        let simd = Isa::detect();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for n in [1usize, 7, 16, 17, 49, 225, 600] {
+            for stride in [1usize, 3, n, n + 5] {
+                let a = random_vec(&mut rng, n);
+                let b = random_vec(&mut rng, (n - 1) * stride + 1);
+                let sc = random_vec(&mut rng, n);
+                let (mut o1, mut o2) = (vec![0.0; n], vec![0.0; n]);
+                simd.combine_strided(&mut o1, 0.3, &a, -1.7, &b, stride);
+                Isa::Scalar.combine_strided(&mut o2, 0.3, &a, -1.7, &b, stride);
+                for (x, y) in o1.iter().zip(&o2) {
+                    assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()));
+                }
+                let (mut g1, mut g2) = (a.clone(), a.clone());
+                simd.gram_column_update(&mut g1, &sc, &b, stride, &sc, 0.9);
+                Isa::Scalar.gram_column_update(&mut g2, &sc, &b, stride, &sc, 0.9);
+                for (x, y) in g1.iter().zip(&g2) {
+                    assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()));
+                }
             }
         }
     }

@@ -53,10 +53,18 @@ fn drift_run(k: usize, n: usize, p: usize, steps: usize, every: usize, interval:
 /// `G' = S (G + A + A^T + B) S` (a wrong sign or a missing term is off by ~1e-2 here).
 #[test]
 fn incremental_gram_step_is_exact() {
-    for &(k, n, p) in &[(600usize, 256usize, 49usize), (600, 256, 225), (50, 20, 7)] {
+    // At eta = 0.5 and P >= 49 the quadratic term B is ~1e-6; the large-eta and small cases make
+    // every term of the update matter well above the tolerance.
+    let cases = [
+        (600usize, 256usize, 49usize, 0.5f32),
+        (600, 256, 225, 0.5),
+        (600, 256, 49, 20.0),
+        (50, 20, 7, 0.5),
+    ];
+    for &(k, n, p, eta) in &cases {
         let mut r = rng(k as u64 + p as u64);
-        let mut coder =
-            SparseCoder::new(random_dictionary(&mut r, n, k), &SparseCoderParams::new()).unwrap();
+        let params = SparseCoderParams::new().learning_rate(eta);
+        let mut coder = SparseCoder::new(random_dictionary(&mut r, n, k), &params).unwrap();
         let x = random_patches(&mut r, n, p);
         coder.encode(&x, p).unwrap();
         let info = coder.learn().unwrap();
