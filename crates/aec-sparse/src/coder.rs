@@ -652,11 +652,8 @@ impl SparseCoder {
                 isa.axpy(&mut h[a * k..(a + 1) * k], kap, ej);
             }
         }
-        // G' = S (G + H + H^T) S, column by column; H^T[:, c] is H's row c (a strided read).
-        let (g, sc) = (&mut self.gram, &ws.scale);
-        for (c, gc) in g.chunks_exact_mut(k).enumerate() {
-            isa.gram_column_update(gc, &h[c * k..(c + 1) * k], &h[c..], k, sc, sc[c]);
-        }
+        // G' = S (G + H + H^T) S (H^T read by gathers, tiled).
+        isa.gram_update(&mut self.gram, h, k, &ws.scale);
         self.steps_since_refresh += 1;
         Ok(LearnInfo {
             atoms_updated,

@@ -92,28 +92,19 @@ impl Isa {
         }
     }
 
-    /// Symmetric scaled update of one Gram column:
-    /// `g[i] = s_c * scale[i] * (g[i] + h[i] + ht[i * stride])` (with `ht` starting at `H[c, 0]`,
-    /// so `ht[i * stride] = H[c, i]`). Bounds as in [`Isa::combine_strided`].
+    /// Symmetric scaled Gram update of a `k x k` column-major matrix:
+    /// `g[r, c] = scale[c] * scale[r] * (g[r, c] + h[r, c] + h[c, r])`.
     #[inline]
-    pub(crate) fn gram_column_update(
-        self,
-        g: &mut [f32],
-        h: &[f32],
-        ht: &[f32],
-        stride: usize,
-        scale: &[f32],
-        s_c: f32,
-    ) {
-        assert_eq!(g.len(), h.len());
-        assert_eq!(g.len(), scale.len());
-        assert!(g.is_empty() || (g.len() - 1) * stride < ht.len());
-        assert!(ht.len() <= i32::MAX as usize);
+    pub(crate) fn gram_update(self, g: &mut [f32], h: &[f32], k: usize, scale: &[f32]) {
+        assert_eq!(g.len(), k * k);
+        assert_eq!(h.len(), k * k);
+        assert_eq!(scale.len(), k);
+        assert!(h.len() <= i32::MAX as usize);
         match self {
-            Isa::Scalar => scalar::gram_column_update(g, h, ht, stride, scale, s_c),
-            // SAFETY: avx512f detected; bounds checked above.
+            Isa::Scalar => scalar::gram_update(g, h, k, scale),
+            // SAFETY: avx512f detected; shapes checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::gram_column_update(g, h, ht, stride, scale, s_c) },
+            Isa::Avx512 => unsafe { avx512::gram_update(g, h, k, scale) },
         }
     }
 
@@ -168,16 +159,11 @@ mod scalar {
         }
     }
 
-    pub(super) fn gram_column_update(
-        g: &mut [f32],
-        h: &[f32],
-        ht: &[f32],
-        stride: usize,
-        scale: &[f32],
-        s_c: f32,
-    ) {
-        for (i, ((gi, &hi), &si)) in g.iter_mut().zip(h).zip(scale).enumerate() {
-            *gi = s_c * si * (*gi + hi + ht[i * stride]);
+    pub(super) fn gram_update(g: &mut [f32], h: &[f32], k: usize, scale: &[f32]) {
+        for (c, gc) in g.chunks_exact_mut(k).enumerate() {
+            for (r, gi) in gc.iter_mut().enumerate() {
+                *gi = scale[c] * scale[r] * (*gi + h[c * k + r] + h[r * k + c]);
+            }
         }
     }
 
@@ -381,34 +367,42 @@ mod avx512 {
         }
     }
 
+    /// Tiled over 16 x 16 blocks with the column loop innermost, so the 16 cache lines a gather of
+    /// `h[c, rb..rb + 16]` touches are reused by the block's 16 columns.
+    ///
     /// # Safety
-    /// avx512f must be available; `g`, `h`, `scale` of equal length `n`;
-    /// `(n - 1) * stride < ht.len()`; `ht.len() <= i32::MAX`.
+    /// avx512f must be available; `g.len() == h.len() == k * k <= i32::MAX`, `scale.len() == k`.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn gram_column_update(
-        g: &mut [f32],
-        h: &[f32],
-        ht: &[f32],
-        stride: usize,
-        scale: &[f32],
-        s_c: f32,
-    ) {
-        let n = g.len();
-        let vs = _mm512_set1_ps(s_c);
-        let mut p = 0;
-        while p < n {
-            let m = tail_mask_or_full(n - p);
-            let idx = strided_index(p, stride);
-            // SAFETY: masked lanes only; gathered indices < ht.len().
-            unsafe {
-                let vg = _mm512_maskz_loadu_ps(m, g.as_ptr().add(p));
-                let vh = _mm512_maskz_loadu_ps(m, h.as_ptr().add(p));
-                let vt = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), m, idx, ht.as_ptr());
-                let sc = _mm512_mul_ps(vs, _mm512_maskz_loadu_ps(m, scale.as_ptr().add(p)));
-                let r = _mm512_mul_ps(sc, _mm512_add_ps(_mm512_add_ps(vg, vh), vt));
-                _mm512_mask_storeu_ps(g.as_mut_ptr().add(p), m, r);
+    pub(super) unsafe fn gram_update(g: &mut [f32], h: &[f32], k: usize, scale: &[f32]) {
+        let mut cb = 0;
+        while cb < k {
+            let ce = (cb + 16).min(k);
+            let mut rb = 0;
+            while rb < k {
+                let m = tail_mask_or_full(k - rb);
+                let idx = strided_index(rb, k);
+                // SAFETY: masked lanes only: rows rb + lane < k, columns c < k, so every index
+                // (c * k + row, and row * k + c for the gather) is < k * k.
+                unsafe {
+                    let sr = _mm512_maskz_loadu_ps(m, scale.as_ptr().add(rb));
+                    for c in cb..ce {
+                        let off = c * k + rb;
+                        let vg = _mm512_maskz_loadu_ps(m, g.as_ptr().add(off));
+                        let vh = _mm512_maskz_loadu_ps(m, h.as_ptr().add(off));
+                        let vt = _mm512_mask_i32gather_ps::<4>(
+                            _mm512_setzero_ps(),
+                            m,
+                            idx,
+                            h.as_ptr().add(c),
+                        );
+                        let sc = _mm512_mul_ps(_mm512_set1_ps(*scale.get_unchecked(c)), sr);
+                        let r = _mm512_mul_ps(sc, _mm512_add_ps(_mm512_add_ps(vg, vh), vt));
+                        _mm512_mask_storeu_ps(g.as_mut_ptr().add(off), m, r);
+                    }
+                }
+                rb += 16;
             }
-            p += 16;
+            cb = ce;
         }
     }
 
@@ -502,19 +496,29 @@ mod tests {
             for stride in [1usize, 3, n, n + 5] {
                 let a = random_vec(&mut rng, n);
                 let b = random_vec(&mut rng, (n - 1) * stride + 1);
-                let sc = random_vec(&mut rng, n);
                 let (mut o1, mut o2) = (vec![0.0; n], vec![0.0; n]);
                 simd.combine_strided(&mut o1, 0.3, &a, -1.7, &b, stride);
                 Isa::Scalar.combine_strided(&mut o2, 0.3, &a, -1.7, &b, stride);
                 for (x, y) in o1.iter().zip(&o2) {
                     assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()));
                 }
-                let (mut g1, mut g2) = (a.clone(), a.clone());
-                simd.gram_column_update(&mut g1, &sc, &b, stride, &sc, 0.9);
-                Isa::Scalar.gram_column_update(&mut g2, &sc, &b, stride, &sc, 0.9);
-                for (x, y) in g1.iter().zip(&g2) {
-                    assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()));
-                }
+            }
+        }
+    }
+
+    #[test]
+    fn gram_update_matches_scalar() {
+        let simd = Isa::detect();
+        let mut rng = ChaCha8Rng::seed_from_u64(10);
+        for k in [1usize, 7, 16, 17, 33, 49, 600] {
+            let g = random_vec(&mut rng, k * k);
+            let h = random_vec(&mut rng, k * k);
+            let sc = random_vec(&mut rng, k);
+            let (mut g1, mut g2) = (g.clone(), g);
+            simd.gram_update(&mut g1, &h, k, &sc);
+            Isa::Scalar.gram_update(&mut g2, &h, k, &sc);
+            for (x, y) in g1.iter().zip(&g2) {
+                assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "k={k}");
             }
         }
     }
