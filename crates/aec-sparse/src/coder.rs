@@ -293,8 +293,10 @@ struct Workspace {
     h: Vec<f32>,
     /// Per-atom normalisation factors.
     scale: Vec<f32>,
-    /// Atoms touched by the current batch.
-    touched: Vec<bool>,
+    /// The code transposed (by atom, CSR): entries `(patch, kappa)` of atom `a` are
+    /// `by_atom[atom_start[a]..atom_start[a + 1]]`.
+    atom_start: Vec<usize>,
+    by_atom: Vec<(usize, f32)>,
     code: SparseCode,
     /// Whether `code`/`corr`/`residual` hold a batch not yet learned from.
     fresh: bool,
@@ -472,7 +474,7 @@ impl SparseCoder {
         if ws.scale.len() != k {
             ws.isa = Isa::detect();
             ws.scale.resize(k, 0.0);
-            ws.touched.resize(k, false);
+            ws.atom_start.resize(k + 1, 0);
             grow(&mut ws.h, k * k);
         }
         grow(&mut ws.corr, k * p);
@@ -576,22 +578,49 @@ impl SparseCoder {
         let ws = &mut self.ws;
         let isa = ws.isa;
 
-        // Eq. 7: D += (eta / P) R Coef^T, sparsely (U = (eta/P) R Coef^T has a column per used atom).
-        ws.touched.fill(false);
-        let atoms = self.dictionary.as_mut_slice();
+        // Transpose the code to by-atom order (counting sort), so every column below is
+        // accumulated while it is hot in L1 and written once.
+        let slots = p * self.params.atoms_per_patch();
+        if ws.by_atom.len() < slots {
+            ws.by_atom.resize(slots, (0, 0.0));
+        }
+        ws.atom_start.fill(0);
         for j in 0..p {
-            let (aj, kj) = ws.code.patch(j);
-            let r = &ws.residual[j * n..(j + 1) * n];
-            for (&a, &kap) in aj.iter().zip(kj) {
-                isa.axpy(&mut atoms[a * n..(a + 1) * n], s * kap, r);
-                ws.touched[a] = true;
+            for &a in ws.code.patch(j).0 {
+                ws.atom_start[a + 1] += 1;
             }
         }
-        let atoms_updated = ws.touched.iter().filter(|&&t| t).count();
+        for a in 0..k {
+            ws.atom_start[a + 1] += ws.atom_start[a];
+        }
+        for j in 0..p {
+            let (aj, kj) = ws.code.patch(j);
+            for (&a, &kap) in aj.iter().zip(kj) {
+                // atom_start[a] is the next free slot of atom a; restored below.
+                ws.by_atom[ws.atom_start[a]] = (j, kap);
+                ws.atom_start[a] += 1;
+            }
+        }
+        for a in (1..=k).rev() {
+            ws.atom_start[a] = ws.atom_start[a - 1];
+        }
+        ws.atom_start[0] = 0;
+        let (starts, by_atom) = (&ws.atom_start, &ws.by_atom);
+        let entries = |a: usize| &by_atom[starts[a]..starts[a + 1]];
+
+        // Eq. 7: D += (eta / P) R Coef^T, sparsely (U = (eta/P) R Coef^T has a column per used atom).
+        let atoms = self.dictionary.as_mut_slice();
+        let mut atoms_updated = 0;
+        for (a, atom) in atoms.chunks_exact_mut(n).enumerate() {
+            for &(j, kap) in entries(a) {
+                isa.axpy(atom, s * kap, &ws.residual[j * n..(j + 1) * n]);
+            }
+            atoms_updated += usize::from(!entries(a).is_empty());
+        }
 
         // Renormalise the changed atoms (the others are unchanged and already unit norm).
         for (i, atom) in atoms.chunks_exact_mut(n).enumerate() {
-            if !ws.touched[i] {
+            if entries(i).is_empty() {
                 ws.scale[i] = 1.0;
                 continue;
             }
@@ -628,12 +657,10 @@ impl SparseCoder {
         );
         // V = W Coef^T (P x K): column a accumulates kappa_{a,j} W[:, j].
         let v = &mut ws.v[..p * k];
-        v.fill(0.0);
-        for j in 0..p {
-            let (aj, kj) = ws.code.patch(j);
-            let wj = &ws.rtr[j * p..(j + 1) * p];
-            for (&a, &kap) in aj.iter().zip(kj) {
-                isa.axpy(&mut v[a * p..(a + 1) * p], kap, wj);
+        for (a, va) in v.chunks_exact_mut(p).enumerate() {
+            va.fill(0.0);
+            for &(j, kap) in entries(a) {
+                isa.axpy(va, kap, &ws.rtr[j * p..(j + 1) * p]);
             }
         }
         // E[:, j] = s C[:, j] + s^2 / 2 V[j, :]^T (a strided read of V's row j).
@@ -644,12 +671,10 @@ impl SparseCoder {
         }
         // H = E Coef^T (K x K): column a accumulates kappa_{a,j} E[:, j].
         let h = &mut ws.h[..k * k];
-        h.fill(0.0);
-        for j in 0..p {
-            let (aj, kj) = ws.code.patch(j);
-            let ej = &e[j * k..(j + 1) * k];
-            for (&a, &kap) in aj.iter().zip(kj) {
-                isa.axpy(&mut h[a * k..(a + 1) * k], kap, ej);
+        for (a, ha) in h.chunks_exact_mut(k).enumerate() {
+            ha.fill(0.0);
+            for &(j, kap) in entries(a) {
+                isa.axpy(ha, kap, &e[j * k..(j + 1) * k]);
             }
         }
         // G' = S (G + H + H^T) S (H^T read by gathers, tiled).
