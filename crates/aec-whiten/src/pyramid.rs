@@ -99,8 +99,9 @@ pub(crate) fn reduce_strided(
     for (i, out_row) in output.chunks_exact_mut(out_width).enumerate() {
         let c = 2 * i as isize;
         let r = [-2, -1, 0, 1, 2].map(|d| row(mirror(c + d, height)));
-        for (x, l) in line.iter_mut().enumerate() {
-            *l = W0 * (r[0][x] + r[4][x]) + W1 * (r[1][x] + r[3][x]) + W2 * r[2][x];
+        let taps = r[0].iter().zip(r[1]).zip(r[2]).zip(r[3]).zip(r[4]);
+        for (l, ((((&a, &b), &c), &d), &e)) in line.iter_mut().zip(taps) {
+            *l = W0 * (a + e) + W1 * (b + d) + W2 * c;
         }
         let tap = |c: usize| {
             let c = c as isize;

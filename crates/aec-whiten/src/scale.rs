@@ -256,18 +256,9 @@ pub fn normalise_patch(patch: &mut [f32]) {
         return;
     }
     let n = patch.len() as f64;
-    let (sum, energy) = patch.iter().fold((0.0f64, 0.0f64), |(s, e), &v| {
-        let v = f64::from(v);
-        (s + v, e + v * v)
-    });
+    let (sum, energy) = lane_sums(patch, 0.0);
     let mean = sum / n;
-    let centred: f64 = patch
-        .iter()
-        .map(|&v| {
-            let d = f64::from(v) - mean;
-            d * d
-        })
-        .sum();
+    let (_, centred) = lane_sums(patch, mean);
     let eps = f64::from(f32::EPSILON);
     if centred <= eps * eps * energy || centred == 0.0 {
         patch.fill(0.0);
@@ -277,6 +268,29 @@ pub fn normalise_patch(patch: &mut [f32]) {
     for v in patch.iter_mut() {
         *v = ((f64::from(*v) - mean) * scale) as f32;
     }
+}
+
+/// `(sum (x - shift), sum (x - shift)^2)` in `f64`, with eight independent accumulators so the
+/// compiler can vectorise the reduction.
+fn lane_sums(values: &[f32], shift: f64) -> (f64, f64) {
+    const LANES: usize = 8;
+    let mut sum = [0.0f64; LANES];
+    let mut squares = [0.0f64; LANES];
+    let chunks = values.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for ((s, q), &v) in sum.iter_mut().zip(squares.iter_mut()).zip(chunk) {
+            let d = f64::from(v) - shift;
+            *s += d;
+            *q += d * d;
+        }
+    }
+    for (&v, (s, q)) in rest.iter().zip(sum.iter_mut().zip(squares.iter_mut())) {
+        let d = f64::from(v) - shift;
+        *s += d;
+        *q += d * d;
+    }
+    (sum.iter().sum(), squares.iter().sum())
 }
 
 /// The normalised patches of one eye at one time step for one scale: `count` patches of `len`

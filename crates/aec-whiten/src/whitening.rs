@@ -210,10 +210,19 @@ impl CosineTransform {
 /// The whitening filter planned for one image size: owns the FFT plans, the sampled frequency
 /// response and all scratch, so [`WhiteningFilter::apply`] allocates nothing.
 ///
-/// The boundary rule is the half-sample mirror (see the [module docs](self)). Whitening a region
-/// of interest that extends [`RECOMMENDED_MARGIN`] pixels beyond a window on every side gives, in
-/// that window, the same values as whitening the whole frame, to the tolerance stated at
-/// [`RECOMMENDED_MARGIN`].
+/// # Boundary rule
+///
+/// The image is extended by the half-sample mirror (MATLAB `padarray(..., 'symmetric')`:
+/// `x[-1] = x[0]`, `x[-2] = x[1]`, `x[W] = x[W-1]`) into a `2W x 2H` periodic image, which is
+/// filtered exactly. The even extension is diagonalised by the DCT-II, whose basis function `k`
+/// has the frequency `k / (2N)` cycles/pixel, so
+/// `output = DCT-III(R(f_k) DCT-II(input)) / (W H)` with
+/// `f_k = sqrt((kx / 2W)^2 + (ky / 2H)^2)`. Natural images continue smoothly across a mirror,
+/// whereas a plain periodic FFT glues the left border to the right one and whitens the step.
+///
+/// Whitening a region of interest that extends [`RECOMMENDED_MARGIN`] pixels beyond a window on
+/// every side gives, in that window, the values of whitening the whole frame, to the tolerance
+/// stated at [`RECOMMENDED_MARGIN`].
 pub struct WhiteningFilter {
     params: WhiteningParams,
     width: usize,
@@ -246,11 +255,14 @@ impl std::fmt::Debug for WhiteningFilter {
 /// Margin (pixels on every side) that a region of interest needs around a window so that
 /// whitening the ROI gives the window the values of whitening the whole frame.
 ///
-/// Measured in `tests/roi.rs` with the paper's filter on 1/f ("natural") noise, a 320 x 240
-/// frame and the coarse 128 x 128 window: with 16 px (ROI 160 x 160) the whitened window differs
-/// from the full-frame one by about 1.5 % RMS of its signal, concentrated in the outermost few
-/// pixels; after the per-patch normalisation the 8 x 8 patches differ by at most a few
-/// percent of their unit norm. See `docs/preprocessing.md` for the table over margins.
+/// Measured in `tests/whitening.rs` with the paper's filter on ten dead-leaves frames
+/// (320 x 240, with an illumination gradient) and the centred coarse window: with 16 px
+/// (ROI 160 x 160) the whitened 128 x 128 window differs from the full-frame one by at most
+/// 0.7 % RMS of its signal (the difference sits in the outermost pixels). The normalised
+/// (unit-norm) patches differ on average by 0.0065 (coarse) and 0.003 (fine) in L2 distance,
+/// at worst by 0.021 (coarse) and 0.045 (fine: a low-contrast patch, where normalisation
+/// magnifies a small absolute difference). 32 px halves these numbers; see
+/// `docs/preprocessing.md` for the table over margins.
 pub const RECOMMENDED_MARGIN: usize = 16;
 
 impl WhiteningFilter {
