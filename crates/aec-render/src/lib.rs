@@ -10,6 +10,11 @@
 //! - [`Texture`]: grayscale `f32` image (values in `[0, 1]`) with a mip-map pyramid and
 //!   trilinear sampling by pixel footprint; see [`texture`] for texture coordinates and
 //!   [`Address`] for what lies outside `[0, 1]`.
+//! - Texture sources: seeded dead-leaves generators ([`DeadLeavesParams`], the embedded
+//!   default: a "man-made" variant of mostly axis-aligned rectangles and a "natural" one of
+//!   disks, both with a roughly `1/f` amplitude spectrum), and PNG/JPEG files
+//!   ([`ImageLoader`]: gray, centre crop, rescale; folders as a seeded train/test
+//!   [`TextureSplit`]). [`write_png`] writes images for figures.
 //! - [`Camera`]: pinhole, width x height, horizontal field of view, [`Pose`].
 //! - [`Surface`]: the ray-hit trait (one required method); [`TexturedRect`] (any orientation,
 //!   for slant and tilt; with tiling for a background wall) and [`TexturedSphere`].
@@ -56,15 +61,17 @@
 //!
 //! # Example
 //!
-//! A checkerboard on a 1.5 m plane 1 m in front of an iCub-like camera, rendered in full and in
-//! the central 160 x 160 region of interest:
+//! A man-made dead-leaves texture on the paper's 1.5 m stimulus plane 1 m in front of an
+//! iCub-like camera, rendered in full and in the central 160 x 160 region of interest the agent
+//! uses:
 //!
 //! ```
 //! use std::sync::Arc;
-//! use aec_render::{Camera, Pose, Roi, Scene, Texture, TexturedRect};
+//! use aec_render::{Camera, DeadLeavesParams, Pose, Roi, Scene, TexturedRect};
 //! use glam::{DQuat, DVec3};
 //!
-//! let texture = Arc::new(Texture::checkerboard(600, 600, 20)?);
+//! let texture = Arc::new(DeadLeavesParams::man_made().size(300).seed(7).generate()?);
+//! // Facing the camera, upright: the plane's frame is the camera's (identity) frame.
 //! let plane = TexturedRect::from_pose(
 //!     Pose::new(DVec3::new(0.0, 0.0, 1.0), DQuat::IDENTITY),
 //!     1.5,
@@ -77,14 +84,29 @@
 //! let camera = Camera::new(320, 240, 90f64.to_radians(), Pose::default())?;
 //! let mut frame = vec![0.0f32; 320 * 240];
 //! scene.render(&camera, &mut frame)?;
+//! assert!(frame.iter().all(|v| (0.0..=1.0).contains(v)));
 //!
 //! let roi = Roi::centred(&camera, 160, 160);
 //! assert_eq!((roi.x0, roi.y0), (80, 40));
 //! let mut window = vec![0.0f32; roi.len()];
 //! scene.render_roi(&camera, roi, &mut window)?;
-//! assert_eq!(window[0], frame[40 * 320 + 80]);
+//! // The ROI is exactly the crop of the full frame.
+//! for row in 0..160 {
+//!     assert_eq!(&window[row * 160..][..160], &frame[(40 + row) * 320 + 80..][..160]);
+//! }
+//! // The plane's centre projects to the principal point, between the four central pixels.
+//! let centre = camera.project(DVec3::new(0.0, 0.0, 1.0)).unwrap();
+//! assert_eq!(centre, camera.principal_point());
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+//!
+//! # Current state
+//!
+//! Everything above is implemented and tested (fast path against the ray-cast reference, ROI
+//! against the full frame, checkerboard anti-aliasing, spectra, file errors). Silhouette edges
+//! are not anti-aliased and the filtering is isotropic (see `docs/rendering.md`). Rendering both
+//! eyes' 160 x 160 ROI takes about 1.8 ms of CPU time on the (loaded) development machine,
+//! above the 0.5 ms target (`docs/PERFORMANCE.md`).
 #![warn(missing_docs)]
 
 pub mod camera;
