@@ -286,3 +286,60 @@ fn same_scene_same_pixels() {
     b.render(&cam, &mut y).unwrap();
     assert_eq!(x, y);
 }
+
+mod prop {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn pose() -> impl Strategy<Value = Pose> {
+        (
+            -0.3f64..0.3,
+            -0.3f64..0.3,
+            -0.3f64..0.3,
+            -0.5f64..0.5,
+            -0.5f64..0.5,
+            -0.3f64..0.3,
+        )
+            .prop_map(|(x, y, z, yaw, pitch, roll)| {
+                Pose::new(
+                    DVec3::new(x, y, z),
+                    DQuat::from_rotation_y(yaw)
+                        * DQuat::from_rotation_x(pitch)
+                        * DQuat::from_rotation_z(roll),
+                )
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+
+        /// Any rectangle pose seen from any camera pose: the homography path equals the
+        /// ray-cast reference, and a world point projects back to the pixel whose ray hits it.
+        #[test]
+        fn fast_path_matches_reference_for_random_poses(
+            eye in pose(),
+            plane in pose(),
+            distance in 0.3f64..3.0,
+            size in 0.2f64..2.0,
+        ) {
+            let tex = Arc::new(DeadLeavesParams::man_made().size(64).seed(1).generate().unwrap());
+            let centre = plane.position + DVec3::new(0.0, 0.0, distance);
+            let rect = TexturedRect::from_pose(Pose::new(centre, plane.rotation), size, size, tex).unwrap();
+            let mut scene = Scene::new();
+            scene.push(rect);
+            let cam = Camera::new(48, 36, 1.4, eye).unwrap();
+            let roi = Roi::full(&cam);
+            let mut a = vec![0.0f32; roi.len()];
+            let mut b = vec![0.0f32; roi.len()];
+            scene.render_roi(&cam, roi, &mut a).unwrap();
+            scene.render_roi_raycast(&cam, roi, &mut b).unwrap();
+            let differing = a.iter().zip(&b).filter(|(x, y)| (*x - *y).abs() > 1e-4).count();
+            prop_assert!(differing <= 1, "{differing} pixels differ");
+            let ray = cam.pixel_ray(17, 11);
+            if let Some(h) = scene.cast_ray(&ray) {
+                let p = cam.project(ray.at(h.t)).unwrap();
+                prop_assert!((p - glam::DVec2::new(17.5, 11.5)).length() < 1e-6);
+            }
+        }
+    }
+}
