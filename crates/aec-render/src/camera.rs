@@ -87,14 +87,18 @@ impl Pose {
 /// The focal length in pixels is `f = (W / 2) / tan(hfov / 2)`; the vertical field of view
 /// follows from the height: `vfov = 2 atan((H / 2) / f)`. The iCub cameras of the paper
 /// (section 2.2) are `Camera::new(320, 240, 90f64.to_radians(), pose)`, so `f = 160` px.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+///
+/// Not deserialisable on purpose (that would bypass the checks): configs hold the intrinsics
+/// and call [`Camera::new`].
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
     width: usize,
     height: usize,
     horizontal_fov: f64,
     focal_px: f64,
-    /// Where the camera is and where it looks (freely settable: intrinsics are checked, the pose
-    /// is any rigid motion).
+    /// Where the camera is and where it looks. Assigning it directly is allowed for speed (the
+    /// rig moves the eyes every iteration); the rotation must then be a unit quaternion, as
+    /// glam's constructors and products of them give. [`Camera::set_pose`] checks it.
     pub pose: Pose,
 }
 

@@ -88,7 +88,7 @@ impl SplitSizes {
 /// clamped to `[0, 1]` after the filter's overshoot). Images whose shorter side is below
 /// `min_side` are rejected rather than blown up (default `size / 2`: at most 2x upscaling;
 /// the 512 px Kodak and 576 px McGill images pass for 600 px textures).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ImageLoader {
     size: u32,
     min_side: u32,
