@@ -530,11 +530,12 @@ mod tests {
             for first in [0, n / 3, n - 1] {
                 let mut c = vec![0.25f32; n];
                 c[first] = -1.0;
-                for j in first + 1..n {
-                    if j % 7 == 0 {
-                        c[j] = 1.0;
-                    }
-                }
+                // Equal magnitudes later on (every 7th index) must not win.
+                c.iter_mut()
+                    .enumerate()
+                    .skip(first + 1)
+                    .filter(|(j, _)| j % 7 == 0)
+                    .for_each(|(_, v)| *v = 1.0);
                 assert_eq!(simd.argmax_abs(&c), first);
                 assert_eq!(Isa::Scalar.argmax_abs(&c), first);
             }

@@ -143,11 +143,10 @@ proptest! {
         for l in 1..=max_l {
             let mut coder = SparseCoder::new(dict.clone(), &SparseCoderParams::new().atoms_per_patch(l)).unwrap();
             coder.encode(&x, p).unwrap();
-            for j in 0..p {
-                let r = &coder.residual()[j * n..(j + 1) * n];
+            for (j, (r, last)) in coder.residual().chunks_exact(n).zip(prev.iter_mut()).enumerate() {
                 let e: f32 = r.iter().map(|v| v * v).sum();
-                prop_assert!(e <= prev[j] * (1.0 + 1e-5) + 1e-7, "patch {} L {}: {} > {}", j, l, e, prev[j]);
-                prev[j] = e;
+                prop_assert!(e <= *last * (1.0 + 1e-5) + 1e-7, "patch {} L {}: {} > {}", j, l, e, *last);
+                *last = e;
             }
         }
     }
