@@ -270,27 +270,26 @@ pub fn normalise_patch(patch: &mut [f32]) {
     }
 }
 
-/// `(sum (x - shift), sum (x - shift)^2)` in `f64`, with eight independent accumulators so the
-/// compiler can vectorise the reduction.
+/// `(sum (x - shift), sum (x - shift)^2)` in `f64`, with four independent accumulators so the
+/// reduction vectorises.
+#[inline]
 fn lane_sums(values: &[f32], shift: f64) -> (f64, f64) {
-    const LANES: usize = 8;
-    let mut sum = [0.0f64; LANES];
-    let mut squares = [0.0f64; LANES];
-    let chunks = values.chunks_exact(LANES);
+    let (mut s0, mut s1, mut s2, mut s3) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let (mut q0, mut q1, mut q2, mut q3) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let chunks = values.chunks_exact(4);
     let rest = chunks.remainder();
-    for chunk in chunks {
-        for ((s, q), &v) in sum.iter_mut().zip(squares.iter_mut()).zip(chunk) {
-            let d = f64::from(v) - shift;
-            *s += d;
-            *q += d * d;
-        }
+    for c in chunks {
+        let (d0, d1) = (f64::from(c[0]) - shift, f64::from(c[1]) - shift);
+        let (d2, d3) = (f64::from(c[2]) - shift, f64::from(c[3]) - shift);
+        (s0, s1, s2, s3) = (s0 + d0, s1 + d1, s2 + d2, s3 + d3);
+        (q0, q1, q2, q3) = (q0 + d0 * d0, q1 + d1 * d1, q2 + d2 * d2, q3 + d3 * d3);
     }
-    for (&v, (s, q)) in rest.iter().zip(sum.iter_mut().zip(squares.iter_mut())) {
+    for &v in rest {
         let d = f64::from(v) - shift;
-        *s += d;
-        *q += d * d;
+        s0 += d;
+        q0 += d * d;
     }
-    (sum.iter().sum(), squares.iter().sum())
+    ((s0 + s1) + (s2 + s3), (q0 + q1) + (q2 + q3))
 }
 
 /// The normalised patches of one eye at one time step for one scale: `count` patches of `len`

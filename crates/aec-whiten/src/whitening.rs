@@ -138,13 +138,32 @@ impl CosineTransform {
     /// Makhoul's reordering `v[i] = x[2i]`, `v[N-1-i] = x[2i+1]`.
     fn pack_rows(&self, a: &[f32], b: Option<&[f32]>, z: &mut [Complex<f32>]) {
         let n = self.len;
-        let b_at = |i: usize| b.map_or(0.0, |b| b[i]);
-        for i in 0..n / 2 {
-            z[i] = Complex::new(a[2 * i], b_at(2 * i));
-            z[n - 1 - i] = Complex::new(a[2 * i + 1], b_at(2 * i + 1));
-        }
-        if n % 2 == 1 {
-            z[n / 2] = Complex::new(a[n - 1], b_at(n - 1));
+        let (front, back) = z[..n].split_at_mut(n.div_ceil(2));
+        // front[i] = x[2i]; back (reversed) [i] = x[2i + 1].
+        match b {
+            Some(b) => {
+                let pairs = a.chunks_exact(2).zip(b.chunks_exact(2));
+                for (zf, (pa, pb)) in front.iter_mut().zip(pairs.clone()) {
+                    *zf = Complex::new(pa[0], pb[0]);
+                }
+                for (zb, (pa, pb)) in back.iter_mut().rev().zip(pairs) {
+                    *zb = Complex::new(pa[1], pb[1]);
+                }
+                if n % 2 == 1 {
+                    front[n / 2] = Complex::new(a[n - 1], b[n - 1]);
+                }
+            }
+            None => {
+                for (zf, pa) in front.iter_mut().zip(a.chunks_exact(2)) {
+                    *zf = Complex::new(pa[0], 0.0);
+                }
+                for (zb, pa) in back.iter_mut().rev().zip(a.chunks_exact(2)) {
+                    *zb = Complex::new(pa[1], 0.0);
+                }
+                if n % 2 == 1 {
+                    front[n / 2] = Complex::new(a[n - 1], 0.0);
+                }
+            }
         }
     }
 
@@ -348,31 +367,20 @@ impl WhiteningFilter {
             scratch,
             ..
         } = self;
-        // Pass 1: DCT-II along x of every image row, written transposed (W x H).
+        // Pass 1: DCT-II along x of every image row, then transposed (W x H).
         let packed_rows = &mut packed[..h.div_ceil(2) * w];
         for (src, z) in input.chunks(2 * w).zip(packed_rows.chunks_exact_mut(w)) {
             rows.pack_rows(&src[..w], (src.len() > w).then(|| &src[w..]), z);
         }
         rows.forward.process_with_scratch(packed_rows, scratch);
-        for (p, z) in packed_rows.chunks_exact(w).enumerate() {
-            let (xa, xb) = pair[..2 * w].split_at_mut(w);
+        for (z, dst) in packed_rows.chunks_exact(w).zip(work.chunks_mut(2 * w)) {
+            let (xa, xb) = dst.split_at_mut(w);
+            let xb = if xb.is_empty() { &mut pair[..w] } else { xb };
             rows.unpack_forward(z, xa, xb);
-            let y = 2 * p;
-            if y + 1 < h {
-                for (column, (&a, &b)) in
-                    transposed.chunks_exact_mut(h).zip(xa.iter().zip(xb.iter()))
-                {
-                    column[y] = a;
-                    column[y + 1] = b;
-                }
-            } else {
-                for (column, &a) in transposed.chunks_exact_mut(h).zip(xa.iter()) {
-                    column[y] = a;
-                }
-            }
         }
-        // Pass 2: DCT-II along y, multiply by R(f), DCT-III along y; written back in image
-        // layout (H x W).
+        transpose(work, h, w, transposed);
+        // Pass 2: DCT-II along y, multiply by R(f), DCT-III along y; transposed back to the
+        // image layout (H x W).
         let packed_cols = &mut packed[..w.div_ceil(2) * h];
         for (src, z) in transposed
             .chunks(2 * h)
@@ -390,21 +398,15 @@ impl WhiteningFilter {
             cols.pack_inverse(xa, xb, z);
         }
         cols.inverse.process_with_scratch(packed_cols, scratch);
-        for (p, z) in packed_cols.chunks_exact(h).enumerate() {
-            let (ya, yb) = pair[..2 * h].split_at_mut(h);
+        for (z, dst) in packed_cols
+            .chunks_exact(h)
+            .zip(transposed.chunks_mut(2 * h))
+        {
+            let (ya, yb) = dst.split_at_mut(h);
+            let yb = if yb.is_empty() { &mut pair[..h] } else { yb };
             cols.unpack_inverse(z, ya, yb);
-            let x = 2 * p;
-            if x + 1 < w {
-                for (row, (&a, &b)) in work.chunks_exact_mut(w).zip(ya.iter().zip(yb.iter())) {
-                    row[x] = a;
-                    row[x + 1] = b;
-                }
-            } else {
-                for (row, &a) in work.chunks_exact_mut(w).zip(ya.iter()) {
-                    row[x] = a;
-                }
-            }
         }
+        transpose(transposed, w, h, work);
         // Pass 3: DCT-III along x of every row (an odd last row is paired with zeros).
         let packed_rows = &mut packed[..h.div_ceil(2) * w];
         pair[..w].fill(0.0);
@@ -424,6 +426,24 @@ impl WhiteningFilter {
             }
         }
         Ok(())
+    }
+}
+
+/// Transposes the row-major `rows x cols` matrix `src` into the `cols x rows` matrix `dst`, in
+/// tiles that stay in the L1 cache.
+fn transpose(src: &[f32], rows: usize, cols: usize, dst: &mut [f32]) {
+    const TILE: usize = 16;
+    for r0 in (0..rows).step_by(TILE) {
+        let r1 = (r0 + TILE).min(rows);
+        for c0 in (0..cols).step_by(TILE) {
+            let c1 = (c0 + TILE).min(cols);
+            for r in r0..r1 {
+                let row = &src[r * cols + c0..r * cols + c1];
+                for (c, &v) in (c0..c1).zip(row) {
+                    dst[c * rows + r] = v;
+                }
+            }
+        }
     }
 }
 
