@@ -16,7 +16,8 @@
 //! analytic Jacobian), started from several seeds: the peak of a zero-padded DFT of the sub-field
 //! gives an orientation and a wavelength, a grid of orientations and wavelengths around it gives
 //! the other seeds, and for every seed the amplitude and phase are solved exactly (the model is
-//! linear in `a cos psi` and `a sin psi`). The best seeds are refined; the lowest residual wins.
+//! linear in `a cos psi` and `a sin psi`). The best seeds get a short refinement each; the best
+//! of those is refined to convergence.
 
 use std::f64::consts::PI;
 
@@ -29,6 +30,8 @@ pub const SUB_FIELD_SIDE: usize = 8;
 /// Number of pixels of a sub-field.
 pub const SUB_FIELD_LEN: usize = SUB_FIELD_SIDE * SUB_FIELD_SIDE;
 const N_PARAMS: usize = 8;
+/// Levenberg-Marquardt iterations each start gets before the best one is refined further.
+const SCOUT_ITERATIONS: usize = 20;
 
 /// Parameters of a 2-D Gabor function (eqs. 3-6) plus an amplitude, in the sub-field's 1-based
 /// pixel coordinates (see the module docs).
@@ -129,7 +132,8 @@ pub struct GaborFitParams {
     /// Seeds refined by Levenberg-Marquardt (the best of the seed grid by their exact
     /// amplitude/phase residual). Default 4.
     pub starts: usize,
-    /// Levenberg-Marquardt iterations per start. Default 100.
+    /// Levenberg-Marquardt iterations of the fit: each start runs for up to 20 of them, then
+    /// the best start continues for the rest. Default 100.
     pub max_iterations: usize,
     /// Stop when an accepted step lowers the cost by less than this fraction. Default 1e-10.
     pub tolerance: f64,
@@ -365,18 +369,20 @@ fn cholesky_solve(m: &[f64; 64], rhs: &Vector) -> Option<Vector> {
 }
 
 /// Bounded Levenberg-Marquardt from `v` (projected onto the bounds after every step, with
-/// Marquardt's diagonal scaling). Returns the final vector and its cost.
+/// Marquardt's diagonal scaling), for at most `iterations` iterations. Returns the final
+/// vector and its cost.
 fn levenberg_marquardt(
     mut v: Vector,
     s: &[f64; SUB_FIELD_LEN],
     bounds: &Bounds,
     opts: &GaborFitParams,
+    iterations: usize,
 ) -> (Vector, f64) {
     bounds.clamp(&mut v);
     let mut c = cost(&v, s);
     let mut mu = 1e-3;
     let floor = 1e-12 * s.iter().map(|x| x * x).sum::<f64>().max(f64::MIN_POSITIVE);
-    for _ in 0..opts.max_iterations {
+    for _ in 0..iterations {
         if c <= floor {
             break;
         }
@@ -471,30 +477,41 @@ fn seed(
 }
 
 /// Orientation and wavelength of the largest peak of the sub-field's spectrum (zero-padded to
-/// 32 x 32, half plane, DC excluded, wavelengths inside `lambda_range`).
+/// 32 x 32, half plane, DC excluded, wavelengths inside `lambda_range`). Separable DFT with a
+/// table of the 32 roots of unity.
 fn spectral_peak(s: &[f64; SUB_FIELD_LEN], lambda_range: (f64, f64)) -> (f64, f64) {
-    const PAD: i32 = 32;
+    const PAD: usize = 32;
+    const HALF: usize = PAD / 2;
+    let roots: [(f64, f64); PAD] =
+        std::array::from_fn(|k| (-2.0 * PI * k as f64 / PAD as f64).sin_cos());
+    // rows[r][u] = sum_c s[r, c] exp(-2 pi i u c / 32), u = 0..=16.
+    let mut rows = [[(0.0, 0.0); HALF + 1]; SUB_FIELD_SIDE];
+    for (r, row) in rows.iter_mut().enumerate() {
+        for (u, acc) in row.iter_mut().enumerate() {
+            for c in 0..SUB_FIELD_SIDE {
+                let (sn, cs) = roots[(u * c) % PAD];
+                let t = s[r * SUB_FIELD_SIDE + c];
+                acc.0 += t * cs;
+                acc.1 += t * sn;
+            }
+        }
+    }
     let mut best = (0.0, 8.0, f64::NEG_INFINITY);
-    for v in -(PAD / 2) + 1..=PAD / 2 {
-        for u in 0..=PAD / 2 {
+    for v in -(HALF as i64) + 1..=HALF as i64 {
+        for u in 0..=HALF {
             if u == 0 && v <= 0 {
                 continue;
             }
-            let f = ((u * u + v * v) as f64).sqrt() / PAD as f64;
-            let lambda = 1.0 / f;
+            let lambda = PAD as f64 / ((u * u) as f64 + (v * v) as f64).sqrt();
             if lambda < lambda_range.0 || lambda > lambda_range.1 {
                 continue;
             }
-            let (wx, wy) = (
-                2.0 * PI * u as f64 / PAD as f64,
-                2.0 * PI * v as f64 / PAD as f64,
-            );
             let (mut re, mut im) = (0.0, 0.0);
-            for (i, &t) in s.iter().enumerate() {
-                let ph = wx * (i % SUB_FIELD_SIDE) as f64 + wy * (i / SUB_FIELD_SIDE) as f64;
-                let (sn, cs) = ph.sin_cos();
-                re += t * cs;
-                im -= t * sn;
+            for (r, row) in rows.iter().enumerate() {
+                let (sn, cs) = roots[(v * r as i64).rem_euclid(PAD as i64) as usize];
+                let (a, b) = row[u];
+                re += a * cs - b * sn;
+                im += a * sn + b * cs;
             }
             let power = re * re + im * im;
             if power > best.2 {
@@ -570,19 +587,144 @@ fn fit_gabor_f64(s: &[f64; SUB_FIELD_LEN], opts: &GaborFitParams) -> GaborFit {
     }
     // Stable sort: ties keep the seed order, so the result is deterministic.
     seeds.sort_by(|a, b| a.1.total_cmp(&b.1));
+    // Every start gets a short run; only the best one is refined to convergence.
+    let scout = opts.max_iterations.min(SCOUT_ITERATIONS);
     let mut best: Option<(Vector, f64)> = None;
     for (v, _) in seeds.iter().take(opts.starts) {
-        let (v, c) = levenberg_marquardt(*v, s, &bounds, opts);
+        let (v, c) = levenberg_marquardt(*v, s, &bounds, opts, scout);
         if best.is_none_or(|b| c < b.1) {
             best = Some((v, c));
         }
     }
     // `starts >= 1` is checked and there are always seeds, so `best` is set; fall back to the
     // zero-amplitude residual (the sub-field's energy) rather than panic.
-    let (v, c) = best.unwrap_or((seeds[0].0, energy));
+    let (mut v, mut c) = best.unwrap_or((seeds[0].0, energy));
+    if opts.max_iterations > scout {
+        (v, c) = levenberg_marquardt(v, s, &bounds, opts, opts.max_iterations - scout);
+    }
     GaborFit {
         params: to_params(&v).canonical(),
         residual: c,
         energy,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sub_field(seed: u64) -> [f64; SUB_FIELD_LEN] {
+        // Small deterministic pseudo-random field (xorshift), no RNG crate needed.
+        let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        std::array::from_fn(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        })
+    }
+
+    #[test]
+    fn separable_spectral_peak_matches_a_direct_dft() {
+        for seed in 1..20 {
+            let s = sub_field(seed);
+            let mut best = (0.0, 0.0, f64::NEG_INFINITY);
+            for v in -15i32..=16 {
+                for u in 0i32..=16 {
+                    let lambda = 32.0 / f64::from(u * u + v * v).sqrt();
+                    if (u == 0 && v <= 0) || !(2.0..=32.0).contains(&lambda) {
+                        continue;
+                    }
+                    let (mut re, mut im) = (0.0, 0.0);
+                    for (i, t) in s.iter().enumerate() {
+                        let ph =
+                            -2.0 * PI * f64::from(u * (i % 8) as i32 + v * (i / 8) as i32) / 32.0;
+                        re += t * ph.cos();
+                        im += t * ph.sin();
+                    }
+                    if re * re + im * im > best.2 {
+                        best = (f64::from(v).atan2(f64::from(u)), lambda, re * re + im * im);
+                    }
+                }
+            }
+            let (theta, lambda) = spectral_peak(&s, (2.0, 32.0));
+            assert!(
+                (theta - best.0).abs() < 1e-12 && (lambda - best.1).abs() < 1e-12,
+                "seed {seed}"
+            );
+        }
+    }
+
+    #[test]
+    fn analytic_jacobian_matches_finite_differences() {
+        let s = sub_field(3);
+        let v: Vector = [
+            0.4,
+            5.0f64.ln(),
+            0.7,
+            -1.1,
+            2.2f64.ln(),
+            0.8f64.ln(),
+            4.3,
+            5.1,
+        ];
+        let (jtj, jtr) = normal_equations(&v, &s);
+        // Gradient of the cost 0.5 ||r||^2 is J^T r.
+        for a in 0..N_PARAMS {
+            let h = 1e-6;
+            let (mut p, mut m) = (v, v);
+            p[a] += h;
+            m[a] -= h;
+            let fd = (0.5 * cost(&p, &s) - 0.5 * cost(&m, &s)) / (2.0 * h);
+            assert!(
+                (fd - jtr[a]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "param {a}: {fd} vs {}",
+                jtr[a]
+            );
+        }
+        // J^T J is symmetric positive semi-definite.
+        for a in 0..N_PARAMS {
+            assert!(jtj[a * N_PARAMS + a] >= 0.0);
+            for b in 0..N_PARAMS {
+                assert_eq!(jtj[a * N_PARAMS + b], jtj[b * N_PARAMS + a]);
+            }
+        }
+    }
+
+    #[test]
+    fn cholesky_solves_and_rejects_indefinite_matrices() {
+        let mut m = [0.0; 64];
+        for a in 0..8 {
+            for b in 0..8 {
+                m[a * 8 + b] = if a == b {
+                    4.0
+                } else {
+                    1.0 / (1.0 + (a + b) as f64)
+                };
+            }
+        }
+        let x: Vector = std::array::from_fn(|i| i as f64 - 3.0);
+        let rhs: Vector = std::array::from_fn(|a| (0..8).map(|b| m[a * 8 + b] * x[b]).sum());
+        let got = cholesky_solve(&m, &rhs).unwrap();
+        for (g, w) in got.iter().zip(&x) {
+            assert!((g - w).abs() < 1e-12);
+        }
+        m[0] = -1.0;
+        assert!(cholesky_solve(&m, &rhs).is_none());
+    }
+
+    #[test]
+    fn wrap_angle_range() {
+        for k in -20..=20 {
+            let a = k as f64 * 0.7;
+            let w = wrap_angle(a);
+            assert!(w > -PI && w <= PI);
+            assert!(
+                ((a - w) / (2.0 * PI)).fract().abs() < 1e-9
+                    || ((a - w) / (2.0 * PI)).fract().abs() > 1.0 - 1e-9
+            );
+        }
+        assert_eq!(wrap_angle(-PI), PI);
+        assert_eq!(wrap_angle(PI), PI);
     }
 }
