@@ -457,7 +457,8 @@ impl EyeRig {
         if !point.is_finite() {
             return Err(cannot("not finite"));
         }
-        let tilt = (-point.y).atan2(point.z);
+        // `+ 0.0` turns the -0 of a point exactly straight ahead into +0.
+        let tilt = (-point.y).atan2(point.z) + 0.0;
         // Depth of the point in the tilted frame (its y' is 0 by construction).
         let depth = (point.y * point.y + point.z * point.z).sqrt();
         if depth <= 0.0 {

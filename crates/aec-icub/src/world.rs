@@ -19,7 +19,7 @@ use crate::stimulus::{
 };
 
 /// The background: a large square plane facing the head at `distance` m straight ahead,
-/// tiled with its own texture (mirrored repeat, no seams).
+/// tiled with its own texture (mirrored repeat, no steps at the seams).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BackgroundParams {
@@ -29,9 +29,11 @@ pub struct BackgroundParams {
     /// Side of the square plane (m). Default 140 m: it covers the whole 320 x 240 view of both
     /// eyes at every joint-range extreme (checked).
     pub width: f64,
-    /// Side of one texture tile on the plane (m). Default 20 m: 600 texels per tile give about
-    /// 3 texels per camera pixel at 15 m, a texture scale like the stimulus's.
-    pub tile_size: f64,
+    /// Texture copies across each side (mirrored repeat, so tiles meet without a step).
+    /// Default 3: one tile is centred straight ahead and the seams, 57 deg off the midline,
+    /// stay outside the agent's region of interest except near joint extremes; 600 texels per
+    /// 46.7 m tile give about 1.2 texels per camera pixel at 15 m.
+    pub repeats: f64,
 }
 
 impl Default for BackgroundParams {
@@ -39,7 +41,7 @@ impl Default for BackgroundParams {
         Self {
             distance: 15.0,
             width: 140.0,
-            tile_size: 20.0,
+            repeats: 3.0,
         }
     }
 }
@@ -105,7 +107,7 @@ impl WorldParams {
         for (name, value) in [
             ("background.distance", b.distance),
             ("background.width", b.width),
-            ("background.tile_size", b.tile_size),
+            ("background.repeats", b.repeats),
         ] {
             if !value.is_finite() {
                 return Err(IcubParamsError::NotFinite { name, value });
@@ -276,7 +278,7 @@ impl World {
                 background.width,
                 background_texture,
             )?
-            .with_tile_size(background.tile_size)?,
+            .with_repeats(background.repeats, background.repeats)?,
         );
         Ok(Self {
             rig,
