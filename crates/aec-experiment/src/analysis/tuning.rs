@@ -140,7 +140,9 @@ fn carrier_phase(g: &GaborParams, p: (f64, f64)) -> f64 {
 /// the carriers at the midpoint of the two centres, which is `psi_a - psi_b` when the centres
 /// coincide (see docs/analysis.md).
 fn phase_pair(a: &GaborParams, b: &GaborParams) -> (f64, f64, f64) {
-    let b = align(a, b);
+    // Canonical first, so that a negative amplitude (psi + pi) cannot change the result.
+    let a = &a.canonical();
+    let b = align(a, &b.canonical());
     let p = (0.5 * (a.x_c + b.x_c), 0.5 * (a.y_c + b.y_c));
     let dphi = wrap_angle(carrier_phase(a, p) - carrier_phase(&b, p));
     (dphi, 0.5 * (a.lambda + b.lambda), 0.5 * (a.theta + b.theta))
@@ -149,7 +151,9 @@ fn phase_pair(a: &GaborParams, b: &GaborParams) -> (f64, f64, f64) {
 /// Disparity preference of eq. 16, `d = lambda (psi_left - psi_right) / (2 pi cos theta)`, in
 /// pixels of the sub-field, from the fits of the left and right sub-field of one time step.
 ///
-/// The two fits are independent, so: the right fit's orientation is aligned to within 90 deg of
+/// Any representation of the parameters is accepted (they are made canonical first, see
+/// [`GaborParams::canonical`]). The two fits are independent, so: the right fit's orientation
+/// is aligned to within 90 deg of
 /// the left's; `lambda` and `theta` are the means of the two fits'; the phases are those of the
 /// two carriers at the midpoint of the two centres; their difference is wrapped to
 /// `(-pi, pi]`. The value is `+-inf` for a horizontal carrier (`cos theta = 0`), as in eq. 16.
