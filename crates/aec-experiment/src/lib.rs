@@ -6,8 +6,20 @@
 //! and the figures.
 #![warn(missing_docs)]
 
+pub mod agent;
 pub mod analysis;
 pub mod checkpoint;
+pub mod config;
+pub mod environment;
+pub mod error;
 pub mod plot;
 pub mod run_dir;
 pub mod seed;
+pub mod testing;
+pub mod textures;
+pub mod training;
+
+pub use agent::{Agent, AgentPolicy, Mode, Model};
+pub use config::ExperimentConfig;
+pub use environment::{Environment, IcubEnvironment};
+pub use error::{ConfigError, ExperimentError, Result};

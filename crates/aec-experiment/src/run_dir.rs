@@ -105,6 +105,28 @@ impl RunDir {
     pub fn config(&self) -> PathBuf {
         self.root.join("config.toml")
     }
+    /// The run seed.
+    pub fn seed(&self) -> PathBuf {
+        self.root.join("seed")
+    }
+
+    /// Reads the run seed.
+    ///
+    /// # Errors
+    /// [`RunDirError::Io`], or [`RunDirError::Malformed`] if the file holds no integer.
+    pub fn read_seed(&self) -> Result<u64, RunDirError> {
+        let path = self.seed();
+        let text = fs::read_to_string(&path).map_err(|source| RunDirError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        text.trim().parse().map_err(|_| RunDirError::Malformed {
+            path,
+            line: 1,
+            reason: format!("not a seed: {:?}", text.trim()),
+        })
+    }
+
     /// Training metrics.
     pub fn metrics(&self) -> PathBuf {
         self.root.join("metrics.csv")

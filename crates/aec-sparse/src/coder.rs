@@ -12,6 +12,7 @@ use crate::simd::Isa;
 /// Parameters of [`SparseCoder`], checked by [`SparseCoderParams::check`] into
 /// [`SparseCoderValidParams`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct SparseCoderParams {
     /// Matching-pursuit iterations per patch (the paper: 10). An atom may be picked more than
     /// once; its coefficients then add up, so a patch has at most this many distinct atoms.

@@ -24,6 +24,7 @@ use crate::error::{DictionaryError, Result, SparseError};
 /// `theta ~ U[0, 180)` deg, `psi ~ U[0, 360)` deg, `x_c, y_c ~ U[8/3, 8]` px, `sigma = 2.5` px,
 /// `beta = lambda / (0.8 * side)`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct GaborInit {
     /// Independent sub-fields per atom (4 in AEC: two eyes x two time steps).
     pub subfields: usize,

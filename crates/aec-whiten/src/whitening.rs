@@ -32,6 +32,7 @@ use crate::error::{Result, WhiteningParamsError, check_len};
 /// `f` is the isotropic radial spatial frequency in cycles per pixel. The paper gives the cutoff
 /// as "96 px/image"; DESIGN.md reads it as `96 / 240 = 0.4` cycles/pixel (240 rows).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct WhiteningParams {
     /// Cutoff frequency `f0` in cycles/pixel; finite, `> 0` and `<= 0.5` (Nyquist). Paper: 0.4.
     pub cutoff: f32,

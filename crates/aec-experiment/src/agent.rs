@@ -1,0 +1,419 @@
+//! The AEC agent (Figure 1): preprocessing and one sparse coder per scale, whose reconstruction
+//! error is the reward and whose pooled activations are the state of the natural actor-critic
+//! that moves the eyes.
+
+use aec_icub::EyeCommand;
+use aec_nac::{ActionMode, Learner, NacParams, NaturalActorCritic, Policy, UniformRandomPolicy};
+use aec_sparse::{
+    DictionaryInit, DictionaryLearner, DictionaryParams, Encoder, GaborInit, SparseCoder,
+};
+use aec_whiten::{BinocularLayout, MonocularPatches, Scale, WhiteningFilter};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{DictionaryInitKind, ExperimentConfig, Joint, PolicyKind, RewardScale};
+use crate::environment::Environment;
+use crate::error::{ExperimentError, Result};
+use crate::seed::{RunRng, stream};
+
+/// The policy of an agent: the learner of section 2.5 or the random control.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum AgentPolicy {
+    /// Natural actor-critic with advantage parameters.
+    Nac(Box<NaturalActorCritic>),
+    /// Uniformly random actions (the control of Figure 3A).
+    Random(UniformRandomPolicy),
+}
+
+impl AgentPolicy {
+    fn learner(&mut self) -> &mut dyn Learner {
+        match self {
+            AgentPolicy::Nac(nac) => nac.as_mut(),
+            AgentPolicy::Random(random) => random,
+        }
+    }
+}
+
+/// What an agent has learned: one sparse coder per scale and the policy. This is what
+/// checkpoints hold; everything else of an [`Agent`] is rebuilt from the configuration.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Model {
+    /// The sparse coders, in the order of the configuration's scales.
+    pub coders: Vec<SparseCoder>,
+    /// The policy.
+    pub policy: AgentPolicy,
+}
+
+impl Model {
+    /// A new model for `config`: dictionaries from the streams `dictionary/<scale>`, learner
+    /// weights from `learner/init` of `seed`.
+    ///
+    /// # Errors
+    /// Invalid parameters of a dictionary, coder or learner.
+    pub fn new(config: &ExperimentConfig, seed: u64) -> Result<Self> {
+        let mut coders = Vec::with_capacity(config.scales.len());
+        for scale in &config.scales {
+            let layout = BinocularLayout::new(scale.patch);
+            let init = match config.dictionary.init {
+                DictionaryInitKind::Gabor => DictionaryInit::Gabor(GaborInit {
+                    subfields: 4,
+                    side: scale.patch,
+                    ..config.dictionary.gabor.clone()
+                }),
+                DictionaryInitKind::WhiteNoise => DictionaryInit::WhiteNoise { dim: layout.dim() },
+            };
+            let params = DictionaryParams {
+                n_atoms: scale.atoms,
+                init,
+            };
+            let dictionary =
+                params.build(&mut stream(seed, &format!("dictionary/{}", scale.name)))?;
+            coders.push(SparseCoder::new(dictionary, &config.sparse)?);
+        }
+        let n_features = coders.iter().map(|c| c.n_features()).sum();
+        let actions: Vec<usize> = config
+            .agent
+            .joints
+            .iter()
+            .map(|&j| config.actions.of(j).len())
+            .collect();
+        let policy = match config.agent.policy {
+            PolicyKind::Nac => {
+                let params = NacParams::check(config.learner)?;
+                AgentPolicy::Nac(Box::new(NaturalActorCritic::new(
+                    params,
+                    n_features,
+                    &actions,
+                    &mut stream(seed, "learner/init"),
+                )?))
+            }
+            PolicyKind::Random => {
+                AgentPolicy::Random(UniformRandomPolicy::new(n_features, &actions)?)
+            }
+        };
+        Ok(Self { coders, policy })
+    }
+}
+
+/// Whether the agent learns in an iteration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Training: sample actions, learn the policy and the dictionaries.
+    Train,
+    /// Testing: greedy actions (uniform for the random control), nothing learns.
+    Test,
+}
+
+/// One scale's preprocessing and patches.
+#[derive(Debug, Clone)]
+struct Channel {
+    scale: Scale,
+    layout: BinocularLayout,
+    /// This iteration's patches of the left and right eye.
+    current: [MonocularPatches; 2],
+    /// The previous iteration's patches (the `t-1` halves), kept instead of recomputed.
+    previous: [MonocularPatches; 2],
+    /// The `dim x P` batch the coder encodes.
+    batch: Vec<f32>,
+}
+
+/// What one iteration of the agent measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Perception {
+    /// Reconstruction error `E_S` (eq. 2) of each scale.
+    pub errors: Vec<f32>,
+    /// The reward: `r = -sum_S e_S` with `e_S` the scaled error (`agent.reward`).
+    pub reward: f64,
+}
+
+/// The agent: a [`Model`] and the machinery around it (whitening, patch extraction, buffers).
+#[derive(Debug)]
+pub struct Agent {
+    model: Model,
+    joints: Vec<Joint>,
+    action_values: Vec<Vec<f64>>,
+    view: usize,
+    new_episode_on_gaze_reset: bool,
+    /// The rendered views of the current iteration.
+    raw: [Vec<f32>; 2],
+    pipeline: Pipeline,
+}
+
+/// Everything between the rendered views and the coders' output.
+#[derive(Debug)]
+struct Pipeline {
+    whitening: WhiteningFilter,
+    white: [Vec<f32>; 2],
+    channels: Vec<Channel>,
+    features: Vec<f32>,
+    perception: Perception,
+    has_previous: bool,
+    reward: RewardScale,
+}
+
+impl Pipeline {
+    fn perceive(&mut self, coders: &mut [SparseCoder], left: &[f32], right: &[f32]) -> Result<()> {
+        self.whitening.apply(left, &mut self.white[0])?;
+        self.whitening.apply(right, &mut self.white[1])?;
+        let mut offset = 0;
+        let mut reward = 0.0f64;
+        for (index, (channel, coder)) in self.channels.iter_mut().zip(coders).enumerate() {
+            for eye in 0..2 {
+                channel
+                    .scale
+                    .extract(&self.white[eye], &mut channel.current[eye])?;
+                if !self.has_previous {
+                    channel.previous[eye].clone_from(&channel.current[eye]);
+                }
+            }
+            let [left_t, right_t] = &channel.current;
+            let [left_prev, right_prev] = &channel.previous;
+            channel
+                .layout
+                .assemble(left_t, right_t, left_prev, right_prev, &mut channel.batch)?;
+            let info = coder.encode(&channel.batch, channel.scale.patch_count())?;
+            let k = coder.n_features();
+            coder.features(&mut self.features[offset..offset + k])?;
+            offset += k;
+            self.perception.errors[index] = info.reconstruction_error;
+            let error = f64::from(info.reconstruction_error);
+            reward -= match self.reward {
+                RewardScale::Mean => error / info.n_patches as f64,
+                RewardScale::Sum => error,
+            };
+        }
+        self.perception.reward = reward;
+        Ok(())
+    }
+}
+
+impl Agent {
+    /// An agent for `config` with a new model (see [`Model::new`]).
+    ///
+    /// # Errors
+    /// Invalid configuration values.
+    pub fn new(config: &ExperimentConfig, seed: u64) -> Result<Self> {
+        Self::with_model(config, Model::new(config, seed)?)
+    }
+
+    /// An agent for `config` around an existing model (from a checkpoint).
+    ///
+    /// # Errors
+    /// [`ExperimentError::Mismatch`] if the model does not fit the configuration.
+    pub fn with_model(config: &ExperimentConfig, model: Model) -> Result<Self> {
+        config.validate()?;
+        let view = config.agent.view;
+        if model.coders.len() != config.scales.len() {
+            return Err(ExperimentError::Mismatch(format!(
+                "{} sparse coders for {} scales",
+                model.coders.len(),
+                config.scales.len()
+            )));
+        }
+        let mut channels = Vec::with_capacity(config.scales.len());
+        for (scale_config, coder) in config.scales.iter().zip(&model.coders) {
+            let scale = scale_config.params().check(view, view)?;
+            let layout = scale.layout();
+            if coder.patch_dim() != layout.dim() || coder.n_features() != scale_config.atoms {
+                return Err(ExperimentError::Mismatch(format!(
+                    "scale {}: coder has {} atoms of {} values, config wants {} of {}",
+                    scale_config.name,
+                    coder.n_features(),
+                    coder.patch_dim(),
+                    scale_config.atoms,
+                    layout.dim()
+                )));
+            }
+            let patches = || [scale.new_patches(), scale.new_patches()];
+            channels.push(Channel {
+                batch: vec![0.0; layout.dim() * scale.patch_count()],
+                current: patches(),
+                previous: patches(),
+                layout,
+                scale,
+            });
+        }
+        let n_features: usize = model.coders.iter().map(|c| c.n_features()).sum();
+        let policy: &dyn Policy = match &model.policy {
+            AgentPolicy::Nac(nac) => nac.as_ref(),
+            AgentPolicy::Random(random) => random,
+        };
+        let actions: Vec<usize> = config
+            .agent
+            .joints
+            .iter()
+            .map(|&j| config.actions.of(j).len())
+            .collect();
+        if policy.n_features() != n_features || policy.actions_per_actor() != actions {
+            return Err(ExperimentError::Mismatch(format!(
+                "policy has {} features and actions {:?}, config wants {} and {:?}",
+                policy.n_features(),
+                policy.actions_per_actor(),
+                n_features,
+                actions
+            )));
+        }
+        let pixels = view * view;
+        let pipeline = Pipeline {
+            whitening: WhiteningFilter::new(config.whitening, view, view)?,
+            white: [vec![0.0; pixels], vec![0.0; pixels]],
+            perception: Perception {
+                errors: vec![0.0; channels.len()],
+                reward: 0.0,
+            },
+            features: vec![0.0; n_features],
+            channels,
+            has_previous: false,
+            reward: config.agent.reward,
+        };
+        Ok(Self {
+            joints: config.agent.joints.clone(),
+            action_values: config
+                .agent
+                .joints
+                .iter()
+                .map(|&j| config.actions.of(j).to_vec())
+                .collect(),
+            raw: [vec![0.0; pixels], vec![0.0; pixels]],
+            pipeline,
+            model,
+            view,
+            new_episode_on_gaze_reset: config.agent.new_episode_on_gaze_reset,
+        })
+    }
+
+    /// The learned state.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// Takes the learned state out of the agent.
+    pub fn into_model(self) -> Model {
+        self.model
+    }
+
+    /// The joints the agent has actors for, in actor order.
+    pub fn joints(&self) -> &[Joint] {
+        &self.joints
+    }
+
+    /// Side of the square view (px) the agent needs rendered around the image centre.
+    pub fn view(&self) -> usize {
+        self.view
+    }
+
+    /// The state vector of the last perception (concatenated features of all scales).
+    pub fn features(&self) -> &[f32] {
+        &self.pipeline.features
+    }
+
+    /// The last perception.
+    pub fn perception(&self) -> &Perception {
+        &self.pipeline.perception
+    }
+
+    /// Forgets the previous frame and the learner's pending decisions (at an interval start and
+    /// after a gaze reset): the next frame is its own `t-1`, and no policy update credits a
+    /// decision taken before the reset.
+    pub fn begin_episode(&mut self) {
+        self.pipeline.has_previous = false;
+        self.model.policy.learner().begin_episode();
+    }
+
+    /// Whitens the two views, cuts the patches of every scale, encodes them and computes the
+    /// state and the reward. Allocation-free.
+    ///
+    /// # Errors
+    /// Wrong view sizes, non-finite pixels.
+    pub fn perceive(&mut self, left: &[f32], right: &[f32]) -> Result<&Perception> {
+        self.pipeline
+            .perceive(&mut self.model.coders, left, right)?;
+        Ok(&self.pipeline.perception)
+    }
+
+    /// Chooses the command for the last perception; in [`Mode::Train`] the policy first learns
+    /// from the reward (eqs. 8-14).
+    ///
+    /// # Errors
+    /// Non-finite features or reward.
+    pub fn decide(&mut self, mode: Mode, rng: &mut RunRng) -> Result<EyeCommand> {
+        let reward = self.pipeline.perception.reward;
+        let features = &self.pipeline.features;
+        let random = matches!(self.model.policy, AgentPolicy::Random(_));
+        let learner = self.model.policy.learner();
+        let actions = match (mode, random) {
+            (_, true) => learner.act(features, ActionMode::Uniform, rng)?,
+            (Mode::Train, false) => learner.step(features, reward, ActionMode::Sample, rng)?,
+            (Mode::Test, false) => learner.act(features, ActionMode::Greedy, rng)?,
+        };
+        let mut command = EyeCommand::default();
+        for ((joint, values), &action) in self.joints.iter().zip(&self.action_values).zip(actions) {
+            let value = values[action];
+            match joint {
+                Joint::Pan => command.pan = value,
+                Joint::Tilt => command.tilt = value,
+                Joint::Vergence => command.vergence = value,
+            }
+        }
+        Ok(command)
+    }
+
+    /// One dictionary-learning step of every scale from the last perception (eq. 7).
+    ///
+    /// # Errors
+    /// From the sparse coders (not expected after a successful perception).
+    pub fn learn_dictionaries(&mut self) -> Result<()> {
+        for coder in &mut self.model.coders {
+            coder.learn()?;
+        }
+        Ok(())
+    }
+
+    /// Ends the iteration: this frame's patches become the next frame's `t-1` halves (a swap,
+    /// no copy).
+    pub fn end_iteration(&mut self) {
+        for channel in &mut self.pipeline.channels {
+            std::mem::swap(&mut channel.current, &mut channel.previous);
+        }
+        self.pipeline.has_previous = true;
+    }
+
+    /// One full iteration in `env`: observe, perceive, decide (and learn in [`Mode::Train`]),
+    /// act. After a gaze reset the agent begins a new episode if the configuration says so
+    /// (`agent.new_episode_on_gaze_reset`).
+    ///
+    /// # Errors
+    /// From the environment, the preprocessing, the coders or the learner.
+    pub fn iterate<E: Environment + ?Sized>(
+        &mut self,
+        env: &mut E,
+        mode: Mode,
+        rng: &mut RunRng,
+    ) -> Result<IterationReport> {
+        let [left, right] = &mut self.raw;
+        env.observe(left, right)?;
+        self.pipeline
+            .perceive(&mut self.model.coders, &self.raw[0], &self.raw[1])?;
+        let command = self.decide(mode, rng)?;
+        if mode == Mode::Train {
+            self.learn_dictionaries()?;
+        }
+        self.end_iteration();
+        let gaze_reset = env.act(command)?;
+        if gaze_reset && self.new_episode_on_gaze_reset {
+            self.begin_episode();
+        }
+        Ok(IterationReport {
+            command,
+            gaze_reset,
+        })
+    }
+}
+
+/// What [`Agent::iterate`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterationReport {
+    /// The command sent to the environment.
+    pub command: EyeCommand,
+    /// Whether the environment reset the gaze.
+    pub gaze_reset: bool,
+}

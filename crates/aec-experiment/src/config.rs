@@ -1,0 +1,535 @@
+//! The experiment configuration: every number of the paper, with the paper's default.
+//!
+//! A configuration is a TOML file whose sections map onto the checked parameter types of the
+//! crates (`[world]` onto [`aec_icub::WorldParams`], `[learner]` onto [`aec_nac::NacParams`], ...),
+//! so a bad value in a file gives the same typed error as in code, with the key named. Every key
+//! is optional: a missing key takes the paper's value, so a preset only lists what it changes.
+//! Unknown keys are errors. `configs/paper.toml` lists every key with its paper section.
+
+use std::path::{Path, PathBuf};
+
+use aec_icub::{TrainingDrawParams, WorldParams};
+use aec_nac::NacParams;
+use aec_sparse::{GaborInit, SparseCoderParams};
+use aec_whiten::{ScaleParams, WhiteningParams};
+use serde::{Deserialize, Serialize};
+
+use crate::error::ConfigError;
+
+/// The whole configuration of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Length of training, intervals, test points, checkpoints and metrics (section 2.6).
+    pub training: TrainingConfig,
+    /// The testing protocol (section 3).
+    pub testing: TestingConfig,
+    /// Where the stimulus textures come from.
+    pub textures: TextureConfig,
+    /// The eye rig, the stimulus and the background (sections 2.2, 2.6).
+    pub world: WorldParams,
+    /// The draws at the start of every training interval (section 2.6).
+    pub draw: TrainingDrawParams,
+    /// The whitening/low-pass filter (section 2.3).
+    pub whitening: WhiteningParams,
+    /// The scales, coarse first (section 2.3); one entry = the "no fine scale" ablation.
+    pub scales: Vec<ScaleConfig>,
+    /// Initialisation of the dictionaries (section 2.4).
+    pub dictionary: DictionaryConfig,
+    /// Matching pursuit and dictionary learning (section 2.4).
+    pub sparse: SparseCoderParams,
+    /// The natural actor-critic (section 2.5).
+    pub learner: NacParams,
+    /// The action sets of the actors (section 2.5; "CAS" drops +-0.5).
+    pub actions: ActionSets,
+    /// Which joints are learned and by what policy (controls and ablations).
+    pub agent: AgentConfig,
+}
+
+impl Default for ExperimentConfig {
+    fn default() -> Self {
+        Self {
+            training: TrainingConfig::default(),
+            testing: TestingConfig::default(),
+            textures: TextureConfig::default(),
+            world: WorldParams::default(),
+            draw: TrainingDrawParams::default(),
+            whitening: WhiteningParams::default(),
+            scales: vec![ScaleConfig::coarse(), ScaleConfig::fine()],
+            dictionary: DictionaryConfig::default(),
+            sparse: SparseCoderParams::default(),
+            learner: NacParams::default(),
+            actions: ActionSets::default(),
+            agent: AgentConfig::default(),
+        }
+    }
+}
+
+/// Training length and bookkeeping.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainingConfig {
+    /// Training iterations of 0.1 s. Paper: 5 x 10^5.
+    pub iterations: u64,
+    /// Iterations per interval (a new texture, distances and velocities). Paper: 40.
+    pub interval: u64,
+    /// Test points evenly spaced over training, plus one before training. Paper: 10.
+    pub test_points: u64,
+    /// A checkpoint every this many iterations (a multiple of `metrics_window`).
+    pub checkpoint_every: u64,
+    /// Training metrics are averaged over windows of this many iterations (a multiple of
+    /// `interval`).
+    pub metrics_window: u64,
+}
+
+impl Default for TrainingConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 500_000,
+            interval: 40,
+            test_points: 10,
+            checkpoint_every: 10_000,
+            metrics_window: 1_000,
+        }
+    }
+}
+
+/// The testing protocol of section 3.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TestingConfig {
+    /// Test stimulus velocities as fractions of the maximum training velocity of each direction;
+    /// each fraction is used with both signs. Paper: {0.1, 0.5, 1} (6 values per direction).
+    pub velocity_fractions: Vec<f64>,
+    /// Iterations per trial; errors are taken at the last one. Paper: 10.
+    pub iterations: u64,
+    /// Seed of the trials' initial distances, the same at every test point and for every run.
+    pub seed: u64,
+    /// Test only this many textures (`None`: all test textures). For quick checks.
+    pub max_textures: Option<usize>,
+}
+
+impl Default for TestingConfig {
+    fn default() -> Self {
+        Self {
+            velocity_fractions: vec![0.1, 0.5, 1.0],
+            iterations: 10,
+            seed: 20_190_049,
+            max_textures: None,
+        }
+    }
+}
+
+/// Where stimulus textures come from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TextureConfig {
+    /// `None`: the embedded procedural "man-made" dead-leaves textures (nothing to download).
+    /// A folder of PNG/JPEG images otherwise, split into disjoint training and test sets.
+    pub folder: Option<PathBuf>,
+    /// Training textures. Paper: 100.
+    pub train: usize,
+    /// Test textures, disjoint from the training ones. Paper: 50.
+    pub test: usize,
+    /// Side of the square textures (px). Paper: 600.
+    pub size: usize,
+    /// Seed of the procedural textures and of the folder split. It is not the run seed, so
+    /// runs with different seeds train and test on the same images.
+    pub seed: u64,
+}
+
+impl Default for TextureConfig {
+    fn default() -> Self {
+        Self {
+            folder: None,
+            train: 100,
+            test: 50,
+            size: 600,
+            seed: 600,
+        }
+    }
+}
+
+/// One scale: its window and patches (aec-whiten) and its dictionary size (aec-sparse).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScaleConfig {
+    /// Name used in metrics and figures ("coarse", "fine").
+    pub name: String,
+    /// Side of the window cut from the image centre (px).
+    pub window: usize,
+    /// Gaussian-pyramid reductions of the window (each halves it).
+    pub reductions: u32,
+    /// Side of the square patches (px).
+    pub patch: usize,
+    /// Distance between patch origins (px).
+    pub stride: usize,
+    /// Atoms in the dictionary. Paper: 600.
+    pub atoms: usize,
+}
+
+impl ScaleConfig {
+    /// The paper's coarse scale: 128 px window reduced twice, 8 px patches every 4 px, 600 atoms.
+    pub fn coarse() -> Self {
+        Self::from_params("coarse", ScaleParams::coarse(), 600)
+    }
+
+    /// The paper's fine scale: 64 px window, 8 px patches every 4 px, 600 atoms.
+    pub fn fine() -> Self {
+        Self::from_params("fine", ScaleParams::fine(), 600)
+    }
+
+    fn from_params(name: &str, p: ScaleParams, atoms: usize) -> Self {
+        Self {
+            name: name.to_owned(),
+            window: p.window,
+            reductions: p.reductions,
+            patch: p.patch,
+            stride: p.stride,
+            atoms,
+        }
+    }
+
+    /// The aec-whiten parameters of this scale.
+    pub fn params(&self) -> ScaleParams {
+        ScaleParams {
+            window: self.window,
+            reductions: self.reductions,
+            patch: self.patch,
+            stride: self.stride,
+        }
+    }
+}
+
+/// How dictionaries are initialised.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DictionaryConfig {
+    /// `gabor` (the paper) or `white_noise` (the control of the Supplementary Material).
+    pub init: DictionaryInitKind,
+    /// Ranges of the random Gabor sub-fields (eqs. 3-6); `subfields` and `side` are set from the
+    /// scale.
+    pub gabor: GaborInit,
+}
+
+impl Default for DictionaryConfig {
+    fn default() -> Self {
+        Self {
+            init: DictionaryInitKind::Gabor,
+            gabor: GaborInit::default(),
+        }
+    }
+}
+
+/// Initialisation of the atoms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DictionaryInitKind {
+    /// Independent random Gabor sub-fields (eqs. 3-6).
+    Gabor,
+    /// Gaussian white noise.
+    WhiteNoise,
+}
+
+/// The action sets of the three actors (section 2.5). Pan and tilt actions change the joint
+/// velocity (deg/s per iteration, times the rig's gain), vergence actions the angle (deg).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActionSets {
+    /// Pan actions.
+    pub pan: Vec<f64>,
+    /// Tilt actions.
+    pub tilt: Vec<f64>,
+    /// Vergence actions.
+    pub vergence: Vec<f64>,
+}
+
+/// The paper's standard action set `{-16, -8, -4, -2, -1, -0.5, 0, 0.5, 1, 2, 4, 8, 16}`.
+pub const STANDARD_ACTIONS: [f64; 13] = [
+    -16.0, -8.0, -4.0, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0,
+];
+
+impl Default for ActionSets {
+    fn default() -> Self {
+        Self {
+            pan: STANDARD_ACTIONS.to_vec(),
+            tilt: STANDARD_ACTIONS.to_vec(),
+            vergence: STANDARD_ACTIONS.to_vec(),
+        }
+    }
+}
+
+impl ActionSets {
+    /// The action set of one joint.
+    pub fn of(&self, joint: Joint) -> &[f64] {
+        match joint {
+            Joint::Pan => &self.pan,
+            Joint::Tilt => &self.tilt,
+            Joint::Vergence => &self.vergence,
+        }
+    }
+}
+
+/// A controllable joint of the eye rig.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Joint {
+    /// Common horizontal eye velocity (version).
+    Pan,
+    /// Common vertical eye velocity.
+    Tilt,
+    /// The angle between the lines of sight.
+    Vergence,
+}
+
+impl Joint {
+    /// All joints, in the order of the actors.
+    pub const ALL: [Joint; 3] = [Joint::Pan, Joint::Tilt, Joint::Vergence];
+
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Joint::Pan => "pan",
+            Joint::Tilt => "tilt",
+            Joint::Vergence => "vergence",
+        }
+    }
+}
+
+/// Which joints are learned and how actions are chosen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AgentConfig {
+    /// How actions are chosen: `nac` (the natural actor-critic) or `random` (the control of
+    /// Figure 3A: uniform actions; the sparse coders still learn).
+    pub policy: PolicyKind,
+    /// The joints with an actor; the others stay still. Paper: all three. Vergence-only:
+    /// `["vergence"]` (with the stimulus velocities drawn as zero).
+    pub joints: Vec<Joint>,
+    /// Side of the square region rendered and whitened around the image centre: the largest
+    /// window plus the whitening filter's margin on both sides.
+    pub view: usize,
+    /// Whether a gaze reset (a joint left its range) starts a new episode: the next frame
+    /// becomes its own `t-1` and no policy update credits a decision across the reset.
+    /// Default `false`: the reset is a consequence of the agent's action, so the action is
+    /// credited with what it caused, a frame that does not match the one before (see
+    /// `docs/agent.md`: with `true`, out-of-range actions escape all credit and the learner
+    /// drifts towards them). Interval starts, which the agent does not cause, always begin a
+    /// new episode.
+    pub new_episode_on_gaze_reset: bool,
+    /// How the reconstruction errors make the reward `r = -sum_S e_S`: `mean` (default) takes
+    /// `e_S = E_S / |p_S|`, the mean normalised error per patch of scale `S`; `sum` takes eq. 2
+    /// literally, `e_S = E_S`, which is 49 resp. 225 times larger (see `docs/agent.md`: with the
+    /// paper's learning rates the summed reward drives the policy to determinism within a few
+    /// hundred iterations).
+    pub reward: RewardScale,
+}
+
+/// How per-scale reconstruction errors are scaled into the reward.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardScale {
+    /// `e_S = E_S / |p_S|`: the mean over the scale's patches of eq. 2's normalised error.
+    Mean,
+    /// `e_S = E_S`: eq. 2 as printed, a sum over patches.
+    Sum,
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        Self {
+            policy: PolicyKind::Nac,
+            joints: Joint::ALL.to_vec(),
+            view: 128 + 2 * aec_whiten::RECOMMENDED_MARGIN,
+            new_episode_on_gaze_reset: false,
+            reward: RewardScale::Mean,
+        }
+    }
+}
+
+/// The policy of the agent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyKind {
+    /// Natural actor-critic (section 2.5).
+    Nac,
+    /// Uniformly random actions from the same action sets (control).
+    Random,
+}
+
+impl ExperimentConfig {
+    /// Parses a configuration from TOML text; `origin` names the source in errors.
+    ///
+    /// # Errors
+    /// [`ConfigError::Parse`] (syntax, unknown key, wrong type; the message names the key and
+    /// line) or [`ConfigError::Invalid`] (a value out of range, naming the key).
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let config: Self = toml::from_str(text).map_err(|source| ConfigError::Parse {
+            origin: origin.to_owned(),
+            message: source.to_string(),
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads and validates a configuration file.
+    ///
+    /// # Errors
+    /// [`ConfigError::Read`], or those of [`ExperimentConfig::from_toml`].
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    /// The configuration as TOML, every value written out (the run's `config.toml`).
+    ///
+    /// # Errors
+    /// [`ConfigError::Serialize`] (not expected for a valid configuration).
+    pub fn to_toml(&self) -> Result<String, ConfigError> {
+        toml::to_string_pretty(self).map_err(|source| ConfigError::Serialize {
+            message: source.to_string(),
+        })
+    }
+
+    /// Checks every value, and that the sections fit together.
+    ///
+    /// # Errors
+    /// [`ConfigError::Invalid`] naming the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let invalid = |key: &str, message: String| ConfigError::Invalid {
+            key: key.to_owned(),
+            message,
+        };
+        let t = &self.training;
+        if t.interval == 0 {
+            return Err(invalid("training.interval", "must be at least 1".into()));
+        }
+        if t.metrics_window == 0 || !t.metrics_window.is_multiple_of(t.interval) {
+            return Err(invalid(
+                "training.metrics_window",
+                format!(
+                    "must be a positive multiple of training.interval ({}), got {}",
+                    t.interval, t.metrics_window
+                ),
+            ));
+        }
+        if t.checkpoint_every == 0 || !t.checkpoint_every.is_multiple_of(t.metrics_window) {
+            return Err(invalid(
+                "training.checkpoint_every",
+                format!(
+                    "must be a positive multiple of training.metrics_window ({}), got {}",
+                    t.metrics_window, t.checkpoint_every
+                ),
+            ));
+        }
+        if self.testing.iterations == 0 {
+            return Err(invalid("testing.iterations", "must be at least 1".into()));
+        }
+        if let Some(f) = self
+            .testing
+            .velocity_fractions
+            .iter()
+            .find(|f| !f.is_finite() || **f < 0.0)
+        {
+            return Err(invalid(
+                "testing.velocity_fractions",
+                format!("must be finite and >= 0, got {f}"),
+            ));
+        }
+        if self.textures.train == 0 {
+            return Err(invalid(
+                "textures.train",
+                "need at least one training texture".into(),
+            ));
+        }
+        if self.textures.size < 16 {
+            return Err(invalid(
+                "textures.size",
+                format!("must be at least 16 px, got {}", self.textures.size),
+            ));
+        }
+        let world = self
+            .world
+            .clone()
+            .check()
+            .map_err(|e| invalid("world", e.to_string()))?;
+        self.draw
+            .clone()
+            .check()
+            .map_err(|e| invalid("draw", e.to_string()))?;
+        let whitening = self
+            .whitening
+            .check()
+            .map_err(|e| invalid("whitening", e.to_string()))?;
+        let rig = world.rig();
+        if self.agent.view == 0 || self.agent.view > rig.width() || self.agent.view > rig.height() {
+            return Err(invalid(
+                "agent.view",
+                format!(
+                    "must fit the {} x {} frame, got {}",
+                    rig.width(),
+                    rig.height(),
+                    self.agent.view
+                ),
+            ));
+        }
+        aec_whiten::WhiteningFilter::new(whitening, self.agent.view, self.agent.view)
+            .map_err(|e| invalid("agent.view", e.to_string()))?;
+        if self.scales.is_empty() {
+            return Err(invalid("scales", "need at least one scale".into()));
+        }
+        for (i, scale) in self.scales.iter().enumerate() {
+            let key = format!("scales[{i}] ({})", scale.name);
+            scale
+                .params()
+                .check(self.agent.view, self.agent.view)
+                .map_err(|e| invalid(&key, e.to_string()))?;
+            if scale.atoms == 0 {
+                return Err(invalid(
+                    &format!("{key}.atoms"),
+                    "must be at least 1".into(),
+                ));
+            }
+            if self.sparse.atoms_per_patch > scale.atoms {
+                return Err(invalid(
+                    "sparse.atoms_per_patch",
+                    format!(
+                        "{} exceeds the {} atoms of scale {}",
+                        self.sparse.atoms_per_patch, scale.atoms, scale.name
+                    ),
+                ));
+            }
+        }
+        self.sparse
+            .check()
+            .map_err(|e| invalid("sparse", e.to_string()))?;
+        self.learner
+            .check()
+            .map_err(|e| invalid("learner", e.to_string()))?;
+        if self.agent.joints.is_empty() {
+            return Err(invalid("agent.joints", "need at least one joint".into()));
+        }
+        for (i, joint) in self.agent.joints.iter().enumerate() {
+            if self.agent.joints[..i].contains(joint) {
+                return Err(invalid(
+                    "agent.joints",
+                    format!("{} is listed twice", joint.name()),
+                ));
+            }
+        }
+        for joint in Joint::ALL {
+            let set = self.actions.of(joint);
+            let key = format!("actions.{}", joint.name());
+            if set.is_empty() {
+                return Err(invalid(&key, "needs at least one action".into()));
+            }
+            if let Some(a) = set.iter().find(|a| !a.is_finite()) {
+                return Err(invalid(&key, format!("actions must be finite, got {a}")));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,87 @@
+//! Errors of the experiment crate.
+
+use std::path::PathBuf;
+
+/// A configuration that cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The text is not a valid configuration (syntax, unknown key, wrong type).
+    #[error("config {origin}: {message}")]
+    Parse {
+        /// File name or other origin of the text.
+        origin: String,
+        /// What the TOML parser said (names the key and the line).
+        message: String,
+    },
+    /// A value is out of range or inconsistent with another.
+    #[error("config key `{key}`: {message}")]
+    Invalid {
+        /// The key, e.g. `learner` or `training.metrics_window`.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The configuration could not be written as TOML.
+    #[error("cannot write config as TOML: {message}")]
+    Serialize {
+        /// What the serialiser said.
+        message: String,
+    },
+}
+
+/// Any error of building or running the agent and the protocols.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ExperimentError {
+    /// A bad configuration.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// From the preprocessing.
+    #[error("preprocessing: {0}")]
+    Whiten(#[from] aec_whiten::Error),
+    /// From a scale's parameters.
+    #[error("scale: {0}")]
+    Scale(#[from] aec_whiten::ScaleParamsError),
+    /// From a sparse coder.
+    #[error("sparse coding: {0}")]
+    Sparse(#[from] aec_sparse::SparseError),
+    /// From a dictionary.
+    #[error("dictionary: {0}")]
+    Dictionary(#[from] aec_sparse::DictionaryError),
+    /// From the learner.
+    #[error("learner: {0}")]
+    Nac(#[from] aec_nac::NacError),
+    /// From the learner's parameters.
+    #[error("learner: {0}")]
+    NacParams(#[from] aec_nac::NacParamsError),
+    /// From the world.
+    #[error("world: {0}")]
+    Icub(#[from] aec_icub::IcubError),
+    /// From the world's parameters.
+    #[error("world: {0}")]
+    IcubParams(#[from] aec_icub::IcubParamsError),
+    /// Textures that cannot be generated or loaded (the message names the file).
+    #[error("textures: {0}")]
+    Textures(String),
+    /// From a checkpoint.
+    #[error(transparent)]
+    Checkpoint(#[from] crate::checkpoint::CheckpointError),
+    /// From the run directory.
+    #[error(transparent)]
+    RunDir(#[from] crate::run_dir::RunDirError),
+    /// A checkpoint or model that does not match the configuration.
+    #[error("model does not match the configuration: {0}")]
+    Mismatch(String),
+}
+
+/// Result of the experiment crate.
+pub type Result<T, E = ExperimentError> = std::result::Result<T, E>;

@@ -1,0 +1,73 @@
+//! Configuration files: defaults are the paper's, bad keys and values are typed errors that name
+//! the key, and the shipped presets are valid.
+
+use aec_experiment::{ConfigError, ExperimentConfig};
+
+#[test]
+fn the_default_is_the_paper_and_survives_a_round_trip() {
+    let config = ExperimentConfig::default();
+    assert_eq!(config.training.iterations, 500_000);
+    assert_eq!(config.training.interval, 40);
+    assert_eq!(config.textures.train, 100);
+    assert_eq!(config.textures.test, 50);
+    assert_eq!(config.scales.len(), 2);
+    assert_eq!(config.scales[0].atoms, 600);
+    assert_eq!(config.actions.vergence.len(), 13);
+    let text = config.to_toml().expect("to toml");
+    assert_eq!(
+        ExperimentConfig::from_toml(&text, "round trip").expect("parse"),
+        config
+    );
+    assert_eq!(
+        ExperimentConfig::from_toml("", "empty").expect("parse"),
+        config
+    );
+}
+
+#[test]
+fn an_unknown_key_is_an_error_naming_it() {
+    let err = ExperimentConfig::from_toml("[training]\niteratoins = 5\n", "test").unwrap_err();
+    assert!(matches!(err, ConfigError::Parse { .. }), "{err}");
+    assert!(err.to_string().contains("iteratoins"), "{err}");
+}
+
+#[test]
+fn out_of_range_values_are_errors_naming_the_key() {
+    let cases = [
+        ("[learner]\ncritic_rate = -1.0\n", "learner"),
+        (
+            "[training]\nmetrics_window = 30\n",
+            "training.metrics_window",
+        ),
+        (
+            "[[scales]]\nname = \"big\"\nwindow = 512\nreductions = 0\npatch = 8\nstride = 4\natoms = 10\n",
+            "scales[0]",
+        ),
+        ("[sparse]\natoms_per_patch = 0\n", "sparse"),
+        ("[world.rig]\nbaseline = -0.1\n", "world"),
+        ("[agent]\njoints = [\"pan\", \"pan\"]\n", "agent.joints"),
+        ("[actions]\npan = []\n", "actions.pan"),
+    ];
+    for (text, key) in cases {
+        match ExperimentConfig::from_toml(text, "test") {
+            Err(ConfigError::Invalid { key: k, .. }) => {
+                assert!(k.starts_with(key), "{text}: key {k}, want {key}")
+            }
+            other => panic!("{text}: expected an invalid-value error for {key}, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn every_shipped_preset_is_valid() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).expect("configs/") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            ExperimentConfig::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            seen += 1;
+        }
+    }
+    assert!(seen >= 2, "expected the presets in {}", dir.display());
+}

@@ -1,0 +1,111 @@
+//! A run is a pure function of its config and seed, and a resumed run equals an uninterrupted one.
+
+use std::path::PathBuf;
+
+use aec_experiment::ExperimentConfig;
+use aec_experiment::training::{Progress, Trainer};
+
+/// A configuration small enough for the test suite: small textures and dictionaries, short
+/// intervals, one test point with 8 trials.
+fn tiny_config() -> ExperimentConfig {
+    let mut config = ExperimentConfig::default();
+    config.textures.train = 3;
+    config.textures.test = 1;
+    config.textures.size = 128;
+    for scale in &mut config.scales {
+        scale.atoms = 40;
+    }
+    config.training.iterations = 160;
+    config.training.interval = 20;
+    config.training.metrics_window = 20;
+    config.training.checkpoint_every = 40;
+    config.training.test_points = 1;
+    config.testing.velocity_fractions = vec![1.0];
+    config.testing.iterations = 3;
+    config
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aec-resume-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn read(dir: &std::path::Path, file: &str) -> String {
+    std::fs::read_to_string(dir.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"))
+}
+
+#[test]
+fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
+    let config = tiny_config();
+    let mut quiet = |_: Progress| {};
+
+    let straight = fresh_dir("straight");
+    let mut trainer = Trainer::start(&straight, config.clone(), 7).expect("start");
+    trainer.run(None, &mut quiet).expect("run");
+    let straight_model =
+        bincode::serde::encode_to_vec(trainer.agent().model(), bincode::config::standard())
+            .expect("encode");
+
+    let split = fresh_dir("split");
+    let mut first = Trainer::start(&split, config, 7).expect("start");
+    first.run(Some(80), &mut quiet).expect("first half");
+    assert_eq!(first.iteration(), 80);
+    drop(first);
+    let mut second = Trainer::resume(&split).expect("resume");
+    assert_eq!(second.iteration(), 80);
+    second.run(None, &mut quiet).expect("second half");
+    let split_model =
+        bincode::serde::encode_to_vec(second.agent().model(), bincode::config::standard())
+            .expect("encode");
+
+    assert!(straight_model == split_model, "models differ after resume");
+    for file in ["metrics.csv", "tests.csv"] {
+        assert_eq!(
+            read(&straight, file),
+            read(&split, file),
+            "{file} differs after resume"
+        );
+    }
+    let metrics = read(&straight, "metrics.csv");
+    assert_eq!(
+        metrics.lines().count(),
+        1 + 160 / 20,
+        "one metrics row per window"
+    );
+    let tests = read(&straight, "tests.csv");
+    assert_eq!(
+        tests.lines().count(),
+        1 + 2 * 8,
+        "8 trials at 2 test points"
+    );
+}
+
+#[test]
+fn rows_written_after_the_last_checkpoint_are_dropped_on_resume() {
+    let dir = fresh_dir("killed");
+    let mut quiet = |_: Progress| {};
+    let mut trainer = Trainer::start(&dir, tiny_config(), 3).expect("start");
+    trainer.run(Some(40), &mut quiet).expect("run");
+    drop(trainer);
+    // A run killed after appending rows but before replacing the checkpoint.
+    let metrics = dir.join("metrics.csv");
+    let mut text = read(&dir, "metrics.csv");
+    text.push_str("60,0,0,0,0,0,0,0,0\n");
+    std::fs::write(&metrics, text).expect("write");
+    let trainer = Trainer::resume(&dir).expect("resume");
+    assert_eq!(trainer.iteration(), 40);
+    assert!(
+        !read(&dir, "metrics.csv").contains("\n60,"),
+        "the row past the checkpoint must go"
+    );
+}
+
+#[test]
+fn a_new_run_refuses_an_existing_run_directory() {
+    let dir = fresh_dir("exists");
+    let config = tiny_config();
+    Trainer::start(&dir, config.clone(), 1).expect("start");
+    let err = Trainer::start(&dir, config, 1).expect_err("second start must fail");
+    assert!(err.to_string().contains("already holds a run"), "{err}");
+}
