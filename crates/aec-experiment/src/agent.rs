@@ -70,12 +70,7 @@ impl Model {
             coders.push(SparseCoder::new(dictionary, &config.sparse)?);
         }
         let n_features = coders.iter().map(|c| c.n_features()).sum();
-        let actions: Vec<usize> = config
-            .agent
-            .joints
-            .iter()
-            .map(|&j| config.actions.of(j).len())
-            .collect();
+        let actions = config.actions_per_actor();
         let policy = match config.agent.policy {
             PolicyKind::Nac => {
                 let params = NacParams::check(config.learner)?;
@@ -237,12 +232,7 @@ impl Agent {
             AgentPolicy::Nac(nac) => nac.as_ref(),
             AgentPolicy::Random(random) => random,
         };
-        let actions: Vec<usize> = config
-            .agent
-            .joints
-            .iter()
-            .map(|&j| config.actions.of(j).len())
-            .collect();
+        let actions = config.actions_per_actor();
         if policy.n_features() != n_features || policy.actions_per_actor() != actions {
             return Err(ExperimentError::Mismatch(format!(
                 "policy has {} features and actions {:?}, config wants {} and {:?}",

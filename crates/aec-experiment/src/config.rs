@@ -358,6 +358,15 @@ pub enum PolicyKind {
 }
 
 impl ExperimentConfig {
+    /// The number of actions of each actor, in the order of `agent.joints`.
+    pub fn actions_per_actor(&self) -> Vec<usize> {
+        self.agent
+            .joints
+            .iter()
+            .map(|&j| self.actions.of(j).len())
+            .collect()
+    }
+
     /// Parses a configuration from TOML text; `origin` names the source in errors.
     ///
     /// # Errors
