@@ -39,6 +39,10 @@ enum Command {
         /// Stop (with a checkpoint) after this many iterations; `aec resume` continues.
         #[arg(long)]
         stop: Option<u64>,
+        /// A folder of PNG/JPEG images to use instead of the procedural textures (sets
+        /// `textures.folder`), split into disjoint training and test sets.
+        #[arg(long)]
+        textures: Option<PathBuf>,
     },
     /// Continue a run from its last checkpoint.
     Resume {
@@ -63,11 +67,15 @@ fn main() -> anyhow::Result<()> {
             seed,
             out,
             stop,
+            textures,
         } => {
-            let config = match config {
+            let mut config = match config {
                 Some(path) => ExperimentConfig::load(&path)?,
                 None => ExperimentConfig::default(),
             };
+            if textures.is_some() {
+                config.textures.folder = textures;
+            }
             let trainer = Trainer::start(&out, config, seed)
                 .with_context(|| format!("starting {}", out.display()))?;
             drive(trainer, stop, cli.quiet)
