@@ -182,6 +182,18 @@ impl Scene {
         roi: Roi,
         out: &mut [f32],
     ) -> Result<(), RenderError> {
+        self.render_roi_impl(camera, roi, out, true)
+    }
+
+    /// [`Scene::render_roi`], with the AVX2 kernels if `allow_simd` and the CPU has them (they
+    /// give the same bits as the portable code; the tests compare the two).
+    fn render_roi_impl(
+        &self,
+        camera: &Camera,
+        roi: Roi,
+        out: &mut [f32],
+        allow_simd: bool,
+    ) -> Result<(), RenderError> {
         check_roi(camera, roi, out)?;
         let frame = CameraFrame::new(camera);
         let mut planes: [Option<PlaneFrame<'_>>; MAX_FAST_PLANES] = [None; MAX_FAST_PLANES];
@@ -201,37 +213,66 @@ impl Scene {
         let planes = &planes[..n_fast];
         let fast_ids = &fast_ids[..n_fast];
         let has_general = self.surfaces.len() > n_fast;
+        let simd = allow_simd && simd_usable(planes);
 
         // Two passes per chunk of a row: first the geometry (nearest hit, texture coordinates,
         // level of detail), then the texture reads. Splitting them keeps the long dependency
         // chain of each pixel (division, footprint, log) out of the texture-read loop, so the
-        // reads of neighbouring pixels overlap (measured: 1.6x faster than one pass).
+        // reads of neighbouring pixels overlap (measured: 1.6x faster than one pass), and lets
+        // each pass run 4 (geometry, f64) or 8 (texture, f32) pixels per AVX2 instruction. The
+        // SIMD passes run over the chunk rounded up to 8 pixels (the extra pixels lie past the
+        // ROI's right edge and are discarded), so every pixel's arithmetic depends only on its
+        // own coordinates.
         const CHUNK: usize = 64;
-        const NONE: u8 = u8::MAX;
         let mut which = [NONE; CHUNK];
+        let mut ts = [0.0f64; CHUNK];
         let mut us = [0.0f32; CHUNK];
         let mut vs = [0.0f32; CHUNK];
         let mut lods = [0.0f32; CHUNK];
+        let mut vals = [0.0f32; CHUNK];
         for (row, out_row) in out.chunks_exact_mut(roi.width).enumerate() {
             let py = (roi.y0 + row) as f64 + 0.5;
             for (chunk, out_chunk) in out_row.chunks_mut(CHUNK).enumerate() {
                 let x_start = roi.x0 + chunk * CHUNK;
-                for (k, o) in out_chunk.iter_mut().enumerate() {
-                    let px = (x_start + k) as f64 + 0.5;
-                    let mut best_t = f64::INFINITY;
-                    which[k] = NONE;
-                    for (idx, p) in planes.iter().enumerate() {
-                        if let Some((t, u, v, lod)) = p.as_ref().and_then(|p| p.hit(px, py, best_t))
-                        {
-                            best_t = t;
-                            which[k] = idx as u8;
-                            us[k] = u;
-                            vs[k] = v;
-                            lods[k] = lod;
+                let n = out_chunk.len();
+                let n8 = n.next_multiple_of(8);
+                if simd {
+                    #[cfg(target_arch = "x86_64")]
+                    // SAFETY: `simd_usable` checked AVX2.
+                    unsafe {
+                        geometry_avx2(
+                            planes,
+                            x_start,
+                            py,
+                            &mut which[..n8],
+                            &mut ts[..n8],
+                            &mut us[..n8],
+                            &mut vs[..n8],
+                            &mut lods[..n8],
+                        );
+                    }
+                } else {
+                    for k in 0..n {
+                        let px = (x_start + k) as f64 + 0.5;
+                        ts[k] = f64::INFINITY;
+                        which[k] = NONE;
+                        for (idx, p) in planes.iter().enumerate() {
+                            if let Some((t, u, v, lod)) =
+                                p.as_ref().and_then(|p| p.hit(px, py, ts[k]))
+                            {
+                                ts[k] = t;
+                                which[k] = idx as u8;
+                                us[k] = u;
+                                vs[k] = v;
+                                lods[k] = lod;
+                            }
                         }
                     }
+                }
+                for (k, o) in out_chunk.iter_mut().enumerate() {
                     *o = self.miss_value;
                     if has_general {
+                        let px = (x_start + k) as f64 + 0.5;
                         let dir = frame.dir(px, py);
                         let ray = Ray::new(frame.origin, dir);
                         let mut best: Option<SurfaceHit<'_>> = None;
@@ -239,7 +280,7 @@ impl Scene {
                             if fast_ids.contains(&i) {
                                 continue;
                             }
-                            let t_max = best.as_ref().map_or(best_t, |h| h.t);
+                            let t_max = best.as_ref().map_or(ts[k], |h| h.t);
                             if let Some(h) = s.cast_ray(&ray, t_max) {
                                 best = Some(h);
                             }
@@ -250,9 +291,35 @@ impl Scene {
                         }
                     }
                 }
-                for (k, o) in out_chunk.iter_mut().enumerate() {
-                    if let Some(Some(p)) = planes.get(which[k] as usize) {
-                        *o = p.texture.sample_lod(us[k], vs[k], lods[k], p.address);
+                if simd {
+                    #[cfg(target_arch = "x86_64")]
+                    for (idx, p) in planes.iter().enumerate() {
+                        if let Some(p) = p {
+                            // SAFETY: `simd_usable` checked AVX2 and every plane's texture.
+                            unsafe {
+                                crate::texture::avx2::sample_masked(
+                                    p.texture,
+                                    p.address,
+                                    &which[..n8],
+                                    idx as u8,
+                                    &us[..n8],
+                                    &vs[..n8],
+                                    &lods[..n8],
+                                    &mut vals[..n8],
+                                );
+                            }
+                        }
+                    }
+                    for (k, o) in out_chunk.iter_mut().enumerate() {
+                        if which[k] != NONE {
+                            *o = vals[k];
+                        }
+                    }
+                } else {
+                    for (k, o) in out_chunk.iter_mut().enumerate() {
+                        if let Some(Some(p)) = planes.get(which[k] as usize) {
+                            *o = p.texture.sample_lod(us[k], vs[k], lods[k], p.address);
+                        }
                     }
                 }
             }
@@ -285,6 +352,173 @@ impl Scene {
             }
         }
         Ok(())
+    }
+}
+
+/// "No fast-path plane" in the per-pixel plane index.
+const NONE: u8 = u8::MAX;
+
+/// Whether the AVX2 kernels can render `planes` on this CPU.
+fn simd_usable(planes: &[Option<PlaneFrame<'_>>]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        planes
+            .iter()
+            .flatten()
+            .all(|p| crate::texture::avx2::usable(p.texture))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = planes;
+        false
+    }
+}
+
+/// The portable geometry pass (the nearest plane hit of every pixel, its texture coordinates
+/// and level of detail, `PlaneFrame::hit`), 4 pixels per AVX2 instruction in `f64`, with the
+/// same operations in the same order (no fused multiply-add), hence the same bits. Pixel `k`
+/// is `(x_start + k + 0.5, py)`; all slices have the same length, a multiple of 4.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn geometry_avx2(
+    planes: &[Option<PlaneFrame<'_>>],
+    x_start: usize,
+    py: f64,
+    which: &mut [u8],
+    ts: &mut [f64],
+    us: &mut [f32],
+    vs: &mut [f32],
+    lods: &mut [f32],
+) {
+    use std::arch::x86_64::*;
+    let n = which.len();
+    assert!(
+        n.is_multiple_of(4) && ts.len() == n && us.len() == n && vs.len() == n && lods.len() == n
+    );
+    let lanes = _mm256_setr_pd(0.0, 1.0, 2.0, 3.0);
+    let half = _mm256_set1_pd(0.5);
+    // The low 32 bits of each 64-bit mask lane, as a 4 x 32-bit mask.
+    let narrow = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
+    let to_ps_mask = |m: __m256d| {
+        _mm_castsi128_ps(_mm256_castsi256_si128(_mm256_permutevar8x32_epi32(
+            _mm256_castpd_si256(m),
+            narrow,
+        )))
+    };
+    let c = crate::texture::LOG2_POLY;
+    for g in (0..n).step_by(4) {
+        let px = _mm256_add_pd(
+            _mm256_add_pd(_mm256_set1_pd((x_start + g) as f64), lanes),
+            half,
+        );
+        let mut best = _mm256_set1_pd(f64::INFINITY);
+        let mut wh = _mm256_set1_pd(NONE as f64);
+        let mut u4 = _mm_setzero_ps();
+        let mut v4 = _mm_setzero_ps();
+        let mut lod4 = _mm_setzero_ps();
+        for (idx, p) in planes.iter().enumerate() {
+            let Some(p) = p else { continue };
+            let row = |a: &Affine| _mm256_set1_pd(a.a0 + a.ay * py);
+            let q = _mm256_add_pd(row(&p.q), _mm256_mul_pd(_mm256_set1_pd(p.q.ax), px));
+            let inv = _mm256_div_pd(_mm256_set1_pd(1.0), q);
+            let t = _mm256_mul_pd(_mm256_set1_pd(p.h), inv);
+            let u = _mm256_mul_pd(
+                _mm256_add_pd(row(&p.s), _mm256_mul_pd(_mm256_set1_pd(p.s.ax), px)),
+                inv,
+            );
+            let v = _mm256_mul_pd(
+                _mm256_add_pd(row(&p.t), _mm256_mul_pd(_mm256_set1_pd(p.t.ax), px)),
+                inv,
+            );
+            let [u0, u1, v0, v1] = p.bounds.map(|b| _mm256_set1_pd(b));
+            let ok = _mm256_and_pd(
+                _mm256_and_pd(
+                    _mm256_cmp_pd::<_CMP_GT_OQ>(t, _mm256_set1_pd(T_MIN)),
+                    _mm256_cmp_pd::<_CMP_LT_OQ>(t, best),
+                ),
+                _mm256_and_pd(
+                    _mm256_and_pd(
+                        _mm256_cmp_pd::<_CMP_GE_OQ>(u, u0),
+                        _mm256_cmp_pd::<_CMP_LE_OQ>(u, u1),
+                    ),
+                    _mm256_and_pd(
+                        _mm256_cmp_pd::<_CMP_GE_OQ>(v, v0),
+                        _mm256_cmp_pd::<_CMP_LE_OQ>(v, v1),
+                    ),
+                ),
+            );
+            if _mm256_movemask_pd(ok) == 0 {
+                continue;
+            }
+            let (tw, th) = (_mm256_set1_pd(p.tex_w), _mm256_set1_pd(p.tex_h));
+            let d = |a: f64, w: __m256d, qa: f64, scale: __m256d| {
+                _mm256_mul_pd(
+                    _mm256_mul_pd(
+                        _mm256_sub_pd(_mm256_set1_pd(a), _mm256_mul_pd(w, _mm256_set1_pd(qa))),
+                        inv,
+                    ),
+                    scale,
+                )
+            };
+            let dudx = d(p.s.ax, u, p.q.ax, tw);
+            let dvdx = d(p.t.ax, v, p.q.ax, th);
+            let dudy = d(p.s.ay, u, p.q.ay, tw);
+            let dvdy = d(p.t.ay, v, p.q.ay, th);
+            let fp2 = _mm256_max_pd(
+                _mm256_add_pd(_mm256_mul_pd(dudx, dudx), _mm256_mul_pd(dvdx, dvdx)),
+                _mm256_add_pd(_mm256_mul_pd(dudy, dudy), _mm256_mul_pd(dvdy, dvdy)),
+            );
+            // lod_from_footprint_sq: 0.5 * fast_log2(f) for f > 1, else 0.
+            let f = _mm256_cvtpd_ps(fp2);
+            let bits = _mm_castps_si128(f);
+            let e = _mm_cvtepi32_ps(_mm_sub_epi32(
+                _mm_and_si128(_mm_srli_epi32::<23>(bits), _mm_set1_epi32(0xff)),
+                _mm_set1_epi32(127),
+            ));
+            let m = _mm_castsi128_ps(_mm_or_si128(
+                _mm_and_si128(bits, _mm_set1_epi32(0x007f_ffff)),
+                _mm_set1_epi32(0x3f80_0000),
+            ));
+            let x = _mm_sub_ps(m, _mm_set1_ps(1.0));
+            // t * (c0 + t * (c1 + t * (c2 + t * (c3 + t * c4)))), as in `fast_log2`.
+            let step = |ci: f32, acc: __m128| _mm_add_ps(_mm_set1_ps(ci), _mm_mul_ps(x, acc));
+            let poly = step(c[0], step(c[1], step(c[2], step(c[3], _mm_set1_ps(c[4])))));
+            let log = _mm_add_ps(e, _mm_mul_ps(x, poly));
+            let lod = _mm_and_ps(
+                _mm_mul_ps(_mm_set1_ps(0.5), log),
+                _mm_cmpgt_ps(f, _mm_set1_ps(1.0)),
+            );
+            let ok4 = to_ps_mask(ok);
+            best = _mm256_blendv_pd(best, t, ok);
+            wh = _mm256_blendv_pd(wh, _mm256_set1_pd(idx as f64), ok);
+            u4 = _mm_blendv_ps(u4, _mm256_cvtpd_ps(u), ok4);
+            v4 = _mm_blendv_ps(v4, _mm256_cvtpd_ps(v), ok4);
+            lod4 = _mm_blendv_ps(lod4, lod, ok4);
+        }
+        let mut tb = [0.0f64; 4];
+        let mut wb = [0.0f64; 4];
+        let mut ub = [0.0f32; 4];
+        let mut vb = [0.0f32; 4];
+        let mut lb = [0.0f32; 4];
+        // SAFETY: unaligned stores into local arrays of exactly the vector's size.
+        unsafe {
+            _mm256_storeu_pd(tb.as_mut_ptr(), best);
+            _mm256_storeu_pd(wb.as_mut_ptr(), wh);
+            _mm_storeu_ps(ub.as_mut_ptr(), u4);
+            _mm_storeu_ps(vb.as_mut_ptr(), v4);
+            _mm_storeu_ps(lb.as_mut_ptr(), lod4);
+        }
+        ts[g..g + 4].copy_from_slice(&tb);
+        us[g..g + 4].copy_from_slice(&ub);
+        vs[g..g + 4].copy_from_slice(&vb);
+        lods[g..g + 4].copy_from_slice(&lb);
+        for (w, &x) in which[g..g + 4].iter_mut().zip(&wb) {
+            *w = x as u8;
+        }
     }
 }
 
@@ -447,5 +681,86 @@ impl<'a> PlaneFrame<'a> {
         let dvdy = (self.t.ay - v * self.q.ay) * inv * self.tex_h;
         let fp2 = (dudx * dudx + dvdx * dvdx).max(dudy * dudy + dvdy * dvdy);
         Some((t, u as f32, v as f32, lod_from_footprint_sq(fp2)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use glam::DQuat;
+
+    use super::*;
+    use crate::{DeadLeavesParams, Pose, TexturedRect, TexturedSphere};
+
+    /// Stimulus (clamped, slanted), tiled background (mirrored), optionally a sphere (general
+    /// path), and a small checkerboard-textured plane whose odd-sized texture has levels that
+    /// do not halve evenly.
+    fn scene(with_sphere: bool) -> Scene {
+        let a = Arc::new(
+            DeadLeavesParams::man_made()
+                .size(256)
+                .seed(3)
+                .generate()
+                .unwrap(),
+        );
+        let b = Arc::new(
+            DeadLeavesParams::natural()
+                .size(200)
+                .seed(4)
+                .generate()
+                .unwrap(),
+        );
+        let c = Arc::new(Texture::checkerboard(75, 13, 1).unwrap());
+        let mut s = Scene::new();
+        let centre = DVec3::new(0.1, -0.05, 1.5);
+        let facing = Pose::look_at(centre, centre * 2.0, DVec3::NEG_Y).unwrap();
+        let slanted = Pose::new(centre, facing.rotation * DQuat::from_rotation_y(0.6));
+        s.push(TexturedRect::from_pose(slanted, 1.5, 1.5, a.clone()).unwrap());
+        let small = Pose::new(DVec3::new(-0.3, 0.2, 0.9), DQuat::from_rotation_x(0.9));
+        s.push(TexturedRect::from_pose(small, 0.3, 0.2, c).unwrap());
+        let wall = Pose::new(DVec3::new(0.0, 0.0, 6.0), DQuat::from_rotation_y(0.1));
+        s.push(
+            TexturedRect::from_pose(wall, 30.0, 30.0, b)
+                .unwrap()
+                .with_tile_size(1.5)
+                .unwrap(),
+        );
+        if with_sphere {
+            let p = Pose::new(DVec3::new(0.3, 0.1, 1.0), DQuat::IDENTITY);
+            s.push(TexturedSphere::new(p, 0.2, a).unwrap());
+        }
+        s
+    }
+
+    #[test]
+    fn simd_kernels_give_the_portable_bits() {
+        for with_sphere in [false, true] {
+            let s = scene(with_sphere);
+            for pose in [
+                Pose::default(),
+                Pose::look_at(
+                    DVec3::new(-0.034, 0.0, 0.0),
+                    DVec3::new(0.0, 0.0, 1.2),
+                    DVec3::NEG_Y,
+                )
+                .unwrap(),
+                Pose::new(DVec3::new(0.2, -0.1, -0.5), DQuat::from_rotation_y(-0.3)),
+            ] {
+                let cam = Camera::new(320, 240, 90f64.to_radians(), pose).unwrap();
+                for roi in [
+                    Roi::full(&cam),
+                    Roi::new(3, 5, 37, 11),
+                    Roi::new(80, 40, 160, 160),
+                ] {
+                    let mut a = vec![0.0f32; roi.len()];
+                    let mut b = vec![0.0f32; roi.len()];
+                    s.render_roi_impl(&cam, roi, &mut a, true).unwrap();
+                    s.render_roi_impl(&cam, roi, &mut b, false).unwrap();
+                    let same = a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
+                    assert!(same, "sphere {with_sphere}, roi {roi:?}");
+                }
+            }
+        }
     }
 }

@@ -23,12 +23,14 @@ pub enum Address {
     Mirror,
 }
 
-/// One level of the pyramid.
+/// One level of the pyramid: its texels are `data[offset..offset + width * height]` of the
+/// texture's one buffer (all levels back to back, so the SIMD sampler addresses every level
+/// from one base pointer).
 #[derive(Debug, Clone, PartialEq)]
 struct Level {
     width: usize,
     height: usize,
-    data: Vec<f32>,
+    offset: usize,
     /// `width` and `height` as `f32`, the last column/row index as `f32` and `usize`,
     /// precomputed for the sampling hot path.
     width_f: f32,
@@ -40,11 +42,11 @@ struct Level {
 }
 
 impl Level {
-    fn new(width: usize, height: usize, data: Vec<f32>) -> Self {
+    fn new(width: usize, height: usize, offset: usize) -> Self {
         Self {
             width,
             height,
-            data,
+            offset,
             width_f: width as f32,
             height_f: height as f32,
             last_xf: (width - 1) as f32,
@@ -68,6 +70,11 @@ impl Level {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Texture {
     levels: Vec<Level>,
+    /// All levels' texels, level 0 first.
+    data: Vec<f32>,
+    /// Each level's offset into `data` as `i32` for the SIMD sampler's gathers; empty if the
+    /// texture is too large for 32-bit indices (then only the scalar sampler is used).
+    offsets_i32: Vec<i32>,
 }
 
 impl Texture {
@@ -98,17 +105,39 @@ impl Texture {
         {
             return Err(TextureError::TexelOutOfRange { index, value });
         }
-        let mut levels = vec![Level::new(width, height, pixels)];
+        let mut levels = vec![Level::new(width, height, 0)];
+        let mut data = pixels;
         loop {
             // The vector holds at least level 0.
             let last = &levels[levels.len() - 1];
             if last.width == 1 && last.height == 1 {
                 break;
             }
-            let next = reduce(last);
-            levels.push(next);
+            let (w2, h2) = ((last.width / 2).max(1), (last.height / 2).max(1));
+            let next = reduce(
+                last.width,
+                last.height,
+                &data[last.offset..][..last.width * last.height],
+                w2,
+                h2,
+            );
+            let offset = data.len();
+            data.extend_from_slice(&next);
+            levels.push(Level::new(w2, h2, offset));
         }
-        Ok(Self { levels })
+        // The SIMD sampler computes level k's size as max(1, w >> k), which is what the loop
+        // above builds (floor(floor(w / 2^k) / 2) = floor(w / 2^(k+1))), and indexes with i32.
+        let fits_i32 = i32::try_from(data.len()).is_ok() && levels.len() < 32;
+        let offsets_i32 = if fits_i32 {
+            levels.iter().map(|l| l.offset as i32).collect()
+        } else {
+            Vec::new()
+        };
+        Ok(Self {
+            levels,
+            data,
+            offsets_i32,
+        })
     }
 
     /// A checkerboard of `cell` x `cell` texel squares, 0 and 1, texel (0, 0) black.
@@ -153,7 +182,7 @@ impl Texture {
 
     /// Level-0 texels, row-major.
     pub fn pixels(&self) -> &[f32] {
-        &self.levels[0].data
+        &self.data[..self.width() * self.height()]
     }
 
     /// Number of mip levels (level 0 included; the last one is 1 x 1).
@@ -163,15 +192,24 @@ impl Texture {
 
     /// `(width, height, texels)` of mip level `k`, or `None` past the last level.
     pub fn level(&self, k: usize) -> Option<(usize, usize, &[f32])> {
-        self.levels
-            .get(k)
-            .map(|l| (l.width, l.height, l.data.as_slice()))
+        self.levels.get(k).map(|l| {
+            (
+                l.width,
+                l.height,
+                &self.data[l.offset..][..l.width * l.height],
+            )
+        })
     }
 
     /// Bilinear sample of mip level `k` (clamped to the last level) at `(u, v)`.
     pub fn sample_level(&self, k: usize, u: f32, v: f32, address: Address) -> f32 {
         let l = &self.levels[k.min(self.levels.len() - 1)];
-        bilinear(l, address_coord(u, address), address_coord(v, address))
+        bilinear(
+            l,
+            &self.data,
+            address_coord(u, address),
+            address_coord(v, address),
+        )
     }
 
     /// Trilinear sample at `(u, v)` for a pixel footprint of `texels_per_pixel` level-0 texels
@@ -198,15 +236,204 @@ impl Texture {
         let v = address_coord(v, address);
         let top = self.levels.len() - 1;
         if lod.is_nan() || lod <= 0.0 {
-            return bilinear(&self.levels[0], u, v);
+            return bilinear(&self.levels[0], &self.data, u, v);
         }
         let k = floor_small(lod).min(top);
-        let a = bilinear(&self.levels[k], u, v);
+        let a = bilinear(&self.levels[k], &self.data, u, v);
         if k == top {
             a
         } else {
-            let b = bilinear(&self.levels[k + 1], u, v);
+            let b = bilinear(&self.levels[k + 1], &self.data, u, v);
             a + (lod - k as f32) * (b - a)
+        }
+    }
+}
+
+/// Trilinear sampling of 8 pixels at a time with AVX2 gathers: the same arithmetic, in the
+/// same order, as [`Texture::sample_lod`] (no fused multiply-add), so the results are
+/// bit-identical to the scalar sampler (tested).
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx2 {
+    use std::arch::x86_64::*;
+
+    use super::{Address, Texture};
+
+    /// Whether [`sample_masked`] can run on this CPU for `texture`.
+    pub(crate) fn usable(texture: &Texture) -> bool {
+        !texture.offsets_i32.is_empty() && std::arch::is_x86_feature_detected!("avx2")
+    }
+
+    /// For every group of 8 pixels with at least one `which[k] == id`, samples `texture` at
+    /// `(us[k], vs[k])` with level of detail `lods[k]` and stores the result in `vals[k]` for
+    /// the pixels with `which[k] == id` (the others keep their value). Lengths: equal and a
+    /// multiple of 8. Any input value is safe (NaN and out-of-range coordinates are clamped).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and `texture` must pass [`usable`].
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) unsafe fn sample_masked(
+        texture: &Texture,
+        address: Address,
+        which: &[u8],
+        id: u8,
+        us: &[f32],
+        vs: &[f32],
+        lods: &[f32],
+        vals: &mut [f32],
+    ) {
+        let n = which.len();
+        assert!(
+            n.is_multiple_of(8)
+                && us.len() == n
+                && vs.len() == n
+                && lods.len() == n
+                && vals.len() == n
+        );
+        let top = _mm256_set1_epi32(texture.levels.len() as i32 - 1);
+        let w0 = _mm256_set1_epi32(texture.levels[0].width as i32);
+        let h0 = _mm256_set1_epi32(texture.levels[0].height as i32);
+        let idv = _mm256_set1_epi32(id as i32);
+        for g in (0..n).step_by(8) {
+            // which[g..g + 8] as i32 lanes.
+            let wb = load8_u8(&which[g..g + 8]);
+            let mask = _mm256_cmpeq_epi32(_mm256_cvtepu8_epi32(wb), idv);
+            if _mm256_movemask_ps(_mm256_castsi256_ps(mask)) == 0 {
+                continue;
+            }
+            let u = address_coord(load8(&us[g..g + 8]), address);
+            let v = address_coord(load8(&vs[g..g + 8]), address);
+            let lod = load8(&lods[g..g + 8]);
+            // Scalar: lod NaN or <= 0 reads level 0 only; else k = min(floor(lod), top) and
+            // the blend with level k + 1 unless k == top. A zero blend weight reproduces
+            // "level k only" exactly (a + 0 * (b - a) = a).
+            let pos = _mm256_cmp_ps::<_CMP_GT_OQ>(lod, _mm256_setzero_ps());
+            let lod_c = _mm256_min_ps(lod, _mm256_set1_ps(1.0e4));
+            let k = _mm256_and_si256(
+                _mm256_min_epi32(_mm256_cvttps_epi32(lod_c), top),
+                _mm256_castps_si256(pos),
+            );
+            let below_top = _mm256_cmpgt_epi32(top, k);
+            let f = _mm256_and_ps(
+                _mm256_sub_ps(lod, _mm256_cvtepi32_ps(k)),
+                _mm256_and_ps(pos, _mm256_castsi256_ps(below_top)),
+            );
+            let k1 = _mm256_min_epi32(_mm256_add_epi32(k, _mm256_set1_epi32(1)), top);
+            // SAFETY: AVX2 is enabled here; `usable` guaranteed 32-bit offsets.
+            let (a, b) = unsafe {
+                (
+                    bilinear(texture, w0, h0, k, u, v),
+                    bilinear(texture, w0, h0, k1, u, v),
+                )
+            };
+            let r = _mm256_add_ps(a, _mm256_mul_ps(f, _mm256_sub_ps(b, a)));
+            let old = load8(&vals[g..g + 8]);
+            let out = _mm256_blendv_ps(old, r, _mm256_castsi256_ps(mask));
+            store8(&mut vals[g..g + 8], out);
+        }
+    }
+
+    /// The 8 values of `s` (length 8).
+    #[target_feature(enable = "avx2")]
+    pub(crate) fn load8(s: &[f32]) -> __m256 {
+        assert!(s.len() == 8);
+        // SAFETY: 8 readable f32 (checked); unaligned load.
+        unsafe { _mm256_loadu_ps(s.as_ptr()) }
+    }
+
+    /// Stores 8 values into `s` (length 8).
+    #[target_feature(enable = "avx2")]
+    pub(crate) fn store8(s: &mut [f32], x: __m256) {
+        assert!(s.len() == 8);
+        // SAFETY: 8 writable f32 (checked); unaligned store.
+        unsafe { _mm256_storeu_ps(s.as_mut_ptr(), x) }
+    }
+
+    /// The 8 bytes of `s` (length 8) in the low half of a vector.
+    #[target_feature(enable = "avx2")]
+    fn load8_u8(s: &[u8]) -> __m128i {
+        assert!(s.len() == 8);
+        // SAFETY: 8 readable bytes (checked); unaligned load.
+        unsafe { _mm_loadl_epi64(s.as_ptr().cast()) }
+    }
+
+    /// Scalar `address_coord`, lane-wise.
+    #[target_feature(enable = "avx2")]
+    fn address_coord(u: __m256, address: Address) -> __m256 {
+        match address {
+            Address::Clamp => u,
+            Address::Mirror => {
+                // max first: it maps NaN to -1e6 like the scalar `max`.
+                let u = _mm256_min_ps(
+                    _mm256_max_ps(u, _mm256_set1_ps(-1.0e6)),
+                    _mm256_set1_ps(1.0e6),
+                );
+                let q = _mm256_mul_ps(_mm256_set1_ps(0.5), u);
+                let t = _mm256_cvtepi32_ps(_mm256_cvttps_epi32(q));
+                let gt = _mm256_cmp_ps::<_CMP_GT_OQ>(t, q);
+                let fl = _mm256_blendv_ps(t, _mm256_sub_ps(t, _mm256_set1_ps(1.0)), gt);
+                let m = _mm256_sub_ps(u, _mm256_mul_ps(_mm256_set1_ps(2.0), fl));
+                let over = _mm256_cmp_ps::<_CMP_GT_OQ>(m, _mm256_set1_ps(1.0));
+                _mm256_blendv_ps(m, _mm256_sub_ps(_mm256_set1_ps(2.0), m), over)
+            }
+        }
+    }
+
+    /// Scalar `bilinear` on level `k` (per lane) of `texture`, whose level 0 is `w0 x h0`.
+    ///
+    /// # Safety
+    /// AVX2; `texture.offsets_i32` has one entry per level and every `k` is a level index.
+    #[target_feature(enable = "avx2")]
+    unsafe fn bilinear(
+        texture: &Texture,
+        w0: __m256i,
+        h0: __m256i,
+        k: __m256i,
+        u: __m256,
+        v: __m256,
+    ) -> __m256 {
+        let one = _mm256_set1_epi32(1);
+        let w = _mm256_max_epi32(_mm256_srlv_epi32(w0, k), one);
+        let h = _mm256_max_epi32(_mm256_srlv_epi32(h0, k), one);
+        let last_x = _mm256_sub_epi32(w, one);
+        let last_y = _mm256_sub_epi32(h, one);
+        let half = _mm256_set1_ps(0.5);
+        let zero = _mm256_setzero_ps();
+        // max(x, 0) returns 0 for NaN x, like the scalar `max`.
+        let x = _mm256_min_ps(
+            _mm256_max_ps(
+                _mm256_sub_ps(_mm256_mul_ps(u, _mm256_cvtepi32_ps(w)), half),
+                zero,
+            ),
+            _mm256_cvtepi32_ps(last_x),
+        );
+        let y = _mm256_min_ps(
+            _mm256_max_ps(
+                _mm256_sub_ps(_mm256_mul_ps(v, _mm256_cvtepi32_ps(h)), half),
+                zero,
+            ),
+            _mm256_cvtepi32_ps(last_y),
+        );
+        let x0 = _mm256_cvttps_epi32(x);
+        let y0 = _mm256_cvttps_epi32(y);
+        let fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(x0));
+        let fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(y0));
+        let x1 = _mm256_min_epi32(_mm256_add_epi32(x0, one), last_x);
+        let y1 = _mm256_min_epi32(_mm256_add_epi32(y0, one), last_y);
+        // SAFETY: k indexes `offsets_i32` (one entry per level), and every texel index is
+        // offset + y * w + x with x < w, y < h of that level, inside `data`.
+        unsafe {
+            let off = _mm256_i32gather_epi32::<4>(texture.offsets_i32.as_ptr(), k);
+            let r0 = _mm256_add_epi32(off, _mm256_mullo_epi32(y0, w));
+            let r1 = _mm256_add_epi32(off, _mm256_mullo_epi32(y1, w));
+            let d = texture.data.as_ptr();
+            let a0 = _mm256_i32gather_ps::<4>(d, _mm256_add_epi32(r0, x0));
+            let a1 = _mm256_i32gather_ps::<4>(d, _mm256_add_epi32(r0, x1));
+            let b0 = _mm256_i32gather_ps::<4>(d, _mm256_add_epi32(r1, x0));
+            let b1 = _mm256_i32gather_ps::<4>(d, _mm256_add_epi32(r1, x1));
+            let a = _mm256_add_ps(a0, _mm256_mul_ps(fx, _mm256_sub_ps(a1, a0)));
+            let b = _mm256_add_ps(b0, _mm256_mul_ps(fx, _mm256_sub_ps(b1, b0)));
+            _mm256_add_ps(a, _mm256_mul_ps(fy, _mm256_sub_ps(b, a)))
         }
     }
 }
@@ -218,13 +445,20 @@ pub(crate) fn fast_log2(x: f32) -> f32 {
     let bits = x.to_bits();
     let e = ((bits >> 23) & 0xff) as i32 - 127;
     let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000); // mantissa in [1, 2)
-    // Least-squares fit of log2(1 + t) on [0, 1) by t * (degree-4 polynomial); max error 3e-5.
     let t = m - 1.0;
-    let p = t
-        * (1.441_825_5
-            + t * (-0.708_678_9 + t * (0.415_411_2 + t * (-0.194_408_3 + t * 0.045_878_95))));
+    let c = LOG2_POLY;
+    let p = t * (c[0] + t * (c[1] + t * (c[2] + t * (c[3] + t * c[4]))));
     e as f32 + p
 }
+
+/// Least-squares fit of `log2(1 + t)` on `[0, 1)` by `t * (c0 + t (c1 + ...))`; max error 3e-5.
+pub(crate) const LOG2_POLY: [f32; 5] = [
+    1.441_825_5,
+    -0.708_678_9,
+    0.415_411_2,
+    -0.194_408_3,
+    0.045_878_95,
+];
 
 /// `floor(x)` for `x >= 0` (truncation; NaN reads 0, huge values saturate).
 #[inline(always)]
@@ -261,7 +495,7 @@ fn address_coord(u: f32, address: Address) -> f32 {
 /// indices would), so every index is in range and no NaN gets through (`max`/`min` drop NaN).
 #[inline(always)]
 #[allow(clippy::manual_clamp)] // max/min on purpose: they drop NaN, clamp would keep it
-fn bilinear(l: &Level, u: f32, v: f32) -> f32 {
+fn bilinear(l: &Level, data: &[f32], u: f32, v: f32) -> f32 {
     let x = (u * l.width_f - 0.5).max(0.0).min(l.last_xf);
     let y = (v * l.height_f - 0.5).max(0.0).min(l.last_yf);
     let x0 = floor_small(x);
@@ -270,9 +504,9 @@ fn bilinear(l: &Level, u: f32, v: f32) -> f32 {
     let fy = y - y0 as f32;
     let x1 = (x0 + 1).min(l.last_x);
     let y1 = (y0 + 1).min(l.last_y);
-    let r0 = y0 * l.width;
-    let r1 = y1 * l.width;
-    let d = &l.data;
+    let r0 = l.offset + y0 * l.width;
+    let r1 = l.offset + y1 * l.width;
+    let d = data;
     let (a0, a1, b0, b1) = (d[r0 + x0], d[r0 + x1], d[r1 + x0], d[r1 + x1]);
     let a = a0 + fx * (a1 - a0);
     let b = b0 + fx * (b1 - b0);
@@ -300,16 +534,15 @@ fn box_weights(n: usize, m: usize) -> Vec<(usize, Vec<f32>)> {
         .collect()
 }
 
-/// The next pyramid level: exact area-weighted box reduction to half size (floor, min 1).
-fn reduce(l: &Level) -> Level {
-    let w2 = (l.width / 2).max(1);
-    let h2 = (l.height / 2).max(1);
-    let wx = box_weights(l.width, w2);
-    let wy = box_weights(l.height, h2);
+/// The next pyramid level (`w2 x h2`) of the `w x h` texels `src`: exact area-weighted box
+/// reduction.
+fn reduce(w: usize, h: usize, src: &[f32], w2: usize, h2: usize) -> Vec<f32> {
+    let wx = box_weights(w, w2);
+    let wy = box_weights(h, h2);
     // Rows first (width w -> w2), then columns.
-    let mut tmp = vec![0.0f32; w2 * l.height];
-    for y in 0..l.height {
-        let src = &l.data[y * l.width..(y + 1) * l.width];
+    let mut tmp = vec![0.0f32; w2 * h];
+    for y in 0..h {
+        let src = &src[y * w..(y + 1) * w];
         for (x, (first, w)) in wx.iter().enumerate() {
             tmp[y * w2 + x] = w.iter().enumerate().map(|(k, c)| c * src[first + k]).sum();
         }
@@ -328,7 +561,7 @@ fn reduce(l: &Level) -> Level {
     for d in &mut data {
         *d = d.clamp(0.0, 1.0);
     }
-    Level::new(w2, h2, data)
+    data
 }
 
 #[cfg(test)]
