@@ -454,23 +454,18 @@ unsafe fn geometry_avx2(
             if _mm256_movemask_pd(ok) == 0 {
                 continue;
             }
-            let (tw, th) = (_mm256_set1_pd(p.tex_w), _mm256_set1_pd(p.tex_h));
-            let d = |a: f64, w: __m256d, qa: f64, scale: __m256d| {
-                _mm256_mul_pd(
-                    _mm256_mul_pd(
-                        _mm256_sub_pd(_mm256_set1_pd(a), _mm256_mul_pd(w, _mm256_set1_pd(qa))),
-                        inv,
-                    ),
-                    scale,
-                )
+            let [sxw, qxw, txh, qxh, syw, qyw, tyh, qyh] = p.jac;
+            let d = |a: f64, w: __m256d, qa: f64| {
+                _mm256_sub_pd(_mm256_set1_pd(a), _mm256_mul_pd(w, _mm256_set1_pd(qa)))
             };
-            let dudx = d(p.s.ax, u, p.q.ax, tw);
-            let dvdx = d(p.t.ax, v, p.q.ax, th);
-            let dudy = d(p.s.ay, u, p.q.ay, tw);
-            let dvdy = d(p.t.ay, v, p.q.ay, th);
-            let fp2 = _mm256_max_pd(
-                _mm256_add_pd(_mm256_mul_pd(dudx, dudx), _mm256_mul_pd(dvdx, dvdx)),
-                _mm256_add_pd(_mm256_mul_pd(dudy, dudy), _mm256_mul_pd(dvdy, dvdy)),
+            let (ux, vx) = (d(sxw, u, qxw), d(txh, v, qxh));
+            let (uy, vy) = (d(syw, u, qyw), d(tyh, v, qyh));
+            let fp2 = _mm256_mul_pd(
+                _mm256_max_pd(
+                    _mm256_add_pd(_mm256_mul_pd(ux, ux), _mm256_mul_pd(vx, vx)),
+                    _mm256_add_pd(_mm256_mul_pd(uy, uy), _mm256_mul_pd(vy, vy)),
+                ),
+                _mm256_mul_pd(inv, inv),
             );
             // lod_from_footprint_sq: 0.5 * fast_log2(f) for f > 1, else 0.
             let f = _mm256_cvtpd_ps(fp2);
@@ -616,8 +611,9 @@ struct PlaneFrame<'a> {
     q: Affine,
     h: f64,
     bounds: [f64; 4],
-    tex_w: f64,
-    tex_h: f64,
+    /// The Jacobian's numerators in level-0 texels: `[S_x w, Q_x w, T_x h, Q_x h, S_y w,
+    /// Q_y w, T_y h, Q_y h]` for a `w x h` texture.
+    jac: [f64; 8],
     texture: &'a Texture,
     address: Address,
 }
@@ -641,10 +637,16 @@ impl<'a> PlaneFrame<'a> {
         let an = n.cross(a);
         let sv = (e.dot(bn) * n + h * bn) / nn;
         let tv = (e.dot(an) * n + h * an) / nn;
+        let (s, t, q) = (
+            Affine::of_linear_form(sv, f),
+            Affine::of_linear_form(tv, f),
+            Affine::of_linear_form(n, f),
+        );
+        let (w, hh) = (map.texture.width() as f64, map.texture.height() as f64);
         Some(Self {
-            s: Affine::of_linear_form(sv, f),
-            t: Affine::of_linear_form(tv, f),
-            q: Affine::of_linear_form(n, f),
+            s,
+            t,
+            q,
             h,
             bounds: map.bounds.unwrap_or([
                 f64::NEG_INFINITY,
@@ -652,8 +654,16 @@ impl<'a> PlaneFrame<'a> {
                 f64::NEG_INFINITY,
                 f64::INFINITY,
             ]),
-            tex_w: map.texture.width() as f64,
-            tex_h: map.texture.height() as f64,
+            jac: [
+                s.ax * w,
+                q.ax * w,
+                t.ax * hh,
+                q.ax * hh,
+                s.ay * w,
+                q.ay * w,
+                t.ay * hh,
+                q.ay * hh,
+            ],
             texture: map.texture,
             address: map.address,
         })
@@ -674,12 +684,12 @@ impl<'a> PlaneFrame<'a> {
         if !(u >= u0 && u <= u1 && v >= v0 && v <= v1) {
             return None;
         }
-        // Jacobian of the homography: du/dpx = (S_x - u Q_x) / Q, etc.
-        let dudx = (self.s.ax - u * self.q.ax) * inv * self.tex_w;
-        let dvdx = (self.t.ax - v * self.q.ax) * inv * self.tex_h;
-        let dudy = (self.s.ay - u * self.q.ay) * inv * self.tex_w;
-        let dvdy = (self.t.ay - v * self.q.ay) * inv * self.tex_h;
-        let fp2 = (dudx * dudx + dvdx * dvdx).max(dudy * dudy + dvdy * dvdy);
+        // Jacobian of the homography: du/dpx = (S_x - u Q_x) / Q, etc., in texels; the common
+        // factor 1/Q^2 of the squared lengths is applied once.
+        let [sxw, qxw, txh, qxh, syw, qyw, tyh, qyh] = self.jac;
+        let (ux, vx) = (sxw - u * qxw, txh - v * qxh);
+        let (uy, vy) = (syw - u * qyw, tyh - v * qyh);
+        let fp2 = (ux * ux + vx * vx).max(uy * uy + vy * vy) * (inv * inv);
         Some((t, u as f32, v as f32, lod_from_footprint_sq(fp2)))
     }
 }
