@@ -2,7 +2,8 @@
 //! benchmark scene of `benches/render.rs`), read from `/proc/thread-self/schedstat` (Linux),
 //! so that time spent preempted on a loaded machine does not count.
 //!
-//! `cargo run --release -p aec-render --example render_cpu_time -- [iterations]`
+//! `cargo run --release -p aec-render --example render_cpu_time -- [iterations] [fast]`
+//! (`fast`: skip the ray-cast reference, e.g. under `valgrind --tool=callgrind`)
 #![allow(missing_docs)]
 
 use std::sync::Arc;
@@ -77,6 +78,9 @@ fn main() {
     };
     let (mean, best) = run(false);
     println!("render_roi both eyes: thread CPU mean {mean:.1} us, best batch {best:.1} us");
+    if std::env::args().nth(2).as_deref() == Some("fast") {
+        return;
+    }
     let (mean, best) = run(true);
     println!("render_roi_raycast both eyes: thread CPU mean {mean:.1} us, best batch {best:.1} us");
 }

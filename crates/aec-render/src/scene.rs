@@ -211,6 +211,25 @@ impl Scene {
             }
         }
         let planes = &planes[..n_fast];
+        // A lower bound of each plane's ray parameter over the pixels this call evaluates (the
+        // ROI plus the SIMD padding on the right): |t| = |h / (N . D)| >= |h| / (|N| max |D|),
+        // and |D| is largest at a corner (|D|^2 is convex in the pixel coordinates). Lowered by
+        // 1e-6 relative, far more than the rounding of t. The SIMD geometry skips a plane for
+        // 4 pixels that all have a nearer hit than this bound: the plane could not win there,
+        // so skipping it changes no bit.
+        let mut t_lower = [0.0f64; MAX_FAST_PLANES];
+        let (xa, xb) = (roi.x0 as f64, (roi.x0 + roi.width + 8) as f64);
+        let (ya, yb) = (roi.y0 as f64, (roi.y0 + roi.height) as f64);
+        let dir_max = [(xa, ya), (xa, yb), (xb, ya), (xb, yb)]
+            .iter()
+            .map(|&(x, y)| frame.dir(x, y).length())
+            .fold(0.0f64, f64::max);
+        for (tl, p) in t_lower.iter_mut().zip(planes) {
+            if let Some(p) = p {
+                let bound = p.h.abs() / (p.n_len * dir_max) * (1.0 - 1e-6);
+                *tl = if bound.is_finite() { bound } else { 0.0 };
+            }
+        }
         let fast_ids = &fast_ids[..n_fast];
         let has_general = self.surfaces.len() > n_fast;
         let simd = allow_simd && simd_usable(planes);
@@ -242,6 +261,7 @@ impl Scene {
                     unsafe {
                         geometry_avx2(
                             planes,
+                            &t_lower[..n_fast],
                             x_start,
                             py,
                             &mut which[..n8],
@@ -386,6 +406,7 @@ fn simd_usable(planes: &[Option<PlaneFrame<'_>>]) -> bool {
 #[allow(clippy::too_many_arguments)]
 unsafe fn geometry_avx2(
     planes: &[Option<PlaneFrame<'_>>],
+    t_lower: &[f64],
     x_start: usize,
     py: f64,
     which: &mut [u8],
@@ -420,8 +441,12 @@ unsafe fn geometry_avx2(
         let mut u4 = _mm_setzero_ps();
         let mut v4 = _mm_setzero_ps();
         let mut lod4 = _mm_setzero_ps();
-        for (idx, p) in planes.iter().enumerate() {
+        for (idx, (p, &tl)) in planes.iter().zip(t_lower).enumerate() {
             let Some(p) = p else { continue };
+            // Every lane has a hit nearer than this plane can be: skip it (exact, see caller).
+            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(best, _mm256_set1_pd(tl))) == 0xf {
+                continue;
+            }
             let row = |a: &Affine| _mm256_set1_pd(a.a0 + a.ay * py);
             let q = _mm256_add_pd(row(&p.q), _mm256_mul_pd(_mm256_set1_pd(p.q.ax), px));
             let inv = _mm256_div_pd(_mm256_set1_pd(1.0), q);
@@ -610,6 +635,8 @@ struct PlaneFrame<'a> {
     t: Affine,
     q: Affine,
     h: f64,
+    /// `|N|`, the length of `Q`'s linear form.
+    n_len: f64,
     bounds: [f64; 4],
     /// The Jacobian's numerators in level-0 texels: `[S_x w, Q_x w, T_x h, Q_x h, S_y w,
     /// Q_y w, T_y h, Q_y h]` for a `w x h` texture.
@@ -648,6 +675,7 @@ impl<'a> PlaneFrame<'a> {
             t,
             q,
             h,
+            n_len: nn.sqrt(),
             bounds: map.bounds.unwrap_or([
                 f64::NEG_INFINITY,
                 f64::INFINITY,
