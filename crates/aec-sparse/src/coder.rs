@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dictionary::Dictionary;
 use crate::error::{Result, SparseCoderParamsError, SparseError};
-use crate::simd::Isa;
+use crate::simd::{ByAtom, Isa};
 
 /// Parameters of [`SparseCoder`], checked by [`SparseCoderParams::check`] into
 /// [`SparseCoderValidParams`].
@@ -290,8 +290,6 @@ struct Workspace {
     v: Vec<f32>,
     /// `E = (eta/P) C + (eta/P)^2 / 2 V^T` (K x P).
     e: Vec<f32>,
-    /// `H = E Coef^T = A + B / 2` (K x K).
-    h: Vec<f32>,
     /// Per-atom normalisation factors.
     scale: Vec<f32>,
     /// The code transposed (by atom, CSR): entries `(patch, kappa)` of atom `a` are
@@ -476,7 +474,6 @@ impl SparseCoder {
             ws.isa = Isa::detect();
             ws.scale.resize(k, 0.0);
             ws.atom_start.resize(k + 1, 0);
-            grow(&mut ws.h, k * k);
         }
         grow(&mut ws.corr, k * p);
         grow(&mut ws.residual, n * p);
@@ -670,16 +667,13 @@ impl SparseCoder {
         for (j, (ej, cj)) in e.chunks_exact_mut(k).zip(corr.chunks_exact(k)).enumerate() {
             isa.combine_strided(ej, s, cj, half_s2, &v[j..], p);
         }
-        // H = E Coef^T (K x K): column a accumulates kappa_{a,j} E[:, j].
-        let h = &mut ws.h[..k * k];
-        for (a, ha) in h.chunks_exact_mut(k).enumerate() {
-            ha.fill(0.0);
-            for &(j, kap) in entries(a) {
-                isa.axpy(ha, kap, &e[j * k..(j + 1) * k]);
-            }
-        }
-        // G' = S (G + H + H^T) S (H^T read by gathers, tiled).
-        isa.gram_update(&mut self.gram, h, k, &ws.scale);
+        // G' = S (G + H + H^T) S with H = E Coef^T formed tile by tile inside the kernel (H has
+        // ~L P / K entries per column: never stored), upper block triangle computed and mirrored.
+        let code = ByAtom {
+            starts: &ws.atom_start,
+            entries: &ws.by_atom,
+        };
+        isa.gram_update(&mut self.gram, k, &ws.scale, e, code);
         self.steps_since_refresh += 1;
         Ok(LearnInfo {
             atoms_updated,

@@ -15,6 +15,22 @@ pub(crate) enum Isa {
     Avx512,
 }
 
+/// A sparse code transposed to by-atom order (CSR): the entries `(patch, kappa)` of atom `a` are
+/// `entries[starts[a]..starts[a + 1]]`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ByAtom<'a> {
+    pub(crate) starts: &'a [usize],
+    pub(crate) entries: &'a [(usize, f32)],
+}
+
+impl ByAtom<'_> {
+    /// Entries of atom `a`.
+    #[inline]
+    pub(crate) fn atom(&self, a: usize) -> &[(usize, f32)] {
+        &self.entries[self.starts[a]..self.starts[a + 1]]
+    }
+}
+
 impl Isa {
     /// The best instruction set this CPU supports.
     pub(crate) fn detect() -> Self {
@@ -92,19 +108,31 @@ impl Isa {
         }
     }
 
-    /// Symmetric scaled Gram update of a `k x k` column-major matrix:
-    /// `g[r, c] = scale[c] * scale[r] * (g[r, c] + h[r, c] + h[c, r])`.
+    /// Symmetric scaled Gram update of a `k x k` column-major matrix with `H = E Coef^T` formed
+    /// on the fly (never stored): `g[r, c] = scale[r] * scale[c] * ((g[r, c] + h(r, c)) + h(c, r))`
+    /// with `h(r, c) = sum_{(j, kappa) in code.atom(c)} kappa * e[j * k + r]` (`e` is `k x P`
+    /// column-major). Computed on the 16 x 16 tiles of the upper block triangle (tile row block
+    /// `<=` tile column block), each result tile mirrored into the lower triangle, so only the
+    /// upper block triangle of the input `g` is read and the result is exactly symmetric outside
+    /// the diagonal tiles.
     #[inline]
-    pub(crate) fn gram_update(self, g: &mut [f32], h: &[f32], k: usize, scale: &[f32]) {
+    pub(crate) fn gram_update(
+        self,
+        g: &mut [f32],
+        k: usize,
+        scale: &[f32],
+        e: &[f32],
+        code: ByAtom<'_>,
+    ) {
         assert_eq!(g.len(), k * k);
-        assert_eq!(h.len(), k * k);
         assert_eq!(scale.len(), k);
-        assert!(h.len() <= i32::MAX as usize);
+        assert_eq!(code.starts.len(), k + 1);
         match self {
-            Isa::Scalar => scalar::gram_update(g, h, k, scale),
-            // SAFETY: avx512f detected; shapes checked above.
+            Isa::Scalar => scalar::gram_update(g, k, scale, e, code),
+            // SAFETY: avx512f detected; shapes checked above (E columns are sliced with bounds
+            // checks inside).
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::gram_update(g, h, k, scale) },
+            Isa::Avx512 => unsafe { avx512::gram_update(g, k, scale, e, code) },
         }
     }
 
@@ -159,10 +187,32 @@ mod scalar {
         }
     }
 
-    pub(super) fn gram_update(g: &mut [f32], h: &[f32], k: usize, scale: &[f32]) {
-        for (c, gc) in g.chunks_exact_mut(k).enumerate() {
-            for (r, gi) in gc.iter_mut().enumerate() {
-                *gi = scale[c] * scale[r] * (*gi + h[c * k + r] + h[r * k + c]);
+    /// `h(r, c)` of [`super::Isa::gram_update`].
+    fn h(e: &[f32], k: usize, r: usize, code: &super::ByAtom<'_>, c: usize) -> f32 {
+        let mut acc = 0.0;
+        for &(j, kap) in code.atom(c) {
+            acc += kap * e[j * k + r];
+        }
+        acc
+    }
+
+    pub(super) fn gram_update(
+        g: &mut [f32],
+        k: usize,
+        scale: &[f32],
+        e: &[f32],
+        code: super::ByAtom<'_>,
+    ) {
+        for c in 0..k {
+            // Rows of the tile blocks up to and including c's block (the SIMD tiling).
+            for r in 0..((c / 16 + 1) * 16).min(k) {
+                let v = scale[r]
+                    * scale[c]
+                    * ((g[c * k + r] + h(e, k, r, &code, c)) + h(e, k, c, &code, r));
+                g[c * k + r] = v;
+                if r / 16 != c / 16 {
+                    g[r * k + c] = v;
+                }
             }
         }
     }
@@ -367,42 +417,108 @@ mod avx512 {
         }
     }
 
-    /// Tiled over 16 x 16 blocks with the column loop innermost, so the 16 cache lines a gather of
-    /// `h[c, rb..rb + 16]` touches are reused by the block's 16 columns.
+    /// In-register transpose of a 16 x 16 tile (`r[i]` lane `l` becomes `r[l]` lane `i`): three
+    /// rounds of shuffles, no memory round trip.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn transpose16(r: &mut [__m512; 16]) {
+        let mut t = [_mm512_setzero_ps(); 16];
+        for i in 0..8 {
+            t[2 * i] = _mm512_unpacklo_ps(r[2 * i], r[2 * i + 1]);
+            t[2 * i + 1] = _mm512_unpackhi_ps(r[2 * i], r[2 * i + 1]);
+        }
+        for i in 0..4 {
+            let b = 4 * i;
+            r[b] = _mm512_shuffle_ps::<0x44>(t[b], t[b + 2]);
+            r[b + 1] = _mm512_shuffle_ps::<0xEE>(t[b], t[b + 2]);
+            r[b + 2] = _mm512_shuffle_ps::<0x44>(t[b + 1], t[b + 3]);
+            r[b + 3] = _mm512_shuffle_ps::<0xEE>(t[b + 1], t[b + 3]);
+        }
+        for h in 0..2 {
+            let b = 8 * h;
+            for i in 0..4 {
+                t[b + i] = _mm512_shuffle_f32x4::<0x88>(r[b + i], r[b + 4 + i]);
+                t[b + 4 + i] = _mm512_shuffle_f32x4::<0xDD>(r[b + i], r[b + 4 + i]);
+            }
+        }
+        for i in 0..8 {
+            r[i] = _mm512_shuffle_f32x4::<0x88>(t[i], t[8 + i]);
+            r[8 + i] = _mm512_shuffle_f32x4::<0xDD>(t[i], t[8 + i]);
+        }
+    }
+
+    /// Rows `rb..rb + 16` (lanes outside `m` zero) of column `c` of `H = E Coef^T`:
+    /// `sum kappa * E[rb.., j]` over the entries `(j, kappa)` of atom `c`.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn h_block(e: &[f32], k: usize, rb: usize, m: __mmask16, entries: &[(usize, f32)]) -> __m512 {
+        let mut acc = _mm512_setzero_ps();
+        for &(j, kap) in entries {
+            let col = &e[j * k..(j + 1) * k];
+            // SAFETY: lanes in `m` are rows rb + lane < k = col.len().
+            let v = unsafe { _mm512_maskz_loadu_ps(m, col.as_ptr().add(rb)) };
+            acc = _mm512_fmadd_ps(_mm512_set1_ps(kap), v, acc);
+        }
+        acc
+    }
+
+    /// Upper block triangle of 16 x 16 tiles; `H` tiles formed from `E` and the by-atom code,
+    /// the transposed `H` tile and the mirrored result tile by [`transpose16`].
     ///
     /// # Safety
-    /// avx512f must be available; `g.len() == h.len() == k * k <= i32::MAX`, `scale.len() == k`.
+    /// avx512f must be available; `g.len() == k * k`, `scale.len() == k`,
+    /// `code.starts.len() == k + 1`.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn gram_update(g: &mut [f32], h: &[f32], k: usize, scale: &[f32]) {
+    pub(super) unsafe fn gram_update(
+        g: &mut [f32],
+        k: usize,
+        scale: &[f32],
+        e: &[f32],
+        code: super::ByAtom<'_>,
+    ) {
+        let zero = _mm512_setzero_ps();
+        let gp = g.as_mut_ptr();
         let mut cb = 0;
         while cb < k {
-            let ce = (cb + 16).min(k);
+            let nc = (k - cb).min(16);
+            let mc = tail_mask_or_full(nc);
             let mut rb = 0;
-            while rb < k {
-                let m = tail_mask_or_full(k - rb);
-                let idx = strided_index(rb, k);
-                // SAFETY: masked lanes only: rows rb + lane < k, columns c < k, so every index
-                // (c * k + row, and row * k + c for the gather) is < k * k.
+            while rb <= cb {
+                let nr = (k - rb).min(16);
+                let mr = tail_mask_or_full(nr);
+                // hrc[i] = H[rb.., cb + i]; hcr[i] = H[cb.., rb + i], transposed to H^T[rb.., cb + i].
+                let mut hrc = [zero; 16];
+                let mut hcr = [zero; 16];
+                for i in 0..nc {
+                    hrc[i] = h_block(e, k, rb, mr, code.atom(cb + i));
+                }
+                for i in 0..nr {
+                    hcr[i] = h_block(e, k, cb, mc, code.atom(rb + i));
+                }
+                transpose16(&mut hcr);
+                let mut out = [zero; 16];
+                // SAFETY: masked lanes are rows rb + lane < k; columns cb + i < k; so every
+                // offset c * k + row is < k * k = g.len(). Same for the mirrored stores below
+                // (rows cb + lane < k, columns rb + l < k).
                 unsafe {
-                    let sr = _mm512_maskz_loadu_ps(m, scale.as_ptr().add(rb));
-                    for c in cb..ce {
-                        let off = c * k + rb;
-                        let vg = _mm512_maskz_loadu_ps(m, g.as_ptr().add(off));
-                        let vh = _mm512_maskz_loadu_ps(m, h.as_ptr().add(off));
-                        let vt = _mm512_mask_i32gather_ps::<4>(
-                            _mm512_setzero_ps(),
-                            m,
-                            idx,
-                            h.as_ptr().add(c),
-                        );
-                        let sc = _mm512_mul_ps(_mm512_set1_ps(*scale.get_unchecked(c)), sr);
-                        let r = _mm512_mul_ps(sc, _mm512_add_ps(_mm512_add_ps(vg, vh), vt));
-                        _mm512_mask_storeu_ps(g.as_mut_ptr().add(off), m, r);
+                    let sr = _mm512_maskz_loadu_ps(mr, scale.as_ptr().add(rb));
+                    for i in 0..nc {
+                        let off = (cb + i) * k + rb;
+                        let vg = _mm512_maskz_loadu_ps(mr, gp.add(off));
+                        let s = _mm512_mul_ps(_mm512_set1_ps(*scale.get_unchecked(cb + i)), sr);
+                        out[i] = _mm512_mul_ps(s, _mm512_add_ps(_mm512_add_ps(vg, hrc[i]), hcr[i]));
+                        _mm512_mask_storeu_ps(gp.add(off), mr, out[i]);
+                    }
+                    if rb != cb {
+                        transpose16(&mut out);
+                        for (l, v) in out.iter().enumerate().take(nr) {
+                            _mm512_mask_storeu_ps(gp.add((rb + l) * k + cb), mc, *v);
+                        }
                     }
                 }
                 rb += 16;
             }
-            cb = ce;
+            cb += 16;
         }
     }
 
@@ -506,19 +622,76 @@ mod tests {
         }
     }
 
+    /// The tiled, transposing AVX-512 Gram update agrees with the scalar one (partial tiles,
+    /// an asymmetric input so reading the wrong triangle shows, atoms with 0..3 entries).
     #[test]
     fn gram_update_matches_scalar() {
         let simd = Isa::detect();
         let mut rng = ChaCha8Rng::seed_from_u64(10);
         for k in [1usize, 7, 16, 17, 33, 49, 600] {
-            let g = random_vec(&mut rng, k * k);
-            let h = random_vec(&mut rng, k * k);
-            let sc = random_vec(&mut rng, k);
-            let (mut g1, mut g2) = (g.clone(), g);
-            simd.gram_update(&mut g1, &h, k, &sc);
-            Isa::Scalar.gram_update(&mut g2, &h, k, &sc);
-            for (x, y) in g1.iter().zip(&g2) {
-                assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "k={k}");
+            for p in [1usize, 5, 49] {
+                let g = random_vec(&mut rng, k * k);
+                let e = random_vec(&mut rng, k * p);
+                let sc = random_vec(&mut rng, k);
+                let mut starts = vec![0usize; k + 1];
+                let mut entries = Vec::new();
+                for a in 0..k {
+                    for _ in 0..rng.random_range(0..4usize) {
+                        entries.push((rng.random_range(0..p), rng.random_range(-1.0f32..1.0)));
+                    }
+                    starts[a + 1] = entries.len();
+                }
+                let code = ByAtom {
+                    starts: &starts,
+                    entries: &entries,
+                };
+                let (mut g1, mut g2) = (g.clone(), g.clone());
+                simd.gram_update(&mut g1, k, &sc, &e, code);
+                Isa::Scalar.gram_update(&mut g2, k, &sc, &e, code);
+                for (x, y) in g1.iter().zip(&g2) {
+                    assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "k={k} p={p}");
+                }
+                // Against the definition on the upper block triangle, and mirrored below it.
+                let h = |r: usize, c: usize| -> f32 {
+                    code.atom(c)
+                        .iter()
+                        .map(|&(j, kap)| kap * e[j * k + r])
+                        .sum()
+                };
+                for c in 0..k {
+                    for r in 0..k {
+                        let (rr, cc) = if r / 16 > c / 16 { (c, r) } else { (r, c) };
+                        let want = sc[rr] * sc[cc] * (g[cc * k + rr] + h(rr, cc) + h(cc, rr));
+                        assert!((g1[c * k + r] - want).abs() <= 1e-5 * (1.0 + want.abs()));
+                    }
+                }
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn transpose16_transposes() {
+        if !std::arch::is_x86_feature_detected!("avx512f") {
+            return;
+        }
+        use std::arch::x86_64::*;
+        let m: Vec<f32> = (0..256).map(|v| v as f32).collect();
+        let mut out = [0.0f32; 256];
+        // SAFETY: avx512f detected above; every load/store covers 16 values inside the arrays.
+        unsafe {
+            let mut r = [_mm512_setzero_ps(); 16];
+            for (i, v) in r.iter_mut().enumerate() {
+                *v = _mm512_loadu_ps(m.as_ptr().add(16 * i));
+            }
+            avx512::transpose16(&mut r);
+            for (i, v) in r.iter().enumerate() {
+                _mm512_storeu_ps(out.as_mut_ptr().add(16 * i), *v);
+            }
+        }
+        for i in 0..16 {
+            for l in 0..16 {
+                assert_eq!(out[16 * l + i], m[16 * i + l]);
             }
         }
     }
