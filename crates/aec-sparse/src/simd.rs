@@ -489,11 +489,11 @@ mod avx512 {
                 // hrc[i] = H[rb.., cb + i]; hcr[i] = H[cb.., rb + i], transposed to H^T[rb.., cb + i].
                 let mut hrc = [zero; 16];
                 let mut hcr = [zero; 16];
-                for i in 0..nc {
-                    hrc[i] = h_block(e, k, rb, mr, code.atom(cb + i));
+                for (i, v) in hrc.iter_mut().enumerate().take(nc) {
+                    *v = h_block(e, k, rb, mr, code.atom(cb + i));
                 }
-                for i in 0..nr {
-                    hcr[i] = h_block(e, k, cb, mc, code.atom(rb + i));
+                for (i, v) in hcr.iter_mut().enumerate().take(nr) {
+                    *v = h_block(e, k, cb, mc, code.atom(rb + i));
                 }
                 transpose16(&mut hcr);
                 let mut out = [zero; 16];
