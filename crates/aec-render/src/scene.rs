@@ -289,9 +289,11 @@ impl Scene {
                         }
                     }
                 }
-                for (k, o) in out_chunk.iter_mut().enumerate() {
-                    *o = self.miss_value;
-                    if has_general {
+                // Non-planar surfaces: a ray cast per pixel, limited to the nearest plane hit.
+                // Without them, pixels that hit no plane get the miss value below.
+                if has_general {
+                    for (k, o) in out_chunk.iter_mut().enumerate() {
+                        *o = self.miss_value;
                         let px = (x_start + k) as f64 + 0.5;
                         let dir = frame.dir(px, py);
                         let ray = Ray::new(frame.origin, dir);
@@ -333,12 +335,16 @@ impl Scene {
                     for (k, o) in out_chunk.iter_mut().enumerate() {
                         if which[k] != NONE {
                             *o = vals[k];
+                        } else if !has_general {
+                            *o = self.miss_value;
                         }
                     }
                 } else {
                     for (k, o) in out_chunk.iter_mut().enumerate() {
                         if let Some(Some(p)) = planes.get(which[k] as usize) {
                             *o = p.texture.sample_lod(us[k], vs[k], lods[k], p.address);
+                        } else if !has_general {
+                            *o = self.miss_value;
                         }
                     }
                 }
@@ -519,25 +525,22 @@ unsafe fn geometry_avx2(
             v4 = _mm_blendv_ps(v4, _mm256_cvtpd_ps(v), ok4);
             lod4 = _mm_blendv_ps(lod4, lod, ok4);
         }
-        let mut tb = [0.0f64; 4];
-        let mut wb = [0.0f64; 4];
-        let mut ub = [0.0f32; 4];
-        let mut vb = [0.0f32; 4];
-        let mut lb = [0.0f32; 4];
-        // SAFETY: unaligned stores into local arrays of exactly the vector's size.
+        // The plane indices (0..=255, exact in f64) as 4 bytes.
+        let w32 = _mm256_cvttpd_epi32(wh);
+        let w8 = _mm_packus_epi16(_mm_packus_epi32(w32, w32), _mm_setzero_si128());
+        which[g..g + 4].copy_from_slice(&_mm_cvtsi128_si32(w8).to_le_bytes());
+        let (t4, u4s, v4s, l4s) = (
+            &mut ts[g..g + 4],
+            &mut us[g..g + 4],
+            &mut vs[g..g + 4],
+            &mut lods[g..g + 4],
+        );
+        // SAFETY: each slice has exactly the 4 lanes stored (unaligned stores).
         unsafe {
-            _mm256_storeu_pd(tb.as_mut_ptr(), best);
-            _mm256_storeu_pd(wb.as_mut_ptr(), wh);
-            _mm_storeu_ps(ub.as_mut_ptr(), u4);
-            _mm_storeu_ps(vb.as_mut_ptr(), v4);
-            _mm_storeu_ps(lb.as_mut_ptr(), lod4);
-        }
-        ts[g..g + 4].copy_from_slice(&tb);
-        us[g..g + 4].copy_from_slice(&ub);
-        vs[g..g + 4].copy_from_slice(&vb);
-        lods[g..g + 4].copy_from_slice(&lb);
-        for (w, &x) in which[g..g + 4].iter_mut().zip(&wb) {
-            *w = x as u8;
+            _mm256_storeu_pd(t4.as_mut_ptr(), best);
+            _mm_storeu_ps(u4s.as_mut_ptr(), u4);
+            _mm_storeu_ps(v4s.as_mut_ptr(), v4);
+            _mm_storeu_ps(l4s.as_mut_ptr(), lod4);
         }
     }
 }
