@@ -2,6 +2,7 @@
 //! dictionary learning (eq. 7) with an exact incremental Gram update, and the state features.
 
 use faer::linalg::matmul::matmul;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, MatMut, MatRef, Par};
 use serde::{Deserialize, Serialize};
 
@@ -644,15 +645,26 @@ impl SparseCoder {
         //   B = U^T U = (eta/P)^2 Coef (R^T R) Coef^T,
         // and after normalisation G' = S (G + H + H^T) S with H = A + B / 2 = E Coef^T,
         //   E = (eta/P) C + (eta/P)^2 / 2 (W Coef^T)^T,  W = R^T R.
+        // W = R^T R is symmetric: faer computes the lower triangle only (half the flops), then
+        // it is mirrored, so every column of W is whole for the axpys of V below.
         let r = col_major(&ws.residual, n, p);
-        matmul(
+        triangular::matmul(
             col_major_mut(&mut ws.rtr, p, p),
+            BlockStructure::TriangularLower,
             Accum::Replace,
             r.transpose(),
+            BlockStructure::Rectangular,
             r,
+            BlockStructure::Rectangular,
             1.0,
             par,
         );
+        let w = &mut ws.rtr[..p * p];
+        for c in 1..p {
+            for row in 0..c {
+                w[c * p + row] = w[row * p + c];
+            }
+        }
         // V = W Coef^T (P x K): column a accumulates kappa_{a,j} W[:, j].
         let v = &mut ws.v[..p * k];
         for (a, va) in v.chunks_exact_mut(p).enumerate() {
