@@ -24,7 +24,7 @@ fn main() -> anyhow::Result<()> {
         Some(arg) => arg
             .parse()
             .map_err(|_| anyhow::anyhow!("iterations must be a whole number, got {arg:?}"))?,
-        None => 20_000,
+        None => 15_000,
     };
     let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/vergence_only.toml");
     let mut config = ExperimentConfig::load(std::path::Path::new(preset))?;
