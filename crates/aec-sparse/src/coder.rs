@@ -385,6 +385,13 @@ fn col_major_mut(data: &mut [f32], nrows: usize, ncols: usize) -> MatMut<'_, f32
     MatMut::from_column_major_slice_mut(&mut data[..nrows * ncols], nrows, ncols)
 }
 
+/// Largest `(eta / P) max |kappa|` for which `learn` updates the Gram matrix incrementally; above
+/// it the Gram matrix is recomputed exactly. Measured: at `(eta / P) |kappa| = 4.4` (eta = 4.5,
+/// P = 1) the incremental error grew about eightfold per step (1e-6 to 6e-4 in five steps);
+/// paper steps have `(eta / P) |kappa| <= 0.02`, and one step at 0.4-0.8 (eta = 20, P = 49) is
+/// still exact to 2e-6 but at 0.8 (eta = 3.3, P = 4) five steps drift past 1e-4.
+const INCREMENTAL_GRAM_LIMIT: f32 = 0.1;
+
 fn grow(v: &mut Vec<f32>, len: usize) {
     if v.len() < len {
         v.resize(len, 0.0);
@@ -573,7 +580,14 @@ impl SparseCoder {
         let p = self.ws.code.n_patches();
         let s = self.params.learning_rate() / p as f32;
         let par = self.par.0;
-        let refresh = self.steps_since_refresh + 1 >= self.params.gram_refresh_interval();
+        // The incremental Gram update feeds G's rounding error back through C = D^T R (computed
+        // with G by the pursuit); the feedback gain grows with s |kappa|. Paper-sized steps
+        // (s |kappa| ~ 0.01) are far inside the stable range; larger ones refresh exactly.
+        let max_kappa = (0..p)
+            .flat_map(|j| self.ws.code.patch(j).1.iter())
+            .fold(0.0f32, |m, &c| m.max(c.abs()));
+        let refresh = self.steps_since_refresh + 1 >= self.params.gram_refresh_interval()
+            || s * max_kappa > INCREMENTAL_GRAM_LIMIT;
         let ws = &mut self.ws;
         let isa = ws.isa;
 

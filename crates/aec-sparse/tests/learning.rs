@@ -54,11 +54,12 @@ fn drift_run(k: usize, n: usize, p: usize, steps: usize, every: usize, interval:
 #[test]
 fn incremental_gram_step_is_exact() {
     // At eta = 0.5 and P >= 49 the quadratic term B is ~1e-6; the large-eta and small cases make
-    // every term of the update matter well above the tolerance.
+    // every term of the update matter well above the tolerance (eta = 2 at P = 49 is the largest
+    // step the coder still updates incrementally: (eta / P) |kappa| < 0.1).
     let cases = [
         (600usize, 256usize, 49usize, 0.5f32),
         (600, 256, 225, 0.5),
-        (600, 256, 49, 20.0),
+        (600, 256, 49, 2.0),
         (50, 20, 7, 0.5),
     ];
     for &(k, n, p, eta) in &cases {
