@@ -3,8 +3,9 @@
 //! thread spent on a CPU (`/proc/thread-self/schedstat`, Linux) excludes the time it waited
 //! descheduled, unlike criterion's wall clock. Same data as `benches/matching_pursuit.rs`.
 //!
-//! `cargo run --release -p aec-sparse --example step_cpu_time [steps]` prints the median and the
-//! minimum over blocks of 100 steps, per phase (encode only, full step) and scale.
+//! `cargo run --release -p aec-sparse --example step_cpu_time [steps] [both]` prints the median and
+//! the minimum over blocks of 100 steps, per phase (encode only, full step) and scale; with `both`
+//! only the full step of both scales (for profilers: `perf record`, `valgrind --tool=callgrind`).
 
 use aec_sparse::{Dictionary, DictionaryLearner, Encoder, SparseCoder, SparseCoderParams};
 use rand::{RngExt, SeedableRng};
@@ -66,6 +67,7 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(3000);
+    let only_both = std::env::args().nth(2).is_some_and(|a| a == "both");
     let blocks = (steps / BLOCK).max(1);
     let mut rng = ChaCha8Rng::seed_from_u64(1600);
     let (mut coarse, mut fine) = (coder(&mut rng), coder(&mut rng));
@@ -74,6 +76,18 @@ fn main() {
     let report = |name: &str, (med, min): (f64, f64)| {
         println!("{name:<28} median {med:8.1} us   min {min:8.1} us");
     };
+    if only_both {
+        report(
+            "full step both scales",
+            measure(blocks, |i| {
+                coarse
+                    .encode_and_learn(&xc[i % 8], 49)
+                    .expect("valid batch");
+                fine.encode_and_learn(&xf[i % 8], 225).expect("valid batch");
+            }),
+        );
+        return;
+    }
     report(
         "encode P=49",
         measure(blocks, |i| {

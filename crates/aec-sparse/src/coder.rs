@@ -281,16 +281,15 @@ pub trait DictionaryLearner: Encoder {
 #[derive(Clone, Debug, Default)]
 struct Workspace {
     isa: Isa,
-    /// `C = D^T X` (K x P), after the pursuit `D^T R`.
+    /// `C = D^T X` (K x P), after the pursuit `D^T R`, in `learn` overwritten by
+    /// `E = (eta/P) C + (eta/P)^2 / 2 V^T`.
     corr: Vec<f32>,
     /// Residual `R` (n x P).
     residual: Vec<f32>,
     /// `W = R^T R` (P x P).
     rtr: Vec<f32>,
-    /// `V = W Coef^T` (P x K).
+    /// 16 columns of `V = W Coef^T` (P x K) at a time (16 x P).
     v: Vec<f32>,
-    /// `E = (eta/P) C + (eta/P)^2 / 2 V^T` (K x P).
-    e: Vec<f32>,
     /// Per-atom normalisation factors.
     scale: Vec<f32>,
     /// The code transposed (by atom, CSR): entries `(patch, kappa)` of atom `a` are
@@ -486,8 +485,7 @@ impl SparseCoder {
         grow(&mut ws.corr, k * p);
         grow(&mut ws.residual, n * p);
         grow(&mut ws.rtr, p * p);
-        grow(&mut ws.v, p * k);
-        grow(&mut ws.e, k * p);
+        grow(&mut ws.v, 16 * p);
     }
 
     fn encode_impl(&mut self, patches: &[f32], p: usize) -> Result<EncodeInfo> {
@@ -528,17 +526,39 @@ impl SparseCoder {
 
         // Pursuit: per patch, L times: i* = argmax |C[:, j]|, kappa += C[i*, j],
         // C[:, j] -= G[:, i*] C[i*, j]  (fused with the next argmax).
+        // Two patches at a time: their iterations are independent, so one kernel call streams two
+        // Gram columns (more loads in flight) with the same results as one patch at a time.
         ws.code.reset(l, p);
-        for (j, c) in ws.corr[..k * p].chunks_exact_mut(k).enumerate() {
+        let gram = &self.gram;
+        let col = |i: usize| &gram[i * k..(i + 1) * k];
+        let mut pairs = ws.corr[..k * p].chunks_exact_mut(2 * k);
+        for (m, c01) in (&mut pairs).enumerate() {
+            let (c0, c1) = c01.split_at_mut(k);
+            let (j0, j1) = (2 * m, 2 * m + 1);
+            let (mut b0, mut b1) = (isa.argmax_abs(c0), isa.argmax_abs(c1));
+            for t in 0..l {
+                let (a0, a1) = (c0[b0], c1[b1]);
+                ws.code.add(j0, b0, a0);
+                ws.code.add(j1, b1, a1);
+                if t + 1 < l {
+                    (b0, b1) = isa.sub_scaled_argmax_abs2(c0, a0, col(b0), c1, a1, col(b1));
+                } else {
+                    isa.axpy(c0, -a0, col(b0));
+                    isa.axpy(c1, -a1, col(b1));
+                }
+            }
+        }
+        let c = pairs.into_remainder();
+        if !c.is_empty() {
+            let j = p - 1;
             let mut best = isa.argmax_abs(c);
             for t in 0..l {
                 let a = c[best];
                 ws.code.add(j, best, a);
-                let g = &self.gram[best * k..(best + 1) * k];
                 if t + 1 < l {
-                    best = isa.sub_scaled_argmax_abs(c, a, g);
+                    best = isa.sub_scaled_argmax_abs(c, a, col(best));
                 } else {
-                    isa.axpy(c, -a, g);
+                    isa.axpy(c, -a, col(best));
                 }
             }
         }
@@ -555,12 +575,8 @@ impl SparseCoder {
             .zip(patches.chunks_exact(n))
             .enumerate()
         {
-            r.copy_from_slice(xj);
             let (atoms, coefs) = ws.code.patch(j);
-            for (&a, &kap) in atoms.iter().zip(coefs) {
-                isa.axpy(r, -kap, self.dictionary.atom(a));
-            }
-            let (rr, xx) = (isa.norm_sq(r), isa.norm_sq(xj));
+            let (rr, xx) = isa.residual(r, xj, self.dictionary.as_slice(), atoms, coefs);
             info.residual_energy += rr;
             info.input_energy += xx;
             if xx > 0.0 {
@@ -621,23 +637,19 @@ impl SparseCoder {
         let (starts, by_atom) = (&ws.atom_start, &ws.by_atom);
         let entries = |a: usize| &by_atom[starts[a]..starts[a + 1]];
 
-        // Eq. 7: D += (eta / P) R Coef^T, sparsely (U = (eta/P) R Coef^T has a column per used atom).
+        // Eq. 7: D += (eta / P) R Coef^T, sparsely (U = (eta/P) R Coef^T has a column per used
+        // atom). Each changed atom is updated in registers and renormalised right away (the others
+        // are unchanged and already unit norm).
         let atoms = self.dictionary.as_mut_slice();
+        let residual = &ws.residual[..n * p];
         let mut atoms_updated = 0;
-        for (a, atom) in atoms.chunks_exact_mut(n).enumerate() {
-            for &(j, kap) in entries(a) {
-                isa.axpy(atom, s * kap, &ws.residual[j * n..(j + 1) * n]);
-            }
-            atoms_updated += usize::from(!entries(a).is_empty());
-        }
-
-        // Renormalise the changed atoms (the others are unchanged and already unit norm).
         for (i, atom) in atoms.chunks_exact_mut(n).enumerate() {
             if entries(i).is_empty() {
                 ws.scale[i] = 1.0;
                 continue;
             }
-            let norm = isa.norm_sq(atom).sqrt();
+            atoms_updated += 1;
+            let norm = isa.update_atom(atom, s, entries(i), residual).sqrt();
             if !(norm > 0.0 && norm.is_finite()) {
                 return Err(SparseError::DegenerateAtom { atom: i });
             }
@@ -679,22 +691,25 @@ impl SparseCoder {
                 w[c * p + row] = w[row * p + c];
             }
         }
-        // V = W Coef^T (P x K): column a accumulates kappa_{a,j} W[:, j].
-        let v = &mut ws.v[..p * k];
-        for (a, va) in v.chunks_exact_mut(p).enumerate() {
-            va.fill(0.0);
-            for &(j, kap) in entries(a) {
-                isa.axpy(va, kap, &ws.rtr[j * p..(j + 1) * p]);
-            }
-        }
-        // E[:, j] = s C[:, j] + s^2 / 2 V[j, :]^T (a strided read of V's row j).
+        // E = s C + s^2 / 2 V^T with V = W Coef^T (P x K), formed in place of C (C is not needed
+        // afterwards) 16 atoms at a time: column a of V accumulates kappa_{a,j} W[:, j] into a
+        // 16 x P block, which is transposed in registers onto the block's rows of E.
         let half_s2 = 0.5 * s * s;
-        let (e, corr) = (&mut ws.e[..k * p], &ws.corr[..k * p]);
-        for (j, (ej, cj)) in e.chunks_exact_mut(k).zip(corr.chunks_exact(k)).enumerate() {
-            isa.combine_strided(ej, s, cj, half_s2, &v[j..], p);
+        let e = &mut ws.corr[..k * p];
+        let vblk = &mut ws.v[..16 * p];
+        for ab in (0..k).step_by(16) {
+            let na = (k - ab).min(16);
+            for (i, va) in vblk.chunks_exact_mut(p).take(na).enumerate() {
+                va.fill(0.0);
+                for &(j, kap) in entries(ab + i) {
+                    isa.axpy(va, kap, &ws.rtr[j * p..(j + 1) * p]);
+                }
+            }
+            isa.combine_transposed(e, k, p, ab, s, half_s2, vblk);
         }
-        // G' = S (G + H + H^T) S with H = E Coef^T formed tile by tile inside the kernel (H has
-        // ~L P / K entries per column: never stored), upper block triangle computed and mirrored.
+        // G' = S (G + H + H^T) S with H = E Coef^T never stored: M = G / 2 + H column by column
+        // (each H column is a sum of the ~L P / K E columns of its atom), then S (M + M^T) S on
+        // tile pairs, written to both triangles (exactly symmetric).
         let code = ByAtom {
             starts: &ws.atom_start,
             entries: &ws.by_atom,

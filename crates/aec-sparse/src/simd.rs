@@ -72,6 +72,38 @@ impl Isa {
         }
     }
 
+    /// [`Self::sub_scaled_argmax_abs`] on two independent columns in one pass (more memory and
+    /// instruction-level parallelism for the pursuit); the same results as two calls.
+    #[inline]
+    pub(crate) fn sub_scaled_argmax_abs2(
+        self,
+        c0: &mut [f32],
+        a0: f32,
+        g0: &[f32],
+        c1: &mut [f32],
+        a1: f32,
+        g1: &[f32],
+    ) -> (usize, usize) {
+        let n = c0.len();
+        assert!(c1.len() == n && g0.len() == n && g1.len() == n);
+        match self {
+            Isa::Scalar => (
+                scalar::sub_scaled_argmax_abs(c0, a0, g0),
+                scalar::sub_scaled_argmax_abs(c1, a1, g1),
+            ),
+            // SAFETY: avx512f detected; lengths checked above; the `&mut` columns alias nothing.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe {
+                avx512::axpy_argmax_abs2(
+                    [c0.as_mut_ptr(), c1.as_mut_ptr()],
+                    [a0, a1],
+                    [g0.as_ptr(), g1.as_ptr()],
+                    n,
+                )
+            },
+        }
+    }
+
     /// `y += a * x`. `y` and `x` must have the same length.
     #[inline]
     pub(crate) fn axpy(self, y: &mut [f32], a: f32, x: &[f32]) {
@@ -84,37 +116,38 @@ impl Isa {
         }
     }
 
-    /// `out[i] = alpha * a[i] + beta * b[i * stride]` (a strided read: one row of a column-major
-    /// matrix with `stride` rows, i.e. a transposed column). `b` must hold index
-    /// `(out.len() - 1) * stride`, `a.len() == out.len()`.
+    /// `e[j * k + ab + i] = alpha * e[j * k + ab + i] + beta * vblk[i * p + j]` for `j < p` and
+    /// `i < min(16, k - ab)`: adds the transpose of a block of (at most) 16 columns of length `p`
+    /// to rows `ab..` of the `k x p` column-major `e` (in-register 16 x 16 transposes).
+    #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub(crate) fn combine_strided(
+    pub(crate) fn combine_transposed(
         self,
-        out: &mut [f32],
+        e: &mut [f32],
+        k: usize,
+        p: usize,
+        ab: usize,
         alpha: f32,
-        a: &[f32],
         beta: f32,
-        b: &[f32],
-        stride: usize,
+        vblk: &[f32],
     ) {
-        assert_eq!(out.len(), a.len());
-        assert!(out.is_empty() || (out.len() - 1) * stride < b.len());
-        assert!(b.len() <= i32::MAX as usize);
+        assert!(ab < k && e.len() >= k * p);
+        assert!(vblk.len() >= (k - ab).min(16) * p);
         match self {
-            Isa::Scalar => scalar::combine_strided(out, alpha, a, beta, b, stride),
-            // SAFETY: avx512f detected; bounds checked above (gather indices < b.len() <= i32::MAX).
+            Isa::Scalar => scalar::combine_transposed(e, k, p, ab, alpha, beta, vblk),
+            // SAFETY: avx512f detected; bounds checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::combine_strided(out, alpha, a, beta, b, stride) },
+            Isa::Avx512 => unsafe { avx512::combine_transposed(e, k, p, ab, alpha, beta, vblk) },
         }
     }
 
     /// Symmetric scaled Gram update of a `k x k` column-major matrix with `H = E Coef^T` formed
-    /// on the fly (never stored): `g[r, c] = scale[r] * scale[c] * ((g[r, c] + h(r, c)) + h(c, r))`
-    /// with `h(r, c) = sum_{(j, kappa) in code.atom(c)} kappa * e[j * k + r]` (`e` is `k x P`
-    /// column-major). Computed on the 16 x 16 tiles of the upper block triangle (tile row block
-    /// `<=` tile column block), each result tile mirrored into the lower triangle, so only the
-    /// upper block triangle of the input `g` is read and the result is exactly symmetric outside
-    /// the diagonal tiles.
+    /// on the fly (never stored): `g'[r, c] = scale[r] * scale[c] * (m[r, c] + m[c, r])` with
+    /// `m[r, c] = g[r, c] / 2 + h(r, c)`, `h(r, c) = sum_{(j, kappa) in code.atom(c)} kappa *
+    /// e[j * k + r]` (`e` is `k x P` column-major). For a symmetric `g` this is
+    /// `S (G + H + H^T) S`. Two passes: `M = G / 2 + H` column by column (each `H` column a sum
+    /// of whole `E` columns, streamed), then `M + M^T` on pairs of 16 x 16 tiles, scaled and
+    /// written to both tiles, so the result is exactly symmetric.
     #[inline]
     pub(crate) fn gram_update(
         self,
@@ -127,23 +160,57 @@ impl Isa {
         assert_eq!(g.len(), k * k);
         assert_eq!(scale.len(), k);
         assert_eq!(code.starts.len(), k + 1);
+        let used = &code.entries[..code.starts[k]];
+        assert!(used.iter().all(|&(j, _)| (j + 1) * k <= e.len()));
         match self {
             Isa::Scalar => scalar::gram_update(g, k, scale, e, code),
-            // SAFETY: avx512f detected; shapes checked above (E columns are sliced with bounds
-            // checks inside).
+            // SAFETY: avx512f detected; shapes and every E column checked above.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::gram_update(g, k, scale, e, code) },
         }
     }
 
-    /// `sum_i x_i^2`.
+    /// Sparse residual of one patch: `out = x - sum_t coefs[t] * d_{atoms[t]}` (atom `a` is
+    /// `dict[a * n..(a + 1) * n]`, `n = x.len()`), subtracted in the order given. Returns
+    /// `(|out|^2, |x|^2)`.
     #[inline]
-    pub(crate) fn norm_sq(self, x: &[f32]) -> f32 {
+    pub(crate) fn residual(
+        self,
+        out: &mut [f32],
+        x: &[f32],
+        dict: &[f32],
+        atoms: &[usize],
+        coefs: &[f32],
+    ) -> (f32, f32) {
+        let n = x.len();
+        assert_eq!(out.len(), n);
+        assert_eq!(atoms.len(), coefs.len());
+        assert!(atoms.iter().all(|&a| (a + 1) * n <= dict.len()));
         match self {
-            Isa::Scalar => scalar::norm_sq(x),
-            // SAFETY: avx512f detected.
+            Isa::Scalar => scalar::residual(out, x, dict, atoms, coefs),
+            // SAFETY: avx512f detected; every atom slice is in bounds (checked above).
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::norm_sq(x) },
+            Isa::Avx512 => unsafe { avx512::residual(out, x, dict, atoms, coefs) },
+        }
+    }
+
+    /// Eq. 7 for one atom: `atom += sum_{(j, kappa)} (s * kappa) * r_j` over `entries`, in order
+    /// (`r_j = residual[j * n..(j + 1) * n]`, `n = atom.len()`). Returns `|atom|^2` of the result.
+    #[inline]
+    pub(crate) fn update_atom(
+        self,
+        atom: &mut [f32],
+        s: f32,
+        entries: &[(usize, f32)],
+        residual: &[f32],
+    ) -> f32 {
+        let n = atom.len();
+        assert!(entries.iter().all(|&(j, _)| (j + 1) * n <= residual.len()));
+        match self {
+            Isa::Scalar => scalar::update_atom(atom, s, entries, residual),
+            // SAFETY: avx512f detected; every residual column is in bounds (checked above).
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { avx512::update_atom(atom, s, entries, residual) },
         }
     }
 }
@@ -174,26 +241,49 @@ mod scalar {
         }
     }
 
-    pub(super) fn combine_strided(
+    pub(super) fn residual(
         out: &mut [f32],
-        alpha: f32,
-        a: &[f32],
-        beta: f32,
-        b: &[f32],
-        stride: usize,
-    ) {
-        for (i, (o, &ai)) in out.iter_mut().zip(a).enumerate() {
-            *o = alpha * ai + beta * b[i * stride];
+        x: &[f32],
+        dict: &[f32],
+        atoms: &[usize],
+        coefs: &[f32],
+    ) -> (f32, f32) {
+        let n = x.len();
+        out.copy_from_slice(x);
+        for (&a, &c) in atoms.iter().zip(coefs) {
+            axpy(out, -c, &dict[a * n..(a + 1) * n]);
         }
+        (norm_sq(out), norm_sq(x))
     }
 
-    /// `h(r, c)` of [`super::Isa::gram_update`].
-    fn h(e: &[f32], k: usize, r: usize, code: &super::ByAtom<'_>, c: usize) -> f32 {
-        let mut acc = 0.0;
-        for &(j, kap) in code.atom(c) {
-            acc += kap * e[j * k + r];
+    pub(super) fn update_atom(
+        atom: &mut [f32],
+        s: f32,
+        entries: &[(usize, f32)],
+        residual: &[f32],
+    ) -> f32 {
+        let n = atom.len();
+        for &(j, kap) in entries {
+            axpy(atom, s * kap, &residual[j * n..(j + 1) * n]);
         }
-        acc
+        norm_sq(atom)
+    }
+
+    pub(super) fn combine_transposed(
+        e: &mut [f32],
+        k: usize,
+        p: usize,
+        ab: usize,
+        alpha: f32,
+        beta: f32,
+        vblk: &[f32],
+    ) {
+        for i in 0..(k - ab).min(16) {
+            for j in 0..p {
+                let x = &mut e[j * k + ab + i];
+                *x = alpha * *x + beta * vblk[i * p + j];
+            }
+        }
     }
 
     pub(super) fn gram_update(
@@ -203,16 +293,17 @@ mod scalar {
         e: &[f32],
         code: super::ByAtom<'_>,
     ) {
+        for (c, col) in g.chunks_exact_mut(k).enumerate() {
+            col.iter_mut().for_each(|v| *v *= 0.5);
+            for &(j, kap) in code.atom(c) {
+                axpy(col, kap, &e[j * k..(j + 1) * k]);
+            }
+        }
         for c in 0..k {
-            // Rows of the tile blocks up to and including c's block (the SIMD tiling).
-            for r in 0..((c / 16 + 1) * 16).min(k) {
-                let v = scale[r]
-                    * scale[c]
-                    * ((g[c * k + r] + h(e, k, r, &code, c)) + h(e, k, c, &code, r));
+            for r in 0..=c {
+                let v = scale[c] * scale[r] * (g[c * k + r] + g[r * k + c]);
                 g[c * k + r] = v;
-                if r / 16 != c / 16 {
-                    g[r * k + c] = v;
-                }
+                g[r * k + c] = v;
             }
         }
     }
@@ -343,6 +434,108 @@ mod avx512 {
         _mm512_reduce_min_epi32(cand) as usize
     }
 
+    /// Running argmax |.| state of one column: two accumulators (even/odd 16-lane blocks).
+    #[derive(Clone, Copy)]
+    struct Argmax {
+        best: [__m512; 2],
+        idx_best: [__m512i; 2],
+    }
+
+    impl Argmax {
+        #[inline]
+        #[target_feature(enable = "avx512f")]
+        fn new() -> Self {
+            Self {
+                best: [_mm512_set1_ps(-1.0); 2],
+                idx_best: [_mm512_setzero_si512(); 2],
+            }
+        }
+
+        /// The index of the largest value, the smallest index on ties.
+        #[inline]
+        #[target_feature(enable = "avx512f")]
+        fn finish(self) -> usize {
+            let [best0, best1] = self.best;
+            let [idx0_best, idx1_best] = self.idx_best;
+            let take1 = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(best1, best0)
+                | (_mm512_cmp_ps_mask::<_CMP_EQ_OQ>(best1, best0)
+                    & _mm512_cmplt_epi32_mask(idx1_best, idx0_best));
+            let best = _mm512_mask_blend_ps(take1, best0, best1);
+            let best_idx = _mm512_mask_blend_epi32(take1, idx0_best, idx1_best);
+            let maxv = _mm512_reduce_max_ps(best);
+            let is_max = _mm512_cmp_ps_mask::<_CMP_EQ_OQ>(best, _mm512_set1_ps(maxv));
+            let cand = _mm512_mask_blend_epi32(is_max, _mm512_set1_epi32(i32::MAX), best_idx);
+            _mm512_reduce_min_epi32(cand) as usize
+        }
+    }
+
+    /// [`axpy_argmax_abs`] with `UPDATE` on two columns at once.
+    ///
+    /// # Safety
+    /// avx512f must be available; `c[s]` and `g[s]` valid for `n > 0` values, `c[s]` writable
+    /// and aliasing neither the other column nor any `g`.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn axpy_argmax_abs2(
+        c: [*mut f32; 2],
+        a: [f32; 2],
+        g: [*const f32; 2],
+        n: usize,
+    ) -> (usize, usize) {
+        let va = [_mm512_set1_ps(a[0]), _mm512_set1_ps(a[1])];
+        let mut acc = [Argmax::new(); 2];
+        let mut idx0 = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        let mut idx1 = _mm512_add_epi32(idx0, _mm512_set1_epi32(16));
+        let step32 = _mm512_set1_epi32(32);
+        let full = 0xffffu16;
+        let mut p = 0usize;
+        while p + 32 <= n {
+            for s in 0..2 {
+                let st = &mut acc[s];
+                // SAFETY: p + 32 <= n.
+                unsafe {
+                    let c0 = _mm512_loadu_ps(c[s].add(p));
+                    let c1 = _mm512_loadu_ps(c[s].add(p + 16));
+                    let g0 = _mm512_loadu_ps(g[s].add(p));
+                    let g1 = _mm512_loadu_ps(g[s].add(p + 16));
+                    let [b0, b1] = &mut st.best;
+                    let [i0, i1] = &mut st.idx_best;
+                    let r0 = step::<true>(c0, g0, va[s], b0, i0, idx0, full);
+                    let r1 = step::<true>(c1, g1, va[s], b1, i1, idx1, full);
+                    _mm512_storeu_ps(c[s].add(p), r0);
+                    _mm512_storeu_ps(c[s].add(p + 16), r1);
+                }
+            }
+            idx0 = _mm512_add_epi32(idx0, step32);
+            idx1 = _mm512_add_epi32(idx1, step32);
+            p += 32;
+        }
+        while p < n {
+            let rem = (n - p).min(16);
+            let mask = tail_mask_or_full(rem);
+            for s in 0..2 {
+                let st = &mut acc[s];
+                // SAFETY: masked loads/stores touch only the `rem` valid lanes.
+                unsafe {
+                    let vc = _mm512_maskz_loadu_ps(mask, c[s].add(p));
+                    let vg = _mm512_maskz_loadu_ps(mask, g[s].add(p));
+                    let r = step::<true>(
+                        vc,
+                        vg,
+                        va[s],
+                        &mut st.best[0],
+                        &mut st.idx_best[0],
+                        idx0,
+                        mask,
+                    );
+                    _mm512_mask_storeu_ps(c[s].add(p), mask, r);
+                }
+            }
+            idx0 = _mm512_add_epi32(idx0, _mm512_set1_epi32(16));
+            p += rem;
+        }
+        (acc[0].finish(), acc[1].finish())
+    }
+
     #[inline]
     fn tail_mask_or_full(rem: usize) -> __mmask16 {
         if rem >= 16 { 0xffff } else { tail_mask(rem) }
@@ -377,43 +570,183 @@ mod avx512 {
         }
     }
 
-    /// Gather indices `(p + lane) * stride` for the block starting at `p`.
+    /// Vectors per register block of the sparse combinations (256 values: one AEC patch).
+    const BLOCK_VECS: usize = 16;
+
+    /// `acc[v] = base_scale * base[p + 16 v..]` for `v < nv` (the last vector masked by `last`;
+    /// `base_scale` 1 or a power of two, so exact), then for each
+    /// term `acc[v] += coef * src[p + 16 v..]`; `src` per term from `term`. The block stays in
+    /// registers across all terms.
+    ///
+    /// # Safety
+    /// avx512f; `base` and every `term(t).1` valid for `p + 16 (nv - 1) + lanes(last)` values.
     #[inline]
     #[target_feature(enable = "avx512f")]
-    fn strided_index(p: usize, stride: usize) -> __m512i {
-        let lanes = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-        _mm512_add_epi32(
-            _mm512_mullo_epi32(lanes, _mm512_set1_epi32(stride as i32)),
-            _mm512_set1_epi32((p * stride) as i32),
-        )
+    unsafe fn combine_block(
+        base: *const f32,
+        base_scale: f32,
+        p: usize,
+        nv: usize,
+        last: __mmask16,
+        terms: usize,
+        term: impl Fn(usize) -> (f32, *const f32),
+    ) -> [__m512; BLOCK_VECS] {
+        let mut acc = [_mm512_setzero_ps(); BLOCK_VECS];
+        let mask = |v: usize| if v + 1 == nv { last } else { 0xffff };
+        // SAFETY (all loads): offsets p + 16 v with v < nv, masked in the last vector.
+        unsafe {
+            let vs = _mm512_set1_ps(base_scale);
+            if nv == BLOCK_VECS && last == 0xffff {
+                for (v, a) in acc.iter_mut().enumerate() {
+                    *a = _mm512_mul_ps(vs, _mm512_loadu_ps(base.add(p + 16 * v)));
+                }
+                for t in 0..terms {
+                    let (c, src) = term(t);
+                    let vc = _mm512_set1_ps(c);
+                    for (v, a) in acc.iter_mut().enumerate() {
+                        *a = _mm512_fmadd_ps(vc, _mm512_loadu_ps(src.add(p + 16 * v)), *a);
+                    }
+                }
+            } else {
+                for (v, a) in acc.iter_mut().enumerate().take(nv) {
+                    *a = _mm512_mul_ps(vs, _mm512_maskz_loadu_ps(mask(v), base.add(p + 16 * v)));
+                }
+                for t in 0..terms {
+                    let (c, src) = term(t);
+                    let vc = _mm512_set1_ps(c);
+                    for (v, a) in acc.iter_mut().enumerate().take(nv) {
+                        let x = _mm512_maskz_loadu_ps(mask(v), src.add(p + 16 * v));
+                        *a = _mm512_fmadd_ps(vc, x, *a);
+                    }
+                }
+            }
+        }
+        acc
+    }
+
+    /// Stores `acc[..nv]` at `out + p` (last vector masked) and returns the sum of squares.
+    ///
+    /// # Safety
+    /// avx512f; `out` valid for the stored lanes.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn store_block(
+        out: *mut f32,
+        p: usize,
+        nv: usize,
+        last: __mmask16,
+        acc: &[__m512; BLOCK_VECS],
+    ) -> __m512 {
+        let mut sq = _mm512_setzero_ps();
+        for (v, a) in acc.iter().enumerate().take(nv) {
+            let m = if v + 1 == nv { last } else { 0xffff };
+            // SAFETY: lanes in `m` of offset p + 16 v are inside `out` (caller).
+            unsafe { _mm512_mask_storeu_ps(out.add(p + 16 * v), m, *a) };
+            sq = _mm512_fmadd_ps(*a, *a, sq);
+        }
+        sq
+    }
+
+    /// Blocks of up to `BLOCK_VECS` vectors over `0..n`: `(start, vectors, last-vector mask)`.
+    fn blocks(n: usize) -> impl Iterator<Item = (usize, usize, __mmask16)> {
+        (0..n).step_by(16 * BLOCK_VECS).map(move |p| {
+            let len = (n - p).min(16 * BLOCK_VECS);
+            let nv = len.div_ceil(16);
+            (p, nv, tail_mask_or_full(len - 16 * (nv - 1)))
+        })
     }
 
     /// # Safety
-    /// avx512f must be available; `a.len() == out.len()`; `(out.len() - 1) * stride < b.len()`;
-    /// `b.len() <= i32::MAX`.
+    /// avx512f must be available; `out.len() == x.len()`; every `atoms[t]` is an atom of `dict`
+    /// (`(atoms[t] + 1) * n <= dict.len()`); `atoms.len() == coefs.len()`.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn combine_strided(
+    pub(super) unsafe fn residual(
         out: &mut [f32],
-        alpha: f32,
-        a: &[f32],
-        beta: f32,
-        b: &[f32],
-        stride: usize,
-    ) {
-        let n = out.len();
-        let (va, vb) = (_mm512_set1_ps(alpha), _mm512_set1_ps(beta));
-        let mut p = 0;
-        while p < n {
-            let m = tail_mask_or_full(n - p);
-            let idx = strided_index(p, stride);
-            // SAFETY: masked lanes only; every gathered index (p + lane) * stride < b.len().
+        x: &[f32],
+        dict: &[f32],
+        atoms: &[usize],
+        coefs: &[f32],
+    ) -> (f32, f32) {
+        let n = x.len();
+        let (mut rr, mut xx) = (_mm512_setzero_ps(), _mm512_setzero_ps());
+        for (p, nv, last) in blocks(n) {
+            // SAFETY: x, out and every atom hold p + 16 (nv - 1) + lanes(last) <= n values.
             unsafe {
-                let x = _mm512_maskz_loadu_ps(m, a.as_ptr().add(p));
-                let y = _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), m, idx, b.as_ptr());
-                let r = _mm512_fmadd_ps(va, x, _mm512_mul_ps(vb, y));
-                _mm512_mask_storeu_ps(out.as_mut_ptr().add(p), m, r);
+                let acc = combine_block(x.as_ptr(), 1.0, p, nv, last, atoms.len(), |t| {
+                    (-coefs[t], dict.as_ptr().add(atoms[t] * n))
+                });
+                rr = _mm512_add_ps(rr, store_block(out.as_mut_ptr(), p, nv, last, &acc));
+                for v in 0..nv {
+                    let m = if v + 1 == nv { last } else { 0xffff };
+                    let xv = _mm512_maskz_loadu_ps(m, x.as_ptr().add(p + 16 * v));
+                    xx = _mm512_fmadd_ps(xv, xv, xx);
+                }
             }
-            p += 16;
+        }
+        (_mm512_reduce_add_ps(rr), _mm512_reduce_add_ps(xx))
+    }
+
+    /// # Safety
+    /// avx512f must be available; every entry's column `j` is in `residual`
+    /// (`(j + 1) * atom.len() <= residual.len()`).
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn update_atom(
+        atom: &mut [f32],
+        s: f32,
+        entries: &[(usize, f32)],
+        residual: &[f32],
+    ) -> f32 {
+        let n = atom.len();
+        let mut sq = _mm512_setzero_ps();
+        for (p, nv, last) in blocks(n) {
+            // SAFETY: the atom and every residual column hold the block's lanes.
+            unsafe {
+                let acc = combine_block(atom.as_ptr(), 1.0, p, nv, last, entries.len(), |t| {
+                    let (j, kap) = entries[t];
+                    (s * kap, residual.as_ptr().add(j * n))
+                });
+                sq = _mm512_add_ps(sq, store_block(atom.as_mut_ptr(), p, nv, last, &acc));
+            }
+        }
+        _mm512_reduce_add_ps(sq)
+    }
+
+    /// # Safety
+    /// avx512f must be available; `ab < k`, `e.len() >= k * p`,
+    /// `vblk.len() >= min(16, k - ab) * p`.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn combine_transposed(
+        e: &mut [f32],
+        k: usize,
+        p: usize,
+        ab: usize,
+        alpha: f32,
+        beta: f32,
+        vblk: &[f32],
+    ) {
+        let na = (k - ab).min(16);
+        let mrow = tail_mask_or_full(na);
+        let (va, vb) = (_mm512_set1_ps(alpha), _mm512_set1_ps(beta));
+        let mut jb = 0;
+        while jb < p {
+            let nj = (p - jb).min(16);
+            let mj = tail_mask_or_full(nj);
+            let mut t = [_mm512_setzero_ps(); 16];
+            // SAFETY: lanes in mj are j = jb + lane < p, rows i < na: inside vblk; e offsets
+            // (jb + l) * k + ab + lane with l < nj, lane < na are < k * p.
+            unsafe {
+                for (i, v) in t.iter_mut().enumerate().take(na) {
+                    *v = _mm512_maskz_loadu_ps(mj, vblk.as_ptr().add(i * p + jb));
+                }
+                transpose16(&mut t);
+                for (l, v) in t.iter().enumerate().take(nj) {
+                    let ptr = e.as_mut_ptr().add((jb + l) * k + ab);
+                    let x = _mm512_maskz_loadu_ps(mrow, ptr);
+                    let r = _mm512_fmadd_ps(va, x, _mm512_mul_ps(vb, *v));
+                    _mm512_mask_storeu_ps(ptr, mrow, r);
+                }
+            }
+            jb += 16;
         }
     }
 
@@ -447,27 +780,12 @@ mod avx512 {
         }
     }
 
-    /// Rows `rb..rb + 16` (lanes outside `m` zero) of column `c` of `H = E Coef^T`:
-    /// `sum kappa * E[rb.., j]` over the entries `(j, kappa)` of atom `c`.
-    #[inline]
-    #[target_feature(enable = "avx512f")]
-    fn h_block(e: &[f32], k: usize, rb: usize, m: __mmask16, entries: &[(usize, f32)]) -> __m512 {
-        let mut acc = _mm512_setzero_ps();
-        for &(j, kap) in entries {
-            let col = &e[j * k..(j + 1) * k];
-            // SAFETY: lanes in `m` are rows rb + lane < k = col.len().
-            let v = unsafe { _mm512_maskz_loadu_ps(m, col.as_ptr().add(rb)) };
-            acc = _mm512_fmadd_ps(_mm512_set1_ps(kap), v, acc);
-        }
-        acc
-    }
-
-    /// Upper block triangle of 16 x 16 tiles; `H` tiles formed from `E` and the by-atom code,
-    /// the transposed `H` tile and the mirrored result tile by [`transpose16`].
+    /// Pass 1 and 2 of [`super::Isa::gram_update`].
     ///
     /// # Safety
     /// avx512f must be available; `g.len() == k * k`, `scale.len() == k`,
-    /// `code.starts.len() == k + 1`.
+    /// `code.starts.len() == k + 1`, every entry's patch `j` has a column in `e`
+    /// (`(j + 1) * k <= e.len()`).
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn gram_update(
         g: &mut [f32],
@@ -476,8 +794,25 @@ mod avx512 {
         e: &[f32],
         code: super::ByAtom<'_>,
     ) {
-        let zero = _mm512_setzero_ps();
         let gp = g.as_mut_ptr();
+        // Pass 1: M[:, c] = G[:, c] / 2 + sum kappa E[:, j], in registers per block of rows.
+        for c in 0..k {
+            let entries = code.atom(c);
+            // SAFETY: column c of g and every E column j hold k values (caller).
+            unsafe {
+                let col = gp.add(c * k);
+                for (p, nv, last) in blocks(k) {
+                    let acc = combine_block(col, 0.5, p, nv, last, entries.len(), |t| {
+                        let (j, kap) = entries[t];
+                        (kap, e.as_ptr().add(j * k))
+                    });
+                    store_block(col, p, nv, last, &acc);
+                }
+            }
+        }
+        // Pass 2: G' = S (M + M^T) S on the upper block triangle of 16 x 16 tiles, each result
+        // tile and its transpose written.
+        let zero = _mm512_setzero_ps();
         let mut cb = 0;
         while cb < k {
             let nc = (k - cb).min(16);
@@ -486,32 +821,31 @@ mod avx512 {
             while rb <= cb {
                 let nr = (k - rb).min(16);
                 let mr = tail_mask_or_full(nr);
-                // hrc[i] = H[rb.., cb + i]; hcr[i] = H[cb.., rb + i], transposed to H^T[rb.., cb + i].
-                let mut hrc = [zero; 16];
-                let mut hcr = [zero; 16];
-                for (i, v) in hrc.iter_mut().enumerate().take(nc) {
-                    *v = h_block(e, k, rb, mr, code.atom(cb + i));
-                }
-                for (i, v) in hcr.iter_mut().enumerate().take(nr) {
-                    *v = h_block(e, k, cb, mc, code.atom(rb + i));
-                }
-                transpose16(&mut hcr);
-                let mut out = [zero; 16];
-                // SAFETY: masked lanes are rows rb + lane < k; columns cb + i < k; so every
-                // offset c * k + row is < k * k = g.len(). Same for the mirrored stores below
-                // (rows cb + lane < k, columns rb + l < k).
+                let mut up = [zero; 16];
+                let mut low = [zero; 16];
+                // SAFETY: masked lanes are rows rb + lane < k (upper tile, columns cb + i < k) and
+                // rows cb + lane < k (lower tile, columns rb + l < k): all offsets < k * k.
                 unsafe {
+                    for (i, v) in up.iter_mut().enumerate().take(nc) {
+                        *v = _mm512_maskz_loadu_ps(mr, gp.add((cb + i) * k + rb));
+                    }
+                    if rb == cb {
+                        low = up;
+                    } else {
+                        for (l, v) in low.iter_mut().enumerate().take(nr) {
+                            *v = _mm512_maskz_loadu_ps(mc, gp.add((rb + l) * k + cb));
+                        }
+                    }
+                    transpose16(&mut low);
                     let sr = _mm512_maskz_loadu_ps(mr, scale.as_ptr().add(rb));
-                    for i in 0..nc {
-                        let off = (cb + i) * k + rb;
-                        let vg = _mm512_maskz_loadu_ps(mr, gp.add(off));
+                    for (i, (u, l)) in up.iter_mut().zip(&low).enumerate().take(nc) {
                         let s = _mm512_mul_ps(_mm512_set1_ps(*scale.get_unchecked(cb + i)), sr);
-                        out[i] = _mm512_mul_ps(s, _mm512_add_ps(_mm512_add_ps(vg, hrc[i]), hcr[i]));
-                        _mm512_mask_storeu_ps(gp.add(off), mr, out[i]);
+                        *u = _mm512_mul_ps(s, _mm512_add_ps(*u, *l));
+                        _mm512_mask_storeu_ps(gp.add((cb + i) * k + rb), mr, *u);
                     }
                     if rb != cb {
-                        transpose16(&mut out);
-                        for (l, v) in out.iter().enumerate().take(nr) {
+                        transpose16(&mut up);
+                        for (l, v) in up.iter().enumerate().take(nr) {
                             _mm512_mask_storeu_ps(gp.add((rb + l) * k + cb), mc, *v);
                         }
                     }
@@ -520,36 +854,6 @@ mod avx512 {
             }
             cb += 16;
         }
-    }
-
-    /// # Safety
-    /// avx512f must be available.
-    #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn norm_sq(x: &[f32]) -> f32 {
-        let n = x.len();
-        let xp = x.as_ptr();
-        let mut acc0 = _mm512_setzero_ps();
-        let mut acc1 = _mm512_setzero_ps();
-        let mut p = 0;
-        // SAFETY (all blocks): accesses stay below `n` or are masked.
-        while p + 32 <= n {
-            unsafe {
-                let v0 = _mm512_loadu_ps(xp.add(p));
-                let v1 = _mm512_loadu_ps(xp.add(p + 16));
-                acc0 = _mm512_fmadd_ps(v0, v0, acc0);
-                acc1 = _mm512_fmadd_ps(v1, v1, acc1);
-            }
-            p += 32;
-        }
-        while p < n {
-            let m = tail_mask_or_full(n - p);
-            unsafe {
-                let v = _mm512_maskz_loadu_ps(m, xp.add(p));
-                acc0 = _mm512_fmadd_ps(v, v, acc0);
-            }
-            p += 16;
-        }
-        _mm512_reduce_add_ps(_mm512_add_ps(acc0, acc1))
     }
 }
 
@@ -597,33 +901,105 @@ mod tests {
                 for (x, y) in y1.iter().zip(&y2) {
                     assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "axpy n={n}");
                 }
-                let (s1, s2) = (simd.norm_sq(&c), Isa::Scalar.norm_sq(&c));
-                assert!((s1 - s2).abs() <= 1e-5 * s2.max(1.0), "norm_sq n={n}");
             }
         }
     }
 
-    /// The gather-based strided kernels agree with the scalar ones (lengths around 16, strides).
+    /// The pair pursuit kernel gives the bits and indices of two single calls (so pairing patches
+    /// cannot change the code); lengths around the block sizes.
     #[test]
-    fn strided_kernels_match_scalar() {
+    fn paired_pursuit_matches_single() {
         let simd = Isa::detect();
-        let mut rng = ChaCha8Rng::seed_from_u64(9);
-        for n in [1usize, 7, 16, 17, 49, 225, 600] {
-            for stride in [1usize, 3, n, n + 5] {
-                let a = random_vec(&mut rng, n);
-                let b = random_vec(&mut rng, (n - 1) * stride + 1);
-                let (mut o1, mut o2) = (vec![0.0; n], vec![0.0; n]);
-                simd.combine_strided(&mut o1, 0.3, &a, -1.7, &b, stride);
-                Isa::Scalar.combine_strided(&mut o2, 0.3, &a, -1.7, &b, stride);
-                for (x, y) in o1.iter().zip(&o2) {
-                    assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()));
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for n in (1..70).chain([255, 256, 257, 600, 601]) {
+            for _ in 0..10 {
+                let (c0, c1) = (random_vec(&mut rng, n), random_vec(&mut rng, n));
+                let (g0, g1) = (random_vec(&mut rng, n), random_vec(&mut rng, n));
+                let (a0, a1) = (
+                    rng.random_range(-2.0f32..2.0),
+                    rng.random_range(-2.0f32..2.0),
+                );
+                for isa in [simd, Isa::Scalar] {
+                    let (mut p0, mut p1) = (c0.clone(), c1.clone());
+                    let (i0, i1) = isa.sub_scaled_argmax_abs2(&mut p0, a0, &g0, &mut p1, a1, &g1);
+                    let (mut s0, mut s1) = (c0.clone(), c1.clone());
+                    assert_eq!(i0, isa.sub_scaled_argmax_abs(&mut s0, a0, &g0), "n={n}");
+                    assert_eq!(i1, isa.sub_scaled_argmax_abs(&mut s1, a1, &g1), "n={n}");
+                    assert_eq!(p0, s0);
+                    assert_eq!(p1, s1);
                 }
             }
         }
     }
 
-    /// The tiled, transposing AVX-512 Gram update agrees with the scalar one (partial tiles,
-    /// an asymmetric input so reading the wrong triangle shows, atoms with 0..3 entries).
+    /// The register-blocked sparse combinations (residual of a patch, eq. 7 on one atom) agree
+    /// with the scalar ones on lengths around the 16-lane and 256-value blocks.
+    #[test]
+    fn sparse_combinations_match_scalar() {
+        let simd = Isa::detect();
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        for n in [1usize, 5, 16, 17, 64, 255, 256, 257, 300, 512, 600] {
+            let k = 12;
+            let dict = random_vec(&mut rng, n * k);
+            for terms in [0usize, 1, 3, 10] {
+                let atoms: Vec<usize> = (0..terms).map(|_| rng.random_range(0..k)).collect();
+                let coefs = random_vec(&mut rng, terms);
+                let x = random_vec(&mut rng, n);
+                let (mut r1, mut r2) = (vec![0.0; n], vec![0.0; n]);
+                let (rr1, xx1) = simd.residual(&mut r1, &x, &dict, &atoms, &coefs);
+                let (rr2, xx2) = Isa::Scalar.residual(&mut r2, &x, &dict, &atoms, &coefs);
+                for (a, b) in r1.iter().zip(&r2) {
+                    assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "residual n={n}");
+                }
+                assert!((rr1 - rr2).abs() <= 1e-5 * rr2.max(1.0), "|r|^2 n={n}");
+                assert!((xx1 - xx2).abs() <= 1e-5 * xx2.max(1.0), "|x|^2 n={n}");
+
+                let entries: Vec<(usize, f32)> = atoms.iter().copied().zip(coefs.clone()).collect();
+                let (mut d1, mut d2) = (x.clone(), x.clone());
+                let q1 = simd.update_atom(&mut d1, 0.7, &entries, &dict);
+                let q2 = Isa::Scalar.update_atom(&mut d2, 0.7, &entries, &dict);
+                for (a, b) in d1.iter().zip(&d2) {
+                    assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "update n={n}");
+                }
+                assert!((q1 - q2).abs() <= 1e-5 * q2.max(1.0), "|d|^2 n={n}");
+            }
+        }
+    }
+
+    /// The transposing block combination agrees with the scalar one (partial row and column
+    /// blocks, blocks at the end of `e`).
+    #[test]
+    fn combine_transposed_matches_scalar() {
+        let simd = Isa::detect();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for k in [1usize, 7, 16, 17, 40, 600] {
+            for p in [1usize, 5, 16, 17, 49, 225] {
+                for ab in (0..k).step_by(16) {
+                    let e = random_vec(&mut rng, k * p);
+                    let vblk = random_vec(&mut rng, (k - ab).min(16) * p);
+                    let (mut e1, mut e2) = (e.clone(), e.clone());
+                    simd.combine_transposed(&mut e1, k, p, ab, 0.3, -1.7, &vblk);
+                    Isa::Scalar.combine_transposed(&mut e2, k, p, ab, 0.3, -1.7, &vblk);
+                    for (x, y) in e1.iter().zip(&e2) {
+                        assert!(
+                            (x - y).abs() <= 1e-6 * (1.0 + y.abs()),
+                            "k={k} p={p} ab={ab}"
+                        );
+                    }
+                    // Rows outside the block are untouched.
+                    for (idx, (x, y)) in e1.iter().zip(&e).enumerate() {
+                        let row = idx % k;
+                        if row < ab || row >= ab + 16 {
+                            assert_eq!(x, y);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The two-pass AVX-512 Gram update agrees with the scalar one and with the definition
+    /// (partial tiles, an asymmetric input so a missed triangle shows, atoms with 0..3 entries).
     #[test]
     fn gram_update_matches_scalar() {
         let simd = Isa::detect();
@@ -651,7 +1027,8 @@ mod tests {
                 for (x, y) in g1.iter().zip(&g2) {
                     assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "k={k} p={p}");
                 }
-                // Against the definition on the upper block triangle, and mirrored below it.
+                // Against the definition (the input's symmetric part: both triangles are read), and
+                // exactly symmetric.
                 let h = |r: usize, c: usize| -> f32 {
                     code.atom(c)
                         .iter()
@@ -660,9 +1037,11 @@ mod tests {
                 };
                 for c in 0..k {
                     for r in 0..k {
-                        let (rr, cc) = if r / 16 > c / 16 { (c, r) } else { (r, c) };
-                        let want = sc[rr] * sc[cc] * (g[cc * k + rr] + h(rr, cc) + h(cc, rr));
+                        let sym = 0.5 * (g[c * k + r] + g[r * k + c]);
+                        let want = sc[r] * sc[c] * (sym + h(r, c) + h(c, r));
                         assert!((g1[c * k + r] - want).abs() <= 1e-5 * (1.0 + want.abs()));
+                        assert_eq!(g1[c * k + r].to_bits(), g1[r * k + c].to_bits());
+                        assert_eq!(g2[c * k + r].to_bits(), g2[r * k + c].to_bits());
                     }
                 }
             }
