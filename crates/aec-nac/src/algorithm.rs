@@ -287,6 +287,7 @@ impl NaturalActorCritic {
 
             let beta = p.natural_rate() as f32;
             let eta = p.actor_rate() as f32;
+            let keep = (1.0 - p.actor_rate() * p.actor_decay()) as f32;
             for k in 0..n_actors {
                 let rows = self.offsets[k]..self.offsets[k + 1];
                 let chosen = h.actions[slot * n_actors + k];
@@ -310,6 +311,7 @@ impl NaturalActorCritic {
                         features,
                         scale * self.scratch.gains[row],
                         eta,
+                        keep,
                     );
                 }
             }

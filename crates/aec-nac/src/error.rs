@@ -37,6 +37,16 @@ pub enum NacParamsError {
         /// The rejected value.
         value: f64,
     },
+    /// The actor weight decay is negative, or so large that `1 - eta lambda` is not in `(0, 1]`.
+    #[error(
+        "actor_decay must be >= 0 with actor_rate * actor_decay < 1, got {value} (actor_rate {actor_rate})"
+    )]
+    ActorDecayOutOfRange {
+        /// The rejected decay.
+        value: f64,
+        /// The actor rate it was combined with.
+        actor_rate: f64,
+    },
     /// The discount factor is outside `[0, 1]`.
     #[error("discount must lie in [0, 1], got {value}")]
     DiscountOutOfRange {

@@ -67,6 +67,7 @@ impl Default for WeightInit {
 /// | [`update_delay`](Self::update_delay) | the `2` in `s_{t-2}` (eqs. 8, 10, 12) | 2 |
 /// | [`critic_init`](Self::critic_init), [`actor_init`](Self::actor_init) | not given | uniform `[-0.01, 0.01)` |
 /// | [`initial_avg_reward`](Self::initial_avg_reward) | `J_0` (not given) | 0 |
+/// | [`actor_decay`](Self::actor_decay) | not in the paper (the lab's NAC code has it) | 0 |
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NacParams {
@@ -80,6 +81,7 @@ pub struct NacParams {
     critic_init: WeightInit,
     actor_init: WeightInit,
     initial_avg_reward: f64,
+    actor_decay: f64,
 }
 
 impl Default for NacParams {
@@ -95,6 +97,7 @@ impl Default for NacParams {
             critic_init: WeightInit::DEFAULT,
             actor_init: WeightInit::DEFAULT,
             initial_avg_reward: 0.0,
+            actor_decay: 0.0,
         }
     }
 }
@@ -166,11 +169,21 @@ impl NacParams {
         self
     }
 
+    /// Weight decay `lambda` of the actors: eq. 14 becomes `theta <- (1 - eta lambda) theta +
+    /// eta w`. The paper does not mention one (0, the default, is eq. 14); the discrete NAC of
+    /// the authors' lab (`ReinforcementLearning.m` of the AEC MATLAB code) shrinks the actor
+    /// weights this way, which keeps a softmax actor from saturating for good.
+    pub fn actor_decay(mut self, value: f64) -> Self {
+        self.actor_decay = value;
+        self
+    }
+
     /// Checks every value and returns the valid parameters.
     ///
     /// # Errors
     /// A [`NacParamsError`] naming the first bad value: a non-finite number, a rate `<= 0`, an
-    /// average-reward rate above 1, a temperature `<= 0`, a discount outside `[0, 1]`, a delay above
+    /// average-reward rate above 1, a temperature `<= 0`, an actor decay with `eta lambda` outside
+    /// `[0, 1)`, a discount outside `[0, 1]`, a delay above
     /// [`MAX_UPDATE_DELAY`], or a negative or non-finite initialisation width.
     pub fn check(self) -> Result<NacValidParams, NacParamsError> {
         let finite = |name: &'static str, value: f64| {
@@ -212,6 +225,13 @@ impl NacParams {
             });
         }
         let initial_avg_reward = finite("initial_avg_reward", self.initial_avg_reward)?;
+        let actor_decay = finite("actor_decay", self.actor_decay)?;
+        if !(0.0..1.0).contains(&(actor_rate * actor_decay)) {
+            return Err(NacParamsError::ActorDecayOutOfRange {
+                value: actor_decay,
+                actor_rate,
+            });
+        }
         Ok(NacValidParams(NacParams {
             discount,
             avg_reward_rate,
@@ -223,6 +243,7 @@ impl NacParams {
             critic_init: self.critic_init.check("critic")?,
             actor_init: self.actor_init.check("actor")?,
             initial_avg_reward,
+            actor_decay,
         }))
     }
 }
@@ -293,5 +314,10 @@ impl NacValidParams {
     /// Starting average reward `J_0`.
     pub fn initial_avg_reward(&self) -> f64 {
         self.0.initial_avg_reward
+    }
+
+    /// Weight decay `lambda` of the actors (see [`NacParams::actor_decay`]).
+    pub fn actor_decay(&self) -> f64 {
+        self.0.actor_decay
     }
 }

@@ -63,7 +63,8 @@ pub(crate) fn axpy(y: &mut [f32], alpha: f32, x: &[f32]) {
 
 /// One row of the fused actor update and the next logit: `w += g s_old` (eq. 13, with the
 /// scalar `g` already holding `beta (delta - zeta^T w) (onehot - pi) / T` for this row), then
-/// `theta += eta w` (eq. 14), and returns `<theta, s_new>` (eq. 11's `z` for the next action).
+/// `theta = keep theta + eta w` (eq. 14; `keep = 1 - eta lambda` with the actor weight decay
+/// `lambda`, so `keep = 1` is eq. 14 exactly), and returns `<theta, s_new>` (eq. 11's `z` for the next action).
 #[inline]
 pub(crate) fn advantage_actor_row(
     w: &mut [f32],
@@ -72,15 +73,16 @@ pub(crate) fn advantage_actor_row(
     s_new: &[f32],
     g: f32,
     eta: f32,
+    keep: f32,
 ) -> f32 {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { x86::advantage_actor_row_avx2(w, theta, s_old, s_new, g, eta) };
+            return unsafe { x86::advantage_actor_row_avx2(w, theta, s_old, s_new, g, eta, keep) };
         }
     }
-    advantage_actor_row_portable(w, theta, s_old, s_new, g, eta)
+    advantage_actor_row_portable(w, theta, s_old, s_new, g, eta, keep)
 }
 
 /// The portable body of [`advantage_actor_row`].
@@ -92,6 +94,7 @@ fn advantage_actor_row_portable(
     s_new: &[f32],
     g: f32,
     eta: f32,
+    keep: f32,
 ) -> f32 {
     let n = w.len().min(theta.len()).min(s_old.len()).min(s_new.len());
     let (w_chunks, w_tail) = w[..n].as_chunks_mut::<LANES>();
@@ -108,7 +111,7 @@ fn advantage_actor_row_portable(
         let (mut wv, mut tv) = (*wb, *tb);
         for i in 0..LANES {
             wv[i] += g * ob[i];
-            tv[i] += eta * wv[i];
+            tv[i] = tv[i] * keep + eta * wv[i];
             acc[i] += tv[i] * nb[i];
         }
         (*wb, *tb) = (wv, tv);
@@ -121,7 +124,7 @@ fn advantage_actor_row_portable(
         .zip(new_tail)
     {
         *wi += g * oi;
-        *ti += eta * *wi;
+        *ti = *ti * keep + eta * *wi;
         tail += *ti * ni;
     }
     reduce(acc) + tail
@@ -182,13 +185,14 @@ mod x86 {
         s_new: &[f32],
         g: f32,
         eta: f32,
+        keep: f32,
     ) -> f32 {
         let n = w.len().min(theta.len()).min(s_old.len()).min(s_new.len());
         let (w_chunks, w_tail) = w[..n].as_chunks_mut::<LANES>();
         let (theta_chunks, theta_tail) = theta[..n].as_chunks_mut::<LANES>();
         let (old_chunks, old_tail) = s_old[..n].as_chunks::<LANES>();
         let (new_chunks, new_tail) = s_new[..n].as_chunks::<LANES>();
-        let (gv, etav) = (_mm256_set1_ps(g), _mm256_set1_ps(eta));
+        let (gv, etav, keepv) = (_mm256_set1_ps(g), _mm256_set1_ps(eta), _mm256_set1_ps(keep));
         let mut acc = [_mm256_setzero_ps(), _mm256_setzero_ps()];
         for (((wb, tb), ob), nb) in w_chunks
             .iter_mut()
@@ -208,7 +212,10 @@ mod x86 {
                         _mm256_mul_ps(gv, _mm256_loadu_ps(ob.as_ptr().add(k))),
                     );
                     _mm256_storeu_ps(wp, wv);
-                    let tv = _mm256_add_ps(_mm256_loadu_ps(tp), _mm256_mul_ps(etav, wv));
+                    let tv = _mm256_add_ps(
+                        _mm256_mul_ps(_mm256_loadu_ps(tp), keepv),
+                        _mm256_mul_ps(etav, wv),
+                    );
                     _mm256_storeu_ps(tp, tv);
                     *acc =
                         _mm256_add_ps(*acc, _mm256_mul_ps(tv, _mm256_loadu_ps(nb.as_ptr().add(k))));
@@ -223,7 +230,7 @@ mod x86 {
             .zip(new_tail)
         {
             *wi += g * oi;
-            *ti += eta * *wi;
+            *ti = *ti * keep + eta * *wi;
             tail += *ti * ni;
         }
         reduce(spill(acc[0], acc[1])) + tail
@@ -317,8 +324,8 @@ mod tests {
             assert_eq!(dot(&a, &b).to_bits(), dot_portable(&a, &b).to_bits());
             let (mut w1, mut t1) = (b.clone(), a.clone());
             let (mut w2, mut t2) = (b.clone(), a.clone());
-            let z1 = advantage_actor_row(&mut w1, &mut t1, &a, &b, 0.3, 0.4);
-            let z2 = advantage_actor_row_portable(&mut w2, &mut t2, &a, &b, 0.3, 0.4);
+            let z1 = advantage_actor_row(&mut w1, &mut t1, &a, &b, 0.3, 0.4, 0.99);
+            let z2 = advantage_actor_row_portable(&mut w2, &mut t2, &a, &b, 0.3, 0.4, 0.99);
             assert_eq!(z1.to_bits(), z2.to_bits());
             assert_eq!(w1, w2);
             assert_eq!(t1, t2);
@@ -334,13 +341,26 @@ mod tests {
             let mut theta: Vec<f32> = (0..n).map(|i| (i as f32 * 0.5).sin() * 0.1).collect();
             let (mut w_ref, mut theta_ref) = (w.clone(), theta.clone());
             let (g, eta) = (0.3f32, 0.4f32);
-            let z = advantage_actor_row(&mut w, &mut theta, &s_old, &s_new, g, eta);
+            let z = advantage_actor_row(&mut w, &mut theta, &s_old, &s_new, g, eta, 1.0);
             axpy(&mut w_ref, g, &s_old);
             axpy(&mut theta_ref, eta, &w_ref);
             assert_eq!(w, w_ref);
             assert_eq!(theta, theta_ref);
             assert!((z as f64 - naive_dot(&theta_ref, &s_new)).abs() < 1e-4);
         }
+    }
+
+    #[test]
+    fn weight_decay_shrinks_theta_before_adding_eta_w() {
+        let n = 40;
+        let s: Vec<f32> = (0..n).map(|i| (i as f32 * 0.3).sin()).collect();
+        let mut w = vec![0.0f32; n];
+        let mut theta: Vec<f32> = (0..n).map(|i| (i as f32 * 0.5).cos()).collect();
+        let expected: Vec<f32> = theta.iter().map(|t| t * 0.9).collect();
+        // g = 0 leaves w at zero, so theta only decays.
+        let z = advantage_actor_row(&mut w, &mut theta, &s, &s, 0.0, 0.4, 0.9);
+        assert_eq!(theta, expected);
+        assert!((z as f64 - naive_dot(&expected, &s)).abs() < 1e-4);
     }
 
     #[test]

@@ -25,6 +25,28 @@ fn paper_defaults_are_valid() {
     );
     assert_eq!(p.critic_init(), WeightInit::Uniform { half_width: 0.01 });
     assert_eq!(p.initial_avg_reward(), 0.0);
+    assert_eq!(p.actor_decay(), 0.0, "eq. 14 has no weight decay");
+}
+
+#[test]
+fn bad_actor_decay_is_named() {
+    for value in [-0.01, 2.5, 10.0] {
+        assert_eq!(
+            NacParams::default().actor_decay(value).check(),
+            Err(NacParamsError::ActorDecayOutOfRange {
+                value,
+                actor_rate: 0.4
+            })
+        );
+    }
+    assert!(matches!(
+        NacParams::default().actor_decay(f64::NAN).check(),
+        Err(NacParamsError::NonFinite {
+            name: "actor_decay",
+            ..
+        })
+    ));
+    assert!(NacParams::default().actor_decay(0.01).check().is_ok());
 }
 
 #[test]
