@@ -1,0 +1,63 @@
+//! One iteration of the AEC agent at the paper's sizes (Figure 1): render both eyes' 160 x 160
+//! views, whiten, cut the coarse and fine patches, encode both scales (K = 600), one step of the
+//! learner (3 actors x 13 actions x 1200 features) and, in training, one dictionary step per
+//! scale. Procedural textures; a new interval every 40 iterations as in training. Single thread.
+//!
+//! `cargo bench --bench iteration` (add `-- --measurement-time 5` for a quick run).
+
+use std::hint::black_box;
+use std::sync::Arc;
+
+use aec::experiment::seed::stream;
+use aec::experiment::textures::TextureSet;
+use aec::experiment::{Agent, ExperimentConfig, IcubEnvironment, Mode};
+use aec::icub::World;
+use criterion::{Criterion, criterion_group, criterion_main};
+
+fn iteration(c: &mut Criterion) {
+    let mut config = ExperimentConfig::default();
+    config.textures.train = 4;
+    config.textures.test = 1;
+    let textures = TextureSet::load(&config).expect("procedural textures");
+    let draw = config.draw.clone().check().expect("paper draw");
+    let world = || {
+        World::new(
+            config.world.clone().check().expect("paper world"),
+            Arc::clone(&textures.train[0]),
+            Arc::clone(&textures.background),
+            stream(1, "world/resets"),
+        )
+        .expect("world")
+    };
+
+    let mut group = c.benchmark_group("agent iteration (paper sizes)");
+    for (name, mode) in [("train", Mode::Train), ("test", Mode::Test)] {
+        let mut agent = Agent::new(&config, 1).expect("agent");
+        let mut env = IcubEnvironment::new(world(), agent.view());
+        let mut intervals = stream(1, "training/intervals");
+        let mut actions = stream(1, "training/actions");
+        let mut done = 0u64;
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                if done.is_multiple_of(config.training.interval) {
+                    let setup = draw
+                        .draw(textures.train.len(), &mut intervals)
+                        .expect("draw");
+                    env.begin_interval(&setup, Arc::clone(&textures.train[setup.texture]))
+                        .expect("interval");
+                    agent.begin_episode();
+                }
+                done += 1;
+                black_box(
+                    agent
+                        .iterate(&mut env, mode, &mut actions)
+                        .expect("iterate"),
+                )
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, iteration);
+criterion_main!(benches);
