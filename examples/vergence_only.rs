@@ -1,107 +1,121 @@
 //! Vergence only: the vergence actor alone learns to fixate a static stimulus.
 //!
 //! Trains the agent of `configs/vergence_only.toml` (pan and tilt still, the stimulus static at a
-//! random distance per interval) and prints, before and after training, the median and IQR of
-//! the absolute vergence error on a fixed test set, and the learned policy as a table (vergence
-//! error -> greedy action).
+//! random distance per interval) with the same [`Trainer`] as `aec train`, and prints the median
+//! and IQR of the absolute vergence error on the preset's test set before and after training, the
+//! training trace, and the learned policy as a table (vergence error -> greedy action). The run
+//! directory is kept under `runs/` for `aec test` and the figures.
 //!
 //! ```sh
-//! cargo run --release --example vergence_only            # default length
-//! cargo run --release --example vergence_only -- 20000   # iterations
+//! cargo run --release --example vergence_only                  # the preset's length
+//! cargo run --release --example vergence_only -- 40000          # iterations
+//! cargo run --release --example vergence_only -- 40000 my.toml  # another configuration
 //! ```
 
 use std::sync::Arc;
 
-use aec::experiment::analysis::stats::quartiles;
 use aec::experiment::seed::stream;
-use aec::experiment::testing::{run_trials, test_trials};
 use aec::experiment::textures::TextureSet;
+use aec::experiment::training::{Progress, Trainer};
 use aec::experiment::{Agent, Environment, ExperimentConfig, IcubEnvironment, Mode};
 use aec::icub::{EyeCommand, IntervalSetup, StimulusState, World};
+use indicatif::{ProgressBar, ProgressStyle};
 
 fn main() -> anyhow::Result<()> {
-    let iterations: u64 = match std::env::args().nth(1) {
-        Some(arg) => arg
-            .parse()
-            .map_err(|_| anyhow::anyhow!("iterations must be a whole number, got {arg:?}"))?,
-        None => 15_000,
-    };
+    let mut args = std::env::args().skip(1);
+    let iterations = args
+        .next()
+        .map(|arg| {
+            arg.parse::<u64>()
+                .map_err(|_| anyhow::anyhow!("iterations must be a whole number, got {arg:?}"))
+        })
+        .transpose()?;
     let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/vergence_only.toml");
-    let mut config = ExperimentConfig::load(std::path::Path::new(preset))?;
-    config.textures.train = 20;
-    config.textures.test = 10;
-    config.testing.velocity_fractions = vec![0.0];
-    let textures = TextureSet::load(&config)?;
-    let trials = test_trials(&config, textures.test.len());
+    let path = args.next().unwrap_or_else(|| preset.to_owned());
+    let mut config = ExperimentConfig::load(std::path::Path::new(&path))?;
+    if let Some(iterations) = iterations {
+        config.training.iterations = iterations;
+    }
+    config.training.test_points = 1;
     let seed = 1;
-    let mut agent = Agent::new(&config, seed)?;
+    let stamp = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)?
+        .as_secs();
+    let root = std::path::PathBuf::from(format!(
+        "runs/vergence_only-seed{seed}-{stamp}-{}",
+        std::process::id()
+    ));
 
-    let test = |agent: &Agent| -> anyhow::Result<(f64, f64, f64)> {
-        let results = run_trials(
-            &config,
-            agent,
-            &trials,
-            &textures.test,
-            &textures.background,
-        )?;
-        let errors: Vec<f64> = results.iter().map(|r| r.vergence_error.abs()).collect();
-        let q = quartiles(&errors)?;
-        Ok((q.median, q.q1, q.q3))
-    };
-    let before = test(&agent)?;
-    println!(
-        "{} test trials; before training: median |vergence error| {:.3} deg (IQR {:.3}-{:.3})",
-        trials.len(),
-        before.0,
-        before.1,
-        before.2
+    let mut trainer = Trainer::start(&root, config.clone(), seed)?;
+    let bar = ProgressBar::new(config.training.iterations);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} it ({per_sec}, eta {eta}) {msg}",
+        )?
+        .progress_chars("=> "),
     );
+    trainer.run(None, &mut |progress| match progress {
+        Progress::Training { iteration, .. } => bar.set_position(iteration),
+        Progress::TestStarted { trials, .. } => {
+            bar.set_message(format!("testing ({trials} trials)"))
+        }
+        Progress::TestDone(_) => bar.set_message(""),
+    })?;
+    bar.finish_and_clear();
 
-    let world_params = config.world.clone().check()?;
+    println!(
+        "training trace (means over {} iterations):",
+        config.training.metrics_window
+    );
+    println!(
+        "{:>10}  {:>18}  {:>11}",
+        "iteration", "|vergence error| deg", "gaze resets"
+    );
+    let metrics = std::fs::read_to_string(trainer.run_dir().root().join("metrics.csv"))?;
+    let mut lines = metrics.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let column = |name: &str| header.iter().position(|&c| c == name);
+    let (Some(vergence), Some(resets)) = (column("vergence_error"), column("gaze_resets")) else {
+        anyhow::bail!("metrics.csv lacks the vergence_error or gaze_resets column");
+    };
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let every = rows.len().div_ceil(12).max(1);
+    for row in rows.iter().skip(every - 1).step_by(every) {
+        println!("{:>10}  {:>18}  {:>11}", row[0], row[vergence], row[resets]);
+    }
+
+    let tests = trainer.test_summaries();
+    let (Some(before), Some(after)) = (tests.first(), tests.last()) else {
+        anyhow::bail!("the run has no test results");
+    };
+    println!("\n|vergence error| on the test set:");
+    for (label, s) in [("before training", before), ("after training", after)] {
+        println!(
+            "{label:>16} (iteration {:>6}): median {:.3} deg (IQR {:.3}-{:.3})",
+            s.iteration, s.vergence.median, s.vergence.q1, s.vergence.q3
+        );
+    }
+
+    print_policy(&config, trainer.agent(), seed)?;
+    println!("\nrun directory: {}", trainer.run_dir().root().display());
+    Ok(())
+}
+
+/// The greedy vergence action for a static stimulus at 1 m seen with several vergence errors.
+fn print_policy(config: &ExperimentConfig, trained: &Agent, seed: u64) -> anyhow::Result<()> {
+    let mut agent = Agent::with_model(config, trained.model().clone())?;
+    let textures = TextureSet::load(config)?;
     let world = World::new(
-        world_params,
-        Arc::clone(&textures.train[0]),
+        config.world.clone().check()?,
+        Arc::clone(&textures.test[0]),
         Arc::clone(&textures.background),
-        stream(seed, "world/resets"),
+        stream(seed, "probe/world"),
     )?;
     let mut env = IcubEnvironment::new(world, agent.view());
-    let draw = config.draw.clone().check()?;
-    let mut intervals = stream(seed, "training/intervals");
-    let mut actions = stream(seed, "training/actions");
-    let started = std::time::Instant::now();
-    let (mut window_error, mut window_resets) = (0.0, 0u64);
-    for it in 0..iterations {
-        if it % config.training.interval == 0 {
-            let setup = draw.draw(textures.train.len(), &mut intervals)?;
-            env.begin_interval(&setup, Arc::clone(&textures.train[setup.texture]))?;
-            agent.begin_episode();
-        }
-        let report = agent.iterate(&mut env, Mode::Train, &mut actions)?;
-        window_error += env.ground_truth().vergence_error_deg.abs();
-        window_resets += u64::from(report.gaze_reset);
-        if (it + 1) % 2000 == 0 {
-            println!(
-                "iteration {:>7}: mean |vergence error| {:.3} deg, gaze resets {:>4} / 2000, {:.0} it/s",
-                it + 1,
-                window_error / 2000.0,
-                window_resets,
-                (it + 1) as f64 / started.elapsed().as_secs_f64()
-            );
-            (window_error, window_resets) = (0.0, 0);
-        }
-    }
-    let after = test(&agent)?;
-    println!(
-        "after {iterations} iterations: median |vergence error| {:.3} deg (IQR {:.3}-{:.3})",
-        after.0, after.1, after.2
-    );
-
     println!("\nlearned policy (static stimulus at 1 m, greedy action of the vergence actor):");
     println!("{:>18}  {:>10}", "vergence error deg", "action deg");
-    let (mut left, mut right) = (
-        vec![0.0; agent.view() * agent.view()],
-        vec![0.0; agent.view() * agent.view()],
-    );
+    let pixels = agent.view() * agent.view();
+    let (mut left, mut right) = (vec![0.0; pixels], vec![0.0; pixels]);
     let mut rng = stream(seed, "probe");
     for error in [-3.0, -2.0, -1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0, 2.0, 3.0] {
         let setup = IntervalSetup {

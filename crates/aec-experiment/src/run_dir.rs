@@ -65,7 +65,8 @@ pub struct RunDir {
 }
 
 impl RunDir {
-    /// Creates a new run directory; fails if `root` already holds a run.
+    /// Creates a new run directory; fails if `root` already holds a run (or is being made one:
+    /// the empty file `.aec-run` claims a directory atomically).
     ///
     /// # Errors
     /// [`RunDirError::Exists`] or [`RunDirError::Io`].
@@ -80,6 +81,22 @@ impl RunDir {
             path: dir.root.clone(),
             source,
         })?;
+        // Claim the directory atomically, so that of two runs started at once into the same
+        // place only one gets it.
+        let claim = root.join(".aec-run");
+        fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&claim)
+            .map_err(|source| match source.kind() {
+                std::io::ErrorKind::AlreadyExists => RunDirError::Exists {
+                    path: dir.root.clone(),
+                },
+                _ => RunDirError::Io {
+                    path: claim.clone(),
+                    source,
+                },
+            })?;
         Ok(dir)
     }
 
@@ -283,6 +300,20 @@ mod tests {
             Err(RunDirError::Exists { .. })
         ));
         assert!(RunDir::open(&root).is_ok());
+    }
+
+    #[test]
+    fn of_runs_started_at_once_into_one_directory_only_one_gets_it() {
+        let root = temp("race");
+        let claimed = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..4).map(|_| s.spawn(|| RunDir::create(&root))).collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("thread"))
+                .filter(Result::is_ok)
+                .count()
+        });
+        assert_eq!(claimed, 1);
     }
 
     #[test]

@@ -1,0 +1,54 @@
+//! The model learns: a short run of the vergence-only preset (the code of
+//! `cargo run --release --example vergence_only`, fewer iterations) must bring the vergence
+//! error down. It fails when the reward stops carrying the binocular signal, when the learner
+//! stops following it, or when the agent stops acting on it.
+
+use aec::experiment::ExperimentConfig;
+use aec::experiment::training::{Progress, Trainer};
+
+const ITERATIONS: u64 = 10_000;
+
+/// Mean |vergence error| (deg) of each metrics window of a run.
+fn vergence_windows(run: &std::path::Path) -> Vec<f64> {
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).expect("metrics.csv");
+    let mut lines = metrics.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let column = header
+        .iter()
+        .position(|&c| c == "vergence_error")
+        .expect("vergence_error column");
+    lines
+        .map(|l| {
+            l.split(',')
+                .nth(column)
+                .expect("cell")
+                .parse()
+                .expect("number")
+        })
+        .collect()
+}
+
+#[test]
+fn vergence_only_agent_reduces_its_vergence_error() {
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/vergence_only.toml");
+    let mut config = ExperimentConfig::load(std::path::Path::new(preset)).expect("preset");
+    config.training.iterations = ITERATIONS;
+    config.training.test_points = 0;
+    config.testing.max_textures = Some(1);
+    let run = std::env::temp_dir().join(format!("aec-vergence-learning-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&run);
+    let mut trainer = Trainer::start(&run, config, 1).expect("start");
+    trainer.run(None, &mut |_: Progress| {}).expect("train");
+
+    let windows = vergence_windows(&run);
+    assert_eq!(windows.len() as u64, ITERATIONS / 1000);
+    let (first, last) = (windows[0], windows[windows.len() - 1]);
+    eprintln!("mean |vergence error| per 1000 iterations: {windows:.3?}");
+    // Measured with seed 1: 3.46 deg in the first 1000 iterations (a near-uniform policy), about
+    // 2.0 deg in the tenth; an agent that does not learn stays near 3.2 (0.93 of the first).
+    assert!(
+        last <= 0.75 * first,
+        "mean |vergence error| went from {first:.3} to {last:.3} deg: not learning (windows {windows:?})"
+    );
+    let _ = std::fs::remove_dir_all(&run);
+}
