@@ -290,6 +290,8 @@ struct Workspace {
     rtr: Vec<f32>,
     /// 16 columns of `V = W Coef^T` (P x K) at a time (16 x P).
     v: Vec<f32>,
+    /// Per-atom weights of the Gram update's second pass (1/2 for unused atoms).
+    weight: Vec<f32>,
     /// Per-atom normalisation factors.
     scale: Vec<f32>,
     /// The code transposed (by atom, CSR): entries `(patch, kappa)` of atom `a` are
@@ -480,6 +482,7 @@ impl SparseCoder {
         if ws.scale.len() != k {
             ws.isa = Isa::detect();
             ws.scale.resize(k, 0.0);
+            ws.weight.resize(k, 0.0);
             ws.atom_start.resize(k + 1, 0);
         }
         grow(&mut ws.corr, k * p);
@@ -700,10 +703,7 @@ impl SparseCoder {
         for ab in (0..k).step_by(16) {
             let na = (k - ab).min(16);
             for (i, va) in vblk.chunks_exact_mut(p).take(na).enumerate() {
-                va.fill(0.0);
-                for &(j, kap) in entries(ab + i) {
-                    isa.axpy(va, kap, &ws.rtr[j * p..(j + 1) * p]);
-                }
+                isa.sparse_sum(va, entries(ab + i), &ws.rtr[..p * p]);
             }
             isa.combine_transposed(e, k, p, ab, s, half_s2, vblk);
         }
@@ -714,7 +714,7 @@ impl SparseCoder {
             starts: &ws.atom_start,
             entries: &ws.by_atom,
         };
-        isa.gram_update(&mut self.gram, k, &ws.scale, e, code);
+        isa.gram_update(&mut self.gram, k, &ws.scale, &mut ws.weight, e, code);
         self.steps_since_refresh += 1;
         Ok(LearnInfo {
             atoms_updated,

@@ -147,26 +147,33 @@ impl Isa {
     /// e[j * k + r]` (`e` is `k x P` column-major). For a symmetric `g` this is
     /// `S (G + H + H^T) S`. Two passes: `M = G / 2 + H` column by column (each `H` column a sum
     /// of whole `E` columns, streamed), then `M + M^T` on pairs of 16 x 16 tiles, scaled and
-    /// written to both tiles, so the result is exactly symmetric.
+    /// written to both tiles, so the result is exactly symmetric. A column without entries is
+    /// not touched by the first pass (it stays `2 M`): `weight` (`k` values, a workspace filled
+    /// here) holds the factor 1 or 1/2 that turns the stored column into `M`.
     #[inline]
     pub(crate) fn gram_update(
         self,
         g: &mut [f32],
         k: usize,
         scale: &[f32],
+        weight: &mut [f32],
         e: &[f32],
         code: ByAtom<'_>,
     ) {
         assert_eq!(g.len(), k * k);
         assert_eq!(scale.len(), k);
+        assert_eq!(weight.len(), k);
         assert_eq!(code.starts.len(), k + 1);
+        for (c, w) in weight.iter_mut().enumerate() {
+            *w = if code.atom(c).is_empty() { 0.5 } else { 1.0 };
+        }
         let used = &code.entries[..code.starts[k]];
         assert!(used.iter().all(|&(j, _)| (j + 1) * k <= e.len()));
         match self {
-            Isa::Scalar => scalar::gram_update(g, k, scale, e, code),
+            Isa::Scalar => scalar::gram_update(g, k, scale, weight, e, code),
             // SAFETY: avx512f detected; shapes and every E column checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::gram_update(g, k, scale, e, code) },
+            Isa::Avx512 => unsafe { avx512::gram_update(g, k, scale, weight, e, code) },
         }
     }
 
@@ -191,6 +198,25 @@ impl Isa {
             // SAFETY: avx512f detected; every atom slice is in bounds (checked above).
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::residual(out, x, dict, atoms, coefs) },
+        }
+    }
+
+    /// `out = sum_{(j, kappa)} kappa * cols[j * n..(j + 1) * n]` over `entries`, in order
+    /// (`n = out.len()`).
+    #[inline]
+    pub(crate) fn sparse_sum(self, out: &mut [f32], entries: &[(usize, f32)], cols: &[f32]) {
+        let n = out.len();
+        assert!(entries.iter().all(|&(j, _)| (j + 1) * n <= cols.len()));
+        match self {
+            Isa::Scalar => {
+                out.fill(0.0);
+                for &(j, kap) in entries {
+                    scalar::axpy(out, kap, &cols[j * n..(j + 1) * n]);
+                }
+            }
+            // SAFETY: avx512f detected; every column is in bounds (checked above).
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { avx512::sparse_sum(out, entries, cols) },
         }
     }
 
@@ -290,10 +316,14 @@ mod scalar {
         g: &mut [f32],
         k: usize,
         scale: &[f32],
+        weight: &[f32],
         e: &[f32],
         code: super::ByAtom<'_>,
     ) {
         for (c, col) in g.chunks_exact_mut(k).enumerate() {
+            if code.atom(c).is_empty() {
+                continue;
+            }
             col.iter_mut().for_each(|v| *v *= 0.5);
             for &(j, kap) in code.atom(c) {
                 axpy(col, kap, &e[j * k..(j + 1) * k]);
@@ -301,7 +331,8 @@ mod scalar {
         }
         for c in 0..k {
             for r in 0..=c {
-                let v = scale[c] * scale[r] * (g[c * k + r] + g[r * k + c]);
+                let m = g[c * k + r] * weight[c] + g[r * k + c] * weight[r];
+                let v = scale[c] * scale[r] * m;
                 g[c * k + r] = v;
                 g[r * k + c] = v;
             }
@@ -574,7 +605,8 @@ mod avx512 {
     const BLOCK_VECS: usize = 16;
 
     /// `acc[v] = base_scale * base[p + 16 v..]` for `v < nv` (the last vector masked by `last`;
-    /// `base_scale` 1 or a power of two, so exact), then for each
+    /// `base_scale` 1 or a power of two, so exact; 0 starts from zero without reading `base`),
+    /// then for each
     /// term `acc[v] += coef * src[p + 16 v..]`; `src` per term from `term`. The block stays in
     /// registers across all terms.
     ///
@@ -596,10 +628,18 @@ mod avx512 {
         // SAFETY (all loads): offsets p + 16 v with v < nv, masked in the last vector.
         unsafe {
             let vs = _mm512_set1_ps(base_scale);
-            if nv == BLOCK_VECS && last == 0xffff {
-                for (v, a) in acc.iter_mut().enumerate() {
-                    *a = _mm512_mul_ps(vs, _mm512_loadu_ps(base.add(p + 16 * v)));
+            let full = nv == BLOCK_VECS && last == 0xffff;
+            if base_scale != 0.0 {
+                for (v, a) in acc.iter_mut().enumerate().take(nv) {
+                    let x = if full {
+                        _mm512_loadu_ps(base.add(p + 16 * v))
+                    } else {
+                        _mm512_maskz_loadu_ps(mask(v), base.add(p + 16 * v))
+                    };
+                    *a = _mm512_mul_ps(vs, x);
                 }
+            }
+            if full {
                 for t in 0..terms {
                     let (c, src) = term(t);
                     let vc = _mm512_set1_ps(c);
@@ -608,9 +648,6 @@ mod avx512 {
                     }
                 }
             } else {
-                for (v, a) in acc.iter_mut().enumerate().take(nv) {
-                    *a = _mm512_mul_ps(vs, _mm512_maskz_loadu_ps(mask(v), base.add(p + 16 * v)));
-                }
                 for t in 0..terms {
                     let (c, src) = term(t);
                     let vc = _mm512_set1_ps(c);
@@ -684,6 +721,24 @@ mod avx512 {
             }
         }
         (_mm512_reduce_add_ps(rr), _mm512_reduce_add_ps(xx))
+    }
+
+    /// # Safety
+    /// avx512f must be available; every entry's column `j` is in `cols`
+    /// (`(j + 1) * out.len() <= cols.len()`).
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn sparse_sum(out: &mut [f32], entries: &[(usize, f32)], cols: &[f32]) {
+        let n = out.len();
+        for (p, nv, last) in blocks(n) {
+            // SAFETY: every column holds the block's lanes; `out` is not read (scale 0).
+            unsafe {
+                let acc = combine_block(out.as_ptr(), 0.0, p, nv, last, entries.len(), |t| {
+                    let (j, kap) = entries[t];
+                    (kap, cols.as_ptr().add(j * n))
+                });
+                store_block(out.as_mut_ptr(), p, nv, last, &acc);
+            }
+        }
     }
 
     /// # Safety
@@ -791,13 +846,18 @@ mod avx512 {
         g: &mut [f32],
         k: usize,
         scale: &[f32],
+        weight: &[f32],
         e: &[f32],
         code: super::ByAtom<'_>,
     ) {
         let gp = g.as_mut_ptr();
-        // Pass 1: M[:, c] = G[:, c] / 2 + sum kappa E[:, j], in registers per block of rows.
+        // Pass 1: M[:, c] = G[:, c] / 2 + sum kappa E[:, j], in registers per block of rows. A
+        // column without entries is left as G[:, c] = 2 M[:, c] (weight[c] = 1/2 in pass 2).
         for c in 0..k {
             let entries = code.atom(c);
+            if entries.is_empty() {
+                continue;
+            }
             // SAFETY: column c of g and every E column j hold k values (caller).
             unsafe {
                 let col = gp.add(c * k);
@@ -838,9 +898,12 @@ mod avx512 {
                     }
                     transpose16(&mut low);
                     let sr = _mm512_maskz_loadu_ps(mr, scale.as_ptr().add(rb));
+                    let wr = _mm512_maskz_loadu_ps(mr, weight.as_ptr().add(rb));
                     for (i, (u, l)) in up.iter_mut().zip(&low).enumerate().take(nc) {
                         let s = _mm512_mul_ps(_mm512_set1_ps(*scale.get_unchecked(cb + i)), sr);
-                        *u = _mm512_mul_ps(s, _mm512_add_ps(*u, *l));
+                        let wc = _mm512_set1_ps(*weight.get_unchecked(cb + i));
+                        let m = _mm512_add_ps(_mm512_mul_ps(*u, wc), _mm512_mul_ps(*l, wr));
+                        *u = _mm512_mul_ps(s, m);
                         _mm512_mask_storeu_ps(gp.add((cb + i) * k + rb), mr, *u);
                     }
                     if rb != cb {
@@ -932,8 +995,8 @@ mod tests {
         }
     }
 
-    /// The register-blocked sparse combinations (residual of a patch, eq. 7 on one atom) agree
-    /// with the scalar ones on lengths around the 16-lane and 256-value blocks.
+    /// The register-blocked sparse combinations (residual of a patch, eq. 7 on one atom, a sparse
+    /// sum of columns) agree with the scalar ones on lengths around the 16-lane and 256-value blocks.
     #[test]
     fn sparse_combinations_match_scalar() {
         let simd = Isa::detect();
@@ -962,6 +1025,14 @@ mod tests {
                     assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "update n={n}");
                 }
                 assert!((q1 - q2).abs() <= 1e-5 * q2.max(1.0), "|d|^2 n={n}");
+
+                // Garbage in `out` must not leak in (the sum starts from zero).
+                let (mut o1, mut o2) = (vec![f32::NAN; n], vec![f32::NAN; n]);
+                simd.sparse_sum(&mut o1, &entries, &dict);
+                Isa::Scalar.sparse_sum(&mut o2, &entries, &dict);
+                for (a, b) in o1.iter().zip(&o2) {
+                    assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "sparse_sum n={n}");
+                }
             }
         }
     }
@@ -1022,8 +1093,9 @@ mod tests {
                     entries: &entries,
                 };
                 let (mut g1, mut g2) = (g.clone(), g.clone());
-                simd.gram_update(&mut g1, k, &sc, &e, code);
-                Isa::Scalar.gram_update(&mut g2, k, &sc, &e, code);
+                let mut w = vec![0.0; k];
+                simd.gram_update(&mut g1, k, &sc, &mut w, &e, code);
+                Isa::Scalar.gram_update(&mut g2, k, &sc, &mut w, &e, code);
                 for (x, y) in g1.iter().zip(&g2) {
                     assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "k={k} p={p}");
                 }
