@@ -393,6 +393,21 @@ fn col_major_mut(data: &mut [f32], nrows: usize, ncols: usize) -> MatMut<'_, f32
 /// still exact to 2e-6 but at 0.8 (eta = 3.3, P = 4) five steps drift past 1e-4.
 const INCREMENTAL_GRAM_LIMIT: f32 = 0.1;
 
+/// Index of the first non-finite value. Whole chunks are tested without branches (the compiler
+/// vectorises the fold); only a chunk holding a bad value is scanned.
+fn first_non_finite(x: &[f32]) -> Option<usize> {
+    const CHUNK: usize = 64;
+    for (c, chunk) in x.chunks(CHUNK).enumerate() {
+        if !chunk.iter().fold(true, |ok, v| ok & v.is_finite()) {
+            return chunk
+                .iter()
+                .position(|v| !v.is_finite())
+                .map(|i| c * CHUNK + i);
+        }
+    }
+    None
+}
+
 fn grow(v: &mut Vec<f32>, len: usize) {
     if v.len() < len {
         v.resize(len, 0.0);
@@ -506,7 +521,7 @@ impl SparseCoder {
                 actual: patches.len(),
             });
         }
-        if let Some(index) = patches.iter().position(|v| !v.is_finite()) {
+        if let Some(index) = first_non_finite(patches) {
             return Err(SparseError::NonFiniteInput { index });
         }
         self.ensure_workspace(p);
@@ -658,7 +673,7 @@ impl SparseCoder {
             }
             let inv = 1.0 / norm;
             ws.scale[i] = inv;
-            atom.iter_mut().for_each(|v| *v *= inv);
+            isa.scale(atom, inv);
         }
 
         if refresh {
@@ -688,12 +703,7 @@ impl SparseCoder {
             1.0,
             par,
         );
-        let w = &mut ws.rtr[..p * p];
-        for c in 1..p {
-            for row in 0..c {
-                w[c * p + row] = w[row * p + c];
-            }
-        }
+        isa.mirror_lower(&mut ws.rtr[..p * p], p);
         // E = s C + s^2 / 2 V^T with V = W Coef^T (P x K), formed in place of C (C is not needed
         // afterwards) 16 atoms at a time: column a of V accumulates kappa_{a,j} W[:, j] into a
         // 16 x P block, which is transposed in registers onto the block's rows of E.

@@ -177,6 +177,30 @@ impl Isa {
         }
     }
 
+    /// `x *= a`.
+    #[inline]
+    pub(crate) fn scale(self, x: &mut [f32], a: f32) {
+        match self {
+            Isa::Scalar => x.iter_mut().for_each(|v| *v *= a),
+            // SAFETY: avx512f detected.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { avx512::scale(x, a) },
+        }
+    }
+
+    /// Copies the strict lower triangle of the `p x p` column-major `w` onto the upper one
+    /// (`w[c * p + r] = w[r * p + c]` for `r < c`), so every column is whole.
+    #[inline]
+    pub(crate) fn mirror_lower(self, w: &mut [f32], p: usize) {
+        assert_eq!(w.len(), p * p);
+        match self {
+            Isa::Scalar => scalar::mirror_lower(w, p),
+            // SAFETY: avx512f detected; shape checked above.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { avx512::mirror_lower(w, p) },
+        }
+    }
+
     /// Sparse residual of one patch: `out = x - sum_t coefs[t] * d_{atoms[t]}` (atom `a` is
     /// `dict[a * n..(a + 1) * n]`, `n = x.len()`), subtracted in the order given. Returns
     /// `(|out|^2, |x|^2)`.
@@ -293,6 +317,14 @@ mod scalar {
             axpy(atom, s * kap, &residual[j * n..(j + 1) * n]);
         }
         norm_sq(atom)
+    }
+
+    pub(super) fn mirror_lower(w: &mut [f32], p: usize) {
+        for c in 1..p {
+            for r in 0..c {
+                w[c * p + r] = w[r * p + c];
+            }
+        }
     }
 
     pub(super) fn combine_transposed(
@@ -767,6 +799,65 @@ mod avx512 {
     }
 
     /// # Safety
+    /// avx512f must be available.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn scale(x: &mut [f32], a: f32) {
+        let va = _mm512_set1_ps(a);
+        let n = x.len();
+        let mut p = 0;
+        while p < n {
+            let m = tail_mask_or_full(n - p);
+            // SAFETY: masked lanes p + lane < n.
+            unsafe {
+                let ptr = x.as_mut_ptr().add(p);
+                _mm512_mask_storeu_ps(ptr, m, _mm512_mul_ps(va, _mm512_maskz_loadu_ps(m, ptr)));
+            }
+            p += 16;
+        }
+    }
+
+    /// 16 x 16 tiles: each lower tile transposed onto its upper mirror; on the diagonal tiles
+    /// the lanes above the diagonal come from the transpose.
+    ///
+    /// # Safety
+    /// avx512f must be available; `w.len() == p * p`.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn mirror_lower(w: &mut [f32], p: usize) {
+        let wp = w.as_mut_ptr();
+        let mut cb = 0;
+        while cb < p {
+            let nc = (p - cb).min(16);
+            let mc = tail_mask_or_full(nc);
+            let mut rb = 0;
+            while rb <= cb {
+                let mut t = [_mm512_setzero_ps(); 16];
+                // SAFETY: lower tile: columns rb + l < p (l < 16 when rb < cb, l < nc on the
+                // diagonal), rows cb + lane < p (masked); upper stores: columns cb + i < p, rows
+                // rb + lane < p (masked). All offsets < p * p.
+                unsafe {
+                    let nl = if rb == cb { nc } else { 16 };
+                    for (l, v) in t.iter_mut().enumerate().take(nl) {
+                        *v = _mm512_maskz_loadu_ps(mc, wp.add((rb + l) * p + cb));
+                    }
+                    transpose16(&mut t);
+                    for (i, v) in t.iter().enumerate().take(nc) {
+                        let ptr = wp.add((cb + i) * p + rb);
+                        // Off the diagonal the whole tile; on it the lanes l < i only.
+                        let m = if rb == cb {
+                            ((1u32 << i) - 1) as __mmask16
+                        } else {
+                            0xffff
+                        };
+                        _mm512_mask_storeu_ps(ptr, m, *v);
+                    }
+                }
+                rb += 16;
+            }
+            cb += 16;
+        }
+    }
+
+    /// # Safety
     /// avx512f must be available; `ab < k`, `e.len() >= k * p`,
     /// `vblk.len() >= min(16, k - ab) * p`.
     #[target_feature(enable = "avx512f")]
@@ -1032,6 +1123,26 @@ mod tests {
                 Isa::Scalar.sparse_sum(&mut o2, &entries, &dict);
                 for (a, b) in o1.iter().zip(&o2) {
                     assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "sparse_sum n={n}");
+                }
+            }
+        }
+    }
+
+    /// The tiled mirror gives the scalar mirror's bits (partial tiles, diagonal tiles).
+    #[test]
+    fn mirror_lower_matches_scalar() {
+        let simd = Isa::detect();
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        for p in [1usize, 2, 15, 16, 17, 33, 49, 225] {
+            let w = random_vec(&mut rng, p * p);
+            let (mut w1, mut w2) = (w.clone(), w.clone());
+            simd.mirror_lower(&mut w1, p);
+            Isa::Scalar.mirror_lower(&mut w2, p);
+            assert_eq!(w1, w2, "p={p}");
+            for c in 0..p {
+                for r in 0..p {
+                    let want = if r < c { w[r * p + c] } else { w[c * p + r] };
+                    assert_eq!(w1[c * p + r], want);
                 }
             }
         }
