@@ -636,17 +636,63 @@ mod avx512 {
     /// Vectors per register block of the sparse combinations (256 values: one AEC patch).
     const BLOCK_VECS: usize = 16;
 
-    /// `acc[v] = base_scale * base[p + 16 v..]` for `v < nv` (the last vector masked by `last`;
+    /// `acc[v] = base_scale * base[p + 16 v..]` for `v < NV` (the last vector masked by `last`;
     /// `base_scale` 1 or a power of two, so exact; 0 starts from zero without reading `base`),
-    /// then for each
-    /// term `acc[v] += coef * src[p + 16 v..]`; `src` per term from `term`. The block stays in
-    /// registers across all terms.
+    /// then for each term `acc[v] += coef * src[p + 16 v..]` (`(coef, src)` from `term`); the
+    /// block stays in registers across all terms. Stores `acc` at `out + p` and returns the
+    /// lane-wise sum of squares.
     ///
     /// # Safety
-    /// avx512f; `base` and every `term(t).1` valid for `p + 16 (nv - 1) + lanes(last)` values.
+    /// avx512f; `base` (unless `base_scale == 0`), `out` and every `term(t).1` valid for
+    /// `p + 16 (NV - 1) + lanes(last)` values.
     #[inline]
     #[target_feature(enable = "avx512f")]
-    unsafe fn combine_block(
+    unsafe fn combine_store_n<const NV: usize>(
+        out: *mut f32,
+        base: *const f32,
+        base_scale: f32,
+        p: usize,
+        last: __mmask16,
+        terms: usize,
+        term: &impl Fn(usize) -> (f32, *const f32),
+    ) -> __m512 {
+        let mut acc = [_mm512_setzero_ps(); NV];
+        let mask = |v: usize| if v + 1 == NV { last } else { 0xffff };
+        // SAFETY (all accesses): offsets p + 16 v with v < NV, masked in the last vector.
+        unsafe {
+            if base_scale != 0.0 {
+                let vs = _mm512_set1_ps(base_scale);
+                for (v, a) in acc.iter_mut().enumerate() {
+                    *a = _mm512_mul_ps(vs, _mm512_maskz_loadu_ps(mask(v), base.add(p + 16 * v)));
+                }
+            }
+            for t in 0..terms {
+                let (c, src) = term(t);
+                let vc = _mm512_set1_ps(c);
+                for (v, a) in acc.iter_mut().enumerate() {
+                    let x = _mm512_maskz_loadu_ps(mask(v), src.add(p + 16 * v));
+                    *a = _mm512_fmadd_ps(vc, x, *a);
+                }
+            }
+            let mut sq = _mm512_setzero_ps();
+            for (v, a) in acc.iter().enumerate() {
+                _mm512_mask_storeu_ps(out.add(p + 16 * v), mask(v), *a);
+                sq = _mm512_fmadd_ps(*a, *a, sq);
+            }
+            sq
+        }
+    }
+
+    /// [`combine_store_n`] for `nv` (`1..=BLOCK_VECS`) vectors, so the block is a fixed-size
+    /// register array for every length.
+    ///
+    /// # Safety
+    /// As [`combine_store_n`] with `NV = nv`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn combine_store(
+        out: *mut f32,
         base: *const f32,
         base_scale: f32,
         p: usize,
@@ -654,66 +700,19 @@ mod avx512 {
         last: __mmask16,
         terms: usize,
         term: impl Fn(usize) -> (f32, *const f32),
-    ) -> [__m512; BLOCK_VECS] {
-        let mut acc = [_mm512_setzero_ps(); BLOCK_VECS];
-        let mask = |v: usize| if v + 1 == nv { last } else { 0xffff };
-        // SAFETY (all loads): offsets p + 16 v with v < nv, masked in the last vector.
-        unsafe {
-            let vs = _mm512_set1_ps(base_scale);
-            let full = nv == BLOCK_VECS && last == 0xffff;
-            if base_scale != 0.0 {
-                for (v, a) in acc.iter_mut().enumerate().take(nv) {
-                    let x = if full {
-                        _mm512_loadu_ps(base.add(p + 16 * v))
-                    } else {
-                        _mm512_maskz_loadu_ps(mask(v), base.add(p + 16 * v))
-                    };
-                    *a = _mm512_mul_ps(vs, x);
-                }
-            }
-            if full {
-                for t in 0..terms {
-                    let (c, src) = term(t);
-                    let vc = _mm512_set1_ps(c);
-                    for (v, a) in acc.iter_mut().enumerate() {
-                        *a = _mm512_fmadd_ps(vc, _mm512_loadu_ps(src.add(p + 16 * v)), *a);
-                    }
-                }
-            } else {
-                for t in 0..terms {
-                    let (c, src) = term(t);
-                    let vc = _mm512_set1_ps(c);
-                    for (v, a) in acc.iter_mut().enumerate().take(nv) {
-                        let x = _mm512_maskz_loadu_ps(mask(v), src.add(p + 16 * v));
-                        *a = _mm512_fmadd_ps(vc, x, *a);
-                    }
-                }
-            }
-        }
-        acc
-    }
-
-    /// Stores `acc[..nv]` at `out + p` (last vector masked) and returns the sum of squares.
-    ///
-    /// # Safety
-    /// avx512f; `out` valid for the stored lanes.
-    #[inline]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn store_block(
-        out: *mut f32,
-        p: usize,
-        nv: usize,
-        last: __mmask16,
-        acc: &[__m512; BLOCK_VECS],
     ) -> __m512 {
-        let mut sq = _mm512_setzero_ps();
-        for (v, a) in acc.iter().enumerate().take(nv) {
-            let m = if v + 1 == nv { last } else { 0xffff };
-            // SAFETY: lanes in `m` of offset p + 16 v are inside `out` (caller).
-            unsafe { _mm512_mask_storeu_ps(out.add(p + 16 * v), m, *a) };
-            sq = _mm512_fmadd_ps(*a, *a, sq);
+        macro_rules! dispatch {
+            ($($v:literal)*) => {
+                match nv {
+                    // SAFETY: as the caller's, with NV = nv.
+                    $($v => unsafe {
+                        combine_store_n::<$v>(out, base, base_scale, p, last, terms, &term)
+                    },)*
+                    _ => unreachable!("blocks have 1..=BLOCK_VECS vectors"),
+                }
+            };
         }
-        sq
+        dispatch!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
     }
 
     /// Blocks of up to `BLOCK_VECS` vectors over `0..n`: `(start, vectors, last-vector mask)`.
@@ -741,10 +740,17 @@ mod avx512 {
         for (p, nv, last) in blocks(n) {
             // SAFETY: x, out and every atom hold p + 16 (nv - 1) + lanes(last) <= n values.
             unsafe {
-                let acc = combine_block(x.as_ptr(), 1.0, p, nv, last, atoms.len(), |t| {
-                    (-coefs[t], dict.as_ptr().add(atoms[t] * n))
-                });
-                rr = _mm512_add_ps(rr, store_block(out.as_mut_ptr(), p, nv, last, &acc));
+                let sq = combine_store(
+                    out.as_mut_ptr(),
+                    x.as_ptr(),
+                    1.0,
+                    p,
+                    nv,
+                    last,
+                    atoms.len(),
+                    |t| (-coefs[t], dict.as_ptr().add(atoms[t] * n)),
+                );
+                rr = _mm512_add_ps(rr, sq);
                 for v in 0..nv {
                     let m = if v + 1 == nv { last } else { 0xffff };
                     let xv = _mm512_maskz_loadu_ps(m, x.as_ptr().add(p + 16 * v));
@@ -764,11 +770,11 @@ mod avx512 {
         for (p, nv, last) in blocks(n) {
             // SAFETY: every column holds the block's lanes; `out` is not read (scale 0).
             unsafe {
-                let acc = combine_block(out.as_ptr(), 0.0, p, nv, last, entries.len(), |t| {
+                let o = out.as_mut_ptr();
+                combine_store(o, o, 0.0, p, nv, last, entries.len(), |t| {
                     let (j, kap) = entries[t];
                     (kap, cols.as_ptr().add(j * n))
                 });
-                store_block(out.as_mut_ptr(), p, nv, last, &acc);
             }
         }
     }
@@ -788,11 +794,12 @@ mod avx512 {
         for (p, nv, last) in blocks(n) {
             // SAFETY: the atom and every residual column hold the block's lanes.
             unsafe {
-                let acc = combine_block(atom.as_ptr(), 1.0, p, nv, last, entries.len(), |t| {
+                let a = atom.as_mut_ptr();
+                let q = combine_store(a, a, 1.0, p, nv, last, entries.len(), |t| {
                     let (j, kap) = entries[t];
                     (s * kap, residual.as_ptr().add(j * n))
                 });
-                sq = _mm512_add_ps(sq, store_block(atom.as_mut_ptr(), p, nv, last, &acc));
+                sq = _mm512_add_ps(sq, q);
             }
         }
         _mm512_reduce_add_ps(sq)
@@ -953,11 +960,10 @@ mod avx512 {
             unsafe {
                 let col = gp.add(c * k);
                 for (p, nv, last) in blocks(k) {
-                    let acc = combine_block(col, 0.5, p, nv, last, entries.len(), |t| {
+                    combine_store(col, col, 0.5, p, nv, last, entries.len(), |t| {
                         let (j, kap) = entries[t];
                         (kap, e.as_ptr().add(j * k))
                     });
-                    store_block(col, p, nv, last, &acc);
                 }
             }
         }
