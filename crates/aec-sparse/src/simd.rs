@@ -969,50 +969,85 @@ mod avx512 {
         }
         // Pass 2: G' = S (M + M^T) S on the upper block triangle of 16 x 16 tiles, each result
         // tile and its transpose written.
-        let zero = _mm512_setzero_ps();
         let mut cb = 0;
         while cb < k {
             let nc = (k - cb).min(16);
-            let mc = tail_mask_or_full(nc);
             let mut rb = 0;
             while rb <= cb {
                 let nr = (k - rb).min(16);
-                let mr = tail_mask_or_full(nr);
-                let mut up = [zero; 16];
-                let mut low = [zero; 16];
-                // SAFETY: masked lanes are rows rb + lane < k (upper tile, columns cb + i < k) and
-                // rows cb + lane < k (lower tile, columns rb + l < k): all offsets < k * k.
+                // SAFETY: the tile's rows and columns are < k (caller's shapes).
                 unsafe {
-                    for (i, v) in up.iter_mut().enumerate().take(nc) {
-                        *v = _mm512_maskz_loadu_ps(mr, gp.add((cb + i) * k + rb));
-                    }
-                    if rb == cb {
-                        low = up;
+                    if nc == 16 && nr == 16 {
+                        sym_tile::<true>(gp, k, scale, weight, rb, cb, 16, 16);
                     } else {
-                        for (l, v) in low.iter_mut().enumerate().take(nr) {
-                            *v = _mm512_maskz_loadu_ps(mc, gp.add((rb + l) * k + cb));
-                        }
-                    }
-                    transpose16(&mut low);
-                    let sr = _mm512_maskz_loadu_ps(mr, scale.as_ptr().add(rb));
-                    let wr = _mm512_maskz_loadu_ps(mr, weight.as_ptr().add(rb));
-                    for (i, (u, l)) in up.iter_mut().zip(&low).enumerate().take(nc) {
-                        let s = _mm512_mul_ps(_mm512_set1_ps(*scale.get_unchecked(cb + i)), sr);
-                        let wc = _mm512_set1_ps(*weight.get_unchecked(cb + i));
-                        let m = _mm512_add_ps(_mm512_mul_ps(*u, wc), _mm512_mul_ps(*l, wr));
-                        *u = _mm512_mul_ps(s, m);
-                        _mm512_mask_storeu_ps(gp.add((cb + i) * k + rb), mr, *u);
-                    }
-                    if rb != cb {
-                        transpose16(&mut up);
-                        for (l, v) in up.iter().enumerate().take(nr) {
-                            _mm512_mask_storeu_ps(gp.add((rb + l) * k + cb), mc, *v);
-                        }
+                        sym_tile::<false>(gp, k, scale, weight, rb, cb, nr, nc);
                     }
                 }
                 rb += 16;
             }
             cb += 16;
+        }
+    }
+
+    /// One tile pair of pass 2 of [`gram_update`]: upper tile (rows `rb..rb + nr`, columns
+    /// `cb..cb + nc`) and, off the diagonal, its mirror. `FULL` (a 16 x 16 tile) makes every
+    /// loop a fixed 16 steps, so the tile stays in registers.
+    ///
+    /// # Safety
+    /// avx512f; `rb <= cb`, `rb + nr <= k`, `cb + nc <= k`, `g` is `k x k` at `gp`, `scale` and
+    /// `weight` hold `k` values; `nr == nc == 16` if `FULL`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn sym_tile<const FULL: bool>(
+        gp: *mut f32,
+        k: usize,
+        scale: &[f32],
+        weight: &[f32],
+        rb: usize,
+        cb: usize,
+        nr: usize,
+        nc: usize,
+    ) {
+        let (nr, nc) = if FULL { (16, 16) } else { (nr, nc) };
+        let (mr, mc) = if FULL {
+            (0xffff, 0xffff)
+        } else {
+            (tail_mask_or_full(nr), tail_mask_or_full(nc))
+        };
+        let mut t = [_mm512_setzero_ps(); 16];
+        // SAFETY: masked lanes are rows rb + lane < k (upper tile, columns cb + i < k) and rows
+        // cb + lane < k (lower tile, columns rb + l < k): all offsets < k * k.
+        unsafe {
+            // t = the lower tile (the upper one on the diagonal), transposed: t[i] lane l is
+            // M[cb + i, rb + l].
+            if rb == cb {
+                for (i, v) in t.iter_mut().enumerate().take(nc) {
+                    *v = _mm512_maskz_loadu_ps(mr, gp.add((cb + i) * k + rb));
+                }
+            } else {
+                for (l, v) in t.iter_mut().enumerate().take(nr) {
+                    *v = _mm512_maskz_loadu_ps(mc, gp.add((rb + l) * k + cb));
+                }
+            }
+            transpose16(&mut t);
+            let sr = _mm512_maskz_loadu_ps(mr, scale.as_ptr().add(rb));
+            let wr = _mm512_maskz_loadu_ps(mr, weight.as_ptr().add(rb));
+            for (i, v) in t.iter_mut().enumerate().take(nc) {
+                let ptr = gp.add((cb + i) * k + rb);
+                let u = _mm512_maskz_loadu_ps(mr, ptr);
+                let s = _mm512_mul_ps(_mm512_set1_ps(*scale.get_unchecked(cb + i)), sr);
+                let wc = _mm512_set1_ps(*weight.get_unchecked(cb + i));
+                let m = _mm512_add_ps(_mm512_mul_ps(u, wc), _mm512_mul_ps(*v, wr));
+                *v = _mm512_mul_ps(s, m);
+                _mm512_mask_storeu_ps(ptr, mr, *v);
+            }
+            if rb != cb {
+                transpose16(&mut t);
+                for (l, v) in t.iter().enumerate().take(nr) {
+                    _mm512_mask_storeu_ps(gp.add((rb + l) * k + cb), mc, *v);
+                }
+            }
         }
     }
 }
