@@ -28,6 +28,8 @@ fn config() -> ExperimentConfig {
     config.training.test_points = 2;
     config.testing.velocity_fractions = vec![1.0];
     config.testing.iterations = 3;
+    // Centred features add state to the model (their running mean); it must survive too.
+    config.agent.feature_centering = 0.01;
     config
 }
 

@@ -41,6 +41,8 @@ pub struct Model {
     pub coders: Vec<SparseCoder>,
     /// The policy.
     pub policy: AgentPolicy,
+    /// Running mean of the state vector (`agent.feature_centering`; empty when it is off).
+    pub feature_mean: Vec<f32>,
 }
 
 impl Model {
@@ -85,7 +87,16 @@ impl Model {
                 AgentPolicy::Random(UniformRandomPolicy::new(n_features, &actions)?)
             }
         };
-        Ok(Self { coders, policy })
+        let feature_mean = if config.agent.feature_centering > 0.0 {
+            vec![0.0; n_features]
+        } else {
+            Vec::new()
+        };
+        Ok(Self {
+            coders,
+            policy,
+            feature_mean,
+        })
     }
 }
 
@@ -128,6 +139,9 @@ pub struct Agent {
     action_values: Vec<Vec<f64>>,
     view: usize,
     new_episode_on_gaze_reset: bool,
+    feature_centering: f32,
+    /// The state the learner sees: the features, centred if `agent.feature_centering > 0`.
+    state: Vec<f32>,
     /// The rendered views of the current iteration.
     raw: [Vec<f32>; 2],
     pipeline: Pipeline,
@@ -242,6 +256,15 @@ impl Agent {
                 actions
             )));
         }
+        let centering = config.agent.feature_centering;
+        let expected_mean = if centering > 0.0 { n_features } else { 0 };
+        if model.feature_mean.len() != expected_mean {
+            return Err(ExperimentError::Mismatch(format!(
+                "model has a feature mean of {} values, agent.feature_centering = {centering} \
+                 wants {expected_mean}",
+                model.feature_mean.len()
+            )));
+        }
         let pixels = view * view;
         let pipeline = Pipeline {
             whitening: WhiteningFilter::new(config.whitening, view, view)?,
@@ -268,6 +291,8 @@ impl Agent {
             model,
             view,
             new_episode_on_gaze_reset: config.agent.new_episode_on_gaze_reset,
+            feature_centering: centering as f32,
+            state: vec![0.0; n_features],
         })
     }
 
@@ -327,7 +352,19 @@ impl Agent {
     /// Non-finite features or reward.
     pub fn decide(&mut self, mode: Mode, rng: &mut RunRng) -> Result<EyeCommand> {
         let reward = self.pipeline.perception.reward;
-        let features = &self.pipeline.features;
+        let features = if self.model.feature_mean.is_empty() {
+            &self.pipeline.features
+        } else {
+            let rho = self.feature_centering;
+            let mean = &mut self.model.feature_mean;
+            for ((state, &s), m) in self.state.iter_mut().zip(&self.pipeline.features).zip(mean) {
+                if mode == Mode::Train {
+                    *m += rho * (s - *m);
+                }
+                *state = s - *m;
+            }
+            &self.state
+        };
         let random = matches!(self.model.policy, AgentPolicy::Random(_));
         let learner = self.model.policy.learner();
         let actions = match (mode, random) {

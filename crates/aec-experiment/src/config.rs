@@ -323,6 +323,11 @@ pub struct AgentConfig {
     /// paper's learning rates the summed reward drives the policy to determinism within a few
     /// hundred iterations).
     pub reward: RewardScale,
+    /// Rate `rho` of the running mean `m <- m + rho (s - m)` of the state vector, which the
+    /// learner then sees centred, `s - m` (updated in training only). `0` (default) gives the
+    /// learner `s` itself as in the paper. The features are mean squared coefficients, all
+    /// positive with a large common part; centring removes it (see `docs/agent.md`).
+    pub feature_centering: f64,
 }
 
 /// How per-scale reconstruction errors are scaled into the reward.
@@ -343,6 +348,7 @@ impl Default for AgentConfig {
             view: 128 + 2 * aec_whiten::RECOMMENDED_MARGIN,
             new_episode_on_gaze_reset: false,
             reward: RewardScale::Mean,
+            feature_centering: 0.0,
         }
     }
 }
@@ -436,6 +442,13 @@ impl ExperimentConfig {
         }
         if self.testing.iterations == 0 {
             return Err(invalid("testing.iterations", "must be at least 1".into()));
+        }
+        let rho = self.agent.feature_centering;
+        if !(0.0..=1.0).contains(&rho) {
+            return Err(invalid(
+                "agent.feature_centering",
+                format!("must lie in [0, 1], got {rho}"),
+            ));
         }
         if let Some(f) = self
             .testing

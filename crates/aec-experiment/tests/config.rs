@@ -47,6 +47,11 @@ fn out_of_range_values_are_errors_naming_the_key() {
         ("[world.rig]\nbaseline = -0.1\n", "world"),
         ("[agent]\njoints = [\"pan\", \"pan\"]\n", "agent.joints"),
         ("[actions]\npan = []\n", "actions.pan"),
+        (
+            "[agent]\nfeature_centering = 1.5\n",
+            "agent.feature_centering",
+        ),
+        ("[learner]\nactor_decay = -0.5\n", "learner"),
     ];
     for (text, key) in cases {
         match ExperimentConfig::from_toml(text, "test") {
