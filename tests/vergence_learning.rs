@@ -6,7 +6,7 @@
 use aec::experiment::ExperimentConfig;
 use aec::experiment::training::{Progress, Trainer};
 
-const ITERATIONS: u64 = 10_000;
+const ITERATIONS: u64 = 5_000;
 
 /// Mean |vergence error| (deg) of each metrics window of a run.
 fn vergence_windows(run: &std::path::Path) -> Vec<f64> {
@@ -44,10 +44,10 @@ fn vergence_only_agent_reduces_its_vergence_error() {
     assert_eq!(windows.len() as u64, ITERATIONS / 1000);
     let (first, last) = (windows[0], windows[windows.len() - 1]);
     eprintln!("mean |vergence error| per 1000 iterations: {windows:.3?}");
-    // Measured with seed 1: 3.46 deg in the first 1000 iterations (a near-uniform policy), about
-    // 2.0 deg in the tenth; an agent that does not learn stays near 3.2 (0.93 of the first).
+    // Measured with seed 1: 3.06 deg in the first 1000 iterations (a near-uniform policy), 0.86
+    // in the fifth (0.28 of the first); an agent that does not learn stays near 0.93 of it.
     assert!(
-        last <= 0.75 * first,
+        last <= 0.5 * first,
         "mean |vergence error| went from {first:.3} to {last:.3} deg: not learning (windows {windows:?})"
     );
     let _ = std::fs::remove_dir_all(&run);
