@@ -3,6 +3,11 @@
 use std::path::PathBuf;
 
 use aec::experiment::ExperimentConfig;
+use aec::experiment::analysis::GaborFitParams;
+use aec::experiment::analysis::probe::ProbeParams;
+use aec::experiment::export::export_run;
+use aec::experiment::figures::{FigureOptions, FigureProgress, draw_comparison, draw_run_figures};
+use aec::experiment::run_data::RunData;
 use aec::experiment::testing::TestSummary;
 use aec::experiment::training::{Progress, Trainer};
 use anyhow::Context;
@@ -13,7 +18,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 #[command(
     name = "aec",
     version,
-    about = "Active Efficient Coding (Lelais et al. 2019): train and test agents"
+    about = "Active Efficient Coding (Lelais et al. 2019): train and test agents, draw figures, export runs"
 )]
 struct Cli {
     /// Print nothing but errors and the final run directory.
@@ -57,6 +62,38 @@ enum Command {
         /// The run directory.
         run: PathBuf,
     },
+    /// Draw the paper's figures 3-10 and write the tuning numbers of section 3.1 from a run;
+    /// with --compare, figures 5B and 8 (final test errors) from several runs.
+    Figures {
+        /// The run directory (several with --compare).
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Output folder (default: RUN/figures; with --compare, the first run's
+        /// figures/comparison).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// A random-policy control run, drawn dashed in Figure 3A.
+        #[arg(long)]
+        control: Option<PathBuf>,
+        /// Compare the final test errors of several runs (Figures 5B and 8).
+        #[arg(long)]
+        compare: bool,
+        /// Test textures used by the policy probes (default: all of the run's).
+        #[arg(long)]
+        probe_textures: Option<usize>,
+        /// Levenberg-Marquardt starts per Gabor fit (more: slower, slightly lower residuals).
+        #[arg(long, default_value_t = 4)]
+        fit_starts: usize,
+    },
+    /// Write a run's dictionaries (initial and final), test table and metrics as NumPy .npy
+    /// files, with a manifest.json naming shapes and columns.
+    Export {
+        /// The run directory.
+        run: PathBuf,
+        /// Output folder (default: RUN/export).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 fn main() -> anyhow::Result<()> {
@@ -85,6 +122,34 @@ fn main() -> anyhow::Result<()> {
                 Trainer::resume(&run).with_context(|| format!("resuming {}", run.display()))?;
             drive(trainer, stop, cli.quiet)
         }
+        Command::Figures {
+            runs,
+            out,
+            control,
+            compare,
+            probe_textures,
+            fit_starts,
+        } => figures(
+            runs,
+            out,
+            control,
+            compare,
+            probe_textures,
+            fit_starts,
+            cli.quiet,
+        ),
+        Command::Export { run, out } => {
+            let data = RunData::open(&run)?;
+            let out = out.unwrap_or_else(|| run.join("export"));
+            let arrays = export_run(&data, &out)?;
+            if !cli.quiet {
+                for a in &arrays {
+                    println!("{:<32} {} {:?}", a.file, a.dtype, a.shape);
+                }
+            }
+            println!("{}", out.display());
+            Ok(())
+        }
         Command::Test { run } => {
             let trainer =
                 Trainer::resume(&run).with_context(|| format!("opening {}", run.display()))?;
@@ -92,6 +157,77 @@ fn main() -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+fn figures(
+    runs: Vec<PathBuf>,
+    out: Option<PathBuf>,
+    control: Option<PathBuf>,
+    compare: bool,
+    probe_textures: Option<usize>,
+    fit_starts: usize,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    if compare {
+        let data = runs
+            .iter()
+            .map(|r| RunData::open(r))
+            .collect::<Result<Vec<_>, _>>()?;
+        let out = out.unwrap_or_else(|| runs[0].join("figures").join("comparison"));
+        let files = draw_comparison(&data, &out)?;
+        report_files(&files, &out, quiet);
+        return Ok(());
+    }
+    let [run] = runs.as_slice() else {
+        anyhow::bail!(
+            "give one run (or several with --compare), got {}",
+            runs.len()
+        );
+    };
+    let data = RunData::open(run)?;
+    let control = control.map(|c| RunData::open(&c)).transpose()?;
+    let out = out.unwrap_or_else(|| run.join("figures"));
+    let options = FigureOptions {
+        fit: GaborFitParams {
+            starts: fit_starts,
+            ..GaborFitParams::default()
+        }
+        .check()?,
+        probe: ProbeParams {
+            textures: probe_textures,
+            ..ProbeParams::default()
+        },
+        ..FigureOptions::default()
+    };
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new_spinner()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} {msg} [{bar:40}] {pos}/{len}")
+            .context("progress style")?
+            .progress_chars("=> "),
+    );
+    let files = draw_run_figures(&data, control.as_ref(), &out, &options, &mut |p| match p {
+        FigureProgress::Stage(stage) => bar.set_message(stage),
+        FigureProgress::Fitting { done, total } => {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        }
+    })?;
+    bar.finish_and_clear();
+    report_files(&files, &out, quiet);
+    Ok(())
+}
+
+fn report_files(files: &[PathBuf], out: &std::path::Path, quiet: bool) {
+    if !quiet {
+        for f in files {
+            println!("{}", f.display());
+        }
+    }
+    println!("{}", out.display());
 }
 
 fn drive(mut trainer: Trainer, stop: Option<u64>, quiet: bool) -> anyhow::Result<()> {

@@ -288,7 +288,7 @@ fn disparity_and_velocity_of_shifted_gabors() {
             (got - want).abs().min(180.0 - (got - want).abs()) < 0.05,
             "{want} vs {got}"
         );
-        assert!(fit.get(SubField::RightPrev).residual < 1e-9);
+        assert!(fit.get(SubField::RightPrevious).residual < 1e-9);
     }
 }
 

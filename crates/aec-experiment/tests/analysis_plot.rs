@@ -7,8 +7,9 @@ use std::path::PathBuf;
 
 use aec_experiment::analysis::GaborParams;
 use aec_experiment::plot::{
-    AtomGrid, Figure, GrayImage, GrayScale, HeatMap, HistogramPlot, HistogramSeries, ImageGrid,
-    LinePlot, Panel, PlotError, ScatterPlot, ScatterSeries, Series, save_png,
+    AtomGrid, CategoryBox, CategoryPlot, Figure, GrayImage, GrayScale, HeatMap, HistogramPlot,
+    HistogramSeries, ImageGrid, LinePlot, Panel, PlotError, ScatterPlot, ScatterSeries, Series,
+    save_png,
 };
 
 fn out(name: &str) -> PathBuf {
@@ -157,6 +158,8 @@ fn heat_map() -> HeatMap {
         y_range: (-16.0, 16.0),
         value_range: Some((0.0, 1.0)),
         diagonal: true,
+        row_labels: Vec::new(),
+        overlay: Vec::new(),
     }
 }
 
@@ -210,6 +213,52 @@ fn image_grid() -> ImageGrid {
     }
 }
 
+/// Figure 6's form: categorical action rows, an ideal-policy staircase, an unprobed column.
+fn categorical_heat_map() -> HeatMap {
+    let actions = [-2.0, -1.0, 0.0, 1.0, 2.0];
+    let columns = 5;
+    let mut values = vec![0.0; actions.len() * columns];
+    for c in 0..columns {
+        values[c * columns + c] = 1.0;
+    }
+    values[4] = f64::NAN;
+    let overlay = (0..columns)
+        .flat_map(|c| {
+            let (x, y) = (-2.5 + c as f64, c as f64 + 0.5);
+            [(x, y), (x + 1.0, y)]
+        })
+        .collect();
+    HeatMap {
+        row_labels: actions.iter().map(|a| a.to_string()).collect(),
+        overlay,
+        rows: actions.len(),
+        columns,
+        values,
+        x_range: (-2.5, 2.5),
+        y_range: (0.0, actions.len() as f64),
+        diagonal: false,
+        ..heat_map()
+    }
+}
+
+fn category_plot() -> CategoryPlot {
+    CategoryPlot {
+        title: "Final vergence error".into(),
+        y_label: "|vergence error| (deg)".into(),
+        boxes: ["std", "nfs", "cas"]
+            .iter()
+            .enumerate()
+            .map(|(i, name)| CategoryBox {
+                label: (*name).into(),
+                q1: 0.1 * (i + 1) as f64,
+                median: 0.2 * (i + 1) as f64,
+                q3: 0.4 * (i + 1) as f64,
+                color: None,
+            })
+            .collect(),
+    }
+}
+
 #[test]
 fn each_primitive_writes_a_png_of_the_requested_size() {
     let panels = [
@@ -224,6 +273,18 @@ fn each_primitive_writes_a_png_of_the_requested_size() {
         ("heatmap.png", Panel::HeatMap(heat_map()), 800, 600),
         ("atoms.png", Panel::Atoms(atom_grid()), 900, 400),
         ("images.png", Panel::Images(image_grid()), 1200, 400),
+        (
+            "heatmap_rows.png",
+            Panel::HeatMap(categorical_heat_map()),
+            700,
+            600,
+        ),
+        (
+            "categories.png",
+            Panel::Categories(category_plot()),
+            700,
+            500,
+        ),
     ];
     for (name, panel, w, h) in panels {
         let path = out(name);
@@ -270,6 +331,20 @@ fn bad_figures_are_errors() {
     let mut hm = heat_map();
     hm.values.pop();
     let fig = Figure::single(Panel::HeatMap(hm), 600, 600);
+    assert!(matches!(
+        save_png(&path, &fig),
+        Err(PlotError::InvalidData { .. })
+    ));
+    let mut hm = categorical_heat_map();
+    hm.row_labels.pop();
+    let fig = Figure::single(Panel::HeatMap(hm), 600, 600);
+    assert!(matches!(
+        save_png(&path, &fig),
+        Err(PlotError::InvalidData { .. })
+    ));
+    let mut cp = category_plot();
+    cp.boxes[1].median = 10.0;
+    let fig = Figure::single(Panel::Categories(cp), 600, 600);
     assert!(matches!(
         save_png(&path, &fig),
         Err(PlotError::InvalidData { .. })

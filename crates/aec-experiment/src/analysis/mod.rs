@@ -11,7 +11,11 @@
 //!   orientation, disparity (eq. 16) and velocity (eq. 17) preferences ([`AtomTuning`]) and the
 //!   summary numbers the paper reports ([`TuningSummary`]);
 //! - [`stats`]: Student's and Welch's t-tests, Cohen's d, the Brown-Forsythe test, quantiles
-//!   (linear interpolation), Pearson's correlation and histograms.
+//!   (linear interpolation), Pearson's correlation and histograms;
+//! - [`probe`]: the one part that runs the agent in the world: policy probes (Figure 6),
+//!   trajectories (Figure 7) and reconstructions of a fixated stimulus (Figure 4).
+//!
+//! Sub-fields are named with `aec-whiten`'s [`SubField`], the one definition of the layout.
 //!
 //! Decisions the paper leaves open are listed in `docs/analysis.md`.
 //!
@@ -30,6 +34,7 @@
 //! ```
 
 pub mod gabor;
+pub mod probe;
 pub mod stats;
 pub mod tuning;
 

@@ -11,6 +11,7 @@ use super::gabor::{
     GaborFit, GaborFitValidParams, GaborParams, SUB_FIELD_LEN, fit_gabor, wrap_angle,
 };
 use super::stats::{self, Histogram, StatsError};
+pub use aec_whiten::SubField;
 
 /// Values of one atom: four 8 x 8 sub-fields.
 pub const ATOM_LEN: usize = 4 * SUB_FIELD_LEN;
@@ -22,38 +23,10 @@ pub const COARSE_DEG_PER_PX: f64 = 1.125;
 /// to `0.281 deg = 1 px`).
 pub const FINE_DEG_PER_PX: f64 = COARSE_DEG_PER_PX / 4.0;
 
-/// The four sub-fields of an atom, in layout order `[left_t, right_t, left_t-1, right_t-1]`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum SubField {
-    /// Left eye, time t.
-    LeftT = 0,
-    /// Right eye, time t.
-    RightT = 1,
-    /// Left eye, time t-1.
-    LeftPrev = 2,
-    /// Right eye, time t-1.
-    RightPrev = 3,
-}
-
-impl SubField {
-    /// All four, in layout order.
-    pub const ALL: [SubField; 4] = [
-        SubField::LeftT,
-        SubField::RightT,
-        SubField::LeftPrev,
-        SubField::RightPrev,
-    ];
-
-    /// Index of the sub-field in the layout (`atom[64 k .. 64 k + 64]`).
-    pub fn index(self) -> usize {
-        self as usize
-    }
-}
-
 /// Gabor fits of the four sub-fields of one atom.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AtomFit {
-    /// Fits in layout order (index with [`SubField::index`]).
+    /// Fits in layout order (index with [`SubField::index`], aec-whiten's layout type).
     pub sub_fields: [GaborFit; 4],
 }
 
@@ -202,10 +175,10 @@ impl AtomTuning {
 
 /// Tuning of one atom from its fits.
 pub fn atom_tuning(fit: &AtomFit) -> AtomTuning {
-    let lt = &fit.get(SubField::LeftT).params;
-    let rt = &fit.get(SubField::RightT).params;
-    let lp = &fit.get(SubField::LeftPrev).params;
-    let rp = &fit.get(SubField::RightPrev).params;
+    let lt = &fit.get(SubField::LeftCurrent).params;
+    let rt = &fit.get(SubField::RightCurrent).params;
+    let lp = &fit.get(SubField::LeftPrevious).params;
+    let rp = &fit.get(SubField::RightPrevious).params;
     let (_, _, theta) = phase_pair(lt, rt);
     AtomTuning {
         orientation_deg: theta.rem_euclid(PI).to_degrees() % 180.0,

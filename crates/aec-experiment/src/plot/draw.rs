@@ -8,8 +8,8 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::{
-    AtomGrid, Figure, GrayScale, HeatMap, HistogramPlot, ImageGrid, LinePlot, PALETTE, Panel,
-    PlotError, Rgb, ScatterPlot,
+    AtomGrid, CategoryPlot, Figure, GrayScale, HeatMap, HistogramPlot, ImageGrid, LinePlot,
+    PALETTE, Panel, PlotError, Rgb, ScatterPlot,
 };
 use crate::analysis::stats::histogram;
 
@@ -129,6 +129,7 @@ pub(super) fn save_png(path: &Path, figure: &Figure) -> Result<(), PlotError> {
             Panel::HeatMap(p) => heat_map(area, p)?,
             Panel::Atoms(p) => atoms(area, p)?,
             Panel::Images(p) => images(area, p)?,
+            Panel::Categories(p) => categories(area, p)?,
         }
     }
     root.present().map_err(draw_err)
@@ -147,6 +148,22 @@ fn chart<'a, 'b>(
     y: (f64, f64),
     fs: f64,
 ) -> Result<Chart<'a, 'b>, PlotError> {
+    chart_with_labels(area, title, x_label, y_label, x, y, fs, (6, 6))
+}
+
+/// [`chart`] with the number of x and y tick labels (0: none, for categorical axes whose
+/// labels the caller writes).
+#[allow(clippy::too_many_arguments)]
+fn chart_with_labels<'a, 'b>(
+    area: &'a Area<'b>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x: (f64, f64),
+    y: (f64, f64),
+    fs: f64,
+    (x_labels, y_labels): (usize, usize),
+) -> Result<Chart<'a, 'b>, PlotError> {
     let mut chart = ChartBuilder::on(area)
         .caption(title, font(fs * 1.15))
         .margin(fs * 0.8)
@@ -160,8 +177,8 @@ fn chart<'a, 'b>(
         .y_desc(y_label)
         .label_style(font(fs * 0.9))
         .axis_desc_style(font(fs))
-        .x_labels(6)
-        .y_labels(6)
+        .x_labels(x_labels)
+        .y_labels(y_labels)
         .x_label_formatter(&tick)
         .y_label_formatter(&tick)
         .light_line_style(RGBColor(235, 235, 235))
@@ -404,6 +421,9 @@ fn viridis(t: f64) -> RGBColor {
     )
 }
 
+/// Colour of heat-map cells without a finite value.
+const NO_DATA: RGBColor = RGBColor(225, 225, 225);
+
 fn heat_map(area: &Area, p: &HeatMap) -> Result<(), PlotError> {
     if p.rows == 0 || p.columns == 0 || p.values.len() != p.rows * p.columns {
         return Err(invalid(
@@ -445,8 +465,28 @@ fn heat_map(area: &Area, p: &HeatMap) -> Result<(), PlotError> {
     let (w, _) = area.dim_in_pixel();
     let bar_w = (fs * 6.5) as u32;
     let (main, bar) = area.split_horizontally(w.saturating_sub(bar_w));
-    let mut ch = chart(
-        &main, &p.title, &p.x_label, &p.y_label, p.x_range, p.y_range, fs,
+    if !p.row_labels.is_empty() && p.row_labels.len() != p.rows {
+        return Err(invalid(
+            &p.title,
+            format!("{} row labels for {} rows", p.row_labels.len(), p.rows),
+        ));
+    }
+    if p.overlay
+        .iter()
+        .any(|q| !q.0.is_finite() || !q.1.is_finite())
+    {
+        return Err(invalid(&p.title, "non-finite overlay point"));
+    }
+    let y_ticks = if p.row_labels.is_empty() { 6 } else { 0 };
+    let mut ch = chart_with_labels(
+        &main,
+        &p.title,
+        &p.x_label,
+        &p.y_label,
+        p.x_range,
+        p.y_range,
+        fs,
+        (6, y_ticks),
     )?;
     let cw = (p.x_range.1 - p.x_range.0) / p.columns as f64;
     let rh = (p.y_range.1 - p.y_range.0) / p.rows as f64;
@@ -455,10 +495,12 @@ fn heat_map(area: &Area, p: &HeatMap) -> Result<(), PlotError> {
             let v = p.values[r * p.columns + c];
             let x0 = p.x_range.0 + c as f64 * cw;
             let y0 = p.y_range.0 + r as f64 * rh;
-            Rectangle::new(
-                [(x0, y0), (x0 + cw, y0 + rh)],
-                viridis((v - v0) / (v1 - v0)).filled(),
-            )
+            let fill = if v.is_finite() {
+                viridis((v - v0) / (v1 - v0))
+            } else {
+                NO_DATA
+            };
+            Rectangle::new([(x0, y0), (x0 + cw, y0 + rh)], fill.filled())
         })
     });
     ch.draw_series(cells).map_err(draw_err)?;
@@ -467,6 +509,29 @@ fn heat_map(area: &Area, p: &HeatMap) -> Result<(), PlotError> {
         if lo < hi {
             ch.draw_series(LineSeries::new([(lo, lo), (hi, hi)], WHITE.stroke_width(2)))
                 .map_err(draw_err)?;
+        }
+    }
+    if !p.overlay.is_empty() {
+        ch.draw_series(LineSeries::new(
+            p.overlay.iter().copied(),
+            WHITE.stroke_width(2),
+        ))
+        .map_err(draw_err)?;
+    }
+    if !p.row_labels.is_empty() {
+        let base = main.get_base_pixel();
+        let style = font(fs * 0.85).pos(plotters::style::text_anchor::Pos::new(
+            plotters::style::text_anchor::HPos::Right,
+            plotters::style::text_anchor::VPos::Center,
+        ));
+        for (r, label) in p.row_labels.iter().enumerate() {
+            let (px, py) = ch.backend_coord(&(p.x_range.0, p.y_range.0 + (r as f64 + 0.5) * rh));
+            main.draw_text(
+                label,
+                &style,
+                (px - base.0 - (fs * 0.4) as i32, py - base.1),
+            )
+            .map_err(draw_err)?;
         }
     }
     // Colour bar: same vertical extent as the main plot's caption and label areas.
@@ -502,6 +567,58 @@ fn heat_map(area: &Area, p: &HeatMap) -> Result<(), PlotError> {
         .y_label_formatter(&|v| format!(" {}", tick(v)))
         .draw()
         .map_err(draw_err)?;
+    Ok(())
+}
+
+fn categories(area: &Area, p: &CategoryPlot) -> Result<(), PlotError> {
+    if p.boxes.is_empty() {
+        return Err(invalid(&p.title, "no boxes"));
+    }
+    for b in &p.boxes {
+        let ok = [b.q1, b.median, b.q3].iter().all(|v| v.is_finite())
+            && b.q1 <= b.median
+            && b.median <= b.q3;
+        if !ok {
+            return Err(invalid(
+                &p.title,
+                format!("box {:?} is not finite with q1 <= median <= q3", b.label),
+            ));
+        }
+    }
+    let fs = font_size(area);
+    let n = p.boxes.len() as f64;
+    let hi = p.boxes.iter().fold(0.0f64, |m, b| m.max(b.q3));
+    let y = (0.0, if hi > 0.0 { hi * 1.12 } else { 1.0 });
+    let mut ch = chart_with_labels(area, &p.title, "", &p.y_label, (0.0, n), y, fs, (0, 6))?;
+    let width = (fs / 6.0).round().max(2.0) as u32;
+    for (i, b) in p.boxes.iter().enumerate() {
+        let c = color(b.color, i);
+        let (x0, x1) = (i as f64 + 0.2, i as f64 + 0.8);
+        ch.draw_series([
+            Rectangle::new([(x0, b.q1), (x1, b.q3)], c.mix(0.3).filled()),
+            Rectangle::new([(x0, b.q1), (x1, b.q3)], c.stroke_width(1)),
+        ])
+        .map_err(draw_err)?;
+        ch.draw_series(std::iter::once(PathElement::new(
+            vec![(x0, b.median), (x1, b.median)],
+            c.stroke_width(width + 1),
+        )))
+        .map_err(draw_err)?;
+    }
+    let base = area.get_base_pixel();
+    let style = font(fs * 0.8).pos(plotters::style::text_anchor::Pos::new(
+        plotters::style::text_anchor::HPos::Center,
+        plotters::style::text_anchor::VPos::Top,
+    ));
+    for (i, b) in p.boxes.iter().enumerate() {
+        let (px, py) = ch.backend_coord(&(i as f64 + 0.5, y.0));
+        area.draw_text(
+            &b.label,
+            &style,
+            (px - base.0, py - base.1 + (fs * 0.4) as i32),
+        )
+        .map_err(draw_err)?;
+    }
     Ok(())
 }
 

@@ -5,7 +5,8 @@
 //! ([`HistogramPlot`], Figure 9), a scatter plot ([`ScatterPlot`], Figure 10), a heat map with a
 //! colour bar and an optional diagonal ([`HeatMap`], Figure 6), a grid of atoms shown as their
 //! four sub-fields side by side ([`AtomGrid`], Figure 3B) and a grid of gray images
-//! ([`ImageGrid`], Figure 4). [`save_png`] renders a figure.
+//! ([`ImageGrid`], Figure 4), and medians with IQR boxes per category ([`CategoryPlot`],
+//! Figures 5B and 8). [`save_png`] renders a figure.
 //!
 //! Text uses DejaVu Sans, embedded from the `dejavu` crate and registered with plotters'
 //! `ab_glyph` renderer on first use: no system font is needed.
@@ -187,7 +188,8 @@ pub struct HeatMap {
     pub rows: usize,
     /// Number of columns (cells along x).
     pub columns: usize,
-    /// Row-major values; row 0 is the bottom row (lowest y), column 0 the left column.
+    /// Row-major values; row 0 is the bottom row (lowest y), column 0 the left column. A
+    /// non-finite value is drawn light gray (no data).
     pub values: Vec<f64>,
     /// x range covered by the columns (cell `c` spans `[x0 + c w, x0 + (c + 1) w)`).
     pub x_range: (f64, f64),
@@ -195,8 +197,41 @@ pub struct HeatMap {
     pub y_range: (f64, f64),
     /// Value range of the colour map; `None` uses the data's min and max.
     pub value_range: Option<(f64, f64)>,
-    /// Draw the line `y = x` (the ideal policy of Figure 6) in data coordinates.
+    /// Draw the line `y = x` in data coordinates.
     pub diagonal: bool,
+    /// Labels of the rows, bottom to top, written at the row centres instead of a numeric y
+    /// axis (empty: numeric axis). For categorical rows such as the actions of Figure 6.
+    pub row_labels: Vec<String>,
+    /// A white polyline in data coordinates drawn over the cells (empty: none), e.g. the ideal
+    /// policy of Figure 6 as a staircase through the ideal action of every column.
+    pub overlay: Vec<(f64, f64)>,
+}
+
+/// One box of a [`CategoryPlot`]: a median and its interquartile range.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CategoryBox {
+    /// Label under the box.
+    pub label: String,
+    /// First quartile.
+    pub q1: f64,
+    /// Median.
+    pub median: f64,
+    /// Third quartile.
+    pub q3: f64,
+    /// Colour (default: [`PALETTE`] by position).
+    pub color: Option<Rgb>,
+}
+
+/// Medians with IQR boxes of several categories side by side (Figures 5B and 8: final test
+/// errors of several runs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CategoryPlot {
+    /// Panel title.
+    pub title: String,
+    /// y-axis label.
+    pub y_label: String,
+    /// The boxes, left to right.
+    pub boxes: Vec<CategoryBox>,
 }
 
 /// Grid of atoms, each shown as its four 8 x 8 sub-fields side by side
@@ -262,6 +297,8 @@ pub enum Panel {
     Atoms(AtomGrid),
     /// A grid of images.
     Images(ImageGrid),
+    /// Medians with IQR boxes per category.
+    Categories(CategoryPlot),
 }
 
 /// A PNG figure: `rows x columns` equal panels filled row by row, with an optional title.

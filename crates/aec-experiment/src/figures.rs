@@ -1,0 +1,1111 @@
+//! The paper's figures and the numbers of section 3.1, drawn from run directories
+//! (`aec figures RUN`, `aec figures --compare RUN...`).
+//!
+//! [`draw_run_figures`] reads one run ([`RunData`]) and writes into the output folder:
+//!
+//! | file | content |
+//! |---|---|
+//! | `figure3a.png` | reconstruction error per scale over training (`metrics.csv`); the random-policy control dashed when given |
+//! | `figure3b.png` | atoms at initialisation and at the checkpoint, four sub-fields each, per scale |
+//! | `figure4.png` | a perfectly fixated stimulus: whitened window, preprocessed input, reconstructions at initialisation and after training, per scale |
+//! | `figure5a.png` | test errors (median and IQR band) per joint over the test points (`tests.csv`) |
+//! | `figure6.png` | policy probes: greedy-action distribution of each actor over errors in its own dimension, with the ideal policy |
+//! | `figure7.png` | trajectories: eye speed vs stimulus speed, vergence vs desired vergence |
+//! | `figure9.png` | orientation, disparity and velocity preference histograms per scale |
+//! | `figure10.png` | disparity t vs t-1, left vs right velocity, velocity vs disparity, per scale |
+//! | `tuning.json`, `tuning.csv` | the section 3.1 numbers per scale, at initialisation and trained |
+//! | `atoms_<scale>_<stage>.csv` | every atom's tuning (orientation, disparities, velocities, residuals) |
+//! | `probes.json`, `trajectories.json` | the data of Figures 6 and 7 |
+//!
+//! [`draw_comparison`] reads several runs and writes `comparison.png` (Figures 5B and 8: the
+//! final test errors of every run, median and IQR per joint) and `comparison.csv` (the same
+//! numbers with Student's t-test and Cohen's d of every run against the first).
+
+use std::fmt::Write as _;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::agent::Model;
+use crate::analysis::probe::{
+    PolicyProbe, ProbeParams, ProbeWorld, Reconstructions, Trajectory, TrajectoryParams,
+    probe_policy, reconstructions, trajectories,
+};
+use crate::analysis::stats::{self, Quartiles, StatsError};
+use crate::analysis::{
+    AnalysisError, AtomTuning, GaborFitValidParams, TuningSummary, atom_tuning, fit_dictionary,
+    summarize,
+};
+use crate::config::{ExperimentConfig, Joint};
+use crate::error::ExperimentError;
+use crate::plot::{
+    AtomGrid, CategoryBox, CategoryPlot, Figure, GrayImage, GrayScale, HeatMap, HistogramPlot,
+    HistogramSeries, ImageGrid, LinePlot, PALETTE, Panel, PlotError, ScatterPlot, ScatterSeries,
+    Series, save_png,
+};
+use crate::run_data::{RunData, RunDataError, TestRow};
+use crate::textures::TextureSet;
+
+/// Why figures could not be drawn.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum FigureError {
+    /// A run could not be read (the error names the file).
+    #[error(transparent)]
+    RunData(#[from] RunDataError),
+    /// A figure could not be drawn or written.
+    #[error("{path}: {source}")]
+    Plot {
+        /// The PNG file.
+        path: PathBuf,
+        /// What went wrong.
+        source: PlotError,
+    },
+    /// A file of numbers could not be written.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The Gabor fits or the tuning summary failed.
+    #[error("receptive-field analysis: {0}")]
+    Analysis(#[from] AnalysisError),
+    /// A statistic failed.
+    #[error("statistics: {0}")]
+    Stats(#[from] StatsError),
+    /// Rebuilding the agent, its world or its textures failed.
+    #[error(transparent)]
+    Experiment(#[from] ExperimentError),
+    /// The run has no data for a figure.
+    #[error("run {run}: {what}")]
+    NoData {
+        /// The run.
+        run: String,
+        /// What is missing.
+        what: String,
+    },
+}
+
+/// Result of the figures.
+pub type Result<T, E = FigureError> = std::result::Result<T, E>;
+
+/// What [`draw_run_figures`] reports while it works.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FigureProgress {
+    /// A stage starts.
+    Stage(&'static str),
+    /// Gabor fits: `done` of `total` atoms.
+    Fitting {
+        /// Atoms fitted.
+        done: usize,
+        /// Atoms to fit.
+        total: usize,
+    },
+}
+
+/// Options of [`draw_run_figures`].
+#[derive(Debug, Clone, Default)]
+pub struct FigureOptions {
+    /// Options of the Gabor fits.
+    pub fit: GaborFitValidParams,
+    /// Grids of the policy probes.
+    pub probe: ProbeParams,
+    /// Trajectories.
+    pub trajectory: TrajectoryParams,
+    /// Test texture of Figure 4.
+    pub reconstruction_texture: usize,
+}
+
+/// Tunings of one scale's atoms at initialisation and trained.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScaleTuning {
+    /// Scale name.
+    pub scale: String,
+    /// Degrees of visual angle per pixel of the scale's sub-fields (see [`deg_per_px`]).
+    pub deg_per_px: f64,
+    /// Per atom, at initialisation.
+    pub initial: Vec<AtomTuning>,
+    /// Per atom, from the checkpoint.
+    pub trained: Vec<AtomTuning>,
+    /// Summary at initialisation.
+    pub initial_summary: TuningSummary,
+    /// Summary of the trained atoms.
+    pub trained_summary: TuningSummary,
+}
+
+/// Degrees per pixel of a scale's sub-fields: the camera's `fov / width` (the paper's
+/// 0.281 deg for 90 deg over 320 px) times `2^reductions` (1.125 deg for the coarse scale).
+pub fn deg_per_px(config: &ExperimentConfig, reductions: u32) -> f64 {
+    let rig = &config.world.rig;
+    rig.horizontal_fov_deg / rig.width as f64 * f64::from(1u32 << reductions.min(16))
+}
+
+fn plot_err(path: &Path) -> impl FnOnce(PlotError) -> FigureError + '_ {
+    move |source| FigureError::Plot {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn write_file(path: &Path, text: &str) -> Result<()> {
+    fs::write(path, text).map_err(|source| FigureError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| FigureError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e),
+    })?;
+    write_file(path, &text)
+}
+
+fn joint_label(joint: Joint) -> &'static str {
+    match joint {
+        Joint::Pan => "Pan",
+        Joint::Tilt => "Tilt",
+        Joint::Vergence => "Vergence",
+    }
+}
+
+/// Patches per scale, from the configuration (to turn `E_S` into a mean per patch).
+fn patch_count(config: &ExperimentConfig, scale: usize) -> f64 {
+    let s = &config.scales[scale];
+    let side = (s.window >> s.reductions).saturating_sub(s.patch) / s.stride.max(1) + 1;
+    (side * side) as f64
+}
+
+/// A figure of one row of panels, each `panel_width x height` px.
+fn row_figure(panels: Vec<Panel>, panel_width: u32, height: u32, title: String) -> Figure {
+    Figure {
+        width: panel_width * panels.len().max(1) as u32,
+        height,
+        rows: 1,
+        columns: panels.len().max(1),
+        title,
+        panels,
+    }
+}
+
+/// Figure 3A: the reconstruction error `E_S / P` (eq. 2, mean over the scale's patches) of
+/// every scale over training, from `metrics.csv`; the control run's dashed.
+///
+/// # Errors
+/// [`FigureError::NoData`] when `metrics.csv` has no rows or no reconstruction column.
+pub fn figure_3a(run: &RunData, control: Option<&RunData>) -> Result<Figure> {
+    let mut series = Vec::new();
+    for (k, scale) in run.config.scales.iter().enumerate() {
+        for (r, dashed) in std::iter::once((run, false)).chain(control.map(|c| (c, true))) {
+            let column = format!("reconstruction_{}", scale.name);
+            let (Some(x), Some(y)) = (r.metrics.column("iteration"), r.metrics.column(&column))
+            else {
+                if dashed {
+                    continue;
+                }
+                return Err(FigureError::NoData {
+                    run: r.name.clone(),
+                    what: format!("metrics.csv has no column {column}"),
+                });
+            };
+            let p = patch_count(&r.config, k.min(r.config.scales.len() - 1));
+            let points: Vec<(f64, f64)> = x
+                .iter()
+                .zip(&y)
+                .filter(|(_, e)| e.is_finite())
+                .map(|(&i, &e)| (i, e / p))
+                .collect();
+            if points.is_empty() {
+                return Err(FigureError::NoData {
+                    run: r.name.clone(),
+                    what: "metrics.csv has no rows".into(),
+                });
+            }
+            let label = if dashed {
+                format!("{} ({}, random policy)", scale.name, r.name)
+            } else {
+                scale.name.clone()
+            };
+            series.push(Series {
+                label,
+                points,
+                band: None,
+                color: Some(PALETTE[k % PALETTE.len()]),
+                dashed,
+            });
+        }
+    }
+    let plot = LinePlot {
+        title: format!("Reconstruction error during training ({})", run.name),
+        x_label: "training iteration".into(),
+        y_label: "E_S / P (eq. 2, mean per patch)".into(),
+        series,
+    };
+    Ok(Figure::single(Panel::Line(plot), 1000, 650))
+}
+
+/// Indices of `n` atoms evenly spread over `k` (the "representative" atoms of Figure 3B).
+fn spread(k: usize, n: usize) -> Vec<usize> {
+    let n = n.min(k);
+    (0..n).map(|i| i * k / n.max(1)).collect()
+}
+
+/// Figure 3B: six atoms of every scale at initialisation and in the checkpoint (the same atoms,
+/// evenly spread over the dictionary), each as its four sub-fields.
+pub fn figure_3b(run: &RunData, initial: &Model) -> Figure {
+    let mut panels = Vec::new();
+    for (k, scale) in run.config.scales.iter().enumerate() {
+        for (stage, model) in [
+            ("initialisation".to_owned(), initial),
+            (
+                format!("iteration {}", run.state.iteration),
+                &run.state.model,
+            ),
+        ] {
+            let d = model.coders[k].dictionary();
+            let atoms = spread(d.n_atoms(), 6)
+                .into_iter()
+                .map(|i| d.atom(i).to_vec())
+                .collect();
+            panels.push(Panel::Atoms(AtomGrid {
+                title: format!("{} atoms at {stage}", scale.name),
+                atoms,
+                columns: 2,
+            }));
+        }
+    }
+    let rows = run.config.scales.len();
+    Figure {
+        width: 1400,
+        height: 420 * rows as u32,
+        rows,
+        columns: 2,
+        title: String::new(),
+        panels,
+    }
+}
+
+/// The test errors of one joint at one test point, absolute, in the figure's unit (pan/tilt
+/// deg/s, vergence deg).
+fn joint_errors(rows: &[TestRow], joint: Joint, iteration_s: f64) -> Vec<f64> {
+    rows.iter()
+        .map(|r| match joint {
+            Joint::Pan => (r.pan_error / iteration_s).abs(),
+            Joint::Tilt => (r.tilt_error / iteration_s).abs(),
+            Joint::Vergence => r.vergence_error.abs(),
+        })
+        .collect()
+}
+
+fn error_unit(joint: Joint) -> &'static str {
+    match joint {
+        Joint::Pan | Joint::Tilt => "deg/s",
+        Joint::Vergence => "deg",
+    }
+}
+
+/// Figure 5A: per joint, the median absolute error at the last iteration of the test trials
+/// (line) and its IQR (band) at every test point.
+///
+/// # Errors
+/// [`FigureError::NoData`] for an empty `tests.csv`; [`FigureError::Stats`].
+pub fn figure_5a(run: &RunData) -> Result<Figure> {
+    let its = run.tests.iterations();
+    if its.is_empty() {
+        return Err(FigureError::NoData {
+            run: run.name.clone(),
+            what: "tests.csv has no test point".into(),
+        });
+    }
+    let dt = run.config.world.rig.iteration_s;
+    let mut panels = Vec::new();
+    for (i, joint) in Joint::ALL.into_iter().enumerate() {
+        let mut points = Vec::new();
+        let mut band = Vec::new();
+        for &it in &its {
+            let q = stats::quartiles(&joint_errors(&run.tests.at(it), joint, dt))?;
+            points.push((it as f64, q.median));
+            band.push((it as f64, q.q1, q.q3));
+        }
+        panels.push(Panel::Line(LinePlot {
+            title: format!("{} error", joint_label(joint)),
+            x_label: "training iteration".into(),
+            y_label: format!("|{} error| ({})", joint.name(), error_unit(joint)),
+            series: vec![Series {
+                label: "median, IQR shaded".into(),
+                points,
+                band: Some(band),
+                color: Some(PALETTE[i]),
+                dashed: false,
+            }],
+        }));
+    }
+    Ok(row_figure(
+        panels,
+        550,
+        520,
+        format!(
+            "Test errors at the last of {} iterations per trial ({}, {} trials per test point)",
+            run.config.testing.iterations,
+            run.name,
+            run.tests.at(its[0]).len()
+        ),
+    ))
+}
+
+fn short(v: f64) -> String {
+    let s = format!("{v:.2}");
+    s.trim_end_matches('0').trim_end_matches('.').to_owned()
+}
+
+/// Figure 6: the policy probes as heat maps (x: error, y: action, colour: share of probes
+/// choosing that action), with the ideal policy (the action nearest the error) in white.
+///
+/// # Errors
+/// [`FigureError::NoData`] without probes.
+pub fn figure_6(probes: &[PolicyProbe], run_name: &str) -> Result<Figure> {
+    if probes.is_empty() {
+        return Err(FigureError::NoData {
+            run: run_name.to_owned(),
+            what: "no actor to probe".into(),
+        });
+    }
+    let panels = probes
+        .iter()
+        .map(|p| {
+            let n = p.errors.len();
+            let step = if n > 1 {
+                (p.errors[n - 1] - p.errors[0]) / (n - 1) as f64
+            } else {
+                1.0
+            };
+            let x0 = p.errors[0] - 0.5 * step;
+            let mut overlay = Vec::with_capacity(2 * n);
+            for (c, &ideal) in p.ideal.iter().enumerate() {
+                let row = p
+                    .actions
+                    .iter()
+                    .position(|&a| a == ideal)
+                    .unwrap_or_default() as f64
+                    + 0.5;
+                let left = x0 + c as f64 * step;
+                overlay.push((left, row));
+                overlay.push((left + step, row));
+            }
+            let x_label = match p.joint {
+                Joint::Pan => "pan speed error, stimulus - eyes (deg/s)",
+                Joint::Tilt => "tilt speed error, stimulus - eyes (deg/s)",
+                Joint::Vergence => "vergence error ξ* - ξ (deg)",
+            };
+            let unit = if p.joint == Joint::Vergence {
+                "vergence change, deg"
+            } else {
+                "speed change, deg/s"
+            };
+            Panel::HeatMap(HeatMap {
+                title: format!(
+                    "{} actor: ideal action {:.0} %",
+                    joint_label(p.joint),
+                    100.0 * p.ideal_share()
+                ),
+                x_label: x_label.into(),
+                y_label: format!("greedy action ({unit})"),
+                value_label: "share of probes".into(),
+                rows: p.actions.len(),
+                columns: n,
+                values: p
+                    .probabilities
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &v)| if p.probes[i % n] == 0 { f64::NAN } else { v })
+                    .collect(),
+                x_range: (x0, x0 + n as f64 * step),
+                y_range: (0.0, p.actions.len() as f64),
+                value_range: Some((0.0, 1.0)),
+                diagonal: false,
+                row_labels: p.actions.iter().map(|&a| short(a)).collect(),
+                overlay,
+            })
+        })
+        .collect::<Vec<_>>();
+    let probes_per_column = probes.iter().flat_map(|p| &p.probes).max().copied();
+    Ok(row_figure(
+        panels,
+        620,
+        560,
+        format!(
+            "Greedy policy probes ({run_name}; up to {} textures per error; white: ideal policy; gray: not probed)",
+            probes_per_column.unwrap_or(0)
+        ),
+    ))
+}
+
+/// Figure 7: per joint, the eyes (solid) against their target (dashed) over time.
+///
+/// # Errors
+/// [`FigureError::NoData`] without trajectories.
+pub fn figure_7(trajectories: &[Trajectory], segment: usize, run_name: &str) -> Result<Figure> {
+    if trajectories.is_empty() {
+        return Err(FigureError::NoData {
+            run: run_name.to_owned(),
+            what: "no actor for trajectories".into(),
+        });
+    }
+    let panels = trajectories
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let pts = |v: &[f64]| -> Vec<(f64, f64)> {
+                v.iter()
+                    .enumerate()
+                    .map(|(k, &y)| ((k + 1) as f64, y))
+                    .collect()
+            };
+            let (target, eyes, y_label) = match t.joint {
+                Joint::Pan => ("stimulus", "eyes (pan)", "horizontal speed (deg/s)"),
+                Joint::Tilt => ("stimulus", "eyes (tilt)", "vertical speed (deg/s)"),
+                Joint::Vergence => ("desired ξ*", "eyes ξ", "vergence (deg)"),
+            };
+            Panel::Line(LinePlot {
+                title: format!("{} (new segment every {segment} it)", joint_label(t.joint)),
+                x_label: "iteration".into(),
+                y_label: y_label.into(),
+                series: vec![
+                    Series {
+                        label: target.into(),
+                        points: pts(&t.target),
+                        band: None,
+                        color: Some(PALETTE[7]),
+                        dashed: true,
+                    },
+                    Series {
+                        label: eyes.into(),
+                        points: pts(&t.eyes),
+                        band: None,
+                        color: Some(PALETTE[i % PALETTE.len()]),
+                        dashed: false,
+                    },
+                ],
+            })
+        })
+        .collect::<Vec<_>>();
+    Ok(row_figure(
+        panels,
+        620,
+        520,
+        format!("Greedy trajectories ({run_name})"),
+    ))
+}
+
+/// Figure 4: per scale, the whitened window, the preprocessed input (normalised patches put
+/// back together) and its reconstructions at initialisation and after training.
+pub fn figure_4(rec: &Reconstructions, config: &ExperimentConfig, iteration: u64) -> Figure {
+    let view = rec.view;
+    let panels = rec
+        .scales
+        .iter()
+        .zip(&config.scales)
+        .map(|(s, sc)| {
+            let w = sc.window.min(view);
+            let o = (view - w) / 2;
+            let window: Vec<f32> = (0..w)
+                .flat_map(|r| rec.whitened[0][(o + r) * view + o..(o + r) * view + o + w].to_vec())
+                .collect();
+            let image = |caption: String, data: Vec<f32>, side: usize| GrayImage {
+                caption,
+                width: side,
+                height: side,
+                data,
+            };
+            Panel::Images(ImageGrid {
+                title: format!("{} scale (left eye, perfect fixation)", s.scale),
+                images: vec![
+                    image(format!("whitened {w} x {w} px window"), window, w),
+                    image(
+                        format!("preprocessed {0} x {0}", s.side),
+                        s.input.clone(),
+                        s.side,
+                    ),
+                    image(
+                        format!("initial atoms, E_S/P = {:.3}", s.initial_error),
+                        s.initial.clone(),
+                        s.side,
+                    ),
+                    image(
+                        format!("iteration {iteration}, E_S/P = {:.3}", s.trained_error),
+                        s.trained.clone(),
+                        s.side,
+                    ),
+                ],
+                columns: 4,
+                scale: GrayScale::Symmetric,
+            })
+        })
+        .collect::<Vec<_>>();
+    let rows = panels.len().max(1);
+    Figure {
+        width: 1500,
+        height: 440 * rows as u32,
+        rows,
+        columns: 1,
+        title: "Input and reconstructions (eq. 1, 10 atoms per patch)".into(),
+        panels,
+    }
+}
+
+/// Fits every scale's dictionary at initialisation and in the checkpoint, reporting progress
+/// every 16 atoms.
+///
+/// # Errors
+/// [`FigureError::Analysis`].
+pub fn tune_scales(
+    run: &RunData,
+    initial: &Model,
+    fit: &GaborFitValidParams,
+    progress: &mut dyn FnMut(FigureProgress),
+) -> Result<Vec<ScaleTuning>> {
+    let total: usize = run
+        .state
+        .model
+        .coders
+        .iter()
+        .chain(&initial.coders)
+        .map(|c| c.dictionary().n_atoms())
+        .sum();
+    let mut done = 0;
+    let mut tune = |model: &Model, k: usize| -> Result<Vec<AtomTuning>> {
+        let d = model.coders[k].dictionary();
+        let mut out = Vec::with_capacity(d.n_atoms());
+        for chunk in d.as_slice().chunks(16 * d.dim()) {
+            out.extend(fit_dictionary(chunk, fit)?.iter().map(atom_tuning));
+            done += chunk.len() / d.dim();
+            progress(FigureProgress::Fitting { done, total });
+        }
+        Ok(out)
+    };
+    let mut scales = Vec::new();
+    for (k, scale) in run.config.scales.iter().enumerate() {
+        let init = tune(initial, k)?;
+        let trained = tune(&run.state.model, k)?;
+        scales.push(ScaleTuning {
+            scale: scale.name.clone(),
+            deg_per_px: deg_per_px(&run.config, scale.reductions),
+            initial_summary: summarize(&init)?,
+            trained_summary: summarize(&trained)?,
+            initial: init,
+            trained,
+        });
+    }
+    Ok(scales)
+}
+
+/// A symmetric or one-sided axis limit covering `share` of the finite `values`, rounded up to
+/// a 1-2-5 step (at least `floor`).
+fn nice_limit(values: &[f64], share: f64, floor: f64) -> f64 {
+    let finite: Vec<f64> = values
+        .iter()
+        .filter(|v| v.is_finite())
+        .map(|v| v.abs())
+        .collect();
+    let q = stats::quantile(&finite, share).unwrap_or(floor).max(floor);
+    let p = 10f64.powf(q.log10().floor());
+    [1.0, 2.0, 2.5, 5.0, 10.0]
+        .iter()
+        .map(|m| m * p)
+        .find(|&v| v >= q)
+        .unwrap_or(10.0 * p)
+}
+
+/// Figure 9: histograms of the orientation (deg), disparity at t (deg) and velocity (deg/s)
+/// preferences of the trained atoms, one colour per scale, in percent of each scale's atoms.
+pub fn figure_9(scales: &[ScaleTuning], config: &ExperimentConfig) -> Figure {
+    let per_s = 1.0 / config.world.rig.iteration_s;
+    let series = |f: &dyn Fn(&AtomTuning, f64) -> f64| -> Vec<HistogramSeries> {
+        scales
+            .iter()
+            .enumerate()
+            .map(|(k, s)| HistogramSeries {
+                label: s.scale.clone(),
+                values: s.trained.iter().map(|t| f(t, s.deg_per_px)).collect(),
+                color: Some(PALETTE[k % PALETTE.len()]),
+            })
+            .collect()
+    };
+    let orientation = series(&|t, _| {
+        // Bin 0 is centred on 0 deg: orientations just below 180 deg belong to it.
+        if t.orientation_deg >= 168.75 {
+            t.orientation_deg - 180.0
+        } else {
+            t.orientation_deg
+        }
+    });
+    let disparity = series(&|t, deg| t.disparity_t_px * deg);
+    let velocity = series(&|t, deg| 0.5 * (t.velocity_left_px + t.velocity_right_px) * deg * per_s);
+    let all = |s: &[HistogramSeries]| s.iter().flat_map(|s| s.values.clone()).collect::<Vec<_>>();
+    let d = nice_limit(&all(&disparity), 0.9, 0.5);
+    let v = nice_limit(&all(&velocity), 0.9, 0.5);
+    let panels = vec![
+        Panel::Histogram(HistogramPlot {
+            title: "A  Orientation preference".into(),
+            x_label: "θ (deg; 0 = vertical stripes)".into(),
+            y_label: "atoms (%)".into(),
+            low: -11.25,
+            high: 168.75,
+            bins: 8,
+            percent: true,
+            series: orientation,
+        }),
+        Panel::Histogram(HistogramPlot {
+            title: "B  Disparity preference at t (eq. 16)".into(),
+            x_label: format!("disparity (deg; 90 % or more of the atoms within +-{d})"),
+            y_label: "atoms (%)".into(),
+            low: -d,
+            high: d,
+            bins: 24,
+            percent: true,
+            series: disparity,
+        }),
+        Panel::Histogram(HistogramPlot {
+            title: "C  Velocity preference (eq. 17, mean of both eyes)".into(),
+            x_label: format!("speed (deg/s; 90 % or more of the atoms below {v})"),
+            y_label: "atoms (%)".into(),
+            low: 0.0,
+            high: v,
+            bins: 20,
+            percent: true,
+            series: velocity,
+        }),
+    ];
+    row_figure(panels, 583, 540, "Tuning of the trained atoms".into())
+}
+
+/// Figure 10: per scale (rows), disparity at t vs t-1, left vs right eye velocity and mean
+/// velocity vs mean disparity of the trained atoms, in the scale's pixels.
+pub fn figure_10(scales: &[ScaleTuning]) -> Figure {
+    let mut panels = Vec::new();
+    for (k, s) in scales.iter().enumerate() {
+        let color = Some(PALETTE[k % PALETTE.len()]);
+        let t = &s.trained;
+        let dis: Vec<f64> = t
+            .iter()
+            .flat_map(|a| [a.disparity_t_px, a.disparity_prev_px])
+            .collect();
+        let vel: Vec<f64> = t
+            .iter()
+            .flat_map(|a| [a.velocity_left_px, a.velocity_right_px])
+            .collect();
+        let d = nice_limit(&dis, 0.9, 0.5);
+        let v = nice_limit(&vel, 0.9, 0.5);
+        let outside = |values: &[f64], low: f64, high: f64| {
+            let n = values.iter().filter(|x| !(low..=high).contains(*x)).count();
+            100.0 * n as f64 / values.len().max(1) as f64
+        };
+        let unit = format!(
+            "{} px, 1 px = {} deg; {:.0} % of values outside",
+            s.scale,
+            (s.deg_per_px * 1000.0).round() / 1000.0,
+            outside(&dis, -d, d)
+        );
+        let sum = &s.trained_summary;
+        let scatter = |title: String,
+                       x_label: String,
+                       y_label: String,
+                       points: Vec<(f64, f64)>,
+                       range,
+                       diagonal| {
+            Panel::Scatter(ScatterPlot {
+                title,
+                x_label,
+                y_label,
+                range: Some(range),
+                diagonal,
+                series: vec![ScatterSeries {
+                    label: String::new(),
+                    points,
+                    color,
+                }],
+            })
+        };
+        panels.push(scatter(
+            format!(
+                "A  {}: |d| <= 1 px at t and t-1: {:.1} %",
+                s.scale,
+                100.0 * sum.share_disparity_both_within_1px
+            ),
+            format!("disparity at t ({unit})"),
+            "disparity at t-1 (px)".into(),
+            t.iter()
+                .map(|a| (a.disparity_t_px, a.disparity_prev_px))
+                .collect(),
+            ((-d, d), (-d, d)),
+            true,
+        ));
+        let rho = sum
+            .velocity_correlation
+            .map_or_else(|| "undefined".to_owned(), |r| format!("{r:.3}"));
+        panels.push(scatter(
+            format!("B  {}: left vs right velocity, ρ = {rho}", s.scale),
+            format!(
+                "left eye speed (px/iteration; {:.0} % outside)",
+                outside(&vel, 0.0, v)
+            ),
+            "right eye speed (px/iteration)".into(),
+            t.iter()
+                .map(|a| (a.velocity_left_px, a.velocity_right_px))
+                .collect(),
+            ((0.0, v), (0.0, v)),
+            true,
+        ));
+        panels.push(scatter(
+            format!("C  {}: velocity vs disparity", s.scale),
+            "mean disparity of t and t-1 (px)".into(),
+            "mean speed of both eyes (px/iteration)".into(),
+            t.iter()
+                .map(|a| (a.mean_disparity_px(), a.mean_velocity_px()))
+                .collect(),
+            ((-d, d), (0.0, v)),
+            false,
+        ));
+    }
+    let rows = scales.len().max(1);
+    Figure {
+        width: 1750,
+        height: 560 * rows as u32,
+        rows,
+        columns: 3,
+        title: "Disparity and velocity preferences of the trained atoms".into(),
+        panels,
+    }
+}
+
+fn summary_row(out: &mut String, scale: &str, stage: &str, s: &TuningSummary) {
+    let rho = s
+        .velocity_correlation
+        .map_or_else(String::new, |r| r.to_string());
+    let _ = writeln!(
+        out,
+        "{scale},{stage},{},{},{},{rho},{},{},{},{}",
+        s.atoms,
+        s.residual_mean,
+        s.residual_sd,
+        s.share_disparity_t_within_1px,
+        s.share_disparity_both_within_1px,
+        s.share_vertical,
+        s.share_horizontal
+    );
+}
+
+fn atoms_csv(tunings: &[AtomTuning]) -> String {
+    let mut out = String::from(
+        "atom,orientation_deg,disparity_t_px,disparity_prev_px,velocity_left_px,velocity_right_px,residual_left_t,residual_right_t,residual_left_prev,residual_right_prev\n",
+    );
+    for (i, t) in tunings.iter().enumerate() {
+        let _ = writeln!(
+            out,
+            "{i},{},{},{},{},{},{},{},{},{}",
+            t.orientation_deg,
+            t.disparity_t_px,
+            t.disparity_prev_px,
+            t.velocity_left_px,
+            t.velocity_right_px,
+            t.residuals[0],
+            t.residuals[1],
+            t.residuals[2],
+            t.residuals[3]
+        );
+    }
+    out
+}
+
+/// Writes `tuning.json`, `tuning.csv` and `atoms_<scale>_<stage>.csv` into `out`.
+///
+/// # Errors
+/// [`FigureError::Io`].
+pub fn write_tuning(scales: &[ScaleTuning], run: &RunData, out: &Path) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    let mut csv = String::from(
+        "scale,stage,atoms,residual_mean,residual_sd,velocity_correlation,share_disparity_t_within_1px,share_disparity_both_within_1px,share_vertical,share_horizontal\n",
+    );
+    for s in scales {
+        summary_row(&mut csv, &s.scale, "initial", &s.initial_summary);
+        summary_row(&mut csv, &s.scale, "trained", &s.trained_summary);
+        for (stage, t) in [("initial", &s.initial), ("trained", &s.trained)] {
+            let path = out.join(format!("atoms_{}_{stage}.csv", s.scale));
+            write_file(&path, &atoms_csv(t))?;
+            files.push(path);
+        }
+    }
+    let path = out.join("tuning.csv");
+    write_file(&path, &csv)?;
+    files.push(path);
+    let json = serde_json::json!({
+        "run": run.name,
+        "iteration": run.state.iteration,
+        "scales": scales.iter().map(|s| serde_json::json!({
+            "scale": s.scale,
+            "deg_per_px": s.deg_per_px,
+            "initial": s.initial_summary,
+            "trained": s.trained_summary,
+        })).collect::<Vec<_>>(),
+        "paper": {
+            "residual_mean": {"initial": 0.003, "coarse": 0.038, "fine": 0.011, "white_noise": 0.188},
+            "velocity_correlation": {"coarse": 0.215, "fine": 0.289},
+            "share_disparity_within_1px": {"coarse": 0.455, "fine": 0.40},
+            "share_vertical": 0.42,
+            "share_horizontal": 0.22,
+        },
+    });
+    let path = out.join("tuning.json");
+    write_json(&path, &json)?;
+    files.push(path);
+    Ok(files)
+}
+
+fn save(path: PathBuf, figure: &Figure, files: &mut Vec<PathBuf>) -> Result<()> {
+    save_png(&path, figure).map_err(plot_err(&path))?;
+    files.push(path);
+    Ok(())
+}
+
+/// Draws every figure of one run (and its numbers) into `out` (created if needed); `control` is
+/// the random-policy run of Figure 3A. Returns the files written.
+///
+/// # Errors
+/// [`FigureError`], naming the file or the run at fault.
+pub fn draw_run_figures(
+    run: &RunData,
+    control: Option<&RunData>,
+    out: &Path,
+    opts: &FigureOptions,
+    progress: &mut dyn FnMut(FigureProgress),
+) -> Result<Vec<PathBuf>> {
+    fs::create_dir_all(out).map_err(|source| FigureError::Io {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let mut files = Vec::new();
+    let initial = Model::new(&run.config, run.seed)?;
+
+    progress(FigureProgress::Stage("training curves (Figures 3A, 5A)"));
+    save(
+        out.join("figure3a.png"),
+        &figure_3a(run, control)?,
+        &mut files,
+    )?;
+    save(out.join("figure5a.png"), &figure_5a(run)?, &mut files)?;
+    save(
+        out.join("figure3b.png"),
+        &figure_3b(run, &initial),
+        &mut files,
+    )?;
+
+    progress(FigureProgress::Stage("textures"));
+    let textures = TextureSet::load(&run.config)?;
+    let world = ProbeWorld {
+        config: &run.config,
+        textures: &textures.test,
+        background: &textures.background,
+    };
+
+    progress(FigureProgress::Stage("reconstructions (Figure 4)"));
+    let rec = reconstructions(
+        world,
+        &initial,
+        &run.state.model,
+        opts.reconstruction_texture,
+        None,
+    )?;
+    save(
+        out.join("figure4.png"),
+        &figure_4(&rec, &run.config, run.state.iteration),
+        &mut files,
+    )?;
+
+    progress(FigureProgress::Stage("policy probes (Figure 6)"));
+    let probes = probe_policy(world, &run.state.model, &opts.probe)?;
+    save(
+        out.join("figure6.png"),
+        &figure_6(&probes, &run.name)?,
+        &mut files,
+    )?;
+    let path = out.join("probes.json");
+    write_json(&path, &probes)?;
+    files.push(path);
+
+    progress(FigureProgress::Stage("trajectories (Figure 7)"));
+    let paths = trajectories(world, &run.state.model, &opts.trajectory)?;
+    save(
+        out.join("figure7.png"),
+        &figure_7(&paths, opts.trajectory.segment, &run.name)?,
+        &mut files,
+    )?;
+    let path = out.join("trajectories.json");
+    write_json(&path, &paths)?;
+    files.push(path);
+
+    progress(FigureProgress::Stage("Gabor fits (Figures 9, 10)"));
+    let scales = tune_scales(run, &initial, &opts.fit, progress)?;
+    save(
+        out.join("figure9.png"),
+        &figure_9(&scales, &run.config),
+        &mut files,
+    )?;
+    save(out.join("figure10.png"), &figure_10(&scales), &mut files)?;
+    files.extend(write_tuning(&scales, run, out)?);
+    Ok(files)
+}
+
+/// A one-line description of a run's configuration for the comparison table.
+fn describe(config: &ExperimentConfig) -> String {
+    let scales: Vec<String> = config
+        .scales
+        .iter()
+        .map(|s| format!("{} K={}", s.name, s.atoms))
+        .collect();
+    let actions: Vec<String> = config
+        .agent
+        .joints
+        .iter()
+        .map(|&j| format!("{} {}", j.name(), config.actions.of(j).len()))
+        .collect();
+    format!(
+        "{}; actions: {}; policy {:?}",
+        scales.join(" + "),
+        actions.join(", "),
+        config.agent.policy
+    )
+}
+
+/// Figures 5B and 8 from several runs: per joint, the median and IQR of the absolute errors at
+/// the last test point of every run; writes `comparison.png` and `comparison.csv` (with
+/// Student's t-test and Cohen's d of every run against the first) into `out`.
+///
+/// # Errors
+/// [`FigureError::NoData`] for no runs or a run without tests; [`FigureError::Stats`] for
+/// samples too small for a test.
+pub fn draw_comparison(runs: &[RunData], out: &Path) -> Result<Vec<PathBuf>> {
+    let Some(first) = runs.first() else {
+        return Err(FigureError::NoData {
+            run: String::new(),
+            what: "no run to compare".into(),
+        });
+    };
+    fs::create_dir_all(out).map_err(|source| FigureError::Io {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let finals: Vec<(u64, Vec<TestRow>)> = runs
+        .iter()
+        .map(|r| {
+            let its = r.tests.iterations();
+            match its.last() {
+                Some(&it) => Ok((it, r.tests.at(it))),
+                None => Err(FigureError::NoData {
+                    run: r.name.clone(),
+                    what: "tests.csv has no test point".into(),
+                }),
+            }
+        })
+        .collect::<Result<_>>()?;
+    let mut csv = String::from(
+        "run,config,iteration,joint,unit,trials,median,q1,q3,t_vs_first,df,p_vs_first,cohens_d_vs_first\n",
+    );
+    let mut panels = Vec::new();
+    for joint in Joint::ALL {
+        let samples: Vec<Vec<f64>> = runs
+            .iter()
+            .zip(&finals)
+            .map(|(r, (_, rows))| joint_errors(rows, joint, r.config.world.rig.iteration_s))
+            .collect();
+        let mut boxes = Vec::new();
+        for (i, ((run, (it, _)), x)) in runs.iter().zip(&finals).zip(&samples).enumerate() {
+            let q: Quartiles = stats::quartiles(x)?;
+            // Against the first run; none for the first itself or for degenerate samples
+            // (e.g. all errors zero), which leave the cells empty.
+            let test = (i > 0)
+                .then(|| {
+                    let t = stats::student_t_test(x, &samples[0]).ok()?;
+                    let d = stats::cohens_d(x, &samples[0]).ok()?;
+                    Some(format!("{},{},{},{d}", t.statistic, t.df, t.p_value))
+                })
+                .flatten()
+                .unwrap_or_else(|| ",,,".to_owned());
+            let _ = writeln!(
+                csv,
+                "{},\"{}\",{it},{},{},{},{},{},{},{test}",
+                run.name,
+                describe(&run.config),
+                joint.name(),
+                error_unit(joint),
+                x.len(),
+                q.median,
+                q.q1,
+                q.q3
+            );
+            boxes.push(CategoryBox {
+                label: run.name.clone(),
+                q1: q.q1,
+                median: q.median,
+                q3: q.q3,
+                color: None,
+            });
+        }
+        panels.push(Panel::Categories(CategoryPlot {
+            title: format!("{} error", joint_label(joint)),
+            y_label: format!("|{} error| ({})", joint.name(), error_unit(joint)),
+            boxes,
+        }));
+    }
+    let mut files = Vec::new();
+    let width = (560 + 40 * runs.len() as u32).min(1000) * 3;
+    save(
+        out.join("comparison.png"),
+        &Figure {
+            width,
+            height: 560,
+            rows: 1,
+            columns: 3,
+            title: format!(
+                "Final test errors (median, IQR box); t-test and Cohen's d vs {} in comparison.csv",
+                first.name
+            ),
+            panels,
+        },
+        &mut files,
+    )?;
+    let path = out.join("comparison.csv");
+    write_file(&path, &csv)?;
+    files.push(path);
+    Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn deg_per_px_matches_the_papers_values() {
+        let c = ExperimentConfig::default();
+        assert!((deg_per_px(&c, 2) - 1.125).abs() < 1e-12);
+        assert!((deg_per_px(&c, 0) - 0.28125).abs() < 1e-12);
+    }
+
+    #[test]
+    fn nice_limits_round_up_to_one_two_five_steps() {
+        let v: Vec<f64> = (0..100).map(|i| i as f64 * 0.031).collect();
+        // The 95th percentile is 2.9337: the next step is 5.
+        assert_eq!(nice_limit(&v, 0.95, 0.5), 5.0);
+        assert_eq!(nice_limit(&[0.01, f64::INFINITY], 0.95, 0.5), 0.5);
+        assert_eq!(nice_limit(&[-12.0, 3.0], 1.0, 0.5), 20.0);
+    }
+
+    #[test]
+    fn spread_picks_distinct_atoms() {
+        assert_eq!(spread(600, 6), vec![0, 100, 200, 300, 400, 500]);
+        assert_eq!(spread(4, 6), vec![0, 1, 2, 3]);
+    }
+}

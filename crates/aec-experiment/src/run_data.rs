@@ -1,0 +1,382 @@
+//! A run directory read back for analysis: its configuration, seed, training metrics, test
+//! table and checkpoint (see [`crate::run_dir`] for the format).
+//!
+//! Every error names the file it comes from: a missing `metrics.csv`, a damaged checkpoint or a
+//! malformed row of `tests.csv` each say which file (and which line) is at fault.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use crate::checkpoint::{self, CheckpointError};
+use crate::config::ExperimentConfig;
+use crate::error::ConfigError;
+use crate::run_dir::{RunDir, RunDirError};
+use crate::testing::CSV_COLUMNS;
+use crate::training::TrainingState;
+
+/// Why a run could not be read for analysis.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunDataError {
+    /// The directory does not hold a run, or its seed file is unreadable.
+    #[error(transparent)]
+    RunDir(#[from] RunDirError),
+    /// A file the analysis needs is missing (the run may not have reached its first checkpoint).
+    #[error("{path} is missing (has the run reached its first checkpoint?)")]
+    Missing {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A file exists but cannot be read.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// A CSV file is not in the format of this version.
+    #[error("{path}: line {line}: {reason}")]
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The run's `config.toml` is not a valid configuration.
+    #[error("{path}: {source}")]
+    Config {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        source: ConfigError,
+    },
+    /// The checkpoint is damaged or of another version (the error names the file).
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// The checkpoint belongs to another seed than the run's `seed` file.
+    #[error("{path} holds seed {found}, the run's seed file says {expected}")]
+    SeedMismatch {
+        /// The checkpoint.
+        path: PathBuf,
+        /// Seed in the checkpoint.
+        found: u64,
+        /// Seed in the `seed` file.
+        expected: u64,
+    },
+}
+
+/// A CSV table of numbers with named columns (`metrics.csv`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NumericTable {
+    /// Column names, from the header.
+    pub columns: Vec<String>,
+    /// Rows, each with one value per column (`NaN` where the file says `NaN`).
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl NumericTable {
+    /// Parses CSV text whose first line is the header; `path` names the file in errors.
+    ///
+    /// # Errors
+    /// [`RunDataError::Malformed`] for an empty file, a row of the wrong width or a value that
+    /// is not a number.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, RunDataError> {
+        let malformed = |line: usize, reason: String| RunDataError::Malformed {
+            path: path.to_path_buf(),
+            line,
+            reason,
+        };
+        let mut lines = text.lines();
+        let header = lines
+            .next()
+            .ok_or_else(|| malformed(1, "empty file, no header".into()))?;
+        let columns: Vec<String> = header.split(',').map(str::to_owned).collect();
+        let mut rows = Vec::new();
+        for (i, line) in lines.enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let row = line
+                .split(',')
+                .map(|v| v.trim().parse::<f64>())
+                .collect::<Result<Vec<f64>, _>>()
+                .map_err(|e| malformed(i + 2, format!("not a number ({e})")))?;
+            if row.len() != columns.len() {
+                return Err(malformed(
+                    i + 2,
+                    format!("{} values for {} columns", row.len(), columns.len()),
+                ));
+            }
+            rows.push(row);
+        }
+        Ok(Self { columns, rows })
+    }
+
+    /// Index of a column.
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c == name)
+    }
+
+    /// The values of a column, `None` if there is no such column.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let i = self.index(name)?;
+        Some(self.rows.iter().map(|r| r[i]).collect())
+    }
+
+    /// All values row-major (`rows x columns`), e.g. for an `.npy` export.
+    pub fn flat(&self) -> Vec<f64> {
+        self.rows.iter().flatten().copied().collect()
+    }
+}
+
+/// One row of `tests.csv`: a test trial at one test point (columns [`CSV_COLUMNS`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TestRow {
+    /// Training iteration of the test point.
+    pub iteration: u64,
+    /// Trial index.
+    pub trial: usize,
+    /// Test texture index.
+    pub texture: usize,
+    /// Initial stimulus distance (m).
+    pub stimulus_distance: f64,
+    /// Initial fixation distance (m).
+    pub fixation_distance: f64,
+    /// Stimulus azimuth velocity (deg/s).
+    pub azimuth_velocity: f64,
+    /// Stimulus elevation velocity (deg/s).
+    pub elevation_velocity: f64,
+    /// Stimulus depth velocity (m/s).
+    pub depth_velocity: f64,
+    /// Pan velocity error at the last iteration (deg/iteration).
+    pub pan_error: f64,
+    /// Tilt velocity error at the last iteration (deg/iteration).
+    pub tilt_error: f64,
+    /// Vergence error at the last iteration (deg).
+    pub vergence_error: f64,
+    /// Reconstruction error summed over the scales at the last iteration.
+    pub reconstruction_error: f64,
+}
+
+/// The test table of a run: every trial of every test point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TestTable {
+    /// The rows in file order.
+    pub rows: Vec<TestRow>,
+}
+
+impl TestTable {
+    /// Parses `tests.csv` text; `path` names the file in errors.
+    ///
+    /// # Errors
+    /// [`RunDataError::Malformed`] when the header is not [`CSV_COLUMNS`] or a row is not
+    /// numeric.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, RunDataError> {
+        let table = NumericTable::parse(text, path)?;
+        if table.columns != CSV_COLUMNS {
+            return Err(RunDataError::Malformed {
+                path: path.to_path_buf(),
+                line: 1,
+                reason: format!(
+                    "header {:?} is not this version's {:?}",
+                    table.columns.join(","),
+                    CSV_COLUMNS.join(",")
+                ),
+            });
+        }
+        let rows = table
+            .rows
+            .iter()
+            .map(|r| TestRow {
+                iteration: r[0] as u64,
+                trial: r[1] as usize,
+                texture: r[2] as usize,
+                stimulus_distance: r[3],
+                fixation_distance: r[4],
+                azimuth_velocity: r[5],
+                elevation_velocity: r[6],
+                depth_velocity: r[7],
+                pan_error: r[8],
+                tilt_error: r[9],
+                vergence_error: r[10],
+                reconstruction_error: r[11],
+            })
+            .collect();
+        Ok(Self { rows })
+    }
+
+    /// The test points (training iterations), ascending, without repeats.
+    pub fn iterations(&self) -> Vec<u64> {
+        let mut its: Vec<u64> = self.rows.iter().map(|r| r.iteration).collect();
+        its.sort_unstable();
+        its.dedup();
+        its
+    }
+
+    /// The rows of one test point.
+    pub fn at(&self, iteration: u64) -> Vec<TestRow> {
+        self.rows
+            .iter()
+            .filter(|r| r.iteration == iteration)
+            .copied()
+            .collect()
+    }
+
+    /// The rows of the last test point (empty for an empty table).
+    pub fn last(&self) -> Vec<TestRow> {
+        self.iterations()
+            .last()
+            .map_or_else(Vec::new, |&it| self.at(it))
+    }
+
+    /// All values row-major in [`CSV_COLUMNS`] order (`rows x 12`).
+    pub fn flat(&self) -> Vec<f64> {
+        self.rows
+            .iter()
+            .flat_map(|r| {
+                [
+                    r.iteration as f64,
+                    r.trial as f64,
+                    r.texture as f64,
+                    r.stimulus_distance,
+                    r.fixation_distance,
+                    r.azimuth_velocity,
+                    r.elevation_velocity,
+                    r.depth_velocity,
+                    r.pan_error,
+                    r.tilt_error,
+                    r.vergence_error,
+                    r.reconstruction_error,
+                ]
+            })
+            .collect()
+    }
+}
+
+/// A run read back for analysis.
+#[derive(Debug, Clone)]
+pub struct RunData {
+    /// The run's name: its directory's last component.
+    pub name: String,
+    /// The run directory.
+    pub dir: RunDir,
+    /// The resolved configuration.
+    pub config: ExperimentConfig,
+    /// The run seed.
+    pub seed: u64,
+    /// `metrics.csv`.
+    pub metrics: NumericTable,
+    /// `tests.csv`.
+    pub tests: TestTable,
+    /// The latest checkpoint (the trained model is `state.model`).
+    pub state: TrainingState,
+}
+
+fn read_text(path: &Path) -> Result<String, RunDataError> {
+    fs::read_to_string(path).map_err(|source| {
+        if source.kind() == std::io::ErrorKind::NotFound {
+            RunDataError::Missing {
+                path: path.to_path_buf(),
+            }
+        } else {
+            RunDataError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
+        }
+    })
+}
+
+impl RunData {
+    /// Reads the run in `root`: `config.toml`, `seed`, `metrics.csv`, `tests.csv` and
+    /// `checkpoint.bin`.
+    ///
+    /// # Errors
+    /// [`RunDataError`], naming the file at fault.
+    pub fn open(root: &Path) -> Result<Self, RunDataError> {
+        let dir = RunDir::open(root)?;
+        let config_path = dir.config();
+        let config =
+            ExperimentConfig::load(&config_path).map_err(|source| RunDataError::Config {
+                path: config_path.clone(),
+                source,
+            })?;
+        let seed = dir.read_seed()?;
+        let metrics_path = dir.metrics();
+        let metrics = NumericTable::parse(&read_text(&metrics_path)?, &metrics_path)?;
+        let tests_path = dir.tests();
+        let tests = TestTable::parse(&read_text(&tests_path)?, &tests_path)?;
+        let checkpoint_path = dir.checkpoint();
+        if !checkpoint_path.exists() {
+            return Err(RunDataError::Missing {
+                path: checkpoint_path,
+            });
+        }
+        let state: TrainingState = checkpoint::load(&checkpoint_path)?;
+        if state.seed != seed {
+            return Err(RunDataError::SeedMismatch {
+                path: checkpoint_path,
+                found: state.seed,
+                expected: seed,
+            });
+        }
+        let name = root.file_name().map_or_else(
+            || root.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        Ok(Self {
+            name,
+            dir,
+            config,
+            seed,
+            metrics,
+            tests,
+            state,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numeric_table_names_the_line_of_a_bad_row() {
+        let path = Path::new("m.csv");
+        let t = NumericTable::parse("iteration,a\n10,1.5\n20,NaN\n", path).expect("parse");
+        assert_eq!(t.column("iteration"), Some(vec![10.0, 20.0]));
+        assert!(t.column("a").expect("a")[1].is_nan());
+        assert_eq!(t.column("b"), None);
+        let err = NumericTable::parse("iteration,a\n10,1.5\n20\n", path).unwrap_err();
+        assert!(
+            matches!(err, RunDataError::Malformed { line: 3, .. }),
+            "{err}"
+        );
+        let err = NumericTable::parse("iteration,a\n10,x\n", path).unwrap_err();
+        assert!(err.to_string().starts_with("m.csv: line 2"), "{err}");
+        assert!(matches!(
+            NumericTable::parse("", path),
+            Err(RunDataError::Malformed { line: 1, .. })
+        ));
+    }
+
+    #[test]
+    fn test_table_checks_its_header_and_groups_points() {
+        let path = Path::new("tests.csv");
+        let header = CSV_COLUMNS.join(",");
+        let text =
+            format!("{header}\n0,0,0,1,1,0,0,0,0.1,0.2,0.3,4\n40,0,0,1,1,0,0,0,0.5,0.6,0.7,3\n");
+        let t = TestTable::parse(&text, path).expect("parse");
+        assert_eq!(t.iterations(), vec![0, 40]);
+        assert_eq!(t.last().len(), 1);
+        assert_eq!(t.last()[0].vergence_error, 0.7);
+        assert_eq!(t.flat().len(), 24);
+        assert!(matches!(
+            TestTable::parse("iteration,x\n", path),
+            Err(RunDataError::Malformed { line: 1, .. })
+        ));
+    }
+}

@@ -1,0 +1,323 @@
+//! `aec figures` and `aec export` on a tiny synthetic run: every figure is a non-empty PNG of
+//! the size its builder asks for, the numbers files are written, the `.npy` files parse and hold
+//! the dictionaries bit for bit, and a damaged run directory gives an error naming the file.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use aec_experiment::analysis::GaborFitParams;
+use aec_experiment::analysis::probe::{ProbeParams, TrajectoryParams};
+use aec_experiment::export::export_run;
+use aec_experiment::figures::{FigureOptions, draw_comparison, draw_run_figures};
+use aec_experiment::run_data::{RunData, RunDataError};
+use aec_experiment::run_dir::RunDirError;
+use aec_experiment::training::Trainer;
+use aec_experiment::{ExperimentConfig, Model};
+
+/// Small textures and dictionaries, 80 iterations in intervals of 20, two test points of 8
+/// trials (one texture, velocity fractions {+-1}^3).
+fn tiny_config() -> ExperimentConfig {
+    let mut config = ExperimentConfig::default();
+    config.textures.train = 2;
+    config.textures.test = 1;
+    config.textures.size = 128;
+    for scale in &mut config.scales {
+        scale.atoms = 24;
+    }
+    config.training.iterations = 80;
+    config.training.interval = 20;
+    config.training.metrics_window = 20;
+    config.training.checkpoint_every = 40;
+    config.training.test_points = 1;
+    config.testing.velocity_fractions = vec![1.0];
+    config.testing.iterations = 3;
+    config
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aec-figures-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// The tiny run, trained once for all tests of this file.
+fn tiny_run() -> &'static Path {
+    static RUN: OnceLock<PathBuf> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir = temp("run");
+        let mut trainer = Trainer::start(&dir, tiny_config(), 3).expect("start");
+        trainer.run(None, &mut |_| {}).expect("train");
+        dir
+    })
+}
+
+/// Width, height and number of distinct colours of a PNG.
+fn png_stats(path: &Path) -> (u32, u32, usize) {
+    let img = image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgb8();
+    let mut colours: Vec<[u8; 3]> = img.pixels().map(|p| p.0).collect();
+    colours.sort_unstable();
+    colours.dedup();
+    (img.width(), img.height(), colours.len())
+}
+
+fn quick_options() -> FigureOptions {
+    FigureOptions {
+        fit: GaborFitParams {
+            starts: 1,
+            max_iterations: 30,
+            ..GaborFitParams::default()
+        }
+        .check()
+        .expect("fit options"),
+        probe: ProbeParams {
+            pan_errors: vec![-4.0, 0.0, 4.0],
+            tilt_errors: vec![-4.0, 0.0, 4.0],
+            vergence_errors: vec![-2.0, 0.0, 1.0],
+            textures: Some(1),
+        },
+        trajectory: TrajectoryParams {
+            speeds: vec![4.0, -4.0],
+            vergence_errors: vec![-1.0, 1.0],
+            segment: 3,
+            ..TrajectoryParams::default()
+        },
+        reconstruction_texture: 0,
+    }
+}
+
+#[test]
+fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
+    let run = RunData::open(tiny_run()).expect("open");
+    assert_eq!(run.tests.iterations(), vec![0, 80]);
+    let out = temp("out");
+    let mut stages = Vec::new();
+    let files = draw_run_figures(&run, Some(&run), &out, &quick_options(), &mut |p| {
+        stages.push(p)
+    })
+    .expect("figures");
+    assert!(stages.len() > 5, "progress reported: {stages:?}");
+    let expected = [
+        ("figure3a.png", 1000, 650),
+        ("figure3b.png", 1400, 840),
+        ("figure4.png", 1500, 880),
+        ("figure5a.png", 1650, 520),
+        ("figure6.png", 1860, 560),
+        ("figure7.png", 1860, 520),
+        ("figure9.png", 1749, 540),
+        ("figure10.png", 1750, 1120),
+    ];
+    for (name, w, h) in expected {
+        let path = out.join(name);
+        assert!(files.contains(&path), "{name} not reported");
+        let (pw, ph, colours) = png_stats(&path);
+        assert_eq!((pw, ph), (w, h), "{name} size");
+        // Text, axes and data: far more than a blank canvas.
+        assert!(colours > 20, "{name} has only {colours} colours");
+    }
+    for name in [
+        "tuning.json",
+        "tuning.csv",
+        "atoms_coarse_initial.csv",
+        "atoms_fine_trained.csv",
+        "probes.json",
+        "trajectories.json",
+    ] {
+        assert!(out.join(name).is_file(), "{name} missing");
+    }
+    let csv = std::fs::read_to_string(out.join("tuning.csv")).expect("tuning.csv");
+    // Header + coarse/fine x initial/trained.
+    assert_eq!(csv.lines().count(), 5, "{csv}");
+    let atoms = std::fs::read_to_string(out.join("atoms_coarse_trained.csv")).expect("atoms");
+    assert_eq!(atoms.lines().count(), 1 + 24);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("tuning.json")).expect("json"))
+            .expect("parse");
+    let residual = json["scales"][0]["initial"]["residual_mean"]
+        .as_f64()
+        .expect("residual_mean");
+    // Gabor-initialised atoms are fitted almost exactly even with one start.
+    assert!(residual < 0.01, "initial residual mean {residual}");
+    let probes: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("probes.json")).expect("json"))
+            .expect("parse");
+    for probe in probes.as_array().expect("array") {
+        // Every column is a distribution over the actions.
+        let errors = probe["errors"].as_array().expect("errors").len();
+        let p: Vec<f64> = probe["probabilities"]
+            .as_array()
+            .expect("p")
+            .iter()
+            .map(|v| v.as_f64().expect("f64"))
+            .collect();
+        for e in 0..errors {
+            let sum: f64 = p.iter().skip(e).step_by(errors).sum();
+            assert!((sum - 1.0).abs() < 1e-12, "column {e} sums to {sum}");
+        }
+    }
+}
+
+#[test]
+fn comparison_of_a_run_with_itself_finds_no_difference() {
+    let run = RunData::open(tiny_run()).expect("open");
+    let other = RunData::open(tiny_run()).expect("open");
+    let out = temp("compare");
+    let files = draw_comparison(&[run, other], &out).expect("compare");
+    let (w, h, colours) = png_stats(&out.join("comparison.png"));
+    assert_eq!((w, h), (3 * 640, 560));
+    assert!(colours > 20);
+    assert!(files.contains(&out.join("comparison.csv")));
+    let csv = std::fs::read_to_string(out.join("comparison.csv")).expect("csv");
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 1 + 2 * 3, "{csv}");
+    // The second run against the first (itself): t = 0, p = 1, d = 0, or empty cells when the
+    // errors have no variance.
+    for line in lines
+        .iter()
+        .skip(1)
+        .filter(|l| l.contains(",pan,") || l.contains(",tilt,"))
+    {
+        let cells: Vec<&str> = line.rsplit(',').take(4).collect();
+        if let Ok(p) = cells[1].parse::<f64>() {
+            assert_eq!(p, 1.0, "{line}");
+            assert_eq!(cells[0].parse::<f64>().expect("d"), 0.0, "{line}");
+        }
+    }
+    assert!(matches!(
+        draw_comparison(&[], &out),
+        Err(aec_experiment::figures::FigureError::NoData { .. })
+    ));
+}
+
+/// Parses an `.npy` v1.0 header: returns (descr, fortran_order, shape, data offset).
+fn parse_npy_header(bytes: &[u8]) -> (String, bool, Vec<usize>, usize) {
+    assert_eq!(&bytes[..6], b"\x93NUMPY", "magic");
+    assert_eq!(&bytes[6..8], &[1, 0], "version 1.0");
+    let len = usize::from(u16::from_le_bytes([bytes[8], bytes[9]]));
+    let offset = 10 + len;
+    assert_eq!(offset % 64, 0, "data aligned to 64 bytes");
+    let dict = std::str::from_utf8(&bytes[10..offset]).expect("ascii header");
+    assert!(dict.ends_with('\n'));
+    let field = |key: &str| -> &str {
+        let start = dict.find(&format!("'{key}': ")).expect(key) + key.len() + 4;
+        &dict[start..]
+    };
+    let descr = field("descr")[1..4].to_owned();
+    let fortran = field("fortran_order").starts_with("True");
+    let shape_text = field("shape");
+    let shape_text = &shape_text[1..shape_text.find(')').expect("shape end")];
+    let shape = shape_text
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse().expect("dimension"))
+        .collect();
+    (descr, fortran, shape, offset)
+}
+
+#[test]
+fn export_writes_npy_files_that_hold_the_run_exactly() {
+    let run = RunData::open(tiny_run()).expect("open");
+    let out = temp("export");
+    let arrays = export_run(&run, &out).expect("export");
+    assert_eq!(arrays.len(), 2 * 2 + 2, "4 dictionaries, tests, metrics");
+    let initial = Model::new(&run.config, run.seed).expect("initial model");
+    for (stage, model) in [("init", &initial), ("final", &run.state.model)] {
+        for (k, scale) in ["coarse", "fine"].iter().enumerate() {
+            let bytes =
+                std::fs::read(out.join(format!("dictionary_{scale}_{stage}.npy"))).expect("npy");
+            let (descr, fortran, shape, offset) = parse_npy_header(&bytes);
+            assert_eq!((descr.as_str(), fortran), ("<f4", false));
+            assert_eq!(shape, vec![24, 256]);
+            assert_eq!(bytes.len(), offset + 24 * 256 * 4);
+            let values: Vec<f32> = bytes[offset..]
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect();
+            assert_eq!(
+                values,
+                model.coders[k].dictionary().as_slice(),
+                "{scale} {stage}"
+            );
+        }
+    }
+    assert_ne!(
+        initial.coders[0].dictionary().as_slice(),
+        run.state.model.coders[0].dictionary().as_slice(),
+        "training changed the dictionary"
+    );
+    let bytes = std::fs::read(out.join("tests.npy")).expect("tests.npy");
+    let (descr, _, shape, offset) = parse_npy_header(&bytes);
+    assert_eq!((descr.as_str(), shape.clone()), ("<f8", vec![16, 12]));
+    let first: Vec<f64> = bytes[offset..offset + 12 * 8]
+        .chunks_exact(8)
+        .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")))
+        .collect();
+    let row = run.tests.rows[0];
+    assert_eq!(first[0], row.iteration as f64);
+    assert_eq!(first[10], row.vergence_error);
+    let bytes = std::fs::read(out.join("metrics.npy")).expect("metrics.npy");
+    let (_, _, shape, _) = parse_npy_header(&bytes);
+    assert_eq!(shape, vec![4, run.metrics.columns.len()]);
+    let manifest = std::fs::read_to_string(out.join("manifest.json")).expect("manifest");
+    assert!(manifest.contains("vergence_error") && manifest.contains("dictionary_fine_init.npy"));
+}
+
+/// Copies the run's files into a new directory, to damage one of them.
+fn copy_run(name: &str) -> PathBuf {
+    let dir = temp(name);
+    std::fs::create_dir_all(&dir).expect("dir");
+    for file in [
+        "config.toml",
+        "seed",
+        "metrics.csv",
+        "tests.csv",
+        "checkpoint.bin",
+    ] {
+        std::fs::copy(tiny_run().join(file), dir.join(file)).expect("copy");
+    }
+    dir
+}
+
+#[test]
+fn damaged_run_directories_give_errors_naming_the_file() {
+    let empty = temp("empty");
+    std::fs::create_dir_all(&empty).expect("dir");
+    assert!(matches!(
+        RunData::open(&empty),
+        Err(RunDataError::RunDir(RunDirError::NotARun { .. }))
+    ));
+
+    let dir = copy_run("no-tests");
+    std::fs::remove_file(dir.join("tests.csv")).expect("rm");
+    let err = RunData::open(&dir).unwrap_err();
+    assert!(
+        matches!(&err, RunDataError::Missing { path } if path.ends_with("tests.csv")),
+        "{err}"
+    );
+
+    let dir = copy_run("bad-metrics");
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).expect("read");
+    std::fs::write(dir.join("metrics.csv"), format!("{metrics}100,oops\n")).expect("write");
+    let err = RunData::open(&dir).unwrap_err();
+    assert!(
+        matches!(&err, RunDataError::Malformed { path, line: 6, .. } if path.ends_with("metrics.csv")),
+        "{err}"
+    );
+
+    let dir = copy_run("bad-checkpoint");
+    let bytes = std::fs::read(dir.join("checkpoint.bin")).expect("read");
+    std::fs::write(dir.join("checkpoint.bin"), &bytes[..bytes.len() / 2]).expect("write");
+    let err = RunData::open(&dir).unwrap_err();
+    assert!(matches!(err, RunDataError::Checkpoint(_)), "{err}");
+    assert!(err.to_string().contains("checkpoint.bin"), "{err}");
+
+    let dir = copy_run("bad-config");
+    std::fs::write(dir.join("config.toml"), "[training]\ninterval = 0\n").expect("write");
+    let err = RunData::open(&dir).unwrap_err();
+    assert!(
+        matches!(&err, RunDataError::Config { path, .. } if path.ends_with("config.toml")),
+        "{err}"
+    );
+}
