@@ -1092,6 +1092,8 @@ mod tests {
         let c = ExperimentConfig::default();
         assert!((deg_per_px(&c, 2) - 1.125).abs() < 1e-12);
         assert!((deg_per_px(&c, 0) - 0.28125).abs() < 1e-12);
+        // 7 x 7 coarse and 15 x 15 fine patches (section 2.3).
+        assert_eq!((patch_count(&c, 0), patch_count(&c, 1)), (49.0, 225.0));
     }
 
     #[test]
