@@ -324,9 +324,10 @@ pub struct AgentConfig {
     /// hundred iterations).
     pub reward: RewardScale,
     /// Rate `rho` of the running mean `m <- m + rho (s - m)` of the state vector, which the
-    /// learner then sees centred, `s - m` (updated in training only). `0` (default) gives the
-    /// learner `s` itself as in the paper. The features are mean squared coefficients, all
-    /// positive with a large common part; centring removes it (see `docs/agent.md`).
+    /// learner then sees centred, `s - m` (updated in training only). Default `0.001` (ours);
+    /// `0` gives the learner `s` itself as in the paper. The features are mean squared
+    /// coefficients, all positive with a large common part; without centring the linear
+    /// learner settles on "keep still" or "reset" (see `docs/agent.md`).
     pub feature_centering: f64,
 }
 
@@ -348,7 +349,7 @@ impl Default for AgentConfig {
             view: 128 + 2 * aec_whiten::RECOMMENDED_MARGIN,
             new_episode_on_gaze_reset: false,
             reward: RewardScale::Mean,
-            feature_centering: 0.0,
+            feature_centering: 0.001,
         }
     }
 }
