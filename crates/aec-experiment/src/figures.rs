@@ -1030,7 +1030,7 @@ pub fn draw_comparison(runs: &[RunData], out: &Path) -> Result<Vec<PathBuf>> {
                 .then(|| {
                     let t = stats::student_t_test(x, &samples[0]).ok()?;
                     let d = stats::cohens_d(x, &samples[0]).ok()?;
-                    Some(format!("{},{},{},{d}", t.statistic, t.df, t.p_value))
+                    Some(format!("{},{},{:e},{d}", t.statistic, t.df, t.p_value))
                 })
                 .flatten()
                 .unwrap_or_else(|| ",,,".to_owned());

@@ -256,10 +256,18 @@ fn line(area: &Area, p: &LinePlot) -> Result<(), PlotError> {
         };
         if !s.label.is_empty() {
             labelled = true;
-            let len = (fs * 1.6) as i32;
-            entry
-                .label(s.label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + len, y)], style));
+            let len = (fs * 1.8) as i32;
+            // A dashed series gets a dashed legend entry: two strokes with a gap.
+            let (first_end, second_start) = if s.dashed {
+                (len * 2 / 5, len * 3 / 5)
+            } else {
+                (len / 2, len / 2)
+            };
+            entry.label(s.label.as_str()).legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (first_end, 0)], style)
+                    + PathElement::new(vec![(second_start, 0), (len, 0)], style)
+            });
         }
     }
     if labelled {
