@@ -471,7 +471,11 @@ pub fn figure_7(trajectories: &[Trajectory], segment: usize, run_name: &str) -> 
                 Joint::Vergence => ("desired ξ*", "eyes ξ", "vergence (deg)"),
             };
             Panel::Line(LinePlot {
-                title: format!("{} (new segment every {segment} it)", joint_label(t.joint)),
+                title: format!(
+                    "{} (new segment every {segment} it; {} gaze resets)",
+                    joint_label(t.joint),
+                    t.gaze_resets.iter().filter(|&&r| r).count()
+                ),
                 x_label: "iteration".into(),
                 y_label: y_label.into(),
                 series: vec![

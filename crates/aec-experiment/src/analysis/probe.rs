@@ -339,6 +339,9 @@ pub struct Trajectory {
     pub target: Vec<f64>,
     /// The eyes: pan/tilt velocity (deg/s) or vergence (deg).
     pub eyes: Vec<f64>,
+    /// Whether the iteration ended in a gaze reset (a joint left its range: velocities zeroed,
+    /// eyes straight ahead).
+    pub gaze_resets: Vec<bool>,
 }
 
 /// Movement trajectories of the greedy agent (Figure 7), for each of its joints. Pan and tilt:
@@ -376,7 +379,7 @@ pub fn trajectories(
             env.world_mut().fixate_stimulus()?;
             agent.begin_episode();
             let mut rng = stream(0, "trajectory/greedy");
-            let (mut target, mut eyes) = (Vec::new(), Vec::new());
+            let (mut target, mut eyes, mut gaze_resets) = (Vec::new(), Vec::new(), Vec::new());
             let segments = if joint == Joint::Vergence {
                 params.vergence_errors.clone()
             } else {
@@ -408,7 +411,8 @@ pub fn trajectories(
                 env.world_mut().set_stimulus_state(stimulus)?;
                 env.world_mut().set_rig_state(rig)?;
                 for _ in 0..params.segment {
-                    agent.iterate(&mut env, Mode::Test, &mut rng)?;
+                    let report = agent.iterate(&mut env, Mode::Test, &mut rng)?;
+                    gaze_resets.push(report.gaze_reset);
                     let rig = env.world().rig().state();
                     let stimulus = env.world().stimulus().state();
                     let truth = env.ground_truth();
@@ -425,6 +429,7 @@ pub fn trajectories(
                 joint,
                 target,
                 eyes,
+                gaze_resets,
             })
         })
         .collect()
