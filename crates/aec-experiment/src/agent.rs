@@ -346,7 +346,8 @@ impl Agent {
     }
 
     /// Chooses the command for the last perception; in [`Mode::Train`] the policy first learns
-    /// from the reward (eqs. 8-14).
+    /// from the reward (eqs. 8-14). With `agent.feature_centering > 0` the learner sees the
+    /// features minus their running mean, which [`Mode::Train`] updates first.
     ///
     /// # Errors
     /// Non-finite features or reward.
