@@ -12,13 +12,11 @@
 //! cargo run --release --example vergence_only -- 40000 my.toml  # another configuration
 //! ```
 
-use std::sync::Arc;
-
-use aec::experiment::seed::stream;
+use aec::experiment::analysis::probe::{ProbeParams, ProbeWorld, probe_policy};
+use aec::experiment::config::Joint;
 use aec::experiment::textures::TextureSet;
 use aec::experiment::training::{Progress, Trainer};
-use aec::experiment::{Agent, Environment, ExperimentConfig, IcubEnvironment, Mode};
-use aec::icub::{EyeCommand, IntervalSetup, StimulusState, World};
+use aec::experiment::{Agent, ExperimentConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 
 fn main() -> anyhow::Result<()> {
@@ -96,47 +94,52 @@ fn main() -> anyhow::Result<()> {
         );
     }
 
-    print_policy(&config, trainer.agent(), seed)?;
+    print_policy(&config, trainer.agent())?;
     println!("\nrun directory: {}", trainer.run_dir().root().display());
     Ok(())
 }
 
-/// The greedy vergence action for a static stimulus at 1 m seen with several vergence errors.
-fn print_policy(config: &ExperimentConfig, trained: &Agent, seed: u64) -> anyhow::Result<()> {
-    let mut agent = Agent::with_model(config, trained.model().clone())?;
+/// The greedy vergence action for static stimuli seen with several vergence errors, over the
+/// test textures (the probe of Figure 6, `aec figures` draws it as a heat map).
+fn print_policy(config: &ExperimentConfig, trained: &Agent) -> anyhow::Result<()> {
     let textures = TextureSet::load(config)?;
-    let world = World::new(
-        config.world.clone().check()?,
-        Arc::clone(&textures.test[0]),
-        Arc::clone(&textures.background),
-        stream(seed, "probe/world"),
-    )?;
-    let mut env = IcubEnvironment::new(world, agent.view());
-    println!("\nlearned policy (static stimulus at 1 m, greedy action of the vergence actor):");
-    println!("{:>18}  {:>10}", "vergence error deg", "action deg");
-    let pixels = agent.view() * agent.view();
-    let (mut left, mut right) = (vec![0.0; pixels], vec![0.0; pixels]);
-    let mut rng = stream(seed, "probe");
-    for error in [-3.0, -2.0, -1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0, 2.0, 3.0] {
-        let setup = IntervalSetup {
-            texture: 0,
-            stimulus: StimulusState::at(0.0, 0.0, 1.0),
-            fixation_distance: 1.0,
-        };
-        env.begin_interval(&setup, Arc::clone(&textures.test[0]))?;
-        let mut state = env.world().rig().state();
-        state.vergence += error;
-        env.world_mut().set_rig_state(state)?;
-        agent.begin_episode();
-        // Two static frames, so that the t-1 half is a real previous frame.
-        let mut command = EyeCommand::default();
-        for _ in 0..2 {
-            env.observe(&mut left, &mut right)?;
-            agent.perceive(&left, &right)?;
-            command = agent.decide(Mode::Test, &mut rng)?;
-            agent.end_iteration();
+    let world = ProbeWorld {
+        config,
+        textures: &textures.test,
+        background: &textures.background,
+    };
+    let params = ProbeParams {
+        vergence_errors: vec![-6.0, -4.0, -3.0, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0, 3.0],
+        ..ProbeParams::default()
+    };
+    let probes = probe_policy(world, trained.model(), &params)?;
+    let Some(probe) = probes.iter().find(|p| p.joint == Joint::Vergence) else {
+        anyhow::bail!("the agent has no vergence actor");
+    };
+    println!(
+        "\nlearned policy (greedy vergence action over {} test textures; ideal = the error):",
+        textures.test.len()
+    );
+    println!(
+        "{:>24}  {:>16}  {:>6}",
+        "error xi* - xi (deg)", "commonest action", "share"
+    );
+    for (e, error) in probe.errors.iter().enumerate() {
+        if probe.probes[e] == 0 {
+            continue;
         }
-        println!("{error:>18.2}  {:>10.2}", command.vergence);
+        let best = (0..probe.actions.len())
+            .max_by(|&a, &b| probe.probability(a, e).total_cmp(&probe.probability(b, e)))
+            .unwrap_or(0);
+        println!(
+            "{error:>24.2}  {:>16.2}  {:>5.0}%",
+            probe.actions[best],
+            100.0 * probe.probability(best, e)
+        );
     }
+    println!(
+        "greedy action = ideal action in {:.0}% of the probes",
+        100.0 * probe.ideal_share()
+    );
     Ok(())
 }
