@@ -11,23 +11,13 @@ use aec::experiment::training::TrainingState;
 
 const AEC: &str = env!("CARGO_BIN_EXE_aec");
 
-/// Small textures and dictionaries, short intervals, a checkpoint every 100 iterations and
-/// test points at 0, 600 and 1200: long enough (a few seconds) to be killed in the middle.
+/// The tiny configuration, longer (1200 iterations, a checkpoint every 100, test points at 0,
+/// 600 and 1200): a few seconds, long enough to be killed in the middle.
 fn config() -> ExperimentConfig {
-    let mut config = ExperimentConfig::default();
-    config.textures.train = 3;
-    config.textures.test = 1;
-    config.textures.size = 128;
-    for scale in &mut config.scales {
-        scale.atoms = 40;
-    }
+    let mut config = ExperimentConfig::tiny();
     config.training.iterations = 1200;
-    config.training.interval = 20;
-    config.training.metrics_window = 20;
     config.training.checkpoint_every = 100;
     config.training.test_points = 2;
-    config.testing.velocity_fractions = vec![1.0];
-    config.testing.iterations = 3;
     // Centred features add state to the model (their running mean); it must survive too.
     config.agent.feature_centering = 0.01;
     config

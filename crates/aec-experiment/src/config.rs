@@ -365,6 +365,29 @@ pub enum PolicyKind {
 }
 
 impl ExperimentConfig {
+    /// The paper's model shrunk to run in about a second: 3 training and 1 test texture of
+    /// 128 x 128 px, 40 atoms per scale, 160 iterations in intervals of 20 (metrics every 20,
+    /// a checkpoint every 40), test points before and at the end with 8 trials of 3 iterations
+    /// (velocity fractions `{+-1}^3`). For tests and smoke runs of the machinery; it learns
+    /// nothing worth measuring.
+    pub fn tiny() -> Self {
+        let mut config = Self::default();
+        config.textures.train = 3;
+        config.textures.test = 1;
+        config.textures.size = 128;
+        for scale in &mut config.scales {
+            scale.atoms = 40;
+        }
+        config.training.iterations = 160;
+        config.training.interval = 20;
+        config.training.metrics_window = 20;
+        config.training.checkpoint_every = 40;
+        config.training.test_points = 1;
+        config.testing.velocity_fractions = vec![1.0];
+        config.testing.iterations = 3;
+        config
+    }
+
     /// The number of actions of each actor, in the order of `agent.joints`.
     pub fn actions_per_actor(&self) -> Vec<usize> {
         self.agent

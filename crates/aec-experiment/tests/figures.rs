@@ -14,23 +14,15 @@ use aec_experiment::run_dir::RunDirError;
 use aec_experiment::training::Trainer;
 use aec_experiment::{ExperimentConfig, Model};
 
-/// Small textures and dictionaries, 80 iterations in intervals of 20, two test points of 8
-/// trials (one texture, velocity fractions {+-1}^3).
+/// The tiny configuration with 2 training textures, 24 atoms and 80 iterations: two test points
+/// of 8 trials (one texture, velocity fractions {+-1}^3).
 fn tiny_config() -> ExperimentConfig {
-    let mut config = ExperimentConfig::default();
+    let mut config = ExperimentConfig::tiny();
     config.textures.train = 2;
-    config.textures.test = 1;
-    config.textures.size = 128;
     for scale in &mut config.scales {
         scale.atoms = 24;
     }
     config.training.iterations = 80;
-    config.training.interval = 20;
-    config.training.metrics_window = 20;
-    config.training.checkpoint_every = 40;
-    config.training.test_points = 1;
-    config.testing.velocity_fractions = vec![1.0];
-    config.testing.iterations = 3;
     config
 }
 

@@ -5,26 +5,6 @@ use std::path::PathBuf;
 use aec_experiment::ExperimentConfig;
 use aec_experiment::training::{Progress, Trainer};
 
-/// A configuration small enough for the test suite: small textures and dictionaries, short
-/// intervals, one test point with 8 trials.
-fn tiny_config() -> ExperimentConfig {
-    let mut config = ExperimentConfig::default();
-    config.textures.train = 3;
-    config.textures.test = 1;
-    config.textures.size = 128;
-    for scale in &mut config.scales {
-        scale.atoms = 40;
-    }
-    config.training.iterations = 160;
-    config.training.interval = 20;
-    config.training.metrics_window = 20;
-    config.training.checkpoint_every = 40;
-    config.training.test_points = 1;
-    config.testing.velocity_fractions = vec![1.0];
-    config.testing.iterations = 3;
-    config
-}
-
 fn fresh_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("aec-resume-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -37,7 +17,7 @@ fn read(dir: &std::path::Path, file: &str) -> String {
 
 #[test]
 fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
-    let config = tiny_config();
+    let config = ExperimentConfig::tiny();
     let mut quiet = |_: Progress| {};
 
     let straight = fresh_dir("straight");
@@ -85,7 +65,7 @@ fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
 fn rows_written_after_the_last_checkpoint_are_dropped_on_resume() {
     let dir = fresh_dir("killed");
     let mut quiet = |_: Progress| {};
-    let mut trainer = Trainer::start(&dir, tiny_config(), 3).expect("start");
+    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 3).expect("start");
     trainer.run(Some(40), &mut quiet).expect("run");
     drop(trainer);
     // A run killed after appending rows but before replacing the checkpoint.
@@ -104,7 +84,7 @@ fn rows_written_after_the_last_checkpoint_are_dropped_on_resume() {
 #[test]
 fn a_new_run_refuses_an_existing_run_directory() {
     let dir = fresh_dir("exists");
-    let config = tiny_config();
+    let config = ExperimentConfig::tiny();
     Trainer::start(&dir, config.clone(), 1).expect("start");
     let err = Trainer::start(&dir, config, 1).expect_err("second start must fail");
     assert!(err.to_string().contains("already holds a run"), "{err}");
