@@ -46,7 +46,8 @@ fn vergence_only_agent_reduces_its_vergence_error() {
     eprintln!("mean |vergence error| per 1000 iterations: {windows:.3?}");
     // Measured with seed 1: 3.26 deg in the first 1000 iterations (a near-uniform policy), 0.71
     // in the fifth (0.22 of the first). Without centred features (the paper's raw state) at
-    // rates x 0.1 it was 0.68 of the first; an agent that does not learn stays near 0.93.
+    // rates x 0.1 (actor decay 0.01) it was 0.68 of the first; an agent that does not learn
+    // (decay 0.1) stayed near 0.93.
     assert!(
         last <= 0.5 * first,
         "mean |vergence error| went from {first:.3} to {last:.3} deg: not learning (windows {windows:?})"
