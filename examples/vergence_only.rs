@@ -94,15 +94,18 @@ fn main() -> anyhow::Result<()> {
         );
     }
 
-    print_policy(&config, trainer.agent())?;
+    print_policy(&config, trainer.agent(), trainer.textures())?;
     println!("\nrun directory: {}", trainer.run_dir().root().display());
     Ok(())
 }
 
 /// The greedy vergence action for static stimuli seen with several vergence errors, over the
 /// test textures (the probe of Figure 6, `aec figures` draws it as a heat map).
-fn print_policy(config: &ExperimentConfig, trained: &Agent) -> anyhow::Result<()> {
-    let textures = TextureSet::load(config)?;
+fn print_policy(
+    config: &ExperimentConfig,
+    trained: &Agent,
+    textures: &TextureSet,
+) -> anyhow::Result<()> {
     let world = ProbeWorld {
         config,
         textures: &textures.test,

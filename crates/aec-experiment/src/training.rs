@@ -297,6 +297,11 @@ impl Trainer {
         &self.agent
     }
 
+    /// The run's textures (training, test and background).
+    pub fn textures(&self) -> &TextureSet {
+        &self.textures
+    }
+
     /// The summaries of the test points done so far.
     pub fn test_summaries(&self) -> &[TestSummary] {
         &self.state.tests
