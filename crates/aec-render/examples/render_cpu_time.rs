@@ -2,13 +2,15 @@
 //! benchmark scene of `benches/render.rs`), read from `/proc/thread-self/schedstat` (Linux),
 //! so that time spent preempted on a loaded machine does not count.
 //!
-//! `cargo run --release -p aec-render --example render_cpu_time -- [iterations] [fast]`
-//! (`fast`: skip the ray-cast reference, e.g. under `valgrind --tool=callgrind`)
+//! `cargo run --release -p aec-render --example render_cpu_time -- [iterations] [fast]
+//! [portable|avx2|avx512]` (`fast`: skip the ray-cast reference, e.g. under
+//! `valgrind --tool=callgrind`; the last argument caps the fast path's kernels, default: the
+//! widest the CPU has)
 #![allow(missing_docs)]
 
 use std::sync::Arc;
 
-use aec_render::{Camera, DeadLeavesParams, Pose, Roi, Scene, TexturedRect};
+use aec_render::{Camera, DeadLeavesParams, Kernels, Pose, Roi, Scene, TexturedRect};
 use glam::{DQuat, DVec3};
 
 fn two_eye_scene() -> (Scene, [Camera; 2]) {
@@ -49,11 +51,21 @@ fn main() {
     let n: usize = std::env::args()
         .nth(1)
         .map_or(300, |a| a.parse().expect("iterations"));
+    let kernels = match std::env::args().nth(3).as_deref() {
+        None => Kernels::detected(),
+        Some("portable") => Kernels::Portable,
+        Some("avx2") => Kernels::Avx2,
+        Some("avx512") => Kernels::Avx512,
+        Some(other) => panic!("unknown kernels {other:?}: portable, avx2 or avx512"),
+    };
     let (scene, eyes) = two_eye_scene();
     let roi = Roi::centred(&eyes[0], 160, 160);
     let mut img = vec![0.0f32; roi.len()];
     // schedstat advances at scheduler ticks, so time batches of 50 iterations, not single ones.
     const BATCH: usize = 50;
+    let used = scene
+        .render_roi_with(&eyes[0], roi, &mut img, kernels)
+        .unwrap();
     let mut run = |reference: bool| {
         let mut best = f64::INFINITY;
         let mut total = 0;
@@ -64,7 +76,7 @@ fn main() {
                     if reference {
                         scene.render_roi_raycast(eye, roi, &mut img).unwrap();
                     } else {
-                        scene.render_roi(eye, roi, &mut img).unwrap();
+                        scene.render_roi_with(eye, roi, &mut img, kernels).unwrap();
                     }
                 }
                 std::hint::black_box(&img);
@@ -77,7 +89,9 @@ fn main() {
         (total as f64 / iters as f64 / 1e3, best / 1e3)
     };
     let (mean, best) = run(false);
-    println!("render_roi both eyes: thread CPU mean {mean:.1} us, best batch {best:.1} us");
+    println!(
+        "render_roi both eyes ({used:?} kernels): thread CPU mean {mean:.1} us, best batch {best:.1} us"
+    );
     if std::env::args().nth(2).as_deref() == Some("fast") {
         return;
     }

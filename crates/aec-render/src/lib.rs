@@ -128,7 +128,7 @@ pub use io::{ImageLoader, NamedTexture, SplitSizes, TextureSplit, write_png};
 pub use procedural::{DeadLeaves, DeadLeavesParams, LeafShape};
 pub use ray::Ray;
 pub use rect::TexturedRect;
-pub use scene::{MAX_FAST_PLANES, Roi, Scene, SurfaceId};
+pub use scene::{Kernels, MAX_FAST_PLANES, Roi, Scene, SurfaceId};
 pub use sphere::TexturedSphere;
 pub use surface::{PlanarMap, Surface, SurfaceHit, T_MIN};
 pub use texture::{Address, Texture};

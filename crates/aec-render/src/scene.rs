@@ -16,6 +16,36 @@ use crate::texture::{Address, Texture};
 /// path instead of the homography fast path (keeps the fast path allocation-free).
 pub const MAX_FAST_PLANES: usize = 8;
 
+/// The kernels of [`Scene::render_roi`]'s fast path (its geometry and texture passes), in
+/// increasing order of width. All give the same bits (tested); they differ in speed only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[non_exhaustive]
+pub enum Kernels {
+    /// Scalar code, any CPU.
+    Portable,
+    /// AVX2 (x86-64): geometry 4 pixels per instruction in `f64`, texture 8 in `f32`.
+    Avx2,
+    /// AVX-512 F, BW and VL (x86-64): geometry 8 pixels per instruction, texture 16, masked
+    /// gathers and stores.
+    Avx512,
+}
+
+impl Kernels {
+    /// The widest kernels this CPU supports (detected at run time).
+    pub fn detected() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::texture::avx512::cpu_has() {
+                return Self::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Self::Avx2;
+            }
+        }
+        Self::Portable
+    }
+}
+
 /// Handle of a surface in a [`Scene`] (its insertion index).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SurfaceId(pub usize);
@@ -172,7 +202,8 @@ impl Scene {
     /// Every pixel is shaded exactly as in [`Scene::render`] (bit-identical: the per-pixel
     /// arithmetic depends only on the absolute pixel coordinates). Planar surfaces (up to
     /// [`MAX_FAST_PLANES`]) go through a per-frame pixel-to-texture homography; other surfaces
-    /// through [`Surface::cast_ray`] with ray differentials. Allocation-free.
+    /// through [`Surface::cast_ray`] with ray differentials. Allocation-free. Uses the widest
+    /// [`Kernels`] the CPU supports.
     ///
     /// # Errors
     /// [`RenderError::RoiOutOfFrame`], [`RenderError::BufferLength`].
@@ -182,18 +213,23 @@ impl Scene {
         roi: Roi,
         out: &mut [f32],
     ) -> Result<(), RenderError> {
-        self.render_roi_impl(camera, roi, out, true)
+        self.render_roi_with(camera, roi, out, Kernels::detected())
+            .map(|_| ())
     }
 
-    /// [`Scene::render_roi`], with the AVX2 kernels if `allow_simd` and the CPU has them (they
-    /// give the same bits as the portable code; the tests compare the two).
-    fn render_roi_impl(
+    /// [`Scene::render_roi`] with kernels no wider than `kernels` (to compare or time them:
+    /// every choice gives the same bits). Returns the kernels used: narrower than asked if the
+    /// CPU lacks them or a texture is too large for 32-bit gather indices.
+    ///
+    /// # Errors
+    /// [`RenderError::RoiOutOfFrame`], [`RenderError::BufferLength`].
+    pub fn render_roi_with(
         &self,
         camera: &Camera,
         roi: Roi,
         out: &mut [f32],
-        allow_simd: bool,
-    ) -> Result<(), RenderError> {
+        kernels: Kernels,
+    ) -> Result<Kernels, RenderError> {
         check_roi(camera, roi, out)?;
         let frame = CameraFrame::new(camera);
         let mut planes: [Option<PlaneFrame<'_>>; MAX_FAST_PLANES] = [None; MAX_FAST_PLANES];
@@ -232,16 +268,16 @@ impl Scene {
         }
         let fast_ids = &fast_ids[..n_fast];
         let has_general = self.surfaces.len() > n_fast;
-        let simd = allow_simd && simd_usable(planes);
+        let kernels = usable_kernels(planes, kernels);
 
         // Two passes per chunk of a row: first the geometry (nearest hit, texture coordinates,
         // level of detail), then the texture reads. Splitting them keeps the long dependency
         // chain of each pixel (division, footprint, log) out of the texture-read loop, so the
         // reads of neighbouring pixels overlap (measured: 1.6x faster than one pass), and lets
-        // each pass run 4 (geometry, f64) or 8 (texture, f32) pixels per AVX2 instruction. The
-        // SIMD passes run over the chunk rounded up to 8 pixels (the extra pixels lie past the
-        // ROI's right edge and are discarded), so every pixel's arithmetic depends only on its
-        // own coordinates.
+        // each pass run 4 (geometry, f64) or 8 (texture, f32) pixels per AVX2 instruction, 8
+        // and 16 with AVX-512. The SIMD passes run over the chunk rounded up to 8 pixels (the
+        // extra pixels lie past the ROI's right edge and are discarded), so every pixel's
+        // arithmetic depends only on its own coordinates.
         const CHUNK: usize = 64;
         let mut which = [NONE; CHUNK];
         let mut ts = [0.0f64; CHUNK];
@@ -249,45 +285,38 @@ impl Scene {
         let mut vs = [0.0f32; CHUNK];
         let mut lods = [0.0f32; CHUNK];
         let mut vals = [0.0f32; CHUNK];
+        let (geometry, sample): (GeometryPass, SamplePass) = match kernels {
+            Kernels::Portable => (geometry_portable, sample_portable),
+            #[cfg(target_arch = "x86_64")]
+            Kernels::Avx2 => (geometry_avx2, crate::texture::avx2::sample_masked),
+            #[cfg(target_arch = "x86_64")]
+            Kernels::Avx512 => (geometry_avx512, crate::texture::avx512::sample_masked),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => (geometry_portable, sample_portable),
+        };
         for (row, out_row) in out.chunks_exact_mut(roi.width).enumerate() {
             let py = (roi.y0 + row) as f64 + 0.5;
             for (chunk, out_chunk) in out_row.chunks_mut(CHUNK).enumerate() {
                 let x_start = roi.x0 + chunk * CHUNK;
                 let n = out_chunk.len();
-                let n8 = n.next_multiple_of(8);
-                if simd {
-                    #[cfg(target_arch = "x86_64")]
-                    // SAFETY: `simd_usable` checked AVX2.
-                    unsafe {
-                        geometry_avx2(
-                            planes,
-                            &t_lower[..n_fast],
-                            x_start,
-                            py,
-                            &mut which[..n8],
-                            &mut ts[..n8],
-                            &mut us[..n8],
-                            &mut vs[..n8],
-                            &mut lods[..n8],
-                        );
-                    }
+                let m = if kernels == Kernels::Portable {
+                    n
                 } else {
-                    for k in 0..n {
-                        let px = (x_start + k) as f64 + 0.5;
-                        ts[k] = f64::INFINITY;
-                        which[k] = NONE;
-                        for (idx, p) in planes.iter().enumerate() {
-                            if let Some((t, u, v, lod)) =
-                                p.as_ref().and_then(|p| p.hit(px, py, ts[k]))
-                            {
-                                ts[k] = t;
-                                which[k] = idx as u8;
-                                us[k] = u;
-                                vs[k] = v;
-                                lods[k] = lod;
-                            }
-                        }
-                    }
+                    n.next_multiple_of(8)
+                };
+                // SAFETY: `usable_kernels` checked the CPU features of the pass.
+                unsafe {
+                    geometry(
+                        planes,
+                        &t_lower[..n_fast],
+                        x_start,
+                        py,
+                        &mut which[..m],
+                        &mut ts[..m],
+                        &mut us[..m],
+                        &mut vs[..m],
+                        &mut lods[..m],
+                    );
                 }
                 // Non-planar surfaces: a ray cast per pixel, limited to the nearest plane hit.
                 // Without them, pixels that hit no plane get the miss value below.
@@ -313,44 +342,34 @@ impl Scene {
                         }
                     }
                 }
-                if simd {
-                    #[cfg(target_arch = "x86_64")]
-                    for (idx, p) in planes.iter().enumerate() {
-                        if let Some(p) = p {
-                            // SAFETY: `simd_usable` checked AVX2 and every plane's texture.
-                            unsafe {
-                                crate::texture::avx2::sample_masked(
-                                    p.texture,
-                                    p.address,
-                                    &which[..n8],
-                                    idx as u8,
-                                    &us[..n8],
-                                    &vs[..n8],
-                                    &lods[..n8],
-                                    &mut vals[..n8],
-                                );
-                            }
+                for (idx, p) in planes.iter().enumerate() {
+                    if let Some(p) = p {
+                        // SAFETY: `usable_kernels` checked the CPU features of the pass and
+                        // every plane's texture.
+                        unsafe {
+                            sample(
+                                p.texture,
+                                p.address,
+                                &which[..m],
+                                idx as u8,
+                                &us[..m],
+                                &vs[..m],
+                                &lods[..m],
+                                &mut vals[..m],
+                            );
                         }
                     }
-                    for (k, o) in out_chunk.iter_mut().enumerate() {
-                        if which[k] != NONE {
-                            *o = vals[k];
-                        } else if !has_general {
-                            *o = self.miss_value;
-                        }
-                    }
-                } else {
-                    for (k, o) in out_chunk.iter_mut().enumerate() {
-                        if let Some(Some(p)) = planes.get(which[k] as usize) {
-                            *o = p.texture.sample_lod(us[k], vs[k], lods[k], p.address);
-                        } else if !has_general {
-                            *o = self.miss_value;
-                        }
+                }
+                for (k, o) in out_chunk.iter_mut().enumerate() {
+                    if which[k] != NONE {
+                        *o = vals[k];
+                    } else if !has_general {
+                        *o = self.miss_value;
                     }
                 }
             }
         }
-        Ok(())
+        Ok(kernels)
     }
 
     /// Renders `roi` by the general path only: one [`Scene::cast_ray`] per pixel and the
@@ -384,19 +403,89 @@ impl Scene {
 /// "No fast-path plane" in the per-pixel plane index.
 const NONE: u8 = u8::MAX;
 
-/// Whether the AVX2 kernels can render `planes` on this CPU.
-fn simd_usable(planes: &[Option<PlaneFrame<'_>>]) -> bool {
+/// The widest kernels, no wider than `wanted`, that can render `planes` on this CPU.
+fn usable_kernels(planes: &[Option<PlaneFrame<'_>>], wanted: Kernels) -> Kernels {
     #[cfg(target_arch = "x86_64")]
     {
-        planes
-            .iter()
-            .flatten()
-            .all(|p| crate::texture::avx2::usable(p.texture))
+        use crate::texture::{avx2, avx512};
+        let all = |usable: fn(&Texture) -> bool| planes.iter().flatten().all(|p| usable(p.texture));
+        if wanted >= Kernels::Avx512 && all(avx512::usable) {
+            return Kernels::Avx512;
+        }
+        if wanted >= Kernels::Avx2 && all(avx2::usable) {
+            return Kernels::Avx2;
+        }
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        let _ = planes;
-        false
+    let _ = (planes, wanted);
+    Kernels::Portable
+}
+
+/// A geometry pass: for pixels `(x_start + k + 0.5, py)`, the nearest plane hit `which[k]`
+/// (or [`NONE`]), its ray parameter, texture coordinates and level of detail (arguments in
+/// the order of [`geometry_portable`]). The SIMD passes need lengths that are multiples of 8.
+type GeometryPass = unsafe fn(
+    &[Option<PlaneFrame<'_>>],
+    &[f64],
+    usize,
+    f64,
+    &mut [u8],
+    &mut [f64],
+    &mut [f32],
+    &mut [f32],
+    &mut [f32],
+);
+
+/// A texture pass: `vals[k]` = the trilinear sample of the texture at `(us[k], vs[k])`, level
+/// of detail `lods[k]`, for the pixels with `which[k] == id` (the others keep their value;
+/// arguments in the order of [`sample_portable`]).
+type SamplePass = unsafe fn(&Texture, Address, &[u8], u8, &[f32], &[f32], &[f32], &mut [f32]);
+
+/// The portable geometry pass: `PlaneFrame::hit` per pixel and plane, the nearest wins.
+/// `t_lower` is unused (the occlusion bound only saves work in the SIMD passes).
+#[allow(clippy::too_many_arguments)]
+fn geometry_portable(
+    planes: &[Option<PlaneFrame<'_>>],
+    _t_lower: &[f64],
+    x_start: usize,
+    py: f64,
+    which: &mut [u8],
+    ts: &mut [f64],
+    us: &mut [f32],
+    vs: &mut [f32],
+    lods: &mut [f32],
+) {
+    for (k, w) in which.iter_mut().enumerate() {
+        let px = (x_start + k) as f64 + 0.5;
+        ts[k] = f64::INFINITY;
+        *w = NONE;
+        for (idx, p) in planes.iter().enumerate() {
+            if let Some((t, u, v, lod)) = p.as_ref().and_then(|p| p.hit(px, py, ts[k])) {
+                ts[k] = t;
+                *w = idx as u8;
+                us[k] = u;
+                vs[k] = v;
+                lods[k] = lod;
+            }
+        }
+    }
+}
+
+/// The portable texture pass ([`Texture::sample_lod`] per pixel of plane `id`).
+#[allow(clippy::too_many_arguments)]
+fn sample_portable(
+    texture: &Texture,
+    address: Address,
+    which: &[u8],
+    id: u8,
+    us: &[f32],
+    vs: &[f32],
+    lods: &[f32],
+    vals: &mut [f32],
+) {
+    for (k, &w) in which.iter().enumerate() {
+        if w == id {
+            vals[k] = texture.sample_lod(us[k], vs[k], lods[k], address);
+        }
     }
 }
 
@@ -541,6 +630,134 @@ unsafe fn geometry_avx2(
             _mm_storeu_ps(u4s.as_mut_ptr(), u4);
             _mm_storeu_ps(v4s.as_mut_ptr(), v4);
             _mm_storeu_ps(l4s.as_mut_ptr(), lod4);
+        }
+    }
+}
+
+/// [`geometry_avx2`] with AVX-512: 8 pixels per instruction in `f64` (the texture
+/// coordinates and the level of detail in 8 `f32` lanes), the same operations in the same
+/// order (no fused multiply-add), hence the portable bits; lane masks are `__mmask8` registers
+/// instead of vector masks. All slices have the same length, a multiple of 8.
+///
+/// # Safety
+/// The CPU must support AVX-512 F, BW, VL and AVX2 (`texture::avx512::cpu_has`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn geometry_avx512(
+    planes: &[Option<PlaneFrame<'_>>],
+    t_lower: &[f64],
+    x_start: usize,
+    py: f64,
+    which: &mut [u8],
+    ts: &mut [f64],
+    us: &mut [f32],
+    vs: &mut [f32],
+    lods: &mut [f32],
+) {
+    use std::arch::x86_64::*;
+    let n = which.len();
+    assert!(
+        n.is_multiple_of(8) && ts.len() == n && us.len() == n && vs.len() == n && lods.len() == n
+    );
+    let lanes = _mm512_setr_pd(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
+    let half = _mm512_set1_pd(0.5);
+    let c = crate::texture::LOG2_POLY;
+    for g in (0..n).step_by(8) {
+        let px = _mm512_add_pd(
+            _mm512_add_pd(_mm512_set1_pd((x_start + g) as f64), lanes),
+            half,
+        );
+        let mut best = _mm512_set1_pd(f64::INFINITY);
+        let mut wh = _mm256_set1_epi32(NONE as i32);
+        let mut u8s = _mm256_setzero_ps();
+        let mut v8s = _mm256_setzero_ps();
+        let mut lod8 = _mm256_setzero_ps();
+        for (idx, (p, &tl)) in planes.iter().zip(t_lower).enumerate() {
+            let Some(p) = p else { continue };
+            // Every lane has a hit nearer than this plane can be: skip it (exact, see caller).
+            if _mm512_cmp_pd_mask::<_CMP_LE_OQ>(best, _mm512_set1_pd(tl)) == 0xff {
+                continue;
+            }
+            let row = |a: &Affine| _mm512_set1_pd(a.a0 + a.ay * py);
+            let q = _mm512_add_pd(row(&p.q), _mm512_mul_pd(_mm512_set1_pd(p.q.ax), px));
+            let inv = _mm512_div_pd(_mm512_set1_pd(1.0), q);
+            let t = _mm512_mul_pd(_mm512_set1_pd(p.h), inv);
+            let u = _mm512_mul_pd(
+                _mm512_add_pd(row(&p.s), _mm512_mul_pd(_mm512_set1_pd(p.s.ax), px)),
+                inv,
+            );
+            let v = _mm512_mul_pd(
+                _mm512_add_pd(row(&p.t), _mm512_mul_pd(_mm512_set1_pd(p.t.ax), px)),
+                inv,
+            );
+            let [u0, u1, v0, v1] = p.bounds.map(|b| _mm512_set1_pd(b));
+            let ok = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(t, _mm512_set1_pd(T_MIN));
+            let ok = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(ok, t, best);
+            let ok = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(ok, u, u0);
+            let ok = _mm512_mask_cmp_pd_mask::<_CMP_LE_OQ>(ok, u, u1);
+            let ok = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(ok, v, v0);
+            let ok = _mm512_mask_cmp_pd_mask::<_CMP_LE_OQ>(ok, v, v1);
+            if ok == 0 {
+                continue;
+            }
+            let [sxw, qxw, txh, qxh, syw, qyw, tyh, qyh] = p.jac;
+            let d = |a: f64, w: __m512d, qa: f64| {
+                _mm512_sub_pd(_mm512_set1_pd(a), _mm512_mul_pd(w, _mm512_set1_pd(qa)))
+            };
+            let (ux, vx) = (d(sxw, u, qxw), d(txh, v, qxh));
+            let (uy, vy) = (d(syw, u, qyw), d(tyh, v, qyh));
+            let fp2 = _mm512_mul_pd(
+                _mm512_max_pd(
+                    _mm512_add_pd(_mm512_mul_pd(ux, ux), _mm512_mul_pd(vx, vx)),
+                    _mm512_add_pd(_mm512_mul_pd(uy, uy), _mm512_mul_pd(vy, vy)),
+                ),
+                _mm512_mul_pd(inv, inv),
+            );
+            // lod_from_footprint_sq: 0.5 * fast_log2(f) for f > 1, else 0.
+            let f = _mm512_cvtpd_ps(fp2);
+            let bits = _mm256_castps_si256(f);
+            let e = _mm256_cvtepi32_ps(_mm256_sub_epi32(
+                _mm256_and_si256(_mm256_srli_epi32::<23>(bits), _mm256_set1_epi32(0xff)),
+                _mm256_set1_epi32(127),
+            ));
+            let m = _mm256_castsi256_ps(_mm256_or_si256(
+                _mm256_and_si256(bits, _mm256_set1_epi32(0x007f_ffff)),
+                _mm256_set1_epi32(0x3f80_0000),
+            ));
+            let x = _mm256_sub_ps(m, _mm256_set1_ps(1.0));
+            // t * (c0 + t * (c1 + t * (c2 + t * (c3 + t * c4)))), as in `fast_log2`.
+            let step =
+                |ci: f32, acc: __m256| _mm256_add_ps(_mm256_set1_ps(ci), _mm256_mul_ps(x, acc));
+            let poly = step(
+                c[0],
+                step(c[1], step(c[2], step(c[3], _mm256_set1_ps(c[4])))),
+            );
+            let log = _mm256_add_ps(e, _mm256_mul_ps(x, poly));
+            let above_one = _mm256_cmp_ps_mask::<_CMP_GT_OQ>(f, _mm256_set1_ps(1.0));
+            let lod = _mm256_maskz_mul_ps(above_one, _mm256_set1_ps(0.5), log);
+            best = _mm512_mask_blend_pd(ok, best, t);
+            wh = _mm256_mask_blend_epi32(ok, wh, _mm256_set1_epi32(idx as i32));
+            u8s = _mm256_mask_blend_ps(ok, u8s, _mm512_cvtpd_ps(u));
+            v8s = _mm256_mask_blend_ps(ok, v8s, _mm512_cvtpd_ps(v));
+            lod8 = _mm256_mask_blend_ps(ok, lod8, lod);
+        }
+        // The plane indices (0..=255) as 8 bytes.
+        let w8 = _mm256_cvtepi32_epi8(wh);
+        let (w8s, t8, u8o, v8o, l8o) = (
+            &mut which[g..g + 8],
+            &mut ts[g..g + 8],
+            &mut us[g..g + 8],
+            &mut vs[g..g + 8],
+            &mut lods[g..g + 8],
+        );
+        // SAFETY: each slice has exactly the 8 lanes stored (unaligned stores).
+        unsafe {
+            _mm_storel_epi64(w8s.as_mut_ptr().cast(), w8);
+            _mm512_storeu_pd(t8.as_mut_ptr(), best);
+            _mm256_storeu_ps(u8o.as_mut_ptr(), u8s);
+            _mm256_storeu_ps(v8o.as_mut_ptr(), v8s);
+            _mm256_storeu_ps(l8o.as_mut_ptr(), lod8);
         }
     }
 }
@@ -774,8 +991,18 @@ mod tests {
         s
     }
 
+    /// The SIMD kernels this CPU supports, narrowest first.
+    fn simd_levels() -> Vec<Kernels> {
+        let detected = Kernels::detected();
+        [Kernels::Avx2, Kernels::Avx512]
+            .into_iter()
+            .filter(|&k| k <= detected)
+            .collect()
+    }
+
     #[test]
     fn simd_kernels_give_the_portable_bits() {
+        let levels = simd_levels();
         for with_sphere in [false, true] {
             let s = scene(with_sphere);
             for pose in [
@@ -789,19 +1016,73 @@ mod tests {
                 Pose::new(DVec3::new(0.2, -0.1, -0.5), DQuat::from_rotation_y(-0.3)),
             ] {
                 let cam = Camera::new(320, 240, 90f64.to_radians(), pose).unwrap();
+                // Widths 37 and 8 end in a group of 8 pixels (AVX-512 texture tail).
                 for roi in [
                     Roi::full(&cam),
                     Roi::new(3, 5, 37, 11),
+                    Roi::new(250, 100, 8, 3),
                     Roi::new(80, 40, 160, 160),
                 ] {
-                    let mut a = vec![0.0f32; roi.len()];
-                    let mut b = vec![0.0f32; roi.len()];
-                    s.render_roi_impl(&cam, roi, &mut a, true).unwrap();
-                    s.render_roi_impl(&cam, roi, &mut b, false).unwrap();
-                    let same = a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
-                    assert!(same, "sphere {with_sphere}, roi {roi:?}");
+                    let mut portable = vec![0.0f32; roi.len()];
+                    let used = s
+                        .render_roi_with(&cam, roi, &mut portable, Kernels::Portable)
+                        .unwrap();
+                    assert_eq!(used, Kernels::Portable);
+                    for &k in &levels {
+                        let mut simd = vec![0.0f32; roi.len()];
+                        // Each level really runs (the scene's textures fit 32-bit indices).
+                        let used = s.render_roi_with(&cam, roi, &mut simd, k).unwrap();
+                        assert_eq!(used, k);
+                        let same = simd
+                            .iter()
+                            .zip(&portable)
+                            .all(|(x, y)| x.to_bits() == y.to_bits());
+                        assert!(same, "{k:?}, sphere {with_sphere}, roi {roi:?}");
+                    }
                 }
             }
+        }
+    }
+
+    /// `Kernels::detected` agrees with the CPU flags the kernel reports, so the bit-identity
+    /// test above runs every kernel this machine has (it would silently test fewer if the
+    /// detection were broken).
+    #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
+    #[test]
+    fn detection_matches_the_cpu_flags() {
+        let info = std::fs::read_to_string("/proc/cpuinfo").unwrap();
+        let flags: Vec<&str> = info
+            .lines()
+            .find(|l| l.starts_with("flags"))
+            .unwrap()
+            .split_whitespace()
+            .collect();
+        let has = |f: &str| flags.contains(&f);
+        let expected = if ["avx512f", "avx512bw", "avx512vl", "avx2"]
+            .iter()
+            .all(|f| has(f))
+        {
+            Kernels::Avx512
+        } else if has("avx2") {
+            Kernels::Avx2
+        } else {
+            Kernels::Portable
+        };
+        assert_eq!(Kernels::detected(), expected);
+    }
+
+    #[test]
+    fn render_roi_with_never_uses_wider_kernels_than_asked() {
+        let s = scene(false);
+        let cam = Camera::new(320, 240, 90f64.to_radians(), Pose::default()).unwrap();
+        let roi = Roi::new(80, 40, 160, 160);
+        let mut out = vec![0.0f32; roi.len()];
+        for k in [Kernels::Portable, Kernels::Avx2, Kernels::Avx512] {
+            let used = s.render_roi_with(&cam, roi, &mut out, k).unwrap();
+            assert!(
+                used <= k && used <= Kernels::detected(),
+                "{k:?} -> {used:?}"
+            );
         }
     }
 }

@@ -72,9 +72,10 @@ pub struct Texture {
     levels: Vec<Level>,
     /// All levels' texels, level 0 first.
     data: Vec<f32>,
-    /// Each level's offset into `data` as `i32` for the SIMD sampler's gathers; empty if the
-    /// texture is too large for 32-bit indices (then only the scalar sampler is used).
-    offsets_i32: Vec<i32>,
+    /// Each level's offset into `data` as `i32` for the SIMD samplers (padded with zeros to
+    /// 32 entries, one 2 x 16-lane table for AVX-512); `None` if the texture is too large for
+    /// 32-bit indices (then only the scalar sampler is used).
+    offsets_i32: Option<[i32; 32]>,
 }
 
 impl Texture {
@@ -128,11 +129,13 @@ impl Texture {
         // The SIMD sampler computes level k's size as max(1, w >> k), which is what the loop
         // above builds (floor(floor(w / 2^k) / 2) = floor(w / 2^(k+1))), and indexes with i32.
         let fits_i32 = i32::try_from(data.len()).is_ok() && levels.len() < 32;
-        let offsets_i32 = if fits_i32 {
-            levels.iter().map(|l| l.offset as i32).collect()
-        } else {
-            Vec::new()
-        };
+        let offsets_i32 = fits_i32.then(|| {
+            let mut table = [0i32; 32];
+            for (t, l) in table.iter_mut().zip(&levels) {
+                *t = l.offset as i32;
+            }
+            table
+        });
         Ok(Self {
             levels,
             data,
@@ -260,7 +263,7 @@ pub(crate) mod avx2 {
 
     /// Whether [`sample_masked`] can run on this CPU for `texture`.
     pub(crate) fn usable(texture: &Texture) -> bool {
-        !texture.offsets_i32.is_empty() && std::arch::is_x86_feature_detected!("avx2")
+        texture.offsets_i32.is_some() && std::arch::is_x86_feature_detected!("avx2")
     }
 
     /// For every group of 8 pixels with at least one `which[k] == id`, samples `texture` at
@@ -294,6 +297,11 @@ pub(crate) mod avx2 {
         let w0 = _mm256_set1_epi32(texture.levels[0].width as i32);
         let h0 = _mm256_set1_epi32(texture.levels[0].height as i32);
         let idv = _mm256_set1_epi32(id as i32);
+        // The caller's contract (`usable`); checked because the gathers' safety relies on it.
+        let table = texture
+            .offsets_i32
+            .as_ref()
+            .expect("sample_masked needs a `usable` texture");
         for g in (0..n).step_by(8) {
             // which[g..g + 8] as i32 lanes.
             let wb = load8_u8(&which[g..g + 8]);
@@ -322,8 +330,8 @@ pub(crate) mod avx2 {
             // SAFETY: AVX2 is enabled here; `usable` guaranteed 32-bit offsets.
             let (a, b) = unsafe {
                 (
-                    bilinear(texture, w0, h0, k, u, v),
-                    bilinear(texture, w0, h0, k1, u, v),
+                    bilinear(texture, table, w0, h0, k, u, v),
+                    bilinear(texture, table, w0, h0, k1, u, v),
                 )
             };
             let r = _mm256_add_ps(a, _mm256_mul_ps(f, _mm256_sub_ps(b, a)));
@@ -382,10 +390,11 @@ pub(crate) mod avx2 {
     /// Scalar `bilinear` on level `k` (per lane) of `texture`, whose level 0 is `w0 x h0`.
     ///
     /// # Safety
-    /// AVX2; `texture.offsets_i32` has one entry per level and every `k` is a level index.
+    /// AVX2; `table` is `texture.offsets_i32` and every `k` is a level index.
     #[target_feature(enable = "avx2")]
     unsafe fn bilinear(
         texture: &Texture,
+        table: &[i32; 32],
         w0: __m256i,
         h0: __m256i,
         k: __m256i,
@@ -420,10 +429,10 @@ pub(crate) mod avx2 {
         let fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(y0));
         let x1 = _mm256_min_epi32(_mm256_add_epi32(x0, one), last_x);
         let y1 = _mm256_min_epi32(_mm256_add_epi32(y0, one), last_y);
-        // SAFETY: k indexes `offsets_i32` (one entry per level), and every texel index is
-        // offset + y * w + x with x < w, y < h of that level, inside `data`.
+        // SAFETY: k indexes `offsets_i32` (32 entries, k < number of levels < 32), and every
+        // texel index is offset + y * w + x with x < w, y < h of that level, inside `data`.
         unsafe {
-            let off = _mm256_i32gather_epi32::<4>(texture.offsets_i32.as_ptr(), k);
+            let off = _mm256_i32gather_epi32::<4>(table.as_ptr(), k);
             let r0 = _mm256_add_epi32(off, _mm256_mullo_epi32(y0, w));
             let r1 = _mm256_add_epi32(off, _mm256_mullo_epi32(y1, w));
             let d = texture.data.as_ptr();
@@ -435,6 +444,196 @@ pub(crate) mod avx2 {
             let b = _mm256_add_ps(b0, _mm256_mul_ps(fx, _mm256_sub_ps(b1, b0)));
             _mm256_add_ps(a, _mm256_mul_ps(fy, _mm256_sub_ps(b, a)))
         }
+    }
+}
+
+/// Trilinear sampling of 16 pixels at a time with AVX-512: the AVX2 sampler's arithmetic
+/// lane for lane (same operations, same order, no fused multiply-add), hence the scalar
+/// sampler's bits (tested). Differences that change no value: the per-level offsets come from
+/// a register table (`vpermt2d`) instead of a gather, only the lanes of the plane are gathered
+/// and stored (write masks), and a last group of 8 pixels runs with the upper half masked off.
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx512 {
+    use std::arch::x86_64::*;
+
+    use super::{Address, Texture};
+
+    /// Whether this CPU has the AVX-512 subsets the kernels use (F, BW, VL; and AVX2).
+    pub(crate) fn cpu_has() -> bool {
+        std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx2")
+    }
+
+    /// Whether [`sample_masked`] can run on this CPU for `texture`.
+    pub(crate) fn usable(texture: &Texture) -> bool {
+        texture.offsets_i32.is_some() && cpu_has()
+    }
+
+    /// [`super::avx2::sample_masked`] (same contract and results), 16 pixels at a time.
+    ///
+    /// # Safety
+    /// The CPU must pass [`cpu_has`] and `texture` must pass [`usable`].
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) unsafe fn sample_masked(
+        texture: &Texture,
+        address: Address,
+        which: &[u8],
+        id: u8,
+        us: &[f32],
+        vs: &[f32],
+        lods: &[f32],
+        vals: &mut [f32],
+    ) {
+        let n = which.len();
+        assert!(
+            n.is_multiple_of(8)
+                && us.len() == n
+                && vs.len() == n
+                && lods.len() == n
+                && vals.len() == n
+        );
+        // The caller's contract (`usable`); checked because the gathers' safety relies on it.
+        let table = texture
+            .offsets_i32
+            .as_ref()
+            .expect("sample_masked needs a `usable` texture");
+        // SAFETY: 32 readable i32, unaligned loads.
+        let (tab_lo, tab_hi) = unsafe {
+            (
+                _mm512_loadu_si512(table.as_ptr().cast()),
+                _mm512_loadu_si512(table.as_ptr().add(16).cast()),
+            )
+        };
+        let top = _mm512_set1_epi32(texture.levels.len() as i32 - 1);
+        let w0 = _mm512_set1_epi32(texture.levels[0].width as i32);
+        let h0 = _mm512_set1_epi32(texture.levels[0].height as i32);
+        let idv = _mm_set1_epi8(id as i8);
+        for g in (0..n).step_by(16) {
+            let lanes: __mmask16 = if n - g >= 16 { 0xffff } else { 0x00ff };
+            // SAFETY: the lanes of `lanes` are in bounds (g + 8 <= n, or g + 16 <= n); masked
+            // lanes are not accessed. Unaligned, masked loads.
+            let (wb, u, v, lod) = unsafe {
+                (
+                    _mm_maskz_loadu_epi8(lanes, which.as_ptr().add(g).cast()),
+                    _mm512_maskz_loadu_ps(lanes, us.as_ptr().add(g)),
+                    _mm512_maskz_loadu_ps(lanes, vs.as_ptr().add(g)),
+                    _mm512_maskz_loadu_ps(lanes, lods.as_ptr().add(g)),
+                )
+            };
+            let mask = _mm_mask_cmpeq_epi8_mask(lanes, wb, idv);
+            if mask == 0 {
+                continue;
+            }
+            let u = address_coord(u, address);
+            let v = address_coord(v, address);
+            let pos = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(lod, _mm512_setzero_ps());
+            let lod_c = _mm512_min_ps(lod, _mm512_set1_ps(1.0e4));
+            let k = _mm512_maskz_min_epi32(pos, _mm512_cvttps_epi32(lod_c), top);
+            let below_top = _mm512_cmpgt_epi32_mask(top, k);
+            let f = _mm512_maskz_sub_ps(pos & below_top, lod, _mm512_cvtepi32_ps(k));
+            let k1 = _mm512_min_epi32(_mm512_add_epi32(k, _mm512_set1_epi32(1)), top);
+            // SAFETY: AVX-512 is enabled here; every k, k1 is a level index.
+            let (a, b) = unsafe {
+                (
+                    bilinear(texture, (tab_lo, tab_hi), mask, w0, h0, k, u, v),
+                    bilinear(texture, (tab_lo, tab_hi), mask, w0, h0, k1, u, v),
+                )
+            };
+            let r = _mm512_add_ps(a, _mm512_mul_ps(f, _mm512_sub_ps(b, a)));
+            // SAFETY: the lanes of `mask` are within `lanes`, in bounds; masked store.
+            unsafe { _mm512_mask_storeu_ps(vals.as_mut_ptr().add(g), mask, r) };
+        }
+    }
+
+    /// Scalar `address_coord`, lane-wise (as the AVX2 one).
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
+    fn address_coord(u: __m512, address: Address) -> __m512 {
+        match address {
+            Address::Clamp => u,
+            Address::Mirror => {
+                // max first: it maps NaN to -1e6 like the scalar `max`.
+                let u = _mm512_min_ps(
+                    _mm512_max_ps(u, _mm512_set1_ps(-1.0e6)),
+                    _mm512_set1_ps(1.0e6),
+                );
+                let q = _mm512_mul_ps(_mm512_set1_ps(0.5), u);
+                let t = _mm512_cvtepi32_ps(_mm512_cvttps_epi32(q));
+                let gt = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(t, q);
+                let fl = _mm512_mask_sub_ps(t, gt, t, _mm512_set1_ps(1.0));
+                let m = _mm512_sub_ps(u, _mm512_mul_ps(_mm512_set1_ps(2.0), fl));
+                let over = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(m, _mm512_set1_ps(1.0));
+                _mm512_mask_sub_ps(m, over, _mm512_set1_ps(2.0), m)
+            }
+        }
+    }
+
+    /// Scalar `bilinear` on level `k` (per lane) of `texture`, whose level 0 is `w0 x h0`,
+    /// for the lanes of `mask` (the others read 0).
+    ///
+    /// # Safety
+    /// AVX-512 (F, BW, VL); `table` holds `texture.offsets_i32` and every `k` of `mask` is a
+    /// level index.
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn bilinear(
+        texture: &Texture,
+        table: (__m512i, __m512i),
+        mask: __mmask16,
+        w0: __m512i,
+        h0: __m512i,
+        k: __m512i,
+        u: __m512,
+        v: __m512,
+    ) -> __m512 {
+        let one = _mm512_set1_epi32(1);
+        let w = _mm512_max_epi32(_mm512_srlv_epi32(w0, k), one);
+        let h = _mm512_max_epi32(_mm512_srlv_epi32(h0, k), one);
+        let last_x = _mm512_sub_epi32(w, one);
+        let last_y = _mm512_sub_epi32(h, one);
+        let half = _mm512_set1_ps(0.5);
+        let zero = _mm512_setzero_ps();
+        // max(x, 0) returns 0 for NaN x, like the scalar `max`.
+        let x = _mm512_min_ps(
+            _mm512_max_ps(
+                _mm512_sub_ps(_mm512_mul_ps(u, _mm512_cvtepi32_ps(w)), half),
+                zero,
+            ),
+            _mm512_cvtepi32_ps(last_x),
+        );
+        let y = _mm512_min_ps(
+            _mm512_max_ps(
+                _mm512_sub_ps(_mm512_mul_ps(v, _mm512_cvtepi32_ps(h)), half),
+                zero,
+            ),
+            _mm512_cvtepi32_ps(last_y),
+        );
+        let x0 = _mm512_cvttps_epi32(x);
+        let y0 = _mm512_cvttps_epi32(y);
+        let fx = _mm512_sub_ps(x, _mm512_cvtepi32_ps(x0));
+        let fy = _mm512_sub_ps(y, _mm512_cvtepi32_ps(y0));
+        let x1 = _mm512_min_epi32(_mm512_add_epi32(x0, one), last_x);
+        let y1 = _mm512_min_epi32(_mm512_add_epi32(y0, one), last_y);
+        // Level offsets by lane: entry k (< 32) of the two 16-entry halves.
+        let off = _mm512_permutex2var_epi32(table.0, k, table.1);
+        let r0 = _mm512_add_epi32(off, _mm512_mullo_epi32(y0, w));
+        let r1 = _mm512_add_epi32(off, _mm512_mullo_epi32(y1, w));
+        let d = texture.data.as_ptr();
+        // SAFETY: for the lanes of `mask`, every texel index is offset + y * w + x with x < w,
+        // y < h of level k, inside `data`; the other lanes are not read.
+        let (a0, a1, b0, b1) = unsafe {
+            (
+                _mm512_mask_i32gather_ps::<4>(zero, mask, _mm512_add_epi32(r0, x0), d),
+                _mm512_mask_i32gather_ps::<4>(zero, mask, _mm512_add_epi32(r0, x1), d),
+                _mm512_mask_i32gather_ps::<4>(zero, mask, _mm512_add_epi32(r1, x0), d),
+                _mm512_mask_i32gather_ps::<4>(zero, mask, _mm512_add_epi32(r1, x1), d),
+            )
+        };
+        let a = _mm512_add_ps(a0, _mm512_mul_ps(fx, _mm512_sub_ps(a1, a0)));
+        let b = _mm512_add_ps(b0, _mm512_mul_ps(fx, _mm512_sub_ps(b1, b0)));
+        _mm512_add_ps(a, _mm512_mul_ps(fy, _mm512_sub_ps(b, a)))
     }
 }
 
@@ -662,6 +861,108 @@ mod tests {
         assert!((s - 0.25).abs() < 1e-3, "{s}");
         assert!((t.sample(u, v, 1e9, Address::Clamp) - 0.5).abs() < 1e-6);
         assert_eq!(t.sample(u, v, f32::NAN, Address::Clamp), 0.0);
+    }
+
+    /// The AVX2 and AVX-512 samplers against the scalar one, bit for bit, on hostile input:
+    /// NaN, infinite and huge coordinates and levels of detail, both address modes, odd sizes,
+    /// a 1 x 1 texture and one with 18 levels (the upper half of the AVX-512 offset table),
+    /// 120 pixels (a last group of 8 for AVX-512), and pixels of other planes left untouched.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn simd_samplers_give_the_scalar_bits() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1);
+            (state >> 33) as f32 / (1u64 << 31) as f32
+        };
+        let special = [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            0.0,
+            -0.0,
+            1.0,
+            2.0,
+            0.5,
+            1e7,
+            -1e7,
+        ];
+        let n = 120;
+        let coord = |next: &mut dyn FnMut() -> f32, i: usize| {
+            if i.is_multiple_of(7) {
+                special[(i / 7) % special.len()]
+            } else {
+                10.0 * next() - 5.0
+            }
+        };
+        let us: Vec<f32> = (0..n).map(|i| coord(&mut next, i)).collect();
+        let vs: Vec<f32> = (0..n).map(|i| coord(&mut next, i + 3)).collect();
+        let lods: Vec<f32> = (0..n)
+            .map(|i| match i % 5 {
+                0 => special[(i / 5) % special.len()],
+                1 => (24.0 * next() - 2.0).floor(),
+                _ => 24.0 * next() - 2.0,
+            })
+            .collect();
+        let which: Vec<u8> = (0..n).map(|i| [0, 1, 0, 255][i % 4]).collect();
+        let texels = |w: usize, h: usize| -> Vec<f32> {
+            (0..w * h)
+                .map(|i| ((i * 7919) % 1000) as f32 / 999.0)
+                .collect()
+        };
+        let textures = [
+            Texture::from_pixels(35, 21, texels(35, 21)).unwrap(),
+            Texture::from_pixels(600, 600, texels(600, 600)).unwrap(),
+            Texture::constant(1, 1, 0.3).unwrap(),
+            Texture::from_pixels(1 << 17, 1, texels(1 << 17, 1)).unwrap(),
+        ];
+        assert_eq!(textures[3].level_count(), 18);
+        let sentinel = -7.0f32;
+        for t in &textures {
+            for address in [Address::Clamp, Address::Mirror] {
+                let expected: Vec<f32> = (0..n)
+                    .map(|k| {
+                        if which[k] == 0 {
+                            t.sample_lod(us[k], vs[k], lods[k], address)
+                        } else {
+                            sentinel
+                        }
+                    })
+                    .collect();
+                let mut runs = 0;
+                if avx2::usable(t) {
+                    let mut vals = vec![sentinel; n];
+                    // SAFETY: `usable` checked the CPU and the texture.
+                    unsafe {
+                        avx2::sample_masked(t, address, &which, 0, &us, &vs, &lods, &mut vals)
+                    };
+                    assert!(
+                        vals.iter()
+                            .zip(&expected)
+                            .all(|(a, b)| a.to_bits() == b.to_bits())
+                    );
+                    runs += 1;
+                }
+                if avx512::usable(t) {
+                    let mut vals = vec![sentinel; n];
+                    // SAFETY: `usable` checked the CPU and the texture.
+                    unsafe {
+                        avx512::sample_masked(t, address, &which, 0, &us, &vs, &lods, &mut vals)
+                    };
+                    assert!(
+                        vals.iter()
+                            .zip(&expected)
+                            .all(|(a, b)| a.to_bits() == b.to_bits())
+                    );
+                    runs += 1;
+                }
+                let cpu = usize::from(std::arch::is_x86_feature_detected!("avx2"))
+                    + usize::from(avx512::cpu_has());
+                assert_eq!(runs, cpu);
+            }
+        }
     }
 
     proptest! {
