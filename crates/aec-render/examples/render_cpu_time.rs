@@ -1,6 +1,8 @@
 //! Thread CPU time of one training iteration's rendering (both eyes' 160 x 160 ROI of the
-//! benchmark scene of `benches/render.rs`), read from `/proc/thread-self/schedstat` (Linux),
-//! so that time spent preempted on a loaded machine does not count.
+//! benchmark scene of `benches/render.rs`), read with `clock_gettime(CLOCK_THREAD_CPUTIME_ID)`
+//! (Linux), so that time spent preempted on a loaded machine does not count. (Not
+//! `/proc/thread-self/schedstat`: on this VM it advances in scheduler ticks of 4 ms, which made
+//! the "best batch" of 50 iterations a multiple of 80 us.)
 //!
 //! `cargo run --release -p aec-render --example render_cpu_time -- [iterations] [fast]
 //! [portable|avx2|avx512]` (`fast`: skip the ray-cast reference, e.g. under
@@ -41,10 +43,31 @@ fn two_eye_scene() -> (Scene, [Camera; 2]) {
     (scene, [eye(-0.034), eye(0.034)])
 }
 
+/// `struct timespec` of 64-bit Linux.
+#[repr(C)]
+struct Timespec {
+    tv_sec: i64,
+    tv_nsec: i64,
+}
+
+unsafe extern "C" {
+    /// POSIX `clock_gettime` (libc, which std links).
+    fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+}
+
+/// Linux's `CLOCK_THREAD_CPUTIME_ID`.
+const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+
 /// Nanoseconds this thread has run on a CPU.
 fn thread_cpu_ns() -> u64 {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap();
-    s.split_whitespace().next().unwrap().parse().unwrap()
+    let mut ts = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable `struct timespec`.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 fn main() {
@@ -61,7 +84,8 @@ fn main() {
     let (scene, eyes) = two_eye_scene();
     let roi = Roi::centred(&eyes[0], 160, 160);
     let mut img = vec![0.0f32; roi.len()];
-    // schedstat advances at scheduler ticks, so time batches of 50 iterations, not single ones.
+    // Batches of 50 iterations: the best batch is the estimate least disturbed by the other
+    // processes (cache sharing, the sibling hyperthread), the mean the typical cost.
     const BATCH: usize = 50;
     let used = scene
         .render_roi_with(&eyes[0], roi, &mut img, kernels)

@@ -360,11 +360,18 @@ impl Scene {
                         }
                     }
                 }
-                for (k, o) in out_chunk.iter_mut().enumerate() {
-                    if which[k] != NONE {
-                        *o = vals[k];
-                    } else if !has_general {
-                        *o = self.miss_value;
+                let hits = which[..n].iter().zip(&vals[..n]);
+                if has_general {
+                    for (o, (&w, &v)) in out_chunk.iter_mut().zip(hits) {
+                        if w != NONE {
+                            *o = v;
+                        }
+                    }
+                } else {
+                    // Branch-free on values (not on references), so that it vectorises.
+                    let miss = self.miss_value;
+                    for (o, (&w, &v)) in out_chunk.iter_mut().zip(hits) {
+                        *o = if w != NONE { v } else { miss };
                     }
                 }
             }
@@ -662,7 +669,6 @@ unsafe fn geometry_avx512(
     );
     let lanes = _mm512_setr_pd(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
     let half = _mm512_set1_pd(0.5);
-    let c = crate::texture::LOG2_POLY;
     for g in (0..n).step_by(8) {
         let px = _mm512_add_pd(
             _mm512_add_pd(_mm512_set1_pd((x_start + g) as f64), lanes),
@@ -672,7 +678,7 @@ unsafe fn geometry_avx512(
         let mut wh = _mm256_set1_epi32(NONE as i32);
         let mut u8s = _mm256_setzero_ps();
         let mut v8s = _mm256_setzero_ps();
-        let mut lod8 = _mm256_setzero_ps();
+        let mut f8 = _mm256_setzero_ps();
         for (idx, (p, &tl)) in planes.iter().zip(t_lower).enumerate() {
             let Some(p) = p else { continue };
             // Every lane has a hit nearer than this plane can be: skip it (exact, see caller).
@@ -714,33 +720,14 @@ unsafe fn geometry_avx512(
                 ),
                 _mm512_mul_pd(inv, inv),
             );
-            // lod_from_footprint_sq: 0.5 * fast_log2(f) for f > 1, else 0.
+            // The level of detail is a function of the footprint as f32 only: keep the
+            // winner's, take the log below.
             let f = _mm512_cvtpd_ps(fp2);
-            let bits = _mm256_castps_si256(f);
-            let e = _mm256_cvtepi32_ps(_mm256_sub_epi32(
-                _mm256_and_si256(_mm256_srli_epi32::<23>(bits), _mm256_set1_epi32(0xff)),
-                _mm256_set1_epi32(127),
-            ));
-            let m = _mm256_castsi256_ps(_mm256_or_si256(
-                _mm256_and_si256(bits, _mm256_set1_epi32(0x007f_ffff)),
-                _mm256_set1_epi32(0x3f80_0000),
-            ));
-            let x = _mm256_sub_ps(m, _mm256_set1_ps(1.0));
-            // t * (c0 + t * (c1 + t * (c2 + t * (c3 + t * c4)))), as in `fast_log2`.
-            let step =
-                |ci: f32, acc: __m256| _mm256_add_ps(_mm256_set1_ps(ci), _mm256_mul_ps(x, acc));
-            let poly = step(
-                c[0],
-                step(c[1], step(c[2], step(c[3], _mm256_set1_ps(c[4])))),
-            );
-            let log = _mm256_add_ps(e, _mm256_mul_ps(x, poly));
-            let above_one = _mm256_cmp_ps_mask::<_CMP_GT_OQ>(f, _mm256_set1_ps(1.0));
-            let lod = _mm256_maskz_mul_ps(above_one, _mm256_set1_ps(0.5), log);
             best = _mm512_mask_blend_pd(ok, best, t);
             wh = _mm256_mask_blend_epi32(ok, wh, _mm256_set1_epi32(idx as i32));
             u8s = _mm256_mask_blend_ps(ok, u8s, _mm512_cvtpd_ps(u));
             v8s = _mm256_mask_blend_ps(ok, v8s, _mm512_cvtpd_ps(v));
-            lod8 = _mm256_mask_blend_ps(ok, lod8, lod);
+            f8 = _mm256_mask_blend_ps(ok, f8, f);
         }
         // The plane indices (0..=255) as 8 bytes.
         let w8 = _mm256_cvtepi32_epi8(wh);
@@ -757,8 +744,39 @@ unsafe fn geometry_avx512(
             _mm512_storeu_pd(t8.as_mut_ptr(), best);
             _mm256_storeu_ps(u8o.as_mut_ptr(), u8s);
             _mm256_storeu_ps(v8o.as_mut_ptr(), v8s);
-            _mm256_storeu_ps(l8o.as_mut_ptr(), lod8);
+            _mm256_storeu_ps(l8o.as_mut_ptr(), f8);
         }
+    }
+    // lod_from_footprint_sq of the winners' footprints, 16 at a time: 0.5 * fast_log2(f) for
+    // f > 1, else 0. A pass of its own: in the loop above, the polynomial's chain of dependent
+    // operations lengthened each group's latency, which bounded the speed.
+    let c = crate::texture::LOG2_POLY;
+    for g in (0..n).step_by(16) {
+        let lanes: __mmask16 = if n - g >= 16 { 0xffff } else { 0x00ff };
+        // SAFETY: the lanes of `lanes` are in bounds (g + 8 <= n, or g + 16 <= n); masked lanes
+        // are not accessed.
+        let f = unsafe { _mm512_maskz_loadu_ps(lanes, lods.as_ptr().add(g)) };
+        let bits = _mm512_castps_si512(f);
+        let e = _mm512_cvtepi32_ps(_mm512_sub_epi32(
+            _mm512_and_si512(_mm512_srli_epi32::<23>(bits), _mm512_set1_epi32(0xff)),
+            _mm512_set1_epi32(127),
+        ));
+        let m = _mm512_castsi512_ps(_mm512_or_si512(
+            _mm512_and_si512(bits, _mm512_set1_epi32(0x007f_ffff)),
+            _mm512_set1_epi32(0x3f80_0000),
+        ));
+        let x = _mm512_sub_ps(m, _mm512_set1_ps(1.0));
+        // t * (c0 + t * (c1 + t * (c2 + t * (c3 + t * c4)))), as in `fast_log2`.
+        let step = |ci: f32, acc: __m512| _mm512_add_ps(_mm512_set1_ps(ci), _mm512_mul_ps(x, acc));
+        let poly = step(
+            c[0],
+            step(c[1], step(c[2], step(c[3], _mm512_set1_ps(c[4])))),
+        );
+        let log = _mm512_add_ps(e, _mm512_mul_ps(x, poly));
+        let above_one = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(f, _mm512_set1_ps(1.0));
+        let lod = _mm512_maskz_mul_ps(above_one, _mm512_set1_ps(0.5), log);
+        // SAFETY: as for the load.
+        unsafe { _mm512_mask_storeu_ps(lods.as_mut_ptr().add(g), lanes, lod) };
     }
 }
 

@@ -70,7 +70,8 @@ impl Level {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Texture {
     levels: Vec<Level>,
-    /// All levels' texels, level 0 first.
+    /// All levels' texels, level 0 first, and one padding texel (0) at the end, so that the
+    /// AVX-512 sampler can read every texel together with its right neighbour.
     data: Vec<f32>,
     /// Each level's offset into `data` as `i32` for the SIMD samplers (padded with zeros to
     /// 32 entries, one 2 x 16-lane table for AVX-512); `None` if the texture is too large for
@@ -126,6 +127,7 @@ impl Texture {
             data.extend_from_slice(&next);
             levels.push(Level::new(w2, h2, offset));
         }
+        data.push(0.0);
         // The SIMD sampler computes level k's size as max(1, w >> k), which is what the loop
         // above builds (floor(floor(w / 2^k) / 2) = floor(w / 2^(k+1))), and indexes with i32.
         let fits_i32 = i32::try_from(data.len()).is_ok() && levels.len() < 32;
@@ -614,23 +616,45 @@ pub(crate) mod avx512 {
         let y0 = _mm512_cvttps_epi32(y);
         let fx = _mm512_sub_ps(x, _mm512_cvtepi32_ps(x0));
         let fy = _mm512_sub_ps(y, _mm512_cvtepi32_ps(y0));
-        let x1 = _mm512_min_epi32(_mm512_add_epi32(x0, one), last_x);
         let y1 = _mm512_min_epi32(_mm512_add_epi32(y0, one), last_y);
         // Level offsets by lane: entry k (< 32) of the two 16-entry halves.
         let off = _mm512_permutex2var_epi32(table.0, k, table.1);
         let r0 = _mm512_add_epi32(off, _mm512_mullo_epi32(y0, w));
         let r1 = _mm512_add_epi32(off, _mm512_mullo_epi32(y1, w));
+        // Each texel with its right neighbour, as one 64-bit gather per 8 lanes (half the
+        // loads of four 32-bit gathers). At the right edge (x0 = last_x) the scalar code reads
+        // x1 = x0 and this reads the next texel instead, which changes no bit: there x = x0
+        // exactly, so fx = 0, and a0 + 0 * (a1 - a0) is a0 + (+-0), the bits of the scalar
+        // a0 + 0 * 0 for every finite texel value (texels lie in [0, 1]; for a0 = -0 both give
+        // +0).
         let d = texture.data.as_ptr();
-        // SAFETY: for the lanes of `mask`, every texel index is offset + y * w + x with x < w,
-        // y < h of level k, inside `data`; the other lanes are not read.
-        let (a0, a1, b0, b1) = unsafe {
-            (
-                _mm512_mask_i32gather_ps::<4>(zero, mask, _mm512_add_epi32(r0, x0), d),
-                _mm512_mask_i32gather_ps::<4>(zero, mask, _mm512_add_epi32(r0, x1), d),
-                _mm512_mask_i32gather_ps::<4>(zero, mask, _mm512_add_epi32(r1, x0), d),
-                _mm512_mask_i32gather_ps::<4>(zero, mask, _mm512_add_epi32(r1, x1), d),
-            )
+        let lo = mask as __mmask8;
+        let hi = (mask >> 8) as __mmask8;
+        let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+        let odd = _mm512_add_epi32(even, one);
+        // SAFETY: for the lanes of `mask`, every index i = offset + y * w + x has x < w, y < h
+        // of level k, so i and i + 1 lie inside `data` (which ends with a padding texel); the
+        // other lanes are not read.
+        let pairs = |row: __m512i| unsafe {
+            let i = _mm512_add_epi32(row, x0);
+            let p_lo = _mm512_castsi512_ps(_mm512_mask_i32gather_epi64::<4>(
+                _mm512_setzero_si512(),
+                lo,
+                _mm512_castsi512_si256(i),
+                d.cast(),
+            ));
+            let p_hi = _mm512_castsi512_ps(_mm512_mask_i32gather_epi64::<4>(
+                _mm512_setzero_si512(),
+                hi,
+                _mm512_extracti64x4_epi64::<1>(i),
+                d.cast(),
+            ));
+            let left = _mm512_permutex2var_ps(p_lo, even, p_hi);
+            let right = _mm512_permutex2var_ps(p_lo, odd, p_hi);
+            (left, right)
         };
+        let (a0, a1) = pairs(r0);
+        let (b0, b1) = pairs(r1);
         let a = _mm512_add_ps(a0, _mm512_mul_ps(fx, _mm512_sub_ps(a1, a0)));
         let b = _mm512_add_ps(b0, _mm512_mul_ps(fx, _mm512_sub_ps(b1, b0)));
         _mm512_add_ps(a, _mm512_mul_ps(fy, _mm512_sub_ps(b, a)))
@@ -864,7 +888,8 @@ mod tests {
     }
 
     /// The AVX2 and AVX-512 samplers against the scalar one, bit for bit, on hostile input:
-    /// NaN, infinite and huge coordinates and levels of detail, both address modes, odd sizes,
+    /// NaN, infinite and huge coordinates and levels of detail, both address modes, `-0.0`
+    /// texels, odd sizes,
     /// a 1 x 1 texture and one with 18 levels (the upper half of the AVX-512 offset table),
     /// 120 pixels (a last group of 8 for AVX-512), and pixels of other planes left untouched.
     #[cfg(target_arch = "x86_64")]
@@ -907,9 +932,13 @@ mod tests {
             })
             .collect();
         let which: Vec<u8> = (0..n).map(|i| [0, 1, 0, 255][i % 4]).collect();
+        // Values in [0, 1] with some -0.0 (valid texels, the one signed case of the edge reads).
         let texels = |w: usize, h: usize| -> Vec<f32> {
             (0..w * h)
-                .map(|i| ((i * 7919) % 1000) as f32 / 999.0)
+                .map(|i| match (i * 7919) % 1000 {
+                    0 => -0.0,
+                    j => j as f32 / 999.0,
+                })
                 .collect()
         };
         let textures = [
