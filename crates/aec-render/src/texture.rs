@@ -57,6 +57,52 @@ impl Level {
     }
 }
 
+/// Each level's constants as tables of 32 entries (zero-padded; a texture has fewer than 32
+/// levels), indexed by level in the SIMD samplers (AVX-512: one two-register permute each).
+#[derive(Debug, Clone, PartialEq)]
+struct LevelTables {
+    /// Offset of the level's texels in the texture's buffer.
+    offset: [i32; 32],
+    /// Width, as `i32` and `f32`.
+    width: [i32; 32],
+    width_f: [f32; 32],
+    /// Height as `f32`.
+    height_f: [f32; 32],
+    /// Last column as `f32`, last row as `i32` and `f32`.
+    last_xf: [f32; 32],
+    last_y: [i32; 32],
+    last_yf: [f32; 32],
+}
+
+impl LevelTables {
+    /// `None` if a table cannot hold the levels or an offset is not an `i32`.
+    fn new(levels: &[Level], data_len: usize) -> Option<Self> {
+        if i32::try_from(data_len).is_err() || levels.len() >= 32 {
+            return None;
+        }
+        let mut t = Self {
+            offset: [0; 32],
+            width: [0; 32],
+            width_f: [0.0; 32],
+            height_f: [0.0; 32],
+            last_xf: [0.0; 32],
+            last_y: [0; 32],
+            last_yf: [0.0; 32],
+        };
+        for (k, l) in levels.iter().enumerate() {
+            // All below data_len, which fits (checked).
+            t.offset[k] = l.offset as i32;
+            t.width[k] = l.width as i32;
+            t.width_f[k] = l.width_f;
+            t.height_f[k] = l.height_f;
+            t.last_xf[k] = l.last_xf;
+            t.last_y[k] = l.last_y as i32;
+            t.last_yf[k] = l.last_yf;
+        }
+        Some(t)
+    }
+}
+
 /// A grayscale `f32` texture (values in `[0, 1]`) with its mip-map pyramid.
 ///
 /// Level 0 is the image itself; level `k + 1` has size `max(1, floor(w_k / 2))` x
@@ -73,10 +119,9 @@ pub struct Texture {
     /// All levels' texels, level 0 first, and one padding texel (0) at the end, so that the
     /// AVX-512 sampler can read every texel together with its right neighbour.
     data: Vec<f32>,
-    /// Each level's offset into `data` as `i32` for the SIMD samplers (padded with zeros to
-    /// 32 entries, one 2 x 16-lane table for AVX-512); `None` if the texture is too large for
+    /// Per-level constants for the SIMD samplers; `None` if the texture is too large for
     /// 32-bit indices (then only the scalar sampler is used).
-    offsets_i32: Option<[i32; 32]>,
+    simd_tables: Option<LevelTables>,
 }
 
 impl Texture {
@@ -128,20 +173,14 @@ impl Texture {
             levels.push(Level::new(w2, h2, offset));
         }
         data.push(0.0);
-        // The SIMD sampler computes level k's size as max(1, w >> k), which is what the loop
-        // above builds (floor(floor(w / 2^k) / 2) = floor(w / 2^(k+1))), and indexes with i32.
-        let fits_i32 = i32::try_from(data.len()).is_ok() && levels.len() < 32;
-        let offsets_i32 = fits_i32.then(|| {
-            let mut table = [0i32; 32];
-            for (t, l) in table.iter_mut().zip(&levels) {
-                *t = l.offset as i32;
-            }
-            table
-        });
+        // The AVX2 sampler computes level k's size as max(1, w >> k), which is what the loop
+        // above builds (floor(floor(w / 2^k) / 2) = floor(w / 2^(k+1))); both SIMD samplers
+        // index with i32.
+        let simd_tables = LevelTables::new(&levels, data.len());
         Ok(Self {
             levels,
             data,
-            offsets_i32,
+            simd_tables,
         })
     }
 
@@ -265,7 +304,7 @@ pub(crate) mod avx2 {
 
     /// Whether [`sample_masked`] can run on this CPU for `texture`.
     pub(crate) fn usable(texture: &Texture) -> bool {
-        texture.offsets_i32.is_some() && std::arch::is_x86_feature_detected!("avx2")
+        texture.simd_tables.is_some() && std::arch::is_x86_feature_detected!("avx2")
     }
 
     /// For every group of 8 pixels with at least one `which[k] == id`, samples `texture` at
@@ -300,10 +339,11 @@ pub(crate) mod avx2 {
         let h0 = _mm256_set1_epi32(texture.levels[0].height as i32);
         let idv = _mm256_set1_epi32(id as i32);
         // The caller's contract (`usable`); checked because the gathers' safety relies on it.
-        let table = texture
-            .offsets_i32
+        let table = &texture
+            .simd_tables
             .as_ref()
-            .expect("sample_masked needs a `usable` texture");
+            .expect("sample_masked needs a `usable` texture")
+            .offset;
         for g in (0..n).step_by(8) {
             // which[g..g + 8] as i32 lanes.
             let wb = load8_u8(&which[g..g + 8]);
@@ -392,7 +432,7 @@ pub(crate) mod avx2 {
     /// Scalar `bilinear` on level `k` (per lane) of `texture`, whose level 0 is `w0 x h0`.
     ///
     /// # Safety
-    /// AVX2; `table` is `texture.offsets_i32` and every `k` is a level index.
+    /// AVX2; `table` is `texture.simd_tables.offset` and every `k` is a level index.
     #[target_feature(enable = "avx2")]
     unsafe fn bilinear(
         texture: &Texture,
@@ -431,7 +471,7 @@ pub(crate) mod avx2 {
         let fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(y0));
         let x1 = _mm256_min_epi32(_mm256_add_epi32(x0, one), last_x);
         let y1 = _mm256_min_epi32(_mm256_add_epi32(y0, one), last_y);
-        // SAFETY: k indexes `offsets_i32` (32 entries, k < number of levels < 32), and every
+        // SAFETY: k indexes `table` (32 entries, k < number of levels < 32), and every
         // texel index is offset + y * w + x with x < w, y < h of that level, inside `data`.
         unsafe {
             let off = _mm256_i32gather_epi32::<4>(table.as_ptr(), k);
@@ -470,7 +510,7 @@ pub(crate) mod avx512 {
 
     /// Whether [`sample_masked`] can run on this CPU for `texture`.
     pub(crate) fn usable(texture: &Texture) -> bool {
-        texture.offsets_i32.is_some() && cpu_has()
+        texture.simd_tables.is_some() && cpu_has()
     }
 
     /// [`super::avx2::sample_masked`] (same contract and results), 16 pixels at a time.
@@ -498,20 +538,12 @@ pub(crate) mod avx512 {
                 && vals.len() == n
         );
         // The caller's contract (`usable`); checked because the gathers' safety relies on it.
-        let table = texture
-            .offsets_i32
+        let tables = texture
+            .simd_tables
             .as_ref()
             .expect("sample_masked needs a `usable` texture");
-        // SAFETY: 32 readable i32, unaligned loads.
-        let (tab_lo, tab_hi) = unsafe {
-            (
-                _mm512_loadu_si512(table.as_ptr().cast()),
-                _mm512_loadu_si512(table.as_ptr().add(16).cast()),
-            )
-        };
+        let levels = Tables::load(tables);
         let top = _mm512_set1_epi32(texture.levels.len() as i32 - 1);
-        let w0 = _mm512_set1_epi32(texture.levels[0].width as i32);
-        let h0 = _mm512_set1_epi32(texture.levels[0].height as i32);
         let idv = _mm_set1_epi8(id as i8);
         for g in (0..n).step_by(16) {
             let lanes: __mmask16 = if n - g >= 16 { 0xffff } else { 0x00ff };
@@ -540,14 +572,66 @@ pub(crate) mod avx512 {
             // SAFETY: AVX-512 is enabled here; every k, k1 is a level index.
             let (a, b) = unsafe {
                 (
-                    bilinear(texture, (tab_lo, tab_hi), mask, w0, h0, k, u, v),
-                    bilinear(texture, (tab_lo, tab_hi), mask, w0, h0, k1, u, v),
+                    bilinear(texture, &levels, mask, k, u, v),
+                    bilinear(texture, &levels, mask, k1, u, v),
                 )
             };
             let r = _mm512_add_ps(a, _mm512_mul_ps(f, _mm512_sub_ps(b, a)));
             // SAFETY: the lanes of `mask` are within `lanes`, in bounds; masked store.
             unsafe { _mm512_mask_storeu_ps(vals.as_mut_ptr().add(g), mask, r) };
         }
+    }
+
+    /// [`super::LevelTables`] in registers: each table as its two 16-lane halves.
+    struct Tables {
+        offset: [__m512i; 2],
+        width: [__m512i; 2],
+        width_f: [__m512; 2],
+        height_f: [__m512; 2],
+        last_xf: [__m512; 2],
+        last_y: [__m512i; 2],
+        last_yf: [__m512; 2],
+    }
+
+    impl Tables {
+        #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
+        fn load(t: &super::LevelTables) -> Self {
+            // SAFETY: each table has 32 readable entries; unaligned loads.
+            let i = |a: &[i32; 32]| unsafe {
+                [
+                    _mm512_loadu_si512(a.as_ptr().cast()),
+                    _mm512_loadu_si512(a.as_ptr().add(16).cast()),
+                ]
+            };
+            // SAFETY: as above.
+            let f = |a: &[f32; 32]| unsafe {
+                [
+                    _mm512_loadu_ps(a.as_ptr()),
+                    _mm512_loadu_ps(a.as_ptr().add(16)),
+                ]
+            };
+            Self {
+                offset: i(&t.offset),
+                width: i(&t.width),
+                width_f: f(&t.width_f),
+                height_f: f(&t.height_f),
+                last_xf: f(&t.last_xf),
+                last_y: i(&t.last_y),
+                last_yf: f(&t.last_yf),
+            }
+        }
+    }
+
+    /// Entry `k` (per lane, `< 32`) of a 32-entry table.
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
+    fn look_up_i(t: &[__m512i; 2], k: __m512i) -> __m512i {
+        _mm512_permutex2var_epi32(t[0], k, t[1])
+    }
+
+    /// Entry `k` (per lane, `< 32`) of a 32-entry table.
+    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
+    fn look_up_f(t: &[__m512; 2], k: __m512i) -> __m512 {
+        _mm512_permutex2var_ps(t[0], k, t[1])
     }
 
     /// Scalar `address_coord`, lane-wise (as the AVX2 one).
@@ -572,53 +656,48 @@ pub(crate) mod avx512 {
         }
     }
 
-    /// Scalar `bilinear` on level `k` (per lane) of `texture`, whose level 0 is `w0 x h0`,
-    /// for the lanes of `mask` (the others read 0).
+    /// Scalar `bilinear` on level `k` (per lane) of `texture`, for the lanes of `mask` (the
+    /// others read 0). The level's sizes come from `levels` (the same values as the scalar
+    /// `Level` fields, so the same arithmetic).
     ///
     /// # Safety
-    /// AVX-512 (F, BW, VL); `table` holds `texture.offsets_i32` and every `k` of `mask` is a
+    /// AVX-512 (F, BW, VL); `levels` holds `texture`'s tables and every `k` of `mask` is a
     /// level index.
     #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
-    #[allow(clippy::too_many_arguments)]
     unsafe fn bilinear(
         texture: &Texture,
-        table: (__m512i, __m512i),
+        levels: &Tables,
         mask: __mmask16,
-        w0: __m512i,
-        h0: __m512i,
         k: __m512i,
         u: __m512,
         v: __m512,
     ) -> __m512 {
         let one = _mm512_set1_epi32(1);
-        let w = _mm512_max_epi32(_mm512_srlv_epi32(w0, k), one);
-        let h = _mm512_max_epi32(_mm512_srlv_epi32(h0, k), one);
-        let last_x = _mm512_sub_epi32(w, one);
-        let last_y = _mm512_sub_epi32(h, one);
+        let w = look_up_i(&levels.width, k);
+        let last_y = look_up_i(&levels.last_y, k);
         let half = _mm512_set1_ps(0.5);
         let zero = _mm512_setzero_ps();
         // max(x, 0) returns 0 for NaN x, like the scalar `max`.
         let x = _mm512_min_ps(
             _mm512_max_ps(
-                _mm512_sub_ps(_mm512_mul_ps(u, _mm512_cvtepi32_ps(w)), half),
+                _mm512_sub_ps(_mm512_mul_ps(u, look_up_f(&levels.width_f, k)), half),
                 zero,
             ),
-            _mm512_cvtepi32_ps(last_x),
+            look_up_f(&levels.last_xf, k),
         );
         let y = _mm512_min_ps(
             _mm512_max_ps(
-                _mm512_sub_ps(_mm512_mul_ps(v, _mm512_cvtepi32_ps(h)), half),
+                _mm512_sub_ps(_mm512_mul_ps(v, look_up_f(&levels.height_f, k)), half),
                 zero,
             ),
-            _mm512_cvtepi32_ps(last_y),
+            look_up_f(&levels.last_yf, k),
         );
         let x0 = _mm512_cvttps_epi32(x);
         let y0 = _mm512_cvttps_epi32(y);
         let fx = _mm512_sub_ps(x, _mm512_cvtepi32_ps(x0));
         let fy = _mm512_sub_ps(y, _mm512_cvtepi32_ps(y0));
         let y1 = _mm512_min_epi32(_mm512_add_epi32(y0, one), last_y);
-        // Level offsets by lane: entry k (< 32) of the two 16-entry halves.
-        let off = _mm512_permutex2var_epi32(table.0, k, table.1);
+        let off = look_up_i(&levels.offset, k);
         let r0 = _mm512_add_epi32(off, _mm512_mullo_epi32(y0, w));
         let r1 = _mm512_add_epi32(off, _mm512_mullo_epi32(y1, w));
         // Each texel with its right neighbour, as one 64-bit gather per 8 lanes (half the
