@@ -6,7 +6,7 @@
 use std::hint::black_box;
 use std::sync::Arc;
 
-use aec_render::{Camera, DeadLeavesParams, Pose, Roi, Scene, TexturedRect};
+use aec_render::{Camera, DeadLeavesParams, Kernels, Pose, Roi, Scene, TexturedRect};
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::{DQuat, DVec3};
 
@@ -56,6 +56,26 @@ fn bench_render(c: &mut Criterion) {
             black_box((&left, &right));
         })
     });
+    // The same with each kernel level this CPU has (same bits, different speed).
+    let mut group = c.benchmark_group("two_eye_roi_160x160_kernels");
+    for (name, k) in [
+        ("portable", Kernels::Portable),
+        ("avx2", Kernels::Avx2),
+        ("avx512", Kernels::Avx512),
+    ] {
+        if k > Kernels::detected() {
+            continue;
+        }
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                for (eye, out) in eyes.iter().zip([&mut left, &mut right]) {
+                    scene.render_roi_with(black_box(eye), roi, out, k).unwrap();
+                }
+                black_box((&left, &right));
+            })
+        });
+    }
+    group.finish();
     c.bench_function("two_eye_roi_160x160_raycast_reference", |b| {
         b.iter(|| {
             scene

@@ -60,6 +60,7 @@ impl Level {
 /// Each level's constants as tables of 32 entries (zero-padded; a texture has fewer than 32
 /// levels), indexed by level in the SIMD samplers (AVX-512: one two-register permute each).
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))] // read by the x86-64 samplers only
 struct LevelTables {
     /// Offset of the level's texels in the texture's buffer.
     offset: [i32; 32],
