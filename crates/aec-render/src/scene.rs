@@ -277,8 +277,10 @@ impl Scene {
         // each pass run 4 (geometry, f64) or 8 (texture, f32) pixels per AVX2 instruction, 8
         // and 16 with AVX-512. The SIMD passes run over the chunk rounded up to 8 pixels (the
         // extra pixels lie past the ROI's right edge and are discarded), so every pixel's
-        // arithmetic depends only on its own coordinates.
-        const CHUNK: usize = 64;
+        // arithmetic depends only on its own coordinates. A chunk holds a row of the iCub
+        // camera (320 px; 8 KB of stack): one call per pass and row, whose set-up (tables,
+        // broadcasts) cost 5 % of the time with chunks of 64 px.
+        const CHUNK: usize = 320;
         let mut which = [NONE; CHUNK];
         let mut ts = [0.0f64; CHUNK];
         let mut us = [0.0f32; CHUNK];
@@ -1034,22 +1036,25 @@ mod tests {
                 Pose::new(DVec3::new(0.2, -0.1, -0.5), DQuat::from_rotation_y(-0.3)),
             ] {
                 let cam = Camera::new(320, 240, 90f64.to_radians(), pose).unwrap();
-                // Widths 37 and 8 end in a group of 8 pixels (AVX-512 texture tail).
-                for roi in [
-                    Roi::full(&cam),
-                    Roi::new(3, 5, 37, 11),
-                    Roi::new(250, 100, 8, 3),
-                    Roi::new(80, 40, 160, 160),
+                // Widths 37 and 8 end in a group of 8 pixels (AVX-512 texture tail); the
+                // 648-px rows of the wide camera span three chunks, the last of 8 pixels.
+                let wide = Camera::new(648, 40, 120f64.to_radians(), pose).unwrap();
+                for (cam, roi) in [
+                    (&cam, Roi::full(&cam)),
+                    (&cam, Roi::new(3, 5, 37, 11)),
+                    (&cam, Roi::new(250, 100, 8, 3)),
+                    (&cam, Roi::new(80, 40, 160, 160)),
+                    (&wide, Roi::full(&wide)),
                 ] {
                     let mut portable = vec![0.0f32; roi.len()];
                     let used = s
-                        .render_roi_with(&cam, roi, &mut portable, Kernels::Portable)
+                        .render_roi_with(cam, roi, &mut portable, Kernels::Portable)
                         .unwrap();
                     assert_eq!(used, Kernels::Portable);
                     for &k in &levels {
                         let mut simd = vec![0.0f32; roi.len()];
                         // Each level really runs (the scene's textures fit 32-bit indices).
-                        let used = s.render_roi_with(&cam, roi, &mut simd, k).unwrap();
+                        let used = s.render_roi_with(cam, roi, &mut simd, k).unwrap();
                         assert_eq!(used, k);
                         let same = simd
                             .iter()
