@@ -104,9 +104,11 @@
 //!
 //! Everything above is implemented and tested (fast path against the ray-cast reference, ROI
 //! against the full frame, checkerboard anti-aliasing, spectra, file errors). Silhouette edges
-//! are not anti-aliased and the filtering is isotropic (see `docs/rendering.md`). Rendering both
-//! eyes' 160 x 160 ROI takes about 1.8 ms of CPU time on the (loaded) development machine,
-//! above the 0.5 ms target (`docs/PERFORMANCE.md`).
+//! are not anti-aliased and the filtering is isotropic (see `docs/rendering.md`). The fast path
+//! has portable, AVX2 and AVX-512 kernels ([`Kernels`], chosen at run time, all with the same
+//! bits); rendering both eyes' 160 x 160 ROI takes about 0.22 ms of CPU time with AVX-512 and
+//! 0.48 ms with AVX2 on the (loaded) development machine, for a 0.5 ms target
+//! (`docs/PERFORMANCE.md`).
 #![warn(missing_docs)]
 
 pub mod camera;
