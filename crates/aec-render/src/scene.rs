@@ -644,8 +644,9 @@ unsafe fn geometry_avx2(
 }
 
 /// [`geometry_avx2`] with AVX-512: 8 pixels per instruction in `f64` (the texture
-/// coordinates and the level of detail in 8 `f32` lanes), the same operations in the same
-/// order (no fused multiply-add), hence the portable bits; lane masks are `__mmask8` registers
+/// coordinates and the winner's footprint kept in 8 `f32` lanes), then the level of detail
+/// from the footprint 16 pixels at a time; the same operations in the same order as the
+/// portable code (no fused multiply-add), hence its bits. Lane masks are `__mmask8` registers
 /// instead of vector masks. All slices have the same length, a multiple of 8.
 ///
 /// # Safety
