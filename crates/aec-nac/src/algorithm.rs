@@ -4,7 +4,7 @@ use rand::{Rng, RngExt};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::error::{NacError, Result};
-use crate::hyperparams::{NacValidParams, WeightInit};
+use crate::hyperparams::{MAX_UPDATE_DELAY, NacValidParams, WeightInit};
 use crate::kernels::{advantage_actor_row, argmax, axpy, dot, sample_index, softmax_in_place};
 use crate::policy::{ActionMode, Learner, Policy, check_actions, check_features};
 
@@ -37,6 +37,11 @@ struct LearnerState {
     params: NacValidParams,
     n_features: usize,
     actions_per_actor: Vec<usize>,
+    /// Update delay `d_k` of each actor (all equal to the critic's `update_delay` unless the
+    /// learner was built by [`NaturalActorCritic::with_actor_delays`]). Empty in states saved
+    /// before per-actor delays existed: read as the critic's delay for every actor.
+    #[serde(default)]
+    actor_delays: Vec<usize>,
     /// Critic weights `theta_V` (eq. 10), length `n_features`.
     critic: Vec<f32>,
     /// Actor weights `theta_A` of all actors stacked: row `offsets[k] + a` is the weight vector of
@@ -55,7 +60,8 @@ struct LearnerState {
     td_error: Option<f32>,
 }
 
-/// The last `max(d, 1)` decisions: a ring of slots.
+/// The last `max(d, 1)` decisions (`d` the largest delay of the critic and the actors): a ring
+/// of slots.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct History {
@@ -85,8 +91,44 @@ struct Scratch {
     actions: Vec<usize>,
 }
 
-fn slots_for(update_delay: usize) -> usize {
-    update_delay.max(1)
+/// History slots for the critic's delay and the actors' delays.
+fn slots_for(update_delay: usize, actor_delays: &[usize]) -> usize {
+    actor_delays
+        .iter()
+        .fold(update_delay, |a, &b| a.max(b))
+        .max(1)
+}
+
+/// Ages (0 = the newest decision) of the decisions that a component with delay `delay` credits
+/// at a call that finds `len` decisions in the history, oldest first: the one of age
+/// `max(d, 1) - 1` once there are that many, or, when the call ends the episode, every decision
+/// the component has not credited yet.
+fn credited_ages(len: usize, delay: usize, ends_episode: bool) -> std::ops::Range<usize> {
+    let d = delay.max(1);
+    if ends_episode {
+        0..len.min(d)
+    } else if len >= d {
+        d - 1..d
+    } else {
+        0..0
+    }
+}
+
+fn check_actor_delays(actor_delays: &[usize], n_actors: usize) -> Result<()> {
+    if actor_delays.len() != n_actors {
+        return Err(NacError::ActorDelayCount {
+            n_actors,
+            actual: actor_delays.len(),
+        });
+    }
+    match actor_delays.iter().position(|&d| d > MAX_UPDATE_DELAY) {
+        Some(actor) => Err(NacError::ActorDelayTooLarge {
+            actor,
+            value: actor_delays[actor],
+            max: MAX_UPDATE_DELAY,
+        }),
+        None => Ok(()),
+    }
 }
 
 fn draw_weights<R: Rng + ?Sized>(weights: &mut [f32], init: WeightInit, rng: &mut R) {
@@ -116,12 +158,33 @@ impl NaturalActorCritic {
         actions_per_actor: &[usize],
         rng: &mut R,
     ) -> Result<Self> {
+        let delays = vec![params.update_delay(); actions_per_actor.len()];
+        Self::with_actor_delays(params, n_features, actions_per_actor, &delays, rng)
+    }
+
+    /// Like [`new`](Self::new), but actor `k` credits the decision `actor_delays[k]` calls back
+    /// (eqs. 12-14 with `s_{t-d_k}`, `a_{t-d_k}` and `delta = r_t - J + gamma V(s_t) -
+    /// V(s_{t-d_k})`) while the critic keeps the params' `update_delay` (eqs. 8-10). For actions
+    /// whose effect shows in the state after different numbers of iterations (in AEC: an eye
+    /// acceleration shows in the next frame pair, a vergence change needs two frames).
+    ///
+    /// # Errors
+    /// As [`new`](Self::new), plus [`NacError::ActorDelayCount`] and
+    /// [`NacError::ActorDelayTooLarge`].
+    pub fn with_actor_delays<R: Rng + ?Sized>(
+        params: NacValidParams,
+        n_features: usize,
+        actions_per_actor: &[usize],
+        actor_delays: &[usize],
+        rng: &mut R,
+    ) -> Result<Self> {
         if n_features == 0 {
             return Err(NacError::NoFeatures);
         }
         check_actions(actions_per_actor)?;
+        check_actor_delays(actor_delays, actions_per_actor.len())?;
         let total: usize = actions_per_actor.iter().sum();
-        let slots = slots_for(params.update_delay());
+        let slots = slots_for(params.update_delay(), actor_delays);
         let mut critic = vec![0.0; n_features];
         draw_weights(&mut critic, params.critic_init(), rng);
         let mut actor_weights = vec![0.0; total * n_features];
@@ -130,6 +193,7 @@ impl NaturalActorCritic {
             params,
             n_features,
             actions_per_actor: actions_per_actor.to_vec(),
+            actor_delays: actor_delays.to_vec(),
             critic,
             advantage: vec![0.0; total * n_features],
             actor_weights,
@@ -150,7 +214,7 @@ impl NaturalActorCritic {
     }
 
     /// Checks a (deserialised) state and derives the offsets and buffers.
-    fn from_state(state: LearnerState) -> Result<Self> {
+    fn from_state(mut state: LearnerState) -> Result<Self> {
         let bad = |what| Err(NacError::InconsistentState { what });
         if state.n_features == 0 {
             return Err(NacError::NoFeatures);
@@ -180,7 +244,13 @@ impl NaturalActorCritic {
         if !state.avg_reward.is_finite() {
             return bad("average reward is not finite");
         }
-        let slots = slots_for(state.params.update_delay());
+        if state.actor_delays.is_empty() {
+            state.actor_delays = vec![state.params.update_delay(); n_actors];
+        }
+        if check_actor_delays(&state.actor_delays, n_actors).is_err() {
+            return bad("actor delays do not match the actors or exceed the largest delay");
+        }
+        let slots = slots_for(state.params.update_delay(), &state.actor_delays);
         let h = &state.history;
         if Some(h.features.len()) != slots.checked_mul(n)
             || Some(h.actions.len()) != slots.checked_mul(n_actors)
@@ -251,77 +321,90 @@ impl NaturalActorCritic {
         mode: ActionMode,
         rng: &mut R,
     ) -> Result<&[usize]> {
-        let st = &mut self.state;
-        check_features(features, st.n_features)?;
+        self.step_with(features, reward, mode, rng, false)
+    }
+
+    /// Like [`step`](Self::step), but `(r_t, s_t)` ends the episode: every decision still waiting
+    /// for its credit (the critic's and each actor's, oldest first) is credited now with this
+    /// call's TD error, `delta = r_t - J + gamma V(s_t) - V(s_{t-k})` (eqs. 8-14 with the age
+    /// `k < d` of the decision in place of `d`); then the history is emptied and `(s_t, a_t)`
+    /// becomes the first decision of the new episode. In AEC: the first frame after a gaze reset,
+    /// whose `t-1` half is the view before the reset, so that the decision that left the joint
+    /// range answers for the reset itself, not for the randomly re-drawn gaze `d` frames later.
+    /// Allocation-free.
+    ///
+    /// # Errors
+    /// As [`step`](Self::step); on error nothing changes.
+    pub fn step_ending_episode<R: Rng + ?Sized>(
+        &mut self,
+        features: &[f32],
+        reward: f64,
+        mode: ActionMode,
+        rng: &mut R,
+    ) -> Result<&[usize]> {
+        self.step_with(features, reward, mode, rng, true)
+    }
+
+    fn step_with<R: Rng + ?Sized>(
+        &mut self,
+        features: &[f32],
+        reward: f64,
+        mode: ActionMode,
+        rng: &mut R,
+        ends_episode: bool,
+    ) -> Result<&[usize]> {
+        check_features(features, self.state.n_features)?;
         if !reward.is_finite() {
             return Err(NacError::NonFiniteReward { value: reward });
         }
-        let p = st.params;
-        let n = st.n_features;
-        let n_actors = st.actions_per_actor.len();
-        let total = self.scratch.logits.len();
-        let slots = st.history.values.len();
-        let inv_temperature = (1.0 / p.temperature()) as f32;
-
-        let value_now = dot(&st.critic, features);
+        let p = self.state.params;
+        let n = self.state.n_features;
+        let slots = self.state.history.values.len();
+        let value_now = dot(&self.state.critic, features);
         let xi = p.avg_reward_rate();
-        st.avg_reward = (1.0 - xi) * st.avg_reward + xi * reward;
+        self.state.avg_reward = (1.0 - xi) * self.state.avg_reward + xi * reward;
 
-        // The oldest slot: the credited decision when the history is full, and the slot that the
-        // new decision overwrites.
-        let slot = (st.history.newest + 1) % slots;
-        if st.history.len == slots {
-            let h = &st.history;
-            let value_then = h.values[slot];
-            let bootstrap = if p.update_delay() == 0 {
-                value_then
-            } else {
-                value_now
-            };
-            let delta = (reward - st.avg_reward + p.discount() * f64::from(bootstrap)
-                - f64::from(value_then)) as f32;
+        let (newest, len) = (self.state.history.newest, self.state.history.len);
+        let slot_of = |age: usize| (newest + slots - age) % slots;
+        self.state.td_error = None;
+        for age in credited_ages(len, p.update_delay(), ends_episode).rev() {
+            let slot = slot_of(age);
+            let delta = self.delta(slot, reward, value_now, p.update_delay());
+            let st = &mut self.state;
+            axpy(
+                &mut st.critic,
+                p.critic_rate() as f32 * delta,
+                &st.history.features[slot * n..(slot + 1) * n],
+            );
             st.td_error = Some(delta);
             st.updates += 1;
-            let s_old = &h.features[slot * n..(slot + 1) * n];
-            axpy(&mut st.critic, p.critic_rate() as f32 * delta, s_old);
-
-            let beta = p.natural_rate() as f32;
-            let eta = p.actor_rate() as f32;
-            let keep = (1.0 - p.actor_rate() * p.actor_decay()) as f32;
-            for k in 0..n_actors {
-                let rows = self.offsets[k]..self.offsets[k + 1];
-                let chosen = h.actions[slot * n_actors + k];
-                let pi_then = &h.probabilities[slot * total + rows.start..slot * total + rows.end];
-                // zeta = c (x) s_old with c_a = (onehot(chosen)_a - pi_a) / T, so
-                // zeta^T w = sum_a c_a <w_a, s_old>.
-                let mut zeta_dot_w = 0.0f32;
-                for (a, row) in rows.clone().enumerate() {
-                    let onehot = if a == chosen { 1.0 } else { 0.0 };
-                    let c = (onehot - pi_then[a]) * inv_temperature;
-                    self.scratch.gains[row] = c;
-                    zeta_dot_w += c * dot(&st.advantage[row * n..(row + 1) * n], s_old);
-                }
-                let scale = beta * (delta - zeta_dot_w);
-                for row in rows {
-                    let range = row * n..(row + 1) * n;
-                    self.scratch.logits[row] = advantage_actor_row(
-                        &mut st.advantage[range.clone()],
-                        &mut st.actor_weights[range],
-                        s_old,
-                        features,
-                        scale * self.scratch.gains[row],
-                        eta,
-                        keep,
-                    );
-                }
+        }
+        for k in 0..self.state.actions_per_actor.len() {
+            let delay = self.state.actor_delays[k];
+            let mut logits_fresh = false;
+            for age in credited_ages(len, delay, ends_episode).rev() {
+                let slot = slot_of(age);
+                let delta = self.delta(slot, reward, value_now, delay);
+                self.credit_actor(k, slot, features, delta);
+                logits_fresh = true;
             }
-        } else {
-            st.td_error = None;
-            for (row, z) in self.scratch.logits.iter_mut().enumerate() {
-                *z = dot(&st.actor_weights[row * n..(row + 1) * n], features);
+            if !logits_fresh {
+                for row in self.offsets[k]..self.offsets[k + 1] {
+                    self.scratch.logits[row] =
+                        dot(&self.state.actor_weights[row * n..(row + 1) * n], features);
+                }
             }
         }
+        if ends_episode {
+            self.state.history.len = 0;
+        }
 
+        // The new decision overwrites the oldest slot.
+        let st = &mut self.state;
+        let slot = (st.history.newest + 1) % slots;
+        let n_actors = st.actions_per_actor.len();
+        let total = self.scratch.logits.len();
+        let inv_temperature = (1.0 / p.temperature()) as f32;
         let h = &mut st.history;
         h.features[slot * n..(slot + 1) * n].copy_from_slice(features);
         h.values[slot] = value_now;
@@ -342,6 +425,59 @@ impl NaturalActorCritic {
         h.len = (h.len + 1).min(slots);
         st.steps += 1;
         Ok(&h.actions[slot * n_actors..(slot + 1) * n_actors])
+    }
+
+    /// The TD error of eq. 8 for the decision in history slot `slot`, credited by a component
+    /// with update delay `delay`: `r - J + gamma V(s_t) - V(s_{t-d})` with the already updated `J`
+    /// and the value stored at decision time (for `d = 0` both value terms are that stored value).
+    fn delta(&self, slot: usize, reward: f64, value_now: f32, delay: usize) -> f32 {
+        let st = &self.state;
+        let value_then = st.history.values[slot];
+        let bootstrap = if delay == 0 { value_then } else { value_now };
+        (reward - st.avg_reward + st.params.discount() * f64::from(bootstrap)
+            - f64::from(value_then)) as f32
+    }
+
+    /// Eqs. 12-14 for actor `k` and the decision in history slot `slot` with TD error `delta`;
+    /// leaves the logits of `features` under the updated actor in the scratch (fused into the
+    /// same pass).
+    fn credit_actor(&mut self, k: usize, slot: usize, features: &[f32], delta: f32) {
+        let st = &mut self.state;
+        let p = st.params;
+        let n = st.n_features;
+        let n_actors = st.actions_per_actor.len();
+        let total = self.scratch.logits.len();
+        let inv_temperature = (1.0 / p.temperature()) as f32;
+        let h = &st.history;
+        let s_old = &h.features[slot * n..(slot + 1) * n];
+        let beta = p.natural_rate() as f32;
+        let eta = p.actor_rate() as f32;
+        let keep = (1.0 - p.actor_rate() * p.actor_decay()) as f32;
+        let rows = self.offsets[k]..self.offsets[k + 1];
+        let chosen = h.actions[slot * n_actors + k];
+        let pi_then = &h.probabilities[slot * total + rows.start..slot * total + rows.end];
+        // zeta = c (x) s_old with c_a = (onehot(chosen)_a - pi_a) / T, so
+        // zeta^T w = sum_a c_a <w_a, s_old>.
+        let mut zeta_dot_w = 0.0f32;
+        for (a, row) in rows.clone().enumerate() {
+            let onehot = if a == chosen { 1.0 } else { 0.0 };
+            let c = (onehot - pi_then[a]) * inv_temperature;
+            self.scratch.gains[row] = c;
+            zeta_dot_w += c * dot(&st.advantage[row * n..(row + 1) * n], s_old);
+        }
+        let scale = beta * (delta - zeta_dot_w);
+        for row in rows {
+            let range = row * n..(row + 1) * n;
+            self.scratch.logits[row] = advantage_actor_row(
+                &mut st.advantage[range.clone()],
+                &mut st.actor_weights[range],
+                s_old,
+                features,
+                scale * self.scratch.gains[row],
+                eta,
+                keep,
+            );
+        }
     }
 
     /// Chooses one action per actor for `features` without learning and without touching the
@@ -431,6 +567,11 @@ impl NaturalActorCritic {
     /// Length of the feature vectors.
     pub fn n_features(&self) -> usize {
         self.state.n_features
+    }
+
+    /// Update delay of each actor (see [`with_actor_delays`](Self::with_actor_delays)).
+    pub fn actor_delays(&self) -> &[usize] {
+        &self.state.actor_delays
     }
 
     /// Number of actions of each actor.
@@ -577,5 +718,15 @@ impl Learner for NaturalActorCritic {
 
     fn begin_episode(&mut self) {
         NaturalActorCritic::begin_episode(self);
+    }
+
+    fn step_ending_episode(
+        &mut self,
+        features: &[f32],
+        reward: f64,
+        mode: ActionMode,
+        rng: &mut dyn Rng,
+    ) -> Result<&[usize]> {
+        NaturalActorCritic::step_ending_episode(self, features, reward, mode, rng)
     }
 }

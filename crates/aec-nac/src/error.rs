@@ -129,6 +129,24 @@ pub enum NacError {
         /// Length of the given buffer.
         actual: usize,
     },
+    /// A list of per-actor update delays whose length is not the number of actors.
+    #[error("{actual} actor delays given for {n_actors} actors")]
+    ActorDelayCount {
+        /// Number of actors.
+        n_actors: usize,
+        /// Number of delays given.
+        actual: usize,
+    },
+    /// A per-actor update delay above [`crate::MAX_UPDATE_DELAY`].
+    #[error("the update delay of actor {actor} must be <= {max}, got {value}")]
+    ActorDelayTooLarge {
+        /// Index of the actor.
+        actor: usize,
+        /// The rejected delay.
+        value: usize,
+        /// The largest accepted delay.
+        max: usize,
+    },
     /// A deserialised learner whose parts do not fit together (a corrupt or hand-edited
     /// checkpoint).
     #[error("inconsistent learner state: {what}")]

@@ -66,7 +66,16 @@
 //!
 //! [`begin_episode`](NaturalActorCritic::begin_episode) empties the history: the next `max(d, 1)`
 //! calls make no update (they still update `J` and still choose and remember actions), so no update
-//! credits a decision across a reset. The AEC agent calls it at every interval start and gaze reset.
+//! credits a decision across a reset. The AEC agent calls it at every interval start.
+//! [`step_ending_episode`](NaturalActorCritic::step_ending_episode) is a step that first credits
+//! every decision still waiting for credit with this call's reward and state, then starts a new
+//! episode: the AEC agent's first frame after a gaze reset, which the resetting decision caused.
+//!
+//! # Per-actor delays
+//!
+//! [`with_actor_delays`](NaturalActorCritic::with_actor_delays) gives each actor its own delay
+//! `d_k` (eqs. 12-14 with `s_{t-d_k}`, `a_{t-d_k}` and `delta_k = r_t - J + gamma V(s_t) -
+//! V(s_{t-d_k})`); the critic keeps `update_delay`.
 //!
 //! # Precision, determinism, checkpoints
 //!

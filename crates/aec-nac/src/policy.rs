@@ -55,6 +55,20 @@ pub trait Learner: Policy {
     /// Forgets the decisions taken so far (a new episode, interval or gaze reset), so that no update
     /// credits a decision across the reset. Learned weights are kept.
     fn begin_episode(&mut self);
+
+    /// Like [`Learner::step`], but this call ends the episode: the decisions still waiting for
+    /// credit are credited with this reward and state now, then `features` starts a new
+    /// episode (see [`crate::NaturalActorCritic::step_ending_episode`]).
+    ///
+    /// # Errors
+    /// As [`Learner::step`].
+    fn step_ending_episode(
+        &mut self,
+        features: &[f32],
+        reward: f64,
+        mode: ActionMode,
+        rng: &mut dyn Rng,
+    ) -> Result<&[usize]>;
 }
 
 /// Checks the length and finiteness of a feature vector.
@@ -151,4 +165,14 @@ impl Learner for UniformRandomPolicy {
     }
 
     fn begin_episode(&mut self) {}
+
+    fn step_ending_episode(
+        &mut self,
+        features: &[f32],
+        reward: f64,
+        mode: ActionMode,
+        rng: &mut dyn Rng,
+    ) -> Result<&[usize]> {
+        Learner::step(self, features, reward, mode, rng)
+    }
 }

@@ -132,6 +132,7 @@ fn reference_for(nac: &NaturalActorCritic) -> Reference {
         eta: p.actor_rate(),
         temperature: p.temperature(),
         delay: p.update_delay(),
+        actor_delays: nac.actor_delays().to_vec(),
         n,
         actions_per_actor: nac.actions_per_actor().to_vec(),
         critic: nac.critic_weights().iter().map(|&v| f64::from(v)).collect(),
@@ -150,6 +151,7 @@ fn reference_for(nac: &NaturalActorCritic) -> Reference {
         j: p.initial_avg_reward(),
         history: Default::default(),
         last_delta: None,
+        updates: 0,
     }
 }
 
@@ -185,49 +187,93 @@ fn assert_matches_reference(nac: &NaturalActorCritic, reference: &Reference, ste
     }
 }
 
+/// Drives `nac` and the naive reference with the same random inputs for 40 steps: a reset at
+/// t = 17 and episode-ending steps at t = 9 and t = 18 (right after the reset, with a history not
+/// yet full). Returns the number of updates.
+fn compare_with_reference(mut nac: NaturalActorCritic, rng: &mut ChaCha8Rng) -> usize {
+    let n = nac.n_features();
+    let total: usize = nac.actions_per_actor().iter().sum();
+    let mut reference = reference_for(&nac);
+    for t in 0..40 {
+        if t == 17 {
+            nac.begin_episode();
+            reference.history.clear();
+        }
+        let s: Vec<f32> = (0..n).map(|_| rng.random_range(-0.3..0.5)).collect();
+        let r = rng.random_range(-2.0..0.0);
+        if t == 9 || t == 18 {
+            let actions = nac
+                .step_ending_episode(&s, r, ActionMode::Sample, rng)
+                .unwrap()
+                .to_vec();
+            reference.step_ending_episode(&s, r, &actions);
+        } else {
+            let actions = nac.step(&s, r, ActionMode::Sample, rng).unwrap().to_vec();
+            reference.step(&s, r, &actions);
+        }
+        assert_matches_reference(&nac, &reference, t);
+        assert_eq!(nac.pending_decisions(), reference.history.len(), "step {t}");
+        // The stored probabilities are eq. 11 with the updated weights.
+        let mut pi = vec![0.0; total];
+        nac.probabilities(&s, &mut pi).unwrap();
+        let want: Vec<f64> = reference
+            .history
+            .back()
+            .map(|d: &Decision| d.pi.concat())
+            .unwrap();
+        for (a, b) in pi.iter().zip(&want) {
+            assert!(close(f64::from(*a), *b, 1e-4));
+        }
+    }
+    assert_eq!(nac.updates() as usize, reference.updates);
+    reference.updates
+}
+
+fn reference_params(delay: usize) -> aec_nac::NacValidParams {
+    NacParams::default()
+        .update_delay(delay)
+        .temperature(0.7)
+        .critic_init(WeightInit::Uniform { half_width: 0.3 })
+        .actor_init(WeightInit::Uniform { half_width: 0.3 })
+        .check()
+        .unwrap()
+}
+
 /// The fused, factorised f32 update equals eqs. 8-14 written out naively in f64, for d = 0..3,
-/// several actors of different sizes, a temperature != 1, and a reset in the middle.
+/// several actors of different sizes, a temperature != 1, a reset in the middle and two steps
+/// that end an episode.
 #[test]
 fn fast_path_matches_naive_reference_for_every_delay() {
     for delay in 0..4 {
         let mut rng = ChaCha8Rng::seed_from_u64(100 + delay as u64);
-        let params = NacParams::default()
-            .update_delay(delay)
-            .temperature(0.7)
-            .critic_init(WeightInit::Uniform { half_width: 0.3 })
-            .actor_init(WeightInit::Uniform { half_width: 0.3 })
-            .check()
-            .unwrap();
         let n = 37; // not a multiple of the kernels' lane count
-        let mut nac = NaturalActorCritic::new(params, n, &[3, 1, 5], &mut rng).unwrap();
-        let mut reference = reference_for(&nac);
-        for t in 0..40 {
-            if t == 17 {
-                nac.begin_episode();
-                reference.history.clear();
-            }
-            let s: Vec<f32> = (0..n).map(|_| rng.random_range(-0.3..0.5)).collect();
-            let r = rng.random_range(-2.0..0.0);
-            let actions = nac
-                .step(&s, r, ActionMode::Sample, &mut rng)
-                .unwrap()
-                .to_vec();
-            reference.step(&s, r, &actions);
-            assert_matches_reference(&nac, &reference, t);
-            // The stored probabilities are eq. 11 with the updated weights.
-            let mut pi = vec![0.0; 9];
-            nac.probabilities(&s, &mut pi).unwrap();
-            let want: Vec<f64> = reference
-                .history
-                .back()
-                .map(|d: &Decision| d.pi.concat())
-                .unwrap();
-            for (a, b) in pi.iter().zip(&want) {
-                assert!(close(f64::from(*a), *b, 1e-4));
-            }
-        }
-        let expected_updates = (17 - delay.max(1)) + (40 - 17 - delay.max(1));
-        assert_eq!(nac.updates() as usize, expected_updates, "delay {delay}");
+        let nac =
+            NaturalActorCritic::new(reference_params(delay), n, &[3, 1, 5], &mut rng).unwrap();
+        let updates = compare_with_reference(nac, &mut rng);
+        // By hand, with D = max(d, 1): 9 - D updates in t = 0..8; D at t = 9 (the whole full
+        // history); 8 - D in t = 10..16 (the history refills from one decision); none at t = 17
+        // (reset); 1 at t = 18 (the decision of t = 17); 22 - D in t = 19..39. Total 40 - 2D.
+        assert_eq!(updates, 40 - 2 * delay.max(1), "delay {delay}");
+    }
+}
+
+/// Per-actor delays: each actor credits the decision of its own delay with its own TD error,
+/// the critic keeps the params' delay; the same naive reference, for mixed delays around the
+/// critic's (shorter, equal, longer, zero).
+#[test]
+fn per_actor_delays_match_naive_reference() {
+    for (critic, actors) in [(2, [1, 1, 2]), (1, [2, 0, 3]), (2, [0, 2, 1])] {
+        let mut rng = ChaCha8Rng::seed_from_u64(7 + critic as u64);
+        let nac = NaturalActorCritic::with_actor_delays(
+            reference_params(critic),
+            23,
+            &[3, 1, 5],
+            &actors,
+            &mut rng,
+        )
+        .unwrap();
+        assert_eq!(nac.actor_delays(), &actors);
+        compare_with_reference(nac, &mut rng);
     }
 }
 

@@ -121,6 +121,8 @@ pub struct Reference {
     pub eta: f64,
     pub temperature: f64,
     pub delay: usize,
+    /// Per-actor delays (empty: every actor uses `delay`).
+    pub actor_delays: Vec<usize>,
     pub n: usize,
     pub actions_per_actor: Vec<usize>,
     pub critic: Vec<f64>,
@@ -129,6 +131,8 @@ pub struct Reference {
     pub j: f64,
     pub history: VecDeque<Decision>,
     pub last_delta: Option<f64>,
+    /// Decisions credited so far.
+    pub updates: usize,
 }
 
 pub struct Decision {
@@ -152,25 +156,53 @@ pub fn softmax_policy(theta: &[f64], s: &[f64], temperature: f64) -> Vec<f64> {
 }
 
 impl Reference {
+    /// `Learner::step`: credits the oldest decision once `max(d, 1)` are pending.
     pub fn step(&mut self, s: &[f32], r: f64, actions: &[usize]) {
+        self.step_with(s, r, actions, false);
+    }
+
+    /// `step_ending_episode`: credits every pending decision, oldest first, with `r` and no
+    /// successor value, then starts a new episode with this decision.
+    pub fn step_ending_episode(&mut self, s: &[f32], r: f64, actions: &[usize]) {
+        self.step_with(s, r, actions, true);
+    }
+
+    fn step_with(&mut self, s: &[f32], r: f64, actions: &[usize], ends_episode: bool) {
         let s: Vec<f64> = s.iter().map(|&v| f64::from(v)).collect();
         let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
         let value_now = dot(&self.critic, &s);
         self.j = (1.0 - self.xi) * self.j + self.xi * r;
         self.last_delta = None;
-        if self.history.len() == self.delay.max(1) {
-            let old = self.history.pop_front().unwrap();
-            let bootstrap = if self.delay == 0 {
-                old.value
+        // Indices into the history (oldest first) that a component with delay `d` credits now.
+        let len = self.history.len();
+        let credited = |d: usize| -> Vec<usize> {
+            let d = d.max(1);
+            if ends_episode {
+                (len - len.min(d)..len).collect()
+            } else if len >= d {
+                vec![len - d]
             } else {
-                value_now
-            };
-            let delta = r - self.j + self.gamma * bootstrap - old.value;
+                Vec::new()
+            }
+        };
+        let delta_of = |old: &Decision, d: usize, j: f64, gamma: f64| {
+            let next = if d == 0 { old.value } else { value_now };
+            r - j + gamma * next - old.value
+        };
+        for i in credited(self.delay) {
+            let old = &self.history[i];
+            let delta = delta_of(old, self.delay, self.j, self.gamma);
             self.last_delta = Some(delta);
+            self.updates += 1;
             for (c, x) in self.critic.iter_mut().zip(&old.s) {
                 *c += self.alpha * delta * x;
             }
-            for k in 0..self.actions_per_actor.len() {
+        }
+        for k in 0..self.actions_per_actor.len() {
+            let d = self.actor_delays.get(k).copied().unwrap_or(self.delay);
+            for i in credited(d) {
+                let old = &self.history[i];
+                let delta = delta_of(old, d, self.j, self.gamma);
                 let na = self.actions_per_actor[k];
                 let mut zeta = vec![0.0; na * self.n];
                 for a in 0..na {
@@ -188,6 +220,17 @@ impl Reference {
                     *ti += self.eta * wi;
                 }
             }
+        }
+        if ends_episode {
+            self.history.clear();
+        }
+        let slots = self
+            .actor_delays
+            .iter()
+            .fold(self.delay, |a, &b| a.max(b))
+            .max(1);
+        if self.history.len() == slots {
+            self.history.pop_front();
         }
         let pi = self
             .theta
