@@ -10,7 +10,9 @@ use aec_sparse::{
 use aec_whiten::{BinocularLayout, MonocularPatches, Scale, WhiteningFilter};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{DictionaryInitKind, ExperimentConfig, Joint, PolicyKind, RewardScale};
+use crate::config::{
+    DictionaryInitKind, ExperimentConfig, GazeResetCredit, Joint, PolicyKind, RewardScale,
+};
 use crate::environment::Environment;
 use crate::error::{ExperimentError, Result};
 use crate::seed::{RunRng, stream};
@@ -76,10 +78,17 @@ impl Model {
         let policy = match config.agent.policy {
             PolicyKind::Nac => {
                 let params = NacParams::check(config.learner)?;
-                AgentPolicy::Nac(Box::new(NaturalActorCritic::new(
+                let delays: Vec<usize> = config
+                    .agent
+                    .joints
+                    .iter()
+                    .map(|&j| config.agent.actor_delays.of(j, params.update_delay()))
+                    .collect();
+                AgentPolicy::Nac(Box::new(NaturalActorCritic::with_actor_delays(
                     params,
                     n_features,
                     &actions,
+                    &delays,
                     &mut stream(seed, "learner/init"),
                 )?))
             }
@@ -138,7 +147,11 @@ pub struct Agent {
     joints: Vec<Joint>,
     action_values: Vec<Vec<f64>>,
     view: usize,
-    new_episode_on_gaze_reset: bool,
+    gaze_reset: GazeResetCredit,
+    /// A gaze reset happened after the last decision and `gaze_reset` is `EndEpisode`: the next
+    /// training decision ends the episode. Cleared by every decision and episode start (so it
+    /// never needs a checkpoint: checkpoints are taken at interval starts).
+    reset_pending: bool,
     feature_centering: f32,
     /// The state the learner sees: the features, centred if `agent.feature_centering > 0`.
     state: Vec<f32>,
@@ -290,7 +303,8 @@ impl Agent {
             pipeline,
             model,
             view,
-            new_episode_on_gaze_reset: config.agent.new_episode_on_gaze_reset,
+            gaze_reset: config.agent.gaze_reset,
+            reset_pending: false,
             feature_centering: centering as f32,
             state: vec![0.0; n_features],
         })
@@ -331,6 +345,7 @@ impl Agent {
     /// decision taken before the reset.
     pub fn begin_episode(&mut self) {
         self.pipeline.has_previous = false;
+        self.reset_pending = false;
         self.model.policy.learner().begin_episode();
     }
 
@@ -370,9 +385,13 @@ impl Agent {
         let learner = self.model.policy.learner();
         let actions = match (mode, random) {
             (_, true) => learner.act(features, ActionMode::Uniform, rng)?,
+            (Mode::Train, false) if self.reset_pending => {
+                learner.step_ending_episode(features, reward, ActionMode::Sample, rng)?
+            }
             (Mode::Train, false) => learner.step(features, reward, ActionMode::Sample, rng)?,
             (Mode::Test, false) => learner.act(features, ActionMode::Greedy, rng)?,
         };
+        self.reset_pending = false;
         let mut command = EyeCommand::default();
         for ((joint, values), &action) in self.joints.iter().zip(&self.action_values).zip(actions) {
             let value = values[action];
@@ -407,7 +426,7 @@ impl Agent {
 
     /// One full iteration in `env`: observe, perceive, decide (and learn in [`Mode::Train`]),
     /// act. After a gaze reset the agent begins a new episode if the configuration says so
-    /// (`agent.new_episode_on_gaze_reset`).
+    /// (`agent.gaze_reset`).
     ///
     /// # Errors
     /// From the environment, the preprocessing, the coders or the learner.
@@ -427,8 +446,12 @@ impl Agent {
         }
         self.end_iteration();
         let gaze_reset = env.act(command)?;
-        if gaze_reset && self.new_episode_on_gaze_reset {
-            self.begin_episode();
+        if gaze_reset {
+            match self.gaze_reset {
+                GazeResetCredit::EndEpisode => self.reset_pending = true,
+                GazeResetCredit::Continue => {}
+                GazeResetCredit::NewEpisode => self.begin_episode(),
+            }
         }
         Ok(IterationReport {
             command,

@@ -309,14 +309,18 @@ pub struct AgentConfig {
     /// Side of the square region rendered and whitened around the image centre: the largest
     /// window plus the whitening filter's margin on both sides.
     pub view: usize,
-    /// Whether a gaze reset (a joint left its range) starts a new episode: the next frame
-    /// becomes its own `t-1` and no policy update credits a decision across the reset.
-    /// Default `false`: the reset is a consequence of the agent's action, so the action is
-    /// credited with what it caused, a frame that does not match the one before (see
-    /// `docs/agent.md`: with `true`, out-of-range actions escape all credit and the learner
-    /// drifts towards them). Interval starts, which the agent does not cause, always begin a
-    /// new episode.
-    pub new_episode_on_gaze_reset: bool,
+    /// How the learner treats a gaze reset (a joint left its range; ours, the paper does not
+    /// say): `end_episode` (default) credits the decisions still waiting for credit with the
+    /// first frame after the reset, whose `t-1` half is the view before it, then starts a new
+    /// episode; `continue` lets the delayed updates run across the reset; `new_episode` credits
+    /// nothing across it. See `docs/agent.md` for what each does to the learned policy.
+    /// Interval starts, which the agent does not cause, always begin a new episode.
+    pub gaze_reset: GazeResetCredit,
+    /// Update delay of each joint's actor (ours). Default: pan and tilt 1, vergence not given.
+    /// A joint not given takes `learner.update_delay` (the paper's single delay, 2), which the
+    /// critic always keeps. An eye acceleration shows fully in the very next frame pair, a
+    /// vergence change only in the pair after it (see `docs/agent.md`).
+    pub actor_delays: ActorDelays,
     /// How the reconstruction errors make the reward `r = -sum_S e_S`: `mean` (default) takes
     /// `e_S = E_S / |p_S|`, the mean normalised error per patch of scale `S`; `sum` takes eq. 2
     /// literally, `e_S = E_S`, which is 49 resp. 225 times larger (see `docs/agent.md`: with the
@@ -329,6 +333,60 @@ pub struct AgentConfig {
     /// coefficients, all positive with a large common part; without centring the linear
     /// learner settles on "keep still" or "reset" (see `docs/agent.md`).
     pub feature_centering: f64,
+}
+
+/// Per-joint actor update delays (`agent.actor_delays`); `None` takes `learner.update_delay`.
+/// Default (ours): pan and tilt 1, vergence `None`; a table that gives only some joints keeps
+/// these defaults for the others. The paper's single delay: `{ pan = 2, tilt = 2 }`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActorDelays {
+    /// Delay of the pan actor.
+    pub pan: Option<usize>,
+    /// Delay of the tilt actor.
+    pub tilt: Option<usize>,
+    /// Delay of the vergence actor.
+    pub vergence: Option<usize>,
+}
+
+impl Default for ActorDelays {
+    fn default() -> Self {
+        Self {
+            pan: Some(1),
+            tilt: Some(1),
+            vergence: None,
+        }
+    }
+}
+
+impl ActorDelays {
+    /// The delay of `joint`'s actor, `default` when not given.
+    pub fn of(&self, joint: Joint, default: usize) -> usize {
+        match joint {
+            Joint::Pan => self.pan,
+            Joint::Tilt => self.tilt,
+            Joint::Vergence => self.vergence,
+        }
+        .unwrap_or(default)
+    }
+}
+
+/// How the learner treats a gaze reset (`agent.gaze_reset`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GazeResetCredit {
+    /// The decisions still waiting for credit at the reset are credited with the first frame
+    /// after it (`t`: the new view, `t-1`: the view before the reset) and its value; then a new
+    /// episode starts. With the update delay `d = 2` this is the rule under which the decision
+    /// that left the range answers for the reset itself rather than for the randomly re-drawn
+    /// gaze two frames later.
+    EndEpisode,
+    /// The reset is not an episode boundary: the delayed updates run across it (the decision
+    /// that left the range is credited, `d` iterations later, with the re-drawn fixation).
+    Continue,
+    /// A new episode starts at the reset: nothing is credited across it (the decisions that
+    /// left the range are never credited).
+    NewEpisode,
 }
 
 /// How per-scale reconstruction errors are scaled into the reward.
@@ -347,7 +405,8 @@ impl Default for AgentConfig {
             policy: PolicyKind::Nac,
             joints: Joint::ALL.to_vec(),
             view: 128 + 2 * aec_whiten::RECOMMENDED_MARGIN,
-            new_episode_on_gaze_reset: false,
+            gaze_reset: GazeResetCredit::EndEpisode,
+            actor_delays: ActorDelays::default(),
             reward: RewardScale::Mean,
             feature_centering: 0.001,
         }
@@ -473,6 +532,15 @@ impl ExperimentConfig {
                 "agent.feature_centering",
                 format!("must lie in [0, 1], got {rho}"),
             ));
+        }
+        for joint in Joint::ALL {
+            let d = self.agent.actor_delays.of(joint, 0);
+            if d > aec_nac::MAX_UPDATE_DELAY {
+                return Err(invalid(
+                    &format!("agent.actor_delays.{}", joint.name()),
+                    format!("must be <= {}, got {d}", aec_nac::MAX_UPDATE_DELAY),
+                ));
+            }
         }
         if let Some(f) = self
             .testing

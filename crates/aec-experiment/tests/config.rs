@@ -52,6 +52,10 @@ fn out_of_range_values_are_errors_naming_the_key() {
             "agent.feature_centering",
         ),
         ("[learner]\nactor_decay = -0.5\n", "learner"),
+        (
+            "[agent]\nactor_delays = { tilt = 5000 }\n",
+            "agent.actor_delays.tilt",
+        ),
     ];
     for (text, key) in cases {
         match ExperimentConfig::from_toml(text, "test") {
