@@ -2,10 +2,10 @@
 //! dictionary learning (eq. 7) with an exact incremental Gram update, and the state features.
 
 use faer::linalg::matmul::matmul;
-use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, MatMut, MatRef, Par};
 use serde::{Deserialize, Serialize};
 
+use crate::aligned::AlignedVec;
 use crate::dictionary::Dictionary;
 use crate::error::{Result, SparseCoderParamsError, SparseError};
 use crate::simd::{ByAtom, Isa};
@@ -281,15 +281,16 @@ pub trait DictionaryLearner: Encoder {
 #[derive(Clone, Debug, Default)]
 struct Workspace {
     isa: Isa,
-    /// `C = D^T X` (K x P), after the pursuit `D^T R`, in `learn` overwritten by
-    /// `E = (eta/P) C + (eta/P)^2 / 2 V^T`.
-    corr: Vec<f32>,
-    /// Residual `R` (n x P).
-    residual: Vec<f32>,
+    /// `C = D^T X` (K x P, column stride [`corr_stride`]: every column starts on a cache line),
+    /// after the pursuit `D^T R`, in `learn` overwritten by `E = (eta/P) C + (eta/P)^2 / 2 V^T`.
+    corr: AlignedVec,
+    /// Residual `R` (n x P). These four buffers are 64-byte aligned (`Vec<f32>` is only 16-byte
+    /// aligned; split cache-line loads made `W = R^T R` ~25 % slower).
+    residual: AlignedVec,
     /// `W = R^T R` (P x P).
-    rtr: Vec<f32>,
+    rtr: AlignedVec,
     /// 16 columns of `V = W Coef^T` (P x K) at a time (16 x P).
-    v: Vec<f32>,
+    v: AlignedVec,
     /// Per-atom weights of the Gram update's second pass (1/2 for unused atoms).
     weight: Vec<f32>,
     /// Per-atom normalisation factors.
@@ -318,8 +319,8 @@ struct Workspace {
 pub struct SparseCoder {
     params: SparseCoderValidParams,
     dictionary: Dictionary,
-    /// `G = D^T D`, K x K column-major.
-    gram: Vec<f32>,
+    /// `G = D^T D`, K x K column-major, 64-byte aligned (serialised as a plain `Vec<f32>`).
+    gram: AlignedVec,
     /// Incremental Gram updates since the last exact one.
     steps_since_refresh: usize,
     #[serde(skip)]
@@ -370,7 +371,7 @@ impl TryFrom<SparseCoderState> for SparseCoder {
         Ok(Self {
             params: s.params,
             dictionary: s.dictionary,
-            gram: s.gram,
+            gram: s.gram.into(),
             steps_since_refresh: s.steps_since_refresh,
             par: ParSetting::default(),
             ws: Workspace::default(),
@@ -393,6 +394,13 @@ fn col_major_mut(data: &mut [f32], nrows: usize, ncols: usize) -> MatMut<'_, f32
 /// still exact to 2e-6 but at 0.8 (eta = 3.3, P = 4) five steps drift past 1e-4.
 const INCREMENTAL_GRAM_LIMIT: f32 = 0.1;
 
+/// Column stride of `C`/`E` for `K` atoms: `K` rounded up to 16 values (64 bytes), so that in
+/// the 64-byte aligned buffer every column starts on a cache line (no split vector loads in the
+/// pursuit, the `E` transposes and the Gram update's `E` columns).
+fn corr_stride(k: usize) -> usize {
+    k.next_multiple_of(16)
+}
+
 /// Index of the first non-finite value. Whole chunks are tested without branches (the compiler
 /// vectorises the fold); only a chunk holding a bad value is scanned.
 fn first_non_finite(x: &[f32]) -> Option<usize> {
@@ -406,12 +414,6 @@ fn first_non_finite(x: &[f32]) -> Option<usize> {
         }
     }
     None
-}
-
-fn grow(v: &mut Vec<f32>, len: usize) {
-    if v.len() < len {
-        v.resize(len, 0.0);
-    }
 }
 
 impl SparseCoder {
@@ -432,7 +434,7 @@ impl SparseCoder {
         let mut coder = Self {
             params,
             dictionary,
-            gram: vec![0.0; k * k],
+            gram: AlignedVec::zeros(k * k),
             steps_since_refresh: 0,
             par: ParSetting::default(),
             ws: Workspace::default(),
@@ -500,10 +502,10 @@ impl SparseCoder {
             ws.weight.resize(k, 0.0);
             ws.atom_start.resize(k + 1, 0);
         }
-        grow(&mut ws.corr, k * p);
-        grow(&mut ws.residual, n * p);
-        grow(&mut ws.rtr, p * p);
-        grow(&mut ws.v, 16 * p);
+        ws.corr.grow(corr_stride(k) * p);
+        ws.residual.grow(n * p);
+        ws.rtr.grow(p * p);
+        ws.v.grow(16 * p);
     }
 
     fn encode_impl(&mut self, patches: &[f32], p: usize) -> Result<EncodeInfo> {
@@ -533,8 +535,9 @@ impl SparseCoder {
         // C = D^T X, once.
         let d = col_major(self.dictionary.as_slice(), n, k);
         let x = col_major(patches, n, p);
+        let ldc = corr_stride(k);
         matmul(
-            col_major_mut(&mut ws.corr, k, p),
+            MatMut::from_column_major_slice_with_stride_mut(&mut ws.corr[..ldc * p], k, p, ldc),
             Accum::Replace,
             d.transpose(),
             x,
@@ -549,9 +552,10 @@ impl SparseCoder {
         ws.code.reset(l, p);
         let gram = &self.gram;
         let col = |i: usize| &gram[i * k..(i + 1) * k];
-        let mut pairs = ws.corr[..k * p].chunks_exact_mut(2 * k);
+        let mut pairs = ws.corr[..ldc * p].chunks_exact_mut(2 * ldc);
         for (m, c01) in (&mut pairs).enumerate() {
-            let (c0, c1) = c01.split_at_mut(k);
+            let (c0, c1) = c01.split_at_mut(ldc);
+            let (c0, c1) = (&mut c0[..k], &mut c1[..k]);
             let (j0, j1) = (2 * m, 2 * m + 1);
             let (mut b0, mut b1) = (isa.argmax_abs(c0), isa.argmax_abs(c1));
             for t in 0..l {
@@ -568,6 +572,7 @@ impl SparseCoder {
         }
         let c = pairs.into_remainder();
         if !c.is_empty() {
+            let c = &mut c[..k];
             let j = p - 1;
             let mut best = isa.argmax_abs(c);
             for t in 0..l {
@@ -689,33 +694,22 @@ impl SparseCoder {
         //   B = U^T U = (eta/P)^2 Coef (R^T R) Coef^T,
         // and after normalisation G' = S (G + H + H^T) S with H = A + B / 2 = E Coef^T,
         //   E = (eta/P) C + (eta/P)^2 / 2 (W Coef^T)^T,  W = R^T R.
-        // W = R^T R is symmetric: faer computes the lower triangle only (half the flops), then
-        // it is mirrored, so every column of W is whole for the axpys of V below.
-        let r = col_major(&ws.residual, n, p);
-        triangular::matmul(
-            col_major_mut(&mut ws.rtr, p, p),
-            BlockStructure::TriangularLower,
-            Accum::Replace,
-            r.transpose(),
-            BlockStructure::Rectangular,
-            r,
-            BlockStructure::Rectangular,
-            1.0,
-            par,
-        );
-        isa.mirror_lower(&mut ws.rtr[..p * p], p);
+        // W = R^T R is symmetric: only the lower block triangle is computed (half the flops) and
+        // written to both triangles, so every column of W is whole for the axpys of V below.
+        isa.rtr(&mut ws.rtr[..p * p], &ws.residual[..n * p], n, p, par);
         // E = s C + s^2 / 2 V^T with V = W Coef^T (P x K), formed in place of C (C is not needed
         // afterwards) 16 atoms at a time: column a of V accumulates kappa_{a,j} W[:, j] into a
         // 16 x P block, which is transposed in registers onto the block's rows of E.
         let half_s2 = 0.5 * s * s;
-        let e = &mut ws.corr[..k * p];
+        let ldc = corr_stride(k);
+        let e = &mut ws.corr[..ldc * p];
         let vblk = &mut ws.v[..16 * p];
         for ab in (0..k).step_by(16) {
             let na = (k - ab).min(16);
             for (i, va) in vblk.chunks_exact_mut(p).take(na).enumerate() {
                 isa.sparse_sum(va, entries(ab + i), &ws.rtr[..p * p]);
             }
-            isa.combine_transposed(e, k, p, ab, s, half_s2, vblk);
+            isa.combine_transposed(e, (k, ldc, p), ab, s, half_s2, vblk);
         }
         // G' = S (G + H + H^T) S with H = E Coef^T never stored: M = G / 2 + H column by column
         // (each H column is a sum of the ~L P / K E columns of its atom), then S (M + M^T) S on
@@ -724,7 +718,7 @@ impl SparseCoder {
             starts: &ws.atom_start,
             entries: &ws.by_atom,
         };
-        isa.gram_update(&mut self.gram, k, &ws.scale, &mut ws.weight, e, code);
+        isa.gram_update(&mut self.gram, k, &ws.scale, &mut ws.weight, (e, ldc), code);
         self.steps_since_refresh += 1;
         Ok(LearnInfo {
             atoms_updated,

@@ -6,6 +6,8 @@ use std::f64::consts::PI;
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
+use crate::aligned::AlignedVec;
+
 use crate::SparseCode;
 use crate::error::{DictionaryError, Result, SparseError};
 
@@ -152,7 +154,8 @@ impl DictionaryParams {
 pub struct Dictionary {
     dim: usize,
     n_atoms: usize,
-    atoms: Vec<f32>,
+    /// 64-byte aligned (serialised as a plain `Vec<f32>`).
+    atoms: AlignedVec,
 }
 
 /// Unchecked serde form of [`Dictionary`] (validated on deserialisation).
@@ -173,7 +176,7 @@ impl TryFrom<DictionaryRaw> for Dictionary {
         Ok(Self {
             dim: raw.dim,
             n_atoms: raw.n_atoms,
-            atoms: raw.atoms,
+            atoms: raw.atoms.into(),
         })
     }
 }
@@ -253,7 +256,7 @@ impl Dictionary {
         Ok(Self {
             dim,
             n_atoms,
-            atoms,
+            atoms: atoms.into(),
         })
     }
 
@@ -309,7 +312,7 @@ impl Dictionary {
         Ok(Self {
             dim,
             n_atoms,
-            atoms,
+            atoms: atoms.into(),
         })
     }
 
@@ -336,7 +339,7 @@ impl Dictionary {
         Ok(Self {
             dim,
             n_atoms,
-            atoms,
+            atoms: atoms.into(),
         })
     }
 

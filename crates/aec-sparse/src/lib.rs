@@ -90,6 +90,7 @@
 //! ```
 #![warn(missing_docs)]
 
+mod aligned;
 mod coder;
 mod dictionary;
 mod error;

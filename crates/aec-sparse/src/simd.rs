@@ -4,6 +4,9 @@
 //!
 //! Argmax semantics (both paths): the index of the largest `|c_i|`, the first one on ties.
 
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::{Accum, MatMut, MatRef, Par};
+
 /// Instruction set used by the kernels, detected once per coder.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub(crate) enum Isa {
@@ -116,35 +119,37 @@ impl Isa {
         }
     }
 
-    /// `e[j * k + ab + i] = alpha * e[j * k + ab + i] + beta * vblk[i * p + j]` for `j < p` and
+    /// `e[j * ld + ab + i] = alpha * e[j * ld + ab + i] + beta * vblk[i * p + j]` for `j < p` and
     /// `i < min(16, k - ab)`: adds the transpose of a block of (at most) 16 columns of length `p`
-    /// to rows `ab..` of the `k x p` column-major `e` (in-register 16 x 16 transposes).
+    /// to rows `ab..` of the `k x p` column-major `e` with column stride `ld >= k` (in-register
+    /// 16 x 16 transposes).
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub(crate) fn combine_transposed(
         self,
         e: &mut [f32],
-        k: usize,
-        p: usize,
+        (k, ld, p): (usize, usize, usize),
         ab: usize,
         alpha: f32,
         beta: f32,
         vblk: &[f32],
     ) {
-        assert!(ab < k && e.len() >= k * p);
+        assert!(ab < k && k <= ld && p > 0 && e.len() >= ld * (p - 1) + k);
         assert!(vblk.len() >= (k - ab).min(16) * p);
         match self {
-            Isa::Scalar => scalar::combine_transposed(e, k, p, ab, alpha, beta, vblk),
+            Isa::Scalar => scalar::combine_transposed(e, (k, ld, p), ab, alpha, beta, vblk),
             // SAFETY: avx512f detected; bounds checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::combine_transposed(e, k, p, ab, alpha, beta, vblk) },
+            Isa::Avx512 => unsafe {
+                avx512::combine_transposed(e, (k, ld, p), ab, alpha, beta, vblk)
+            },
         }
     }
 
     /// Symmetric scaled Gram update of a `k x k` column-major matrix with `H = E Coef^T` formed
     /// on the fly (never stored): `g'[r, c] = scale[r] * scale[c] * (m[r, c] + m[c, r])` with
     /// `m[r, c] = g[r, c] / 2 + h(r, c)`, `h(r, c) = sum_{(j, kappa) in code.atom(c)} kappa *
-    /// e[j * k + r]` (`e` is `k x P` column-major). For a symmetric `g` this is
+    /// e[j * ld + r]` (`e` is `k x P` column-major with column stride `ld >= k`). For a symmetric `g` this is
     /// `S (G + H + H^T) S`. Two passes: `M = G / 2 + H` column by column (each `H` column a sum
     /// of whole `E` columns, streamed), then `M + M^T` on pairs of 16 x 16 tiles, scaled and
     /// written to both tiles, so the result is exactly symmetric. A column without entries is
@@ -157,10 +162,11 @@ impl Isa {
         k: usize,
         scale: &[f32],
         weight: &mut [f32],
-        e: &[f32],
+        (e, ld): (&[f32], usize),
         code: ByAtom<'_>,
     ) {
         assert_eq!(g.len(), k * k);
+        assert!(ld >= k);
         assert_eq!(scale.len(), k);
         assert_eq!(weight.len(), k);
         assert_eq!(code.starts.len(), k + 1);
@@ -168,12 +174,12 @@ impl Isa {
             *w = if code.atom(c).is_empty() { 0.5 } else { 1.0 };
         }
         let used = &code.entries[..code.starts[k]];
-        assert!(used.iter().all(|&(j, _)| (j + 1) * k <= e.len()));
+        assert!(used.iter().all(|&(j, _)| j * ld + k <= e.len()));
         match self {
-            Isa::Scalar => scalar::gram_update(g, k, scale, weight, e, code),
+            Isa::Scalar => scalar::gram_update(g, k, scale, weight, (e, ld), code),
             // SAFETY: avx512f detected; shapes and every E column checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::gram_update(g, k, scale, weight, e, code) },
+            Isa::Avx512 => unsafe { avx512::gram_update(g, k, scale, weight, (e, ld), code) },
         }
     }
 
@@ -185,6 +191,38 @@ impl Isa {
             // SAFETY: avx512f detected.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::scale(x, a) },
+        }
+    }
+
+    /// `W = R^T R` (`p x p` column-major, both triangles, exactly symmetric) for the `n x p`
+    /// column-major `r` (`n > 0`). With AVX-512 and `Par::Seq`: register-blocked dot products of
+    /// the lower block triangle (4 x 4 column pairs, 16-lane partial sums, one tree reduction per
+    /// block), each result written to both triangles. Otherwise (the portable path, or a parallel
+    /// setting): faer's lower-triangular product, then [`Self::mirror_lower`].
+    #[inline]
+    pub(crate) fn rtr(self, w: &mut [f32], r: &[f32], n: usize, p: usize, par: Par) {
+        assert!(n > 0 && p > 0);
+        assert_eq!(w.len(), p * p);
+        assert_eq!(r.len(), n * p);
+        match self {
+            // SAFETY: avx512f detected; shapes checked above.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 if matches!(par, Par::Seq) => unsafe { avx512::rtr(w, r, n, p) },
+            _ => {
+                let rm = MatRef::from_column_major_slice(r, n, p);
+                triangular::matmul(
+                    MatMut::from_column_major_slice_mut(w, p, p),
+                    BlockStructure::TriangularLower,
+                    Accum::Replace,
+                    rm.transpose(),
+                    BlockStructure::Rectangular,
+                    rm,
+                    BlockStructure::Rectangular,
+                    1.0,
+                    par,
+                );
+                self.mirror_lower(w, p);
+            }
         }
     }
 
@@ -329,8 +367,7 @@ mod scalar {
 
     pub(super) fn combine_transposed(
         e: &mut [f32],
-        k: usize,
-        p: usize,
+        (k, ld, p): (usize, usize, usize),
         ab: usize,
         alpha: f32,
         beta: f32,
@@ -338,7 +375,7 @@ mod scalar {
     ) {
         for i in 0..(k - ab).min(16) {
             for j in 0..p {
-                let x = &mut e[j * k + ab + i];
+                let x = &mut e[j * ld + ab + i];
                 *x = alpha * *x + beta * vblk[i * p + j];
             }
         }
@@ -349,7 +386,7 @@ mod scalar {
         k: usize,
         scale: &[f32],
         weight: &[f32],
-        e: &[f32],
+        (e, ld): (&[f32], usize),
         code: super::ByAtom<'_>,
     ) {
         for (c, col) in g.chunks_exact_mut(k).enumerate() {
@@ -358,7 +395,7 @@ mod scalar {
             }
             col.iter_mut().for_each(|v| *v *= 0.5);
             for &(j, kap) in code.atom(c) {
-                axpy(col, kap, &e[j * k..(j + 1) * k]);
+                axpy(col, kap, &e[j * ld..j * ld + k]);
             }
         }
         for c in 0..k {
@@ -865,13 +902,12 @@ mod avx512 {
     }
 
     /// # Safety
-    /// avx512f must be available; `ab < k`, `e.len() >= k * p`,
+    /// avx512f must be available; `ab < k <= ld`, `e.len() >= ld * (p - 1) + k`,
     /// `vblk.len() >= min(16, k - ab) * p`.
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn combine_transposed(
         e: &mut [f32],
-        k: usize,
-        p: usize,
+        (k, ld, p): (usize, usize, usize),
         ab: usize,
         alpha: f32,
         beta: f32,
@@ -886,20 +922,102 @@ mod avx512 {
             let mj = tail_mask_or_full(nj);
             let mut t = [_mm512_setzero_ps(); 16];
             // SAFETY: lanes in mj are j = jb + lane < p, rows i < na: inside vblk; e offsets
-            // (jb + l) * k + ab + lane with l < nj, lane < na are < k * p.
+            // (jb + l) * ld + ab + lane with l < nj, lane < na are < ld * (p - 1) + k.
             unsafe {
                 for (i, v) in t.iter_mut().enumerate().take(na) {
                     *v = _mm512_maskz_loadu_ps(mj, vblk.as_ptr().add(i * p + jb));
                 }
                 transpose16(&mut t);
                 for (l, v) in t.iter().enumerate().take(nj) {
-                    let ptr = e.as_mut_ptr().add((jb + l) * k + ab);
+                    let ptr = e.as_mut_ptr().add((jb + l) * ld + ab);
                     let x = _mm512_maskz_loadu_ps(mrow, ptr);
                     let r = _mm512_fmadd_ps(va, x, _mm512_mul_ps(vb, *v));
                     _mm512_mask_storeu_ps(ptr, mrow, r);
                 }
             }
             jb += 16;
+        }
+    }
+
+    /// Lane `t` of the result is the sum of the 16 lanes of `v[t]`: a transposing tree (30
+    /// shuffles, 15 adds) instead of 16 horizontal reductions. Each vector's lanes are added in
+    /// the same order, so equal inputs give equal sums.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn reduce16(v: &[__m512; 16]) -> __m512 {
+        // Per 128-bit lane q: [a_q0 + a_q2, b_q0 + b_q2, a_q1 + a_q3, b_q1 + b_q3].
+        let s: [__m512; 8] = std::array::from_fn(|i| {
+            let (a, b) = (v[2 * i], v[2 * i + 1]);
+            _mm512_add_ps(_mm512_unpacklo_ps(a, b), _mm512_unpackhi_ps(a, b))
+        });
+        // Per 128-bit lane q: the lane-q sums of four vectors.
+        let t: [__m512; 4] = std::array::from_fn(|i| {
+            let (x, y) = (s[2 * i], s[2 * i + 1]);
+            _mm512_add_ps(
+                _mm512_shuffle_ps::<0x44>(x, y),
+                _mm512_shuffle_ps::<0xEE>(x, y),
+            )
+        });
+        let pair = |x: __m512, y: __m512| {
+            _mm512_add_ps(
+                _mm512_shuffle_f32x4::<0x88>(x, y),
+                _mm512_shuffle_f32x4::<0xDD>(x, y),
+            )
+        };
+        pair(pair(t[0], t[1]), pair(t[2], t[3]))
+    }
+
+    /// `W = R^T R` (see [`super::Isa::rtr`]): 4 x 4 blocks of column pairs `(i, j)`, `i >= j` by
+    /// blocks; a partial block repeats the last column (its extra results are not stored).
+    ///
+    /// # Safety
+    /// avx512f must be available; `n > 0`, `p > 0`, `r.len() == n * p`, `w.len() == p * p`.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn rtr(w: &mut [f32], r: &[f32], n: usize, p: usize) {
+        let rp = r.as_ptr();
+        let nfull = n / 16 * 16;
+        let tail = tail_mask(n - nfull);
+        let mut out = [0.0f32; 16];
+        for jb in (0..p).step_by(4) {
+            for ib in (jb..p).step_by(4) {
+                // SAFETY: every column index is clamped to p - 1, so each column pointer starts a
+                // column of n values; loads stay below n (full vectors) or are masked.
+                unsafe {
+                    let ci: [*const f32; 4] =
+                        std::array::from_fn(|x| rp.add((ib + x).min(p - 1) * n));
+                    let cj: [*const f32; 4] =
+                        std::array::from_fn(|y| rp.add((jb + y).min(p - 1) * n));
+                    let mut acc = [_mm512_setzero_ps(); 16];
+                    let mut step = |off: usize, m: __mmask16| {
+                        let a: [__m512; 4] =
+                            std::array::from_fn(|x| _mm512_maskz_loadu_ps(m, ci[x].add(off)));
+                        let b: [__m512; 4] =
+                            std::array::from_fn(|y| _mm512_maskz_loadu_ps(m, cj[y].add(off)));
+                        for x in 0..4 {
+                            for y in 0..4 {
+                                acc[4 * x + y] = _mm512_fmadd_ps(a[x], b[y], acc[4 * x + y]);
+                            }
+                        }
+                    };
+                    let mut k = 0;
+                    while k < nfull {
+                        step(k, 0xffff);
+                        k += 16;
+                    }
+                    if k < n {
+                        step(k, tail);
+                    }
+                    _mm512_storeu_ps(out.as_mut_ptr(), reduce16(&acc));
+                }
+                for x in 0..(p - ib).min(4) {
+                    let i = ib + x;
+                    for y in 0..(i + 1 - jb).min(4) {
+                        let j = jb + y;
+                        w[j * p + i] = out[4 * x + y];
+                        w[i * p + j] = out[4 * x + y];
+                    }
+                }
+            }
         }
     }
 
@@ -938,14 +1056,14 @@ mod avx512 {
     /// # Safety
     /// avx512f must be available; `g.len() == k * k`, `scale.len() == k`,
     /// `code.starts.len() == k + 1`, every entry's patch `j` has a column in `e`
-    /// (`(j + 1) * k <= e.len()`).
+    /// (`j * ld + k <= e.len()`).
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn gram_update(
         g: &mut [f32],
         k: usize,
         scale: &[f32],
         weight: &[f32],
-        e: &[f32],
+        (e, ld): (&[f32], usize),
         code: super::ByAtom<'_>,
     ) {
         let gp = g.as_mut_ptr();
@@ -962,7 +1080,7 @@ mod avx512 {
                 for (p, nv, last) in blocks(k) {
                     combine_store(col, col, 0.5, p, nv, last, entries.len(), |t| {
                         let (j, kap) = entries[t];
-                        (kap, e.as_ptr().add(j * k))
+                        (kap, e.as_ptr().add(j * ld))
                     });
                 }
             }
@@ -1189,6 +1307,57 @@ mod tests {
         }
     }
 
+    /// `W = R^T R` by the AVX-512 kernel and by the portable path (faer + mirror) agree with an
+    /// f64 reference, on shapes around the 4-column blocks and the 16-lane vectors, and both are
+    /// exactly symmetric.
+    #[test]
+    fn rtr_matches_reference() {
+        let simd = Isa::detect();
+        let mut rng = ChaCha8Rng::seed_from_u64(15);
+        for n in [1usize, 5, 16, 17, 64, 256, 300] {
+            for p in [1usize, 2, 3, 4, 5, 7, 16, 17, 49, 70] {
+                let r = random_vec(&mut rng, n * p);
+                for isa in [simd, Isa::Scalar] {
+                    let mut w = vec![f32::NAN; p * p];
+                    isa.rtr(&mut w, &r, n, p, Par::Seq);
+                    for i in 0..p {
+                        for j in 0..p {
+                            let want: f64 = (0..n)
+                                .map(|t| f64::from(r[i * n + t]) * f64::from(r[j * n + t]))
+                                .sum();
+                            let got = w[j * p + i];
+                            assert!(
+                                (f64::from(got) - want).abs() <= 1e-5 * (1.0 + want.abs()),
+                                "{isa:?} n={n} p={p} ({i}, {j}): {got} vs {want}"
+                            );
+                            assert_eq!(got.to_bits(), w[i * p + j].to_bits());
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The tree reduction puts the sum of vector `t` in lane `t`.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn reduce16_sums_each_vector() {
+        if !std::arch::is_x86_feature_detected!("avx512f") {
+            return;
+        }
+        use std::arch::x86_64::*;
+        let m: Vec<f32> = (0..256).map(|v| ((v * 37) % 101) as f32).collect();
+        let mut out = [0.0f32; 16];
+        // SAFETY: avx512f detected above; every load/store covers 16 values inside the arrays.
+        unsafe {
+            let v: [__m512; 16] = std::array::from_fn(|i| _mm512_loadu_ps(m.as_ptr().add(16 * i)));
+            _mm512_storeu_ps(out.as_mut_ptr(), avx512::reduce16(&v));
+        }
+        for (t, &o) in out.iter().enumerate() {
+            assert_eq!(o, m[16 * t..16 * t + 16].iter().sum::<f32>());
+        }
+    }
+
     /// The transposing block combination agrees with the scalar one (partial row and column
     /// blocks, blocks at the end of `e`).
     #[test]
@@ -1196,24 +1365,26 @@ mod tests {
         let simd = Isa::detect();
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         for k in [1usize, 7, 16, 17, 40, 600] {
-            for p in [1usize, 5, 16, 17, 49, 225] {
-                for ab in (0..k).step_by(16) {
-                    let e = random_vec(&mut rng, k * p);
-                    let vblk = random_vec(&mut rng, (k - ab).min(16) * p);
-                    let (mut e1, mut e2) = (e.clone(), e.clone());
-                    simd.combine_transposed(&mut e1, k, p, ab, 0.3, -1.7, &vblk);
-                    Isa::Scalar.combine_transposed(&mut e2, k, p, ab, 0.3, -1.7, &vblk);
-                    for (x, y) in e1.iter().zip(&e2) {
-                        assert!(
-                            (x - y).abs() <= 1e-6 * (1.0 + y.abs()),
-                            "k={k} p={p} ab={ab}"
-                        );
-                    }
-                    // Rows outside the block are untouched.
-                    for (idx, (x, y)) in e1.iter().zip(&e).enumerate() {
-                        let row = idx % k;
-                        if row < ab || row >= ab + 16 {
-                            assert_eq!(x, y);
+            for ld in [k, k.next_multiple_of(16) + 16] {
+                for p in [1usize, 5, 16, 17, 49, 225] {
+                    for ab in (0..k).step_by(16) {
+                        let e = random_vec(&mut rng, ld * p);
+                        let vblk = random_vec(&mut rng, (k - ab).min(16) * p);
+                        let (mut e1, mut e2) = (e.clone(), e.clone());
+                        simd.combine_transposed(&mut e1, (k, ld, p), ab, 0.3, -1.7, &vblk);
+                        Isa::Scalar.combine_transposed(&mut e2, (k, ld, p), ab, 0.3, -1.7, &vblk);
+                        for (x, y) in e1.iter().zip(&e2) {
+                            assert!(
+                                (x - y).abs() <= 1e-6 * (1.0 + y.abs()),
+                                "k={k} ld={ld} p={p} ab={ab}"
+                            );
+                        }
+                        // Rows outside the block (and the padding rows) are untouched.
+                        for (idx, (x, y)) in e1.iter().zip(&e).enumerate() {
+                            let row = idx % ld;
+                            if row < ab || row >= (ab + 16).min(k) {
+                                assert_eq!(x, y);
+                            }
                         }
                     }
                 }
@@ -1229,8 +1400,14 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(10);
         for k in [1usize, 7, 16, 17, 33, 49, 600] {
             for p in [1usize, 5, 49] {
+                // E with padded columns (stride ld > k) on odd k.
+                let ld = if k % 2 == 1 {
+                    k.next_multiple_of(16)
+                } else {
+                    k
+                };
                 let g = random_vec(&mut rng, k * k);
-                let e = random_vec(&mut rng, k * p);
+                let e = random_vec(&mut rng, ld * p);
                 let sc = random_vec(&mut rng, k);
                 let mut starts = vec![0usize; k + 1];
                 let mut entries = Vec::new();
@@ -1246,8 +1423,8 @@ mod tests {
                 };
                 let (mut g1, mut g2) = (g.clone(), g.clone());
                 let mut w = vec![0.0; k];
-                simd.gram_update(&mut g1, k, &sc, &mut w, &e, code);
-                Isa::Scalar.gram_update(&mut g2, k, &sc, &mut w, &e, code);
+                simd.gram_update(&mut g1, k, &sc, &mut w, (&e, ld), code);
+                Isa::Scalar.gram_update(&mut g2, k, &sc, &mut w, (&e, ld), code);
                 for (x, y) in g1.iter().zip(&g2) {
                     assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "k={k} p={p}");
                 }
@@ -1256,7 +1433,7 @@ mod tests {
                 let h = |r: usize, c: usize| -> f32 {
                     code.atom(c)
                         .iter()
-                        .map(|&(j, kap)| kap * e[j * k + r])
+                        .map(|&(j, kap)| kap * e[j * ld + r])
                         .sum()
                 };
                 for c in 0..k {
