@@ -1007,8 +1007,33 @@ mod avx512 {
                     if k < n {
                         step(k, tail);
                     }
-                    _mm512_storeu_ps(out.as_mut_ptr(), reduce16(&acc));
+                    // Lane 4 x + y is W[ib + x, jb + y] (= W[jb + y, ib + x]).
+                    let sums = reduce16(&acc);
+                    if ib > jb && ib + 4 <= p {
+                        // A whole block off the diagonal: rows ib..ib + 4 of columns jb + y are
+                        // lanes y, 4 + y, ...: the 4 x 4 transpose of the lanes; rows jb..jb + 4
+                        // of columns ib + x are lanes 4 x..4 x + 4.
+                        let t = _mm512_permutexvar_epi32(
+                            _mm512_setr_epi32(0, 4, 8, 12, 1, 5, 9, 13, 2, 6, 10, 14, 3, 7, 11, 15),
+                            _mm512_castps_si512(sums),
+                        );
+                        let t = _mm512_castsi512_ps(t);
+                        let wp = w.as_mut_ptr();
+                        // SAFETY: rows and columns ib..ib + 4 and jb..jb + 4 are < p.
+                        let col = |c: usize, r: usize| wp.add(c * p + r);
+                        _mm_storeu_ps(col(jb, ib), _mm512_extractf32x4_ps::<0>(t));
+                        _mm_storeu_ps(col(jb + 1, ib), _mm512_extractf32x4_ps::<1>(t));
+                        _mm_storeu_ps(col(jb + 2, ib), _mm512_extractf32x4_ps::<2>(t));
+                        _mm_storeu_ps(col(jb + 3, ib), _mm512_extractf32x4_ps::<3>(t));
+                        _mm_storeu_ps(col(ib, jb), _mm512_extractf32x4_ps::<0>(sums));
+                        _mm_storeu_ps(col(ib + 1, jb), _mm512_extractf32x4_ps::<1>(sums));
+                        _mm_storeu_ps(col(ib + 2, jb), _mm512_extractf32x4_ps::<2>(sums));
+                        _mm_storeu_ps(col(ib + 3, jb), _mm512_extractf32x4_ps::<3>(sums));
+                        continue;
+                    }
+                    _mm512_storeu_ps(out.as_mut_ptr(), sums);
                 }
+                // A diagonal or partial block: the lower-triangle entries one by one.
                 for x in 0..(p - ib).min(4) {
                     let i = ib + x;
                     for y in 0..(i + 1 - jb).min(4) {
