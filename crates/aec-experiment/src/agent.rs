@@ -425,8 +425,10 @@ impl Agent {
     }
 
     /// One full iteration in `env`: observe, perceive, decide (and learn in [`Mode::Train`]),
-    /// act. After a gaze reset the agent begins a new episode if the configuration says so
-    /// (`agent.gaze_reset`).
+    /// act. After a gaze reset, `agent.gaze_reset` decides: `end_episode` makes the next
+    /// training decision a [`Learner::step_ending_episode`] (the frame the reset produced is
+    /// credited to the pending decisions, then a new episode starts), `new_episode` begins a
+    /// new episode at once, `continue` does nothing.
     ///
     /// # Errors
     /// From the environment, the preprocessing, the coders or the learner.
