@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::aligned::AlignedVec;
 use crate::dictionary::Dictionary;
 use crate::error::{Result, SparseCoderParamsError, SparseError};
-use crate::simd::{ByAtom, Isa};
+use crate::simd::{ByAtom, Isa, PANEL};
 
 /// Parameters of [`SparseCoder`], checked by [`SparseCoderParams::check`] into
 /// [`SparseCoderValidParams`].
@@ -291,6 +291,8 @@ struct Workspace {
     rtr: AlignedVec,
     /// 16 columns of `V = W Coef^T` (P x K) at a time (16 x P).
     v: AlignedVec,
+    /// One panel of [`PANEL`] atoms packed for [`Isa::corr`] (`PANEL x n`).
+    panel: AlignedVec,
     /// Per-atom weights of the Gram update's second pass (1/2 for unused atoms).
     weight: Vec<f32>,
     /// Per-atom normalisation factors.
@@ -501,6 +503,7 @@ impl SparseCoder {
             ws.scale.resize(k, 0.0);
             ws.weight.resize(k, 0.0);
             ws.atom_start.resize(k + 1, 0);
+            ws.panel = AlignedVec::zeros(PANEL * n);
         }
         ws.corr.grow(corr_stride(k) * p);
         ws.residual.grow(n * p);
@@ -536,14 +539,25 @@ impl SparseCoder {
         let d = col_major(self.dictionary.as_slice(), n, k);
         let x = col_major(patches, n, p);
         let ldc = corr_stride(k);
-        matmul(
-            MatMut::from_column_major_slice_with_stride_mut(&mut ws.corr[..ldc * p], k, p, ldc),
-            Accum::Replace,
-            d.transpose(),
-            x,
-            1.0,
-            par,
-        );
+        if isa.has_corr() && matches!(par, Par::Seq) {
+            let c = (&mut ws.corr[..ldc * p], ldc);
+            isa.corr(
+                c,
+                &mut ws.panel,
+                self.dictionary.as_slice(),
+                patches,
+                (n, k, p),
+            );
+        } else {
+            matmul(
+                MatMut::from_column_major_slice_with_stride_mut(&mut ws.corr[..ldc * p], k, p, ldc),
+                Accum::Replace,
+                d.transpose(),
+                x,
+                1.0,
+                par,
+            );
+        }
 
         // Pursuit: per patch, L times: i* = argmax |C[:, j]|, kappa += C[i*, j],
         // C[:, j] -= G[:, i*] C[i*, j]  (fused with the next argmax).

@@ -34,6 +34,9 @@ impl ByAtom<'_> {
     }
 }
 
+/// Atoms per panel of the packed dictionary of [`Isa::packed_corr`] (two AVX-512 vectors).
+pub(crate) const PANEL: usize = 32;
+
 impl Isa {
     /// The best instruction set this CPU supports.
     pub(crate) fn detect() -> Self {
@@ -180,6 +183,64 @@ impl Isa {
             // SAFETY: avx512f detected; shapes and every E column checked above.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::gram_update(g, k, scale, weight, (e, ld), code) },
+        }
+    }
+
+    /// Whether [`Self::corr`] has its own kernel here (else the caller uses faer's GEMM).
+    #[inline]
+    pub(crate) fn has_corr(self) -> bool {
+        !matches!(self, Isa::Scalar)
+    }
+
+    /// Packs panel `panel` of the `n x k` column-major dictionary `d` into `dst` (`PANEL * n`
+    /// values): the [`PANEL`] atoms `panel * PANEL..` interleaved by dimension,
+    /// `dst[i * PANEL + l] = d[(panel * PANEL + l) * n + i]`, zero for atoms `>= k`.
+    #[inline]
+    pub(crate) fn pack_panel(
+        self,
+        dst: &mut [f32],
+        d: &[f32],
+        (n, k): (usize, usize),
+        panel: usize,
+    ) {
+        assert!(n > 0 && d.len() == n * k && panel * PANEL < k);
+        assert_eq!(dst.len(), PANEL * n);
+        match self {
+            Isa::Scalar => scalar::pack_panel(dst, d, (n, k), panel),
+            // SAFETY: avx512f detected; shapes checked above.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { avx512::pack_panel(dst, d, (n, k), panel) },
+        }
+    }
+
+    /// `C = D^T X` for the `n x k` column-major dictionary `d` and the `n x p` column-major `x`,
+    /// into the `k x p` column-major `c` with column stride `ldc >= k` (rows `k..ldc` are not
+    /// written); `panel` is a workspace of `PANEL * n` values. Panel by panel: [`PANEL`] atoms
+    /// are packed into `panel` (in L1), then every block of patches runs over it (faer packs the
+    /// whole `D^T` per call instead). AVX-512: 32 atoms x up to 12 patches in 24 registers.
+    /// Portable: the same packing and a plain loop (the reference of the tests).
+    #[inline]
+    pub(crate) fn corr(
+        self,
+        (c, ldc): (&mut [f32], usize),
+        panel: &mut [f32],
+        d: &[f32],
+        x: &[f32],
+        (n, k, p): (usize, usize, usize),
+    ) {
+        assert!(n > 0 && k > 0 && p > 0 && k <= ldc);
+        assert_eq!(d.len(), n * k);
+        assert_eq!(panel.len(), PANEL * n);
+        assert_eq!(x.len(), n * p);
+        assert!(c.len() >= ldc * (p - 1) + k);
+        for pi in 0..k.div_ceil(PANEL) {
+            self.pack_panel(panel, d, (n, k), pi);
+            match self {
+                Isa::Scalar => scalar::panel_corr((c, ldc), panel, x, (n, k, p), pi),
+                // SAFETY: avx512f detected; shapes checked above.
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx512 => unsafe { avx512::panel_corr((c, ldc), panel, x, (n, k, p), pi) },
+            }
         }
     }
 
@@ -404,6 +465,32 @@ mod scalar {
                 let v = scale[c] * scale[r] * m;
                 g[c * k + r] = v;
                 g[r * k + c] = v;
+            }
+        }
+    }
+
+    pub(super) fn pack_panel(dst: &mut [f32], d: &[f32], (n, k): (usize, usize), panel: usize) {
+        for l in 0..super::PANEL {
+            let a = panel * super::PANEL + l;
+            for i in 0..n {
+                dst[i * super::PANEL + l] = if a < k { d[a * n + i] } else { 0.0 };
+            }
+        }
+    }
+
+    pub(super) fn panel_corr(
+        (c, ldc): (&mut [f32], usize),
+        panel: &[f32],
+        x: &[f32],
+        (n, k, p): (usize, usize, usize),
+        pi: usize,
+    ) {
+        let a0 = pi * super::PANEL;
+        for j in 0..p {
+            for l in 0..(k - a0).min(super::PANEL) {
+                c[j * ldc + a0 + l] = (0..n)
+                    .map(|i| panel[i * super::PANEL + l] * x[j * n + i])
+                    .sum();
             }
         }
     }
@@ -939,6 +1026,123 @@ mod avx512 {
         }
     }
 
+    /// # Safety
+    /// avx512f; as [`super::Isa::pack_panel`]'s checks.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn pack_panel(
+        dst: &mut [f32],
+        d: &[f32],
+        (n, k): (usize, usize),
+        panel: usize,
+    ) {
+        const P: usize = super::PANEL;
+        for h in 0..P / 16 {
+            let a0 = panel * P + 16 * h;
+            let na = k.saturating_sub(a0).min(16);
+            for ib in (0..n).step_by(16) {
+                let ni = (n - ib).min(16);
+                let m = tail_mask_or_full(ni);
+                let mut t = [_mm512_setzero_ps(); 16];
+                // SAFETY: atoms a0 + l < k, dimensions ib + lane < n (masked): inside d; stores
+                // at (ib + i) P + 16 h + lane with i < ni, lane < 16: inside dst (P n values).
+                unsafe {
+                    for (l, v) in t.iter_mut().enumerate().take(na) {
+                        *v = _mm512_maskz_loadu_ps(m, d.as_ptr().add((a0 + l) * n + ib));
+                    }
+                    transpose16(&mut t);
+                    for (i, v) in t.iter().enumerate().take(ni) {
+                        _mm512_storeu_ps(dst.as_mut_ptr().add((ib + i) * P + 16 * h), *v);
+                    }
+                }
+            }
+        }
+    }
+
+    /// One block of [`panel_corr`]: atoms of one panel (rows masked by `rows`) x `NJ`
+    /// patches, accumulated over the `n` dimensions in 2 x `NJ` registers.
+    ///
+    /// # Safety
+    /// avx512f; `panel` points at a packed panel of `n` dimensions, `x` at `NJ` columns of `n`
+    /// values, `c` at `NJ` columns (stride `ldc`) whose masked rows are writable.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn corr_block<const NJ: usize>(
+        c: *mut f32,
+        ldc: usize,
+        panel: *const f32,
+        x: *const f32,
+        n: usize,
+        rows: [__mmask16; 2],
+    ) {
+        let mut acc = [[_mm512_setzero_ps(); 2]; NJ];
+        // SAFETY: offsets i < n within the panel and the columns; masked stores (caller).
+        unsafe {
+            for i in 0..n {
+                let d0 = _mm512_loadu_ps(panel.add(i * super::PANEL));
+                let d1 = _mm512_loadu_ps(panel.add(i * super::PANEL + 16));
+                for (jj, a) in acc.iter_mut().enumerate() {
+                    let xv = _mm512_set1_ps(*x.add(jj * n + i));
+                    a[0] = _mm512_fmadd_ps(d0, xv, a[0]);
+                    a[1] = _mm512_fmadd_ps(d1, xv, a[1]);
+                }
+            }
+            for (jj, a) in acc.iter().enumerate() {
+                _mm512_mask_storeu_ps(c.add(jj * ldc), rows[0], a[0]);
+                if rows[1] != 0 {
+                    _mm512_mask_storeu_ps(c.add(jj * ldc + 16), rows[1], a[1]);
+                }
+            }
+        }
+    }
+
+    /// Patches per block of [`panel_corr`] (2 x 12 accumulators).
+    const CORR_NJ: usize = 12;
+
+    /// Rows `pi * PANEL..` of `C = D^T X` from the packed panel. (Prefetching the next panel's
+    /// atoms into L1 or L2 meanwhile was measured slower.)
+    ///
+    /// # Safety
+    /// avx512f; as [`super::Isa::corr`]'s checks, `panel` packed from panel `pi < k / PANEL`.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn panel_corr(
+        (c, ldc): (&mut [f32], usize),
+        panel: &[f32],
+        x: &[f32],
+        (n, k, p): (usize, usize, usize),
+        pi: usize,
+    ) {
+        const P: usize = super::PANEL;
+        let a0 = pi * P;
+        let left = k - a0;
+        let rows = [
+            tail_mask_or_full(left.min(16)),
+            if left > 16 {
+                tail_mask_or_full(left - 16)
+            } else {
+                0
+            },
+        ];
+        for j0 in (0..p).step_by(CORR_NJ) {
+            let nj = (p - j0).min(CORR_NJ);
+            // SAFETY: columns j0..j0 + nj of x and c exist (j0 + nj <= p); rows a0 + lane < k
+            // are masked in; the panel holds n dimensions of P values.
+            unsafe {
+                let cp = c.as_mut_ptr().add(j0 * ldc + a0);
+                let xp = x.as_ptr().add(j0 * n);
+                let pp = panel.as_ptr();
+                macro_rules! dispatch {
+                    ($($v:literal)*) => {
+                        match nj {
+                            $($v => corr_block::<$v>(cp, ldc, pp, xp, n, rows),)*
+                            _ => unreachable!("blocks have 1..=CORR_NJ patches"),
+                        }
+                    };
+                }
+                dispatch!(1 2 3 4 5 6 7 8 9 10 11 12);
+            }
+        }
+    }
+
     /// Lane `t` of the result is the sum of the 16 lanes of `v[t]`: a transposing tree (30
     /// shuffles, 15 adds) instead of 16 horizontal reductions. Each vector's lanes are added in
     /// the same order, so equal inputs give equal sums.
@@ -1357,6 +1561,54 @@ mod tests {
                             );
                             assert_eq!(got.to_bits(), w[i * p + j].to_bits());
                         }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Panel packing and `C = D^T X` of the AVX-512 kernels agree with the portable ones and
+    /// with a direct f64 product, on shapes around the 32-atom panels, the 16-lane vectors and
+    /// the 12-patch blocks, with a padded column stride.
+    #[test]
+    fn corr_matches_reference() {
+        let simd = Isa::detect();
+        let mut rng = ChaCha8Rng::seed_from_u64(16);
+        for (n, k) in [
+            (1usize, 1usize),
+            (5, 17),
+            (16, 32),
+            (17, 33),
+            (64, 100),
+            (256, 600),
+        ] {
+            let d = random_vec(&mut rng, n * k);
+            for pi in 0..k.div_ceil(PANEL) {
+                let (mut p1, mut p2) = (vec![f32::NAN; PANEL * n], vec![f32::NAN; PANEL * n]);
+                simd.pack_panel(&mut p1, &d, (n, k), pi);
+                Isa::Scalar.pack_panel(&mut p2, &d, (n, k), pi);
+                assert_eq!(p1, p2, "pack n={n} k={k}");
+            }
+            for p in [1usize, 2, 11, 12, 13, 25, 49] {
+                let x = random_vec(&mut rng, n * p);
+                let ldc = k.next_multiple_of(16) + 16;
+                for isa in [simd, Isa::Scalar] {
+                    let mut c = vec![f32::NAN; ldc * p];
+                    let mut panel = vec![0.0; PANEL * n];
+                    isa.corr((&mut c, ldc), &mut panel, &d, &x, (n, k, p));
+                    for j in 0..p {
+                        for a in 0..k {
+                            let want: f64 = (0..n)
+                                .map(|i| f64::from(d[a * n + i]) * f64::from(x[j * n + i]))
+                                .sum();
+                            let got = f64::from(c[j * ldc + a]);
+                            assert!(
+                                (got - want).abs() <= 1e-5 * (1.0 + want.abs()),
+                                "{isa:?} n={n} k={k} p={p} ({a}, {j}): {got} vs {want}"
+                            );
+                        }
+                        // Rows k..ldc untouched.
+                        assert!(c[j * ldc + k..(j + 1) * ldc].iter().all(|v| v.is_nan()));
                     }
                 }
             }
