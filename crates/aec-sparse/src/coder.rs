@@ -403,19 +403,14 @@ fn corr_stride(k: usize) -> usize {
     k.next_multiple_of(16)
 }
 
-/// Index of the first non-finite value. Whole chunks are tested without branches (the compiler
-/// vectorises the fold); only a chunk holding a bad value is scanned.
-fn first_non_finite(x: &[f32]) -> Option<usize> {
-    const CHUNK: usize = 64;
-    for (c, chunk) in x.chunks(CHUNK).enumerate() {
-        if !chunk.iter().fold(true, |ok, v| ok & v.is_finite()) {
-            return chunk
-                .iter()
-                .position(|v| !v.is_finite())
-                .map(|i| c * CHUNK + i);
-        }
+/// Index of the first non-finite value: the whole slice is tested with `isa` (branch-free), and
+/// only when it holds a bad value is it scanned for the index.
+fn first_non_finite(isa: Isa, x: &[f32]) -> Option<usize> {
+    if isa.all_finite(x) {
+        None
+    } else {
+        x.iter().position(|v| !v.is_finite())
     }
-    None
 }
 
 impl SparseCoder {
@@ -526,10 +521,10 @@ impl SparseCoder {
                 actual: patches.len(),
             });
         }
-        if let Some(index) = first_non_finite(patches) {
+        self.ensure_workspace(p);
+        if let Some(index) = first_non_finite(self.ws.isa, patches) {
             return Err(SparseError::NonFiniteInput { index });
         }
-        self.ensure_workspace(p);
         let l = self.params.atoms_per_patch();
         let par = self.par.0;
         let ws = &mut self.ws;

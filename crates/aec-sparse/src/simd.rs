@@ -244,6 +244,17 @@ impl Isa {
         }
     }
 
+    /// Whether every value of `x` is finite (no NaN, no infinity).
+    #[inline]
+    pub(crate) fn all_finite(self, x: &[f32]) -> bool {
+        match self {
+            Isa::Scalar => scalar::all_finite(x),
+            // SAFETY: avx512f detected.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { avx512::all_finite(x) },
+        }
+    }
+
     /// `x *= a`.
     #[inline]
     pub(crate) fn scale(self, x: &mut [f32], a: f32) {
@@ -493,6 +504,12 @@ mod scalar {
                     .sum();
             }
         }
+    }
+
+    pub(super) fn all_finite(x: &[f32]) -> bool {
+        // Chunks folded without branches (the compiler vectorises the fold).
+        x.chunks(64)
+            .all(|ch| ch.iter().fold(true, |ok, v| ok & v.is_finite()))
     }
 
     pub(super) fn norm_sq(x: &[f32]) -> f32 {
@@ -927,6 +944,39 @@ mod avx512 {
             }
         }
         _mm512_reduce_add_ps(sq)
+    }
+
+    /// A value is finite unless its exponent bits are all set; the test of each vector is or-ed
+    /// into one mask, checked once per 64 values.
+    ///
+    /// # Safety
+    /// avx512f must be available.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn all_finite(x: &[f32]) -> bool {
+        let exp = _mm512_set1_epi32(0x7f80_0000);
+        let (n, xp) = (x.len(), x.as_ptr());
+        let mut p = 0;
+        // SAFETY (all loads): below n, or masked.
+        while p + 64 <= n {
+            let mut bad: __mmask16 = 0;
+            for v in 0..4 {
+                let b = unsafe { _mm512_loadu_si512(xp.add(p + 16 * v).cast()) };
+                bad |= _mm512_cmpeq_epi32_mask(_mm512_and_si512(b, exp), exp);
+            }
+            if bad != 0 {
+                return false;
+            }
+            p += 64;
+        }
+        while p < n {
+            let m = tail_mask_or_full(n - p);
+            let b = unsafe { _mm512_maskz_loadu_epi32(m, xp.add(p).cast()) };
+            if _mm512_mask_cmpeq_epi32_mask(m, _mm512_and_si512(b, exp), exp) != 0 {
+                return false;
+            }
+            p += 16;
+        }
+        true
     }
 
     /// # Safety
@@ -1610,6 +1660,26 @@ mod tests {
                         // Rows k..ldc untouched.
                         assert!(c[j * ldc + k..(j + 1) * ldc].iter().all(|v| v.is_nan()));
                     }
+                }
+            }
+        }
+    }
+
+    /// The finiteness test of both paths finds a NaN or an infinity at any position (tails
+    /// around the 16-lane vectors and 64-value chunks) and passes large finite values.
+    #[test]
+    fn all_finite_finds_every_bad_value() {
+        let simd = Isa::detect();
+        for n in [0usize, 1, 15, 16, 17, 63, 64, 65, 200] {
+            let x: Vec<f32> = (0..n).map(|i| (i as f32 - 50.0) * 1e36).collect();
+            assert!(x.iter().all(|v| v.is_finite()));
+            assert!(simd.all_finite(&x) && Isa::Scalar.all_finite(&x));
+            for at in 0..n {
+                for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+                    let mut y = x.clone();
+                    y[at] = bad;
+                    assert!(!simd.all_finite(&y), "n={n} at={at}");
+                    assert!(!Isa::Scalar.all_finite(&y), "n={n} at={at}");
                 }
             }
         }
