@@ -321,8 +321,8 @@ struct Workspace {
 pub struct SparseCoder {
     params: SparseCoderValidParams,
     dictionary: Dictionary,
-    /// `G = D^T D`, K x K column-major, 64-byte aligned (serialised as a plain `Vec<f32>`).
-    gram: AlignedVec,
+    /// `G = D^T D`, K x K (padded columns; serialised as the plain K x K `Vec<f32>`).
+    gram: Gram,
     /// Incremental Gram updates since the last exact one.
     steps_since_refresh: usize,
     #[serde(skip)]
@@ -373,7 +373,7 @@ impl TryFrom<SparseCoderState> for SparseCoder {
         Ok(Self {
             params: s.params,
             dictionary: s.dictionary,
-            gram: s.gram.into(),
+            gram: Gram::from_compact(k, &s.gram),
             steps_since_refresh: s.steps_since_refresh,
             par: ParSetting::default(),
             ws: Workspace::default(),
@@ -385,10 +385,6 @@ fn col_major(data: &[f32], nrows: usize, ncols: usize) -> MatRef<'_, f32> {
     MatRef::from_column_major_slice(&data[..nrows * ncols], nrows, ncols)
 }
 
-fn col_major_mut(data: &mut [f32], nrows: usize, ncols: usize) -> MatMut<'_, f32> {
-    MatMut::from_column_major_slice_mut(&mut data[..nrows * ncols], nrows, ncols)
-}
-
 /// Largest `(eta / P) max |kappa|` for which `learn` updates the Gram matrix incrementally; above
 /// it the Gram matrix is recomputed exactly. Measured: at `(eta / P) |kappa| = 4.4` (eta = 4.5,
 /// P = 1) the incremental error grew about eightfold per step (1e-6 to 6e-4 in five steps);
@@ -396,9 +392,76 @@ fn col_major_mut(data: &mut [f32], nrows: usize, ncols: usize) -> MatMut<'_, f32
 /// still exact to 2e-6 but at 0.8 (eta = 3.3, P = 4) five steps drift past 1e-4.
 const INCREMENTAL_GRAM_LIMIT: f32 = 0.1;
 
-/// Column stride of `C`/`E` for `K` atoms: `K` rounded up to 16 values (64 bytes), so that in
-/// the 64-byte aligned buffer every column starts on a cache line (no split vector loads in the
-/// pursuit, the `E` transposes and the Gram update's `E` columns).
+/// `G = D^T D` (K x K) with column stride [`corr_stride`] in a 64-byte aligned buffer, so every
+/// column starts on a cache line (the pursuit's Gram columns, both passes of the update); the
+/// padding rows are never read. The compact K x K copy for [`SparseCoder::gram`] and serde is
+/// made on demand.
+#[derive(Clone, Debug)]
+struct Gram {
+    k: usize,
+    ld: usize,
+    data: AlignedVec,
+    compact: std::sync::OnceLock<Vec<f32>>,
+}
+
+impl Gram {
+    fn zeros(k: usize) -> Self {
+        let ld = corr_stride(k);
+        Self {
+            k,
+            ld,
+            data: AlignedVec::zeros(ld * k),
+            compact: std::sync::OnceLock::new(),
+        }
+    }
+
+    /// From the compact K x K column-major values.
+    fn from_compact(k: usize, g: &[f32]) -> Self {
+        let mut gram = Self::zeros(k);
+        let ld = gram.ld;
+        for (dst, src) in gram.data.chunks_exact_mut(ld).zip(g.chunks_exact(k)) {
+            dst[..k].copy_from_slice(src);
+        }
+        gram
+    }
+
+    /// The padded values for writing (drops the compact copy).
+    fn data_mut(&mut self) -> &mut [f32] {
+        self.compact.take();
+        &mut self.data
+    }
+
+    fn compact(&self) -> &[f32] {
+        self.compact.get_or_init(|| {
+            let (k, ld) = (self.k, self.ld);
+            (0..k)
+                .flat_map(|c| self.data[c * ld..c * ld + k].iter().copied())
+                .collect()
+        })
+    }
+}
+
+impl Serialize for Gram {
+    /// As the compact K x K `Vec<f32>` (the checkpoint format does not change).
+    fn serialize<S: serde::Serializer>(
+        &self,
+        serializer: S,
+    ) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeSeq;
+        let (k, ld) = (self.k, self.ld);
+        let mut seq = serializer.serialize_seq(Some(k * k))?;
+        for c in 0..k {
+            for v in &self.data[c * ld..c * ld + k] {
+                seq.serialize_element(v)?;
+            }
+        }
+        seq.end()
+    }
+}
+
+/// Column stride of `C`/`E` and `G` for `K` atoms: `K` rounded up to 16 values (64 bytes), so
+/// that in the 64-byte aligned buffers every column starts on a cache line (no split vector
+/// loads in the pursuit, the `E` transposes and the Gram update).
 fn corr_stride(k: usize) -> usize {
     k.next_multiple_of(16)
 }
@@ -431,7 +494,7 @@ impl SparseCoder {
         let mut coder = Self {
             params,
             dictionary,
-            gram: AlignedVec::zeros(k * k),
+            gram: Gram::zeros(k),
             steps_since_refresh: 0,
             par: ParSetting::default(),
             ws: Workspace::default(),
@@ -460,9 +523,11 @@ impl SparseCoder {
         self.dictionary
     }
 
-    /// The maintained Gram matrix `G = D^T D` (K x K column-major), incrementally updated.
+    /// The maintained Gram matrix `G = D^T D` (K x K column-major), incrementally updated. (The
+    /// coder stores it with padded columns; this compact copy is made on the first call after a
+    /// change.)
     pub fn gram(&self) -> &[f32] {
-        &self.gram
+        self.gram.compact()
     }
 
     /// Learning steps since the last exact Gram recomputation.
@@ -479,8 +544,9 @@ impl SparseCoder {
     pub fn refresh_gram(&mut self) {
         let (n, k) = (self.dictionary.dim(), self.dictionary.n_atoms());
         let d = col_major(self.dictionary.as_slice(), n, k);
+        let ld = self.gram.ld;
         matmul(
-            col_major_mut(&mut self.gram, k, k),
+            MatMut::from_column_major_slice_with_stride_mut(self.gram.data_mut(), k, k, ld),
             Accum::Replace,
             d.transpose(),
             d,
@@ -559,8 +625,8 @@ impl SparseCoder {
         // Two patches at a time: their iterations are independent, so one kernel call streams two
         // Gram columns (more loads in flight) with the same results as one patch at a time.
         ws.code.reset(l, p);
-        let gram = &self.gram;
-        let col = |i: usize| &gram[i * k..(i + 1) * k];
+        let (gram, ldg) = (&self.gram.data[..], self.gram.ld);
+        let col = |i: usize| &gram[i * ldg..i * ldg + k];
         let mut pairs = ws.corr[..ldc * p].chunks_exact_mut(2 * ldc);
         for (m, c01) in (&mut pairs).enumerate() {
             let (c0, c1) = c01.split_at_mut(ldc);
@@ -727,7 +793,9 @@ impl SparseCoder {
             starts: &ws.atom_start,
             entries: &ws.by_atom,
         };
-        isa.gram_update(&mut self.gram, k, &ws.scale, &mut ws.weight, (e, ldc), code);
+        let ldg = self.gram.ld;
+        let g = (self.gram.data_mut(), ldg);
+        isa.gram_update(g, k, &ws.scale, &mut ws.weight, (e, ldc), code);
         self.steps_since_refresh += 1;
         Ok(LearnInfo {
             atoms_updated,
@@ -769,5 +837,29 @@ impl DictionaryLearner for SparseCoder {
     /// [`SparseError::NoEncodedBatch`], [`SparseError::DegenerateAtom`].
     fn learn(&mut self) -> Result<LearnInfo> {
         self.learn_impl()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The padded Gram matrix serialises exactly as the compact K x K `Vec<f32>` did (checkpoints
+    /// keep their format), its compact copy is the K x K matrix, and a write drops a stale copy.
+    #[test]
+    fn gram_serialises_as_the_compact_vec() {
+        let k = 37;
+        let g: Vec<f32> = (0..k * k).map(|i| i as f32 * 0.5).collect();
+        let mut gram = Gram::from_compact(k, &g);
+        assert_eq!(gram.ld % 16, 0);
+        assert_eq!(gram.data.as_ptr() as usize % 64, 0);
+        assert_eq!(gram.compact(), &g[..]);
+        let cfg = bincode::config::standard();
+        assert_eq!(
+            bincode::serde::encode_to_vec(&gram, cfg).unwrap(),
+            bincode::serde::encode_to_vec(&g, cfg).unwrap()
+        );
+        gram.data_mut()[0] = -1.0;
+        assert_eq!(gram.compact()[0], -1.0);
     }
 }

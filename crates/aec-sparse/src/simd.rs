@@ -149,7 +149,8 @@ impl Isa {
         }
     }
 
-    /// Symmetric scaled Gram update of a `k x k` column-major matrix with `H = E Coef^T` formed
+    /// Symmetric scaled Gram update of a `k x k` column-major matrix `g` (column stride `ldg >= k`;
+    /// the padding rows are not touched) with `H = E Coef^T` formed
     /// on the fly (never stored): `g'[r, c] = scale[r] * scale[c] * (m[r, c] + m[c, r])` with
     /// `m[r, c] = g[r, c] / 2 + h(r, c)`, `h(r, c) = sum_{(j, kappa) in code.atom(c)} kappa *
     /// e[j * ld + r]` (`e` is `k x P` column-major with column stride `ld >= k`). For a symmetric `g` this is
@@ -161,14 +162,14 @@ impl Isa {
     #[inline]
     pub(crate) fn gram_update(
         self,
-        g: &mut [f32],
+        (g, ldg): (&mut [f32], usize),
         k: usize,
         scale: &[f32],
         weight: &mut [f32],
         (e, ld): (&[f32], usize),
         code: ByAtom<'_>,
     ) {
-        assert_eq!(g.len(), k * k);
+        assert!(k > 0 && ldg >= k && g.len() >= ldg * (k - 1) + k);
         assert!(ld >= k);
         assert_eq!(scale.len(), k);
         assert_eq!(weight.len(), k);
@@ -179,10 +180,12 @@ impl Isa {
         let used = &code.entries[..code.starts[k]];
         assert!(used.iter().all(|&(j, _)| j * ld + k <= e.len()));
         match self {
-            Isa::Scalar => scalar::gram_update(g, k, scale, weight, (e, ld), code),
+            Isa::Scalar => scalar::gram_update((g, ldg), k, scale, weight, (e, ld), code),
             // SAFETY: avx512f detected; shapes and every E column checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::gram_update(g, k, scale, weight, (e, ld), code) },
+            Isa::Avx512 => unsafe {
+                avx512::gram_update((g, ldg), k, scale, weight, (e, ld), code)
+            },
         }
     }
 
@@ -454,17 +457,18 @@ mod scalar {
     }
 
     pub(super) fn gram_update(
-        g: &mut [f32],
+        (g, ldg): (&mut [f32], usize),
         k: usize,
         scale: &[f32],
         weight: &[f32],
         (e, ld): (&[f32], usize),
         code: super::ByAtom<'_>,
     ) {
-        for (c, col) in g.chunks_exact_mut(k).enumerate() {
+        for c in 0..k {
             if code.atom(c).is_empty() {
                 continue;
             }
+            let col = &mut g[c * ldg..c * ldg + k];
             col.iter_mut().for_each(|v| *v *= 0.5);
             for &(j, kap) in code.atom(c) {
                 axpy(col, kap, &e[j * ld..j * ld + k]);
@@ -472,10 +476,10 @@ mod scalar {
         }
         for c in 0..k {
             for r in 0..=c {
-                let m = g[c * k + r] * weight[c] + g[r * k + c] * weight[r];
+                let m = g[c * ldg + r] * weight[c] + g[r * ldg + c] * weight[r];
                 let v = scale[c] * scale[r] * m;
-                g[c * k + r] = v;
-                g[r * k + c] = v;
+                g[c * ldg + r] = v;
+                g[r * ldg + c] = v;
             }
         }
     }
@@ -1338,7 +1342,7 @@ mod avx512 {
     /// (`j * ld + k <= e.len()`).
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn gram_update(
-        g: &mut [f32],
+        (g, ldg): (&mut [f32], usize),
         k: usize,
         scale: &[f32],
         weight: &[f32],
@@ -1355,7 +1359,7 @@ mod avx512 {
             }
             // SAFETY: column c of g and every E column j hold k values (caller).
             unsafe {
-                let col = gp.add(c * k);
+                let col = gp.add(c * ldg);
                 for (p, nv, last) in blocks(k) {
                     combine_store(col, col, 0.5, p, nv, last, entries.len(), |t| {
                         let (j, kap) = entries[t];
@@ -1375,9 +1379,9 @@ mod avx512 {
                 // SAFETY: the tile's rows and columns are < k (caller's shapes).
                 unsafe {
                     if nc == 16 && nr == 16 {
-                        sym_tile::<true>(gp, k, scale, weight, rb, cb, 16, 16);
+                        sym_tile::<true>(gp, ldg, scale, weight, rb, cb, 16, 16);
                     } else {
-                        sym_tile::<false>(gp, k, scale, weight, rb, cb, nr, nc);
+                        sym_tile::<false>(gp, ldg, scale, weight, rb, cb, nr, nc);
                     }
                 }
                 rb += 16;
@@ -1391,14 +1395,14 @@ mod avx512 {
     /// loop a fixed 16 steps, so the tile stays in registers.
     ///
     /// # Safety
-    /// avx512f; `rb <= cb`, `rb + nr <= k`, `cb + nc <= k`, `g` is `k x k` at `gp`, `scale` and
-    /// `weight` hold `k` values; `nr == nc == 16` if `FULL`.
+    /// avx512f; `rb <= cb`, `rb + nr <= k`, `cb + nc <= k`, `g` is `k x k` at `gp` with column
+    /// stride `ld`, `scale` and `weight` hold `k` values; `nr == nc == 16` if `FULL`.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     #[target_feature(enable = "avx512f")]
     unsafe fn sym_tile<const FULL: bool>(
         gp: *mut f32,
-        k: usize,
+        ld: usize,
         scale: &[f32],
         weight: &[f32],
         rb: usize,
@@ -1414,24 +1418,24 @@ mod avx512 {
         };
         let mut t = [_mm512_setzero_ps(); 16];
         // SAFETY: masked lanes are rows rb + lane < k (upper tile, columns cb + i < k) and rows
-        // cb + lane < k (lower tile, columns rb + l < k): all offsets < k * k.
+        // cb + lane < k (lower tile, columns rb + l < k): all offsets < ld * (k - 1) + k.
         unsafe {
             // t = the lower tile (the upper one on the diagonal), transposed: t[i] lane l is
             // M[cb + i, rb + l].
             if rb == cb {
                 for (i, v) in t.iter_mut().enumerate().take(nc) {
-                    *v = _mm512_maskz_loadu_ps(mr, gp.add((cb + i) * k + rb));
+                    *v = _mm512_maskz_loadu_ps(mr, gp.add((cb + i) * ld + rb));
                 }
             } else {
                 for (l, v) in t.iter_mut().enumerate().take(nr) {
-                    *v = _mm512_maskz_loadu_ps(mc, gp.add((rb + l) * k + cb));
+                    *v = _mm512_maskz_loadu_ps(mc, gp.add((rb + l) * ld + cb));
                 }
             }
             transpose16(&mut t);
             let sr = _mm512_maskz_loadu_ps(mr, scale.as_ptr().add(rb));
             let wr = _mm512_maskz_loadu_ps(mr, weight.as_ptr().add(rb));
             for (i, v) in t.iter_mut().enumerate().take(nc) {
-                let ptr = gp.add((cb + i) * k + rb);
+                let ptr = gp.add((cb + i) * ld + rb);
                 let u = _mm512_maskz_loadu_ps(mr, ptr);
                 let s = _mm512_mul_ps(_mm512_set1_ps(*scale.get_unchecked(cb + i)), sr);
                 let wc = _mm512_set1_ps(*weight.get_unchecked(cb + i));
@@ -1442,7 +1446,7 @@ mod avx512 {
             if rb != cb {
                 transpose16(&mut t);
                 for (l, v) in t.iter().enumerate().take(nr) {
-                    _mm512_mask_storeu_ps(gp.add((rb + l) * k + cb), mc, *v);
+                    _mm512_mask_storeu_ps(gp.add((rb + l) * ld + cb), mc, *v);
                 }
             }
         }
@@ -1753,7 +1757,14 @@ mod tests {
                 } else {
                     k
                 };
-                let g = random_vec(&mut rng, k * k);
+                // G with padded columns (stride ldg > k) unless 3 divides k; the padding rows
+                // must stay untouched.
+                let ldg = if k % 3 == 0 {
+                    k
+                } else {
+                    k.next_multiple_of(16) + 16
+                };
+                let g = random_vec(&mut rng, ldg * k);
                 let e = random_vec(&mut rng, ld * p);
                 let sc = random_vec(&mut rng, k);
                 let mut starts = vec![0usize; k + 1];
@@ -1770,10 +1781,15 @@ mod tests {
                 };
                 let (mut g1, mut g2) = (g.clone(), g.clone());
                 let mut w = vec![0.0; k];
-                simd.gram_update(&mut g1, k, &sc, &mut w, (&e, ld), code);
-                Isa::Scalar.gram_update(&mut g2, k, &sc, &mut w, (&e, ld), code);
+                simd.gram_update((&mut g1, ldg), k, &sc, &mut w, (&e, ld), code);
+                Isa::Scalar.gram_update((&mut g2, ldg), k, &sc, &mut w, (&e, ld), code);
                 for (x, y) in g1.iter().zip(&g2) {
                     assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "k={k} p={p}");
+                }
+                for (idx, ((x, y), z)) in g1.iter().zip(&g2).zip(&g).enumerate() {
+                    if idx % ldg >= k {
+                        assert!(x.to_bits() == z.to_bits() && y.to_bits() == z.to_bits());
+                    }
                 }
                 // Against the definition (the input's symmetric part: both triangles are read), and
                 // exactly symmetric.
@@ -1785,11 +1801,11 @@ mod tests {
                 };
                 for c in 0..k {
                     for r in 0..k {
-                        let sym = 0.5 * (g[c * k + r] + g[r * k + c]);
+                        let sym = 0.5 * (g[c * ldg + r] + g[r * ldg + c]);
                         let want = sc[r] * sc[c] * (sym + h(r, c) + h(c, r));
-                        assert!((g1[c * k + r] - want).abs() <= 1e-5 * (1.0 + want.abs()));
-                        assert_eq!(g1[c * k + r].to_bits(), g1[r * k + c].to_bits());
-                        assert_eq!(g2[c * k + r].to_bits(), g2[r * k + c].to_bits());
+                        assert!((g1[c * ldg + r] - want).abs() <= 1e-5 * (1.0 + want.abs()));
+                        assert_eq!(g1[c * ldg + r].to_bits(), g1[r * ldg + c].to_bits());
+                        assert_eq!(g2[c * ldg + r].to_bits(), g2[r * ldg + c].to_bits());
                     }
                 }
             }
