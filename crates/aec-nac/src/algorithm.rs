@@ -54,9 +54,9 @@ struct LearnerState {
     history: History,
     /// Calls of `step` so far.
     steps: u64,
-    /// Calls of `step` that updated the weights.
+    /// Decisions credited by the critic so far.
     updates: u64,
-    /// TD error of the last `step`, `None` if it made no update.
+    /// The critic's TD error of the last `step`, `None` if it credited nothing.
     td_error: Option<f32>,
 }
 
@@ -648,8 +648,9 @@ impl NaturalActorCritic {
         self.state.avg_reward
     }
 
-    /// The TD error `delta` (eq. 8) of the last [`step`](Self::step), `None` if that step made no
-    /// update (or [`begin_episode`](Self::begin_episode) came after it).
+    /// The critic's TD error `delta` (eq. 8) of the last [`step`](Self::step) (of its last credit
+    /// at a [`step_ending_episode`](Self::step_ending_episode)), `None` if that step credited
+    /// nothing to the critic (or [`begin_episode`](Self::begin_episode) came after it).
     pub fn td_error(&self) -> Option<f32> {
         self.state.td_error
     }
@@ -659,7 +660,10 @@ impl NaturalActorCritic {
         self.state.steps
     }
 
-    /// Number of [`step`](Self::step) calls that updated the weights.
+    /// Number of decisions the critic has credited (eq. 10): one per [`step`](Self::step) once
+    /// the history is full, every pending one at a
+    /// [`step_ending_episode`](Self::step_ending_episode). Actors with their own delays credit on
+    /// their own schedule.
     pub fn updates(&self) -> u64 {
         self.state.updates
     }
