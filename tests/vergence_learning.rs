@@ -44,8 +44,8 @@ fn vergence_only_agent_reduces_its_vergence_error() {
     assert_eq!(windows.len() as u64, ITERATIONS / 1000);
     let (first, last) = (windows[0], windows[windows.len() - 1]);
     eprintln!("mean |vergence error| per 1000 iterations: {windows:.3?}");
-    // Measured with seed 1: 3.26 deg in the first 1000 iterations (a near-uniform policy), 0.71
-    // in the fifth (0.22 of the first). Without centred features (the paper's raw state) at
+    // Measured with seed 1: 3.30 deg in the first 1000 iterations (a near-uniform policy), 0.64
+    // in the fifth (0.19 of the first; 3.26 -> 0.71 with the earlier `gaze_reset = "continue"`). Without centred features (the paper's raw state) at
     // rates x 0.1 (actor decay 0.01) it was 0.68 of the first; an agent that does not learn
     // (decay 0.1) stayed near 0.93.
     assert!(
