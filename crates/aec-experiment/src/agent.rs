@@ -315,6 +315,12 @@ impl Agent {
         &self.model
     }
 
+    /// The learned state, to change it in place (e.g. the learner's rates under
+    /// `training.learner_annealing`).
+    pub fn model_mut(&mut self) -> &mut Model {
+        &mut self.model
+    }
+
     /// Takes the learned state out of the agent.
     pub fn into_model(self) -> Model {
         self.model

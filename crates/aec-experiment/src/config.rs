@@ -80,6 +80,35 @@ pub struct TrainingConfig {
     /// Training metrics are averaged over windows of this many iterations (a multiple of
     /// `interval`).
     pub metrics_window: u64,
+    /// Lowers the learner's rates late in training (ours; `None`, the default, keeps the
+    /// paper's constant rates).
+    pub learner_annealing: Option<LearnerAnnealing>,
+}
+
+/// A linear annealing schedule of the learner's critic, natural-gradient and actor rates
+/// (`alpha`, `beta`, `eta` of eqs. 10, 13, 14; the average-reward rate `xi` stays): the
+/// configured rates until iteration `start`, then a straight line to `final_scale` times them at
+/// iteration `training.iterations`. Not in the paper; `training.learner_annealing = { start =
+/// 250000, final_scale = 0.1 }` for instance.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnerAnnealing {
+    /// Training iteration at which the rates start to fall (below `training.iterations`).
+    pub start: u64,
+    /// Factor on the rates at the end of training, in `(0, 1]`.
+    pub final_scale: f64,
+}
+
+impl LearnerAnnealing {
+    /// The factor on the rates for the decision taken at `iteration` of `iterations`.
+    pub fn scale_at(&self, iteration: u64, iterations: u64) -> f64 {
+        if iteration <= self.start || iterations <= self.start {
+            return 1.0;
+        }
+        let progress =
+            ((iteration - self.start) as f64 / (iterations - self.start) as f64).min(1.0);
+        1.0 + (self.final_scale - 1.0) * progress
+    }
 }
 
 impl Default for TrainingConfig {
@@ -90,6 +119,7 @@ impl Default for TrainingConfig {
             test_points: 10,
             checkpoint_every: 10_000,
             metrics_window: 1_000,
+            learner_annealing: None,
         }
     }
 }
@@ -522,6 +552,24 @@ impl ExperimentConfig {
                     t.metrics_window, t.checkpoint_every
                 ),
             ));
+        }
+        if let Some(annealing) = t.learner_annealing {
+            if annealing.start >= t.iterations {
+                return Err(invalid(
+                    "training.learner_annealing.start",
+                    format!(
+                        "must be below training.iterations ({}), got {}",
+                        t.iterations, annealing.start
+                    ),
+                ));
+            }
+            let scale = annealing.final_scale;
+            if !(scale > 0.0 && scale <= 1.0) {
+                return Err(invalid(
+                    "training.learner_annealing.final_scale",
+                    format!("must be in (0, 1], got {scale}"),
+                ));
+            }
         }
         if self.testing.iterations == 0 {
             return Err(invalid("testing.iterations", "must be at least 1".into()));

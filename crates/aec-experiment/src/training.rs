@@ -15,6 +15,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use aec_icub::{World, WorldState};
+use aec_nac::NacParams;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, AgentPolicy, Mode, Model};
@@ -375,6 +376,12 @@ impl Trainer {
     }
 
     fn train_iteration(&mut self) -> Result<()> {
+        if let Some(annealing) = self.config.training.learner_annealing
+            && let AgentPolicy::Nac(nac) = &mut self.agent.model_mut().policy
+        {
+            let scale = annealing.scale_at(self.state.iteration, self.config.training.iterations);
+            nac.set_params(NacParams::check(self.config.learner)?.with_rates_scaled(scale)?)?;
+        }
         let report = self
             .agent
             .iterate(&mut self.env, Mode::Train, &mut self.state.action_rng)?;

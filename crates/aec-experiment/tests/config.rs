@@ -56,6 +56,18 @@ fn out_of_range_values_are_errors_naming_the_key() {
             "[agent]\nactor_delays = { tilt = 5000 }\n",
             "agent.actor_delays.tilt",
         ),
+        (
+            "[training]\nlearner_annealing = { start = 500000, final_scale = 0.1 }\n",
+            "training.learner_annealing.start",
+        ),
+        (
+            "[training]\nlearner_annealing = { start = 1000, final_scale = 0.0 }\n",
+            "training.learner_annealing.final_scale",
+        ),
+        (
+            "[training]\nlearner_annealing = { start = 1000, final_scale = 1.5 }\n",
+            "training.learner_annealing.final_scale",
+        ),
     ];
     for (text, key) in cases {
         match ExperimentConfig::from_toml(text, "test") {
@@ -79,4 +91,21 @@ fn every_shipped_preset_is_valid() {
         }
     }
     assert!(seen >= 2, "expected the presets in {}", dir.display());
+}
+
+/// The schedule: the configured rates up to `start`, then a straight line to `final_scale` at
+/// the last iteration.
+#[test]
+fn learner_annealing_is_linear_after_its_start() {
+    let annealing = aec_experiment::config::LearnerAnnealing {
+        start: 100,
+        final_scale: 0.1,
+    };
+    for (iteration, want) in [(0, 1.0), (100, 1.0), (150, 0.55), (200, 0.1), (250, 0.1)] {
+        let got = annealing.scale_at(iteration, 200);
+        assert!(
+            (got - want).abs() < 1e-12,
+            "{iteration}: {got}, want {want}"
+        );
+    }
 }

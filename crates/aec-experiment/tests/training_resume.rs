@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use aec_experiment::ExperimentConfig;
+use aec_experiment::config::LearnerAnnealing;
 use aec_experiment::training::{Progress, Trainer};
 
 fn fresh_dir(name: &str) -> PathBuf {
@@ -18,16 +19,40 @@ fn read(dir: &std::path::Path, file: &str) -> String {
 #[test]
 fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
     let config = ExperimentConfig::tiny();
+    check_resume_is_exact(&config, "plain");
+}
+
+/// With `training.learner_annealing` the rates are a function of the iteration, so a resume in
+/// the middle of the schedule continues it exactly; and the schedule changes what is learned.
+#[test]
+fn annealed_run_resumes_exactly_and_lowers_the_rates() {
+    let plain = ExperimentConfig::tiny();
+    let mut config = plain.clone();
+    config.training.learner_annealing = Some(LearnerAnnealing {
+        start: 40,
+        final_scale: 0.25,
+    });
+    let annealed = check_resume_is_exact(&config, "annealed");
+    assert!(
+        annealed != check_resume_is_exact(&plain, "unannealed"),
+        "annealing changed nothing"
+    );
+}
+
+/// Trains `config` straight and with a stop and resume at iteration 80; asserts bit-identical
+/// models, metrics and test rows; returns the encoded model.
+fn check_resume_is_exact(config: &ExperimentConfig, name: &str) -> Vec<u8> {
+    let config = config.clone();
     let mut quiet = |_: Progress| {};
 
-    let straight = fresh_dir("straight");
+    let straight = fresh_dir(&format!("{name}-straight"));
     let mut trainer = Trainer::start(&straight, config.clone(), 7).expect("start");
     trainer.run(None, &mut quiet).expect("run");
     let straight_model =
         bincode::serde::encode_to_vec(trainer.agent().model(), bincode::config::standard())
             .expect("encode");
 
-    let split = fresh_dir("split");
+    let split = fresh_dir(&format!("{name}-split"));
     let mut first = Trainer::start(&split, config, 7).expect("start");
     first.run(Some(80), &mut quiet).expect("first half");
     assert_eq!(first.iteration(), 80);
@@ -59,6 +84,7 @@ fn resumed_run_is_bit_identical_to_an_uninterrupted_one() {
         1 + 2 * 8,
         "8 trials at 2 test points"
     );
+    straight_model
 }
 
 #[test]

@@ -564,6 +564,25 @@ impl NaturalActorCritic {
         self.state.params
     }
 
+    /// Replaces the parameters from the next step on, e.g. learning rates that an annealing
+    /// schedule lowers ([`NacValidParams::with_rates_scaled`]). Weights, advantage parameters,
+    /// the average reward and the pending decisions are kept. The update delay sizes the decision
+    /// history and cannot change; the initialisation widths no longer matter.
+    ///
+    /// # Errors
+    /// [`NacError::UpdateDelayChanged`]; on error nothing changes.
+    pub fn set_params(&mut self, params: NacValidParams) -> Result<()> {
+        let current = self.state.params.update_delay();
+        if params.update_delay() != current {
+            return Err(NacError::UpdateDelayChanged {
+                current,
+                requested: params.update_delay(),
+            });
+        }
+        self.state.params = params;
+        Ok(())
+    }
+
     /// Length of the feature vectors.
     pub fn n_features(&self) -> usize {
         self.state.n_features

@@ -129,6 +129,16 @@ pub enum NacError {
         /// Length of the given buffer.
         actual: usize,
     },
+    /// New parameters with another update delay than the learner was built with.
+    #[error(
+        "the update delay cannot change after construction (is {current}, requested {requested})"
+    )]
+    UpdateDelayChanged {
+        /// The learner's update delay.
+        current: usize,
+        /// The delay of the rejected parameters.
+        requested: usize,
+    },
     /// A list of per-actor update delays whose length is not the number of actors.
     #[error("{actual} actor delays given for {n_actors} actors")]
     ActorDelayCount {

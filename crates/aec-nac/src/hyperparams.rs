@@ -275,6 +275,24 @@ impl Default for NacValidParams {
 }
 
 impl NacValidParams {
+    /// These parameters with the three learning rates, critic `alpha` (eq. 10), natural `beta`
+    /// (eq. 13) and actor `eta` (eq. 14), multiplied by `scale`: one step of an annealing
+    /// schedule (see [`crate::NaturalActorCritic::set_params`]). The average-reward rate `xi`
+    /// stays.
+    ///
+    /// # Errors
+    /// As [`NacParams::check`]: a `scale` that is not finite or not positive gives
+    /// [`NacParamsError::NonFinite`] or [`NacParamsError::NonPositiveRate`] for `critic_rate`.
+    pub fn with_rates_scaled(self, scale: f64) -> Result<Self, NacParamsError> {
+        NacParams {
+            critic_rate: self.0.critic_rate * scale,
+            natural_rate: self.0.natural_rate * scale,
+            actor_rate: self.0.actor_rate * scale,
+            ..self.0
+        }
+        .check()
+    }
+
     /// Discount factor `gamma` (eq. 8).
     pub fn discount(&self) -> f64 {
         self.0.discount

@@ -346,3 +346,62 @@ proptest! {
         check_gradient(n, &actions, temperature, seed);
     }
 }
+
+/// An annealing schedule through `set_params`: rates lowered at every step (critic, natural and
+/// actor rates scaled, the average-reward rate kept) give eqs. 8-14 with those rates, step by
+/// step, as the f64 reference computes them.
+#[test]
+fn rates_changed_between_steps_match_naive_reference() {
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let base = reference_params(2);
+    let mut nac = NaturalActorCritic::new(base, 19, &[4, 2], &mut rng).unwrap();
+    let mut reference = reference_for(&nac);
+    for t in 0..30 {
+        let scale = 1.0 - f64::from(t) / 40.0;
+        nac.set_params(base.with_rates_scaled(scale).unwrap())
+            .unwrap();
+        reference.alpha = base.critic_rate() * scale;
+        reference.beta = base.natural_rate() * scale;
+        reference.eta = base.actor_rate() * scale;
+        let s: Vec<f32> = (0..19).map(|_| rng.random_range(-0.3..0.5)).collect();
+        let r = rng.random_range(-2.0..0.0);
+        let actions = nac
+            .step(&s, r, ActionMode::Sample, &mut rng)
+            .unwrap()
+            .to_vec();
+        reference.step(&s, r, &actions);
+        assert_matches_reference(&nac, &reference, t as usize);
+    }
+    assert_eq!(nac.params().avg_reward_rate(), base.avg_reward_rate());
+    assert!((nac.params().actor_rate() - base.actor_rate() * 0.275).abs() < 1e-12);
+}
+
+/// The update delay sizes the decision history: new parameters with another delay are refused
+/// and change nothing; a scale that is not a positive rate is refused by the parameters.
+#[test]
+fn set_params_refuses_another_delay() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut nac = NaturalActorCritic::new(reference_params(2), 5, &[3], &mut rng).unwrap();
+    nac.step(
+        &[0.1, 0.2, 0.3, 0.4, 0.5],
+        -1.0,
+        ActionMode::Sample,
+        &mut rng,
+    )
+    .unwrap();
+    let before = nac.clone();
+    assert_eq!(
+        nac.set_params(reference_params(1)),
+        Err(aec_nac::NacError::UpdateDelayChanged {
+            current: 2,
+            requested: 1
+        })
+    );
+    assert_eq!(nac, before);
+    for scale in [0.0, -1.0, f64::NAN] {
+        assert!(
+            reference_params(2).with_rates_scaled(scale).is_err(),
+            "{scale}"
+        );
+    }
+}
