@@ -1,6 +1,7 @@
-//! Explicit SIMD kernels of the pursuit and the sparse updates: AVX-512F (detected at run time)
-//! with a portable scalar fallback. Both paths compute the same thing; the AVX-512 path uses
-//! fused multiply-add, so results differ from the scalar path only by rounding (tested below).
+//! Explicit SIMD kernels of the pursuit and the sparse updates: AVX-512F or AVX2 + FMA (the
+//! best one detected at run time) with a portable scalar fallback. All paths compute the same
+//! thing; the SIMD paths use fused multiply-add, so results differ from the scalar path only by
+//! rounding (tested below).
 //!
 //! Argmax semantics (both paths): the index of the largest `|c_i|`, the first one on ties.
 
@@ -13,6 +14,9 @@ pub(crate) enum Isa {
     /// Portable Rust (auto-vectorised by the compiler for the baseline target).
     #[default]
     Scalar,
+    /// AVX2 + FMA, 8 f32 lanes, `vmaskmovps` tails.
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
     /// AVX-512F, 16 f32 lanes, masked tails.
     #[cfg(target_arch = "x86_64")]
     Avx512,
@@ -45,6 +49,11 @@ impl Isa {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 return Isa::Avx512;
             }
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                return Isa::Avx2;
+            }
         }
         Isa::Scalar
     }
@@ -54,6 +63,17 @@ impl Isa {
     pub(crate) fn argmax_abs(self, c: &[f32]) -> usize {
         match self {
             Isa::Scalar => scalar::argmax_abs(c),
+            // SAFETY: `Avx2` is only constructed after run-time detection of avx2 and fma; `c`
+            // is only read.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe {
+                avx2::axpy_argmax_abs::<false, 1>(
+                    [c.as_ptr().cast_mut()],
+                    [0.0],
+                    [c.as_ptr()],
+                    c.len(),
+                )[0]
+            },
             // SAFETY: `Avx512` is only constructed after run-time detection of avx512f.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe {
@@ -69,6 +89,11 @@ impl Isa {
         assert_eq!(c.len(), g.len());
         match self {
             Isa::Scalar => scalar::sub_scaled_argmax_abs(c, a, g),
+            // SAFETY: avx2 and fma detected; lengths checked above; `c` and `g` do not alias.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe {
+                avx2::axpy_argmax_abs::<true, 1>([c.as_mut_ptr()], [a], [g.as_ptr()], c.len())[0]
+            },
             // SAFETY: avx512f detected; lengths checked above; `c` and `g` do not alias
             // (`&mut` and `&`).
             #[cfg(target_arch = "x86_64")]
@@ -97,6 +122,20 @@ impl Isa {
                 scalar::sub_scaled_argmax_abs(c0, a0, g0),
                 scalar::sub_scaled_argmax_abs(c1, a1, g1),
             ),
+            // SAFETY: avx2 and fma detected; lengths checked above; the `&mut` columns alias
+            // nothing.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => {
+                let [i0, i1] = unsafe {
+                    avx2::axpy_argmax_abs::<true, 2>(
+                        [c0.as_mut_ptr(), c1.as_mut_ptr()],
+                        [a0, a1],
+                        [g0.as_ptr(), g1.as_ptr()],
+                        n,
+                    )
+                };
+                (i0, i1)
+            }
             // SAFETY: avx512f detected; lengths checked above; the `&mut` columns alias nothing.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe {
@@ -116,6 +155,9 @@ impl Isa {
         assert_eq!(y.len(), x.len());
         match self {
             Isa::Scalar => scalar::axpy(y, a, x),
+            // SAFETY: avx2 and fma detected; lengths checked above.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2::axpy(y, a, x) },
             // SAFETY: avx512f detected; lengths checked above.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::axpy(y, a, x) },
@@ -141,6 +183,9 @@ impl Isa {
         assert!(vblk.len() >= (k - ab).min(16) * p);
         match self {
             Isa::Scalar => scalar::combine_transposed(e, (k, ld, p), ab, alpha, beta, vblk),
+            // SAFETY: avx2 and fma detected; bounds checked above.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2::combine_transposed(e, (k, ld, p), ab, alpha, beta, vblk) },
             // SAFETY: avx512f detected; bounds checked above.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe {
@@ -181,6 +226,9 @@ impl Isa {
         assert!(used.iter().all(|&(j, _)| j * ld + k <= e.len()));
         match self {
             Isa::Scalar => scalar::gram_update((g, ldg), k, scale, weight, (e, ld), code),
+            // SAFETY: avx2 and fma detected; shapes and every E column checked above.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2::gram_update((g, ldg), k, scale, weight, (e, ld), code) },
             // SAFETY: avx512f detected; shapes and every E column checked above.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe {
@@ -192,7 +240,7 @@ impl Isa {
     /// Whether [`Self::corr`] has its own kernel here (else the caller uses faer's GEMM).
     #[inline]
     pub(crate) fn has_corr(self) -> bool {
-        !matches!(self, Isa::Scalar)
+        matches!(self, Isa::Avx512)
     }
 
     /// Packs panel `panel` of the `n x k` column-major dictionary `d` into `dst` (`PANEL * n`
@@ -209,7 +257,7 @@ impl Isa {
         assert!(n > 0 && d.len() == n * k && panel * PANEL < k);
         assert_eq!(dst.len(), PANEL * n);
         match self {
-            Isa::Scalar => scalar::pack_panel(dst, d, (n, k), panel),
+            Isa::Scalar | Isa::Avx2 => scalar::pack_panel(dst, d, (n, k), panel),
             // SAFETY: avx512f detected; shapes checked above.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::pack_panel(dst, d, (n, k), panel) },
@@ -239,7 +287,7 @@ impl Isa {
         for pi in 0..k.div_ceil(PANEL) {
             self.pack_panel(panel, d, (n, k), pi);
             match self {
-                Isa::Scalar => scalar::panel_corr((c, ldc), panel, x, (n, k, p), pi),
+                Isa::Scalar | Isa::Avx2 => scalar::panel_corr((c, ldc), panel, x, (n, k, p), pi),
                 // SAFETY: avx512f detected; shapes checked above.
                 #[cfg(target_arch = "x86_64")]
                 Isa::Avx512 => unsafe { avx512::panel_corr((c, ldc), panel, x, (n, k, p), pi) },
@@ -252,6 +300,9 @@ impl Isa {
     pub(crate) fn all_finite(self, x: &[f32]) -> bool {
         match self {
             Isa::Scalar => scalar::all_finite(x),
+            // SAFETY: avx2 and fma detected.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2::all_finite(x) },
             // SAFETY: avx512f detected.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::all_finite(x) },
@@ -263,6 +314,9 @@ impl Isa {
     pub(crate) fn scale(self, x: &mut [f32], a: f32) {
         match self {
             Isa::Scalar => x.iter_mut().for_each(|v| *v *= a),
+            // SAFETY: avx2 and fma detected.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2::scale(x, a) },
             // SAFETY: avx512f detected.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::scale(x, a) },
@@ -308,6 +362,9 @@ impl Isa {
         assert_eq!(w.len(), p * p);
         match self {
             Isa::Scalar => scalar::mirror_lower(w, p),
+            // SAFETY: avx2 and fma detected; shape checked above.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2::mirror_lower(w, p) },
             // SAFETY: avx512f detected; shape checked above.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::mirror_lower(w, p) },
@@ -332,6 +389,9 @@ impl Isa {
         assert!(atoms.iter().all(|&a| (a + 1) * n <= dict.len()));
         match self {
             Isa::Scalar => scalar::residual(out, x, dict, atoms, coefs),
+            // SAFETY: avx2 and fma detected; every atom slice is in bounds (checked above).
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2::residual(out, x, dict, atoms, coefs) },
             // SAFETY: avx512f detected; every atom slice is in bounds (checked above).
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::residual(out, x, dict, atoms, coefs) },
@@ -351,6 +411,9 @@ impl Isa {
                     scalar::axpy(out, kap, &cols[j * n..(j + 1) * n]);
                 }
             }
+            // SAFETY: avx2 and fma detected; every column is in bounds (checked above).
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2::sparse_sum(out, entries, cols) },
             // SAFETY: avx512f detected; every column is in bounds (checked above).
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::sparse_sum(out, entries, cols) },
@@ -371,6 +434,9 @@ impl Isa {
         assert!(entries.iter().all(|&(j, _)| (j + 1) * n <= residual.len()));
         match self {
             Isa::Scalar => scalar::update_atom(atom, s, entries, residual),
+            // SAFETY: avx2 and fma detected; every residual column is in bounds (checked above).
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2::update_atom(atom, s, entries, residual) },
             // SAFETY: avx512f detected; every residual column is in bounds (checked above).
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::update_atom(atom, s, entries, residual) },
@@ -527,6 +593,672 @@ mod scalar {
         }
         let tail: f32 = chunks.remainder().iter().map(|v| v * v).sum();
         acc.iter().sum::<f32>() + tail
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::*;
+
+    /// The first `lanes` (`1..=8`) lanes of a vector: a full vector uses plain loads and stores,
+    /// a partial one `vmaskmovps` (masked-out lanes read as zero and are never written, so they
+    /// may lie outside the slice).
+    #[derive(Clone, Copy)]
+    struct Tail {
+        mask: __m256i,
+        full: bool,
+    }
+
+    impl Tail {
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn new(lanes: usize) -> Self {
+            debug_assert!((1..=8).contains(&lanes));
+            Self {
+                mask: _mm256_cmpgt_epi32(
+                    _mm256_set1_epi32(lanes as i32),
+                    _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+                ),
+                full: lanes == 8,
+            }
+        }
+
+        /// # Safety
+        /// avx2; the tail's lanes at `p` are readable.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn load(self, p: *const f32) -> __m256 {
+            // SAFETY: the caller's.
+            unsafe {
+                if self.full {
+                    _mm256_loadu_ps(p)
+                } else {
+                    _mm256_maskload_ps(p, self.mask)
+                }
+            }
+        }
+
+        /// # Safety
+        /// avx2; the tail's lanes at `p` are writable.
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn store(self, p: *mut f32, v: __m256) {
+            // SAFETY: the caller's.
+            unsafe {
+                if self.full {
+                    _mm256_storeu_ps(p, v)
+                } else {
+                    _mm256_maskstore_ps(p, self.mask, v)
+                }
+            }
+        }
+    }
+
+    /// Sum of the 8 lanes.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn hsum(v: __m256) -> f32 {
+        let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
+        let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+        _mm_cvtss_f32(_mm_add_ss(s, _mm_movehdup_ps(s)))
+    }
+
+    /// One 8-lane step of the fused update + running argmax; `valid` selects the lanes that may
+    /// win (all ones except in a tail).
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn step<const UPDATE: bool>(
+        (vc, vg, va): (__m256, __m256, __m256),
+        best: &mut __m256,
+        best_idx: &mut __m256i,
+        idx: __m256i,
+        valid: __m256,
+    ) -> __m256 {
+        let r = if UPDATE {
+            _mm256_fnmadd_ps(va, vg, vc)
+        } else {
+            vc
+        };
+        let ab = _mm256_andnot_ps(_mm256_set1_ps(-0.0), r);
+        let gt = _mm256_and_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(ab, *best), valid);
+        *best = _mm256_blendv_ps(*best, ab, gt);
+        *best_idx = _mm256_castps_si256(_mm256_blendv_ps(
+            _mm256_castsi256_ps(*best_idx),
+            _mm256_castsi256_ps(idx),
+            gt,
+        ));
+        r
+    }
+
+    /// Running argmax |.| state of one column: two accumulators (even/odd 8-lane blocks).
+    #[derive(Clone, Copy)]
+    struct Argmax {
+        best: [__m256; 2],
+        idx_best: [__m256i; 2],
+    }
+
+    impl Argmax {
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn new() -> Self {
+            Self {
+                best: [_mm256_set1_ps(-1.0); 2],
+                idx_best: [_mm256_setzero_si256(); 2],
+            }
+        }
+
+        /// The index of the largest value, the smallest index on ties (branch-free: the
+        /// accumulators merged, then a max and a min-index butterfly over the lanes).
+        #[inline]
+        #[target_feature(enable = "avx2,fma")]
+        fn finish(self) -> usize {
+            let [b0, b1] = self.best;
+            let [i0, i1] = self.idx_best;
+            let take1 = _mm256_or_ps(
+                _mm256_cmp_ps::<_CMP_GT_OQ>(b1, b0),
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_EQ_OQ>(b1, b0),
+                    _mm256_castsi256_ps(_mm256_cmpgt_epi32(i0, i1)),
+                ),
+            );
+            let best = _mm256_blendv_ps(b0, b1, take1);
+            let idx = _mm256_castps_si256(_mm256_blendv_ps(
+                _mm256_castsi256_ps(i0),
+                _mm256_castsi256_ps(i1),
+                take1,
+            ));
+            let m = _mm256_max_ps(best, _mm256_permute2f128_ps::<1>(best, best));
+            let m = _mm256_max_ps(m, _mm256_permute_ps::<0b0100_1110>(m));
+            let m = _mm256_max_ps(m, _mm256_permute_ps::<0b1011_0001>(m));
+            let is_max = _mm256_cmp_ps::<_CMP_EQ_OQ>(best, m);
+            let cand = _mm256_castps_si256(_mm256_blendv_ps(
+                _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX)),
+                _mm256_castsi256_ps(idx),
+                is_max,
+            ));
+            let c = _mm256_min_epi32(cand, _mm256_permute2x128_si256::<1>(cand, cand));
+            let c = _mm256_min_epi32(c, _mm256_shuffle_epi32::<0b0100_1110>(c));
+            let c = _mm256_min_epi32(c, _mm256_shuffle_epi32::<0b1011_0001>(c));
+            _mm256_cvtsi256_si32(c) as usize
+        }
+    }
+
+    /// With `UPDATE`: `c -= a * g` over `s` columns of `n` values each, then argmax |c| of
+    /// each; without: argmax |c| only (`g` and `a` unused, `c` not written). Blocks of 16
+    /// values (two accumulators), then up to two tails of <= 8 through accumulator 0 (indices
+    /// grow, so first-on-ties is kept).
+    ///
+    /// # Safety
+    /// avx2 and fma; `c[s]` (and `g[s]` if `UPDATE`) valid for `n > 0` values; when `UPDATE`,
+    /// `c[s]` writable, aliasing neither the other column nor any `g`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn axpy_argmax_abs<const UPDATE: bool, const S: usize>(
+        c: [*mut f32; S],
+        a: [f32; S],
+        g: [*const f32; S],
+        n: usize,
+    ) -> [usize; S] {
+        let va = a.map(|a| _mm256_set1_ps(a));
+        let mut acc = [Argmax::new(); S];
+        let mut idx0 = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let mut idx1 = _mm256_add_epi32(idx0, _mm256_set1_epi32(8));
+        let step16 = _mm256_set1_epi32(16);
+        let all = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+        let mut p = 0usize;
+        while p + 16 <= n {
+            for s in 0..S {
+                let st = &mut acc[s];
+                // SAFETY: p + 16 <= n.
+                unsafe {
+                    let c0 = _mm256_loadu_ps(c[s].add(p));
+                    let c1 = _mm256_loadu_ps(c[s].add(p + 8));
+                    let (g0, g1) = if UPDATE {
+                        (
+                            _mm256_loadu_ps(g[s].add(p)),
+                            _mm256_loadu_ps(g[s].add(p + 8)),
+                        )
+                    } else {
+                        (c0, c1)
+                    };
+                    let [b0, b1] = &mut st.best;
+                    let [i0, i1] = &mut st.idx_best;
+                    let r0 = step::<UPDATE>((c0, g0, va[s]), b0, i0, idx0, all);
+                    let r1 = step::<UPDATE>((c1, g1, va[s]), b1, i1, idx1, all);
+                    if UPDATE {
+                        _mm256_storeu_ps(c[s].add(p), r0);
+                        _mm256_storeu_ps(c[s].add(p + 8), r1);
+                    }
+                }
+            }
+            idx0 = _mm256_add_epi32(idx0, step16);
+            idx1 = _mm256_add_epi32(idx1, step16);
+            p += 16;
+        }
+        while p < n {
+            let tail = Tail::new((n - p).min(8));
+            let valid = _mm256_castsi256_ps(tail.mask);
+            for s in 0..S {
+                let st = &mut acc[s];
+                // SAFETY: the tail's lanes p + lane < n.
+                unsafe {
+                    let vc = tail.load(c[s].add(p));
+                    let vg = if UPDATE { tail.load(g[s].add(p)) } else { vc };
+                    let r = step::<UPDATE>(
+                        (vc, vg, va[s]),
+                        &mut st.best[0],
+                        &mut st.idx_best[0],
+                        idx0,
+                        valid,
+                    );
+                    if UPDATE {
+                        tail.store(c[s].add(p), r);
+                    }
+                }
+            }
+            idx0 = _mm256_add_epi32(idx0, _mm256_set1_epi32(8));
+            p += 8;
+        }
+        acc.map(|st| st.finish())
+    }
+
+    /// # Safety
+    /// avx2 and fma; `y.len() == x.len()`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
+        let n = y.len();
+        let va = _mm256_set1_ps(a);
+        let (yp, xp) = (y.as_mut_ptr(), x.as_ptr());
+        let mut p = 0;
+        while p < n {
+            let t = Tail::new((n - p).min(8));
+            // SAFETY: the tail's lanes p + lane < n.
+            unsafe {
+                let r = _mm256_fmadd_ps(va, t.load(xp.add(p)), t.load(yp.add(p)));
+                t.store(yp.add(p), r);
+            }
+            p += 8;
+        }
+    }
+
+    /// Vectors per register block of the sparse combinations (96 values: 12 accumulators, the
+    /// broadcast coefficient and a load in the 16 ymm registers).
+    const BLOCK_VECS: usize = 12;
+
+    /// `acc[v] = base_scale * base[p + 8 v..]` for `v < NV` (the last vector `last`;
+    /// `base_scale` 1 or a power of two, so exact; 0 starts from zero without reading `base`),
+    /// then for each term `acc[v] += coef * src[p + 8 v..]`; the block stays in registers across
+    /// all terms. Stores `acc` at `out + p` and returns the lane-wise sum of squares.
+    ///
+    /// # Safety
+    /// avx2 and fma; `base` (unless `base_scale == 0`), `out` and every `term(t).1` valid for
+    /// `p + 8 (NV - 1) + lanes(last)` values.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn combine_store_n<const NV: usize>(
+        out: *mut f32,
+        (base, base_scale): (*const f32, f32),
+        p: usize,
+        last: Tail,
+        terms: usize,
+        term: &impl Fn(usize) -> (f32, *const f32),
+    ) -> __m256 {
+        let mut acc = [_mm256_setzero_ps(); NV];
+        let full = Tail::new(8);
+        let tail = |v: usize| if v + 1 == NV { last } else { full };
+        // SAFETY (all accesses): offsets p + 8 v with v < NV, the last vector by its tail.
+        unsafe {
+            if base_scale != 0.0 {
+                let vs = _mm256_set1_ps(base_scale);
+                for (v, a) in acc.iter_mut().enumerate() {
+                    *a = _mm256_mul_ps(vs, tail(v).load(base.add(p + 8 * v)));
+                }
+            }
+            for t in 0..terms {
+                let (c, src) = term(t);
+                let vc = _mm256_set1_ps(c);
+                for (v, a) in acc.iter_mut().enumerate() {
+                    *a = _mm256_fmadd_ps(vc, tail(v).load(src.add(p + 8 * v)), *a);
+                }
+            }
+            let mut sq = _mm256_setzero_ps();
+            for (v, a) in acc.iter().enumerate() {
+                tail(v).store(out.add(p + 8 * v), *a);
+                sq = _mm256_fmadd_ps(*a, *a, sq);
+            }
+            sq
+        }
+    }
+
+    /// [`combine_store_n`] for `nv` (`1..=BLOCK_VECS`) vectors, the last with `last` lanes.
+    ///
+    /// # Safety
+    /// As [`combine_store_n`] with `NV = nv`.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn combine_store(
+        out: *mut f32,
+        base: (*const f32, f32),
+        (p, nv, last): (usize, usize, usize),
+        terms: usize,
+        term: impl Fn(usize) -> (f32, *const f32),
+    ) -> __m256 {
+        let last = Tail::new(last);
+        macro_rules! dispatch {
+            ($($v:literal)*) => {
+                match nv {
+                    // SAFETY: as the caller's, with NV = nv.
+                    $($v => unsafe { combine_store_n::<$v>(out, base, p, last, terms, &term) },)*
+                    _ => unreachable!("blocks have 1..=BLOCK_VECS vectors"),
+                }
+            };
+        }
+        dispatch!(1 2 3 4 5 6 7 8 9 10 11 12)
+    }
+
+    /// Blocks of up to `BLOCK_VECS` vectors over `0..n`: `(start, vectors, lanes of the last)`.
+    fn blocks(n: usize) -> impl Iterator<Item = (usize, usize, usize)> {
+        (0..n).step_by(8 * BLOCK_VECS).map(move |p| {
+            let len = (n - p).min(8 * BLOCK_VECS);
+            let nv = len.div_ceil(8);
+            (p, nv, len - 8 * (nv - 1))
+        })
+    }
+
+    /// # Safety
+    /// avx2 and fma; `out.len() == x.len()`; every `atoms[t]` is an atom of `dict`
+    /// (`(atoms[t] + 1) * n <= dict.len()`); `atoms.len() == coefs.len()`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn residual(
+        out: &mut [f32],
+        x: &[f32],
+        dict: &[f32],
+        atoms: &[usize],
+        coefs: &[f32],
+    ) -> (f32, f32) {
+        let n = x.len();
+        let (mut rr, mut xx) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+        for (p, nv, last) in blocks(n) {
+            // SAFETY: x, out and every atom hold p + 8 (nv - 1) + lanes(last) <= n values.
+            unsafe {
+                let sq = combine_store(
+                    out.as_mut_ptr(),
+                    (x.as_ptr(), 1.0),
+                    (p, nv, last),
+                    atoms.len(),
+                    |t| (-coefs[t], dict.as_ptr().add(atoms[t] * n)),
+                );
+                rr = _mm256_add_ps(rr, sq);
+                for v in 0..nv {
+                    let t = Tail::new(if v + 1 == nv { last } else { 8 });
+                    let xv = t.load(x.as_ptr().add(p + 8 * v));
+                    xx = _mm256_fmadd_ps(xv, xv, xx);
+                }
+            }
+        }
+        (hsum(rr), hsum(xx))
+    }
+
+    /// # Safety
+    /// avx2 and fma; every entry's column `j` is in `cols` (`(j + 1) * out.len() <= cols.len()`).
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn sparse_sum(out: &mut [f32], entries: &[(usize, f32)], cols: &[f32]) {
+        let n = out.len();
+        for blk in blocks(n) {
+            // SAFETY: every column holds the block's lanes; `out` is not read (scale 0).
+            unsafe {
+                let o = out.as_mut_ptr();
+                combine_store(o, (o, 0.0), blk, entries.len(), |t| {
+                    let (j, kap) = entries[t];
+                    (kap, cols.as_ptr().add(j * n))
+                });
+            }
+        }
+    }
+
+    /// # Safety
+    /// avx2 and fma; every entry's column `j` is in `residual`
+    /// (`(j + 1) * atom.len() <= residual.len()`).
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn update_atom(
+        atom: &mut [f32],
+        s: f32,
+        entries: &[(usize, f32)],
+        residual: &[f32],
+    ) -> f32 {
+        let n = atom.len();
+        let mut sq = _mm256_setzero_ps();
+        for blk in blocks(n) {
+            // SAFETY: the atom and every residual column hold the block's lanes.
+            unsafe {
+                let a = atom.as_mut_ptr();
+                let q = combine_store(a, (a, 1.0), blk, entries.len(), |t| {
+                    let (j, kap) = entries[t];
+                    (s * kap, residual.as_ptr().add(j * n))
+                });
+                sq = _mm256_add_ps(sq, q);
+            }
+        }
+        hsum(sq)
+    }
+
+    /// A value is finite unless its exponent bits are all set; the tests of four vectors are
+    /// or-ed and checked once per 32 values.
+    ///
+    /// # Safety
+    /// avx2 and fma.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn all_finite(x: &[f32]) -> bool {
+        let exp = _mm256_set1_epi32(0x7f80_0000);
+        let (n, xp) = (x.len(), x.as_ptr());
+        let bad = |b: __m256i| _mm256_cmpeq_epi32(_mm256_and_si256(b, exp), exp);
+        let mut p = 0;
+        // SAFETY (all loads): below n, or by a tail.
+        while p + 32 <= n {
+            let mut any = _mm256_setzero_si256();
+            for v in 0..4 {
+                let b = unsafe { _mm256_loadu_si256(xp.add(p + 8 * v).cast()) };
+                any = _mm256_or_si256(any, bad(b));
+            }
+            if _mm256_testz_si256(any, any) == 0 {
+                return false;
+            }
+            p += 32;
+        }
+        while p < n {
+            let t = Tail::new((n - p).min(8));
+            let b = _mm256_castps_si256(unsafe { t.load(xp.add(p)) });
+            // Masked-out lanes read as 0 (finite).
+            if _mm256_testz_si256(bad(b), bad(b)) == 0 {
+                return false;
+            }
+            p += 8;
+        }
+        true
+    }
+
+    /// # Safety
+    /// avx2 and fma.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn scale(x: &mut [f32], a: f32) {
+        let va = _mm256_set1_ps(a);
+        let n = x.len();
+        let mut p = 0;
+        while p < n {
+            let t = Tail::new((n - p).min(8));
+            // SAFETY: the tail's lanes p + lane < n.
+            unsafe {
+                let ptr = x.as_mut_ptr().add(p);
+                t.store(ptr, _mm256_mul_ps(va, t.load(ptr)));
+            }
+            p += 8;
+        }
+    }
+
+    /// In-register transpose of an 8 x 8 tile (`r[i]` lane `l` becomes `r[l]` lane `i`).
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn transpose8(r: &mut [__m256; 8]) {
+        let t: [__m256; 8] = std::array::from_fn(|i| {
+            let (a, b) = (r[2 * (i / 2)], r[2 * (i / 2) + 1]);
+            if i % 2 == 0 {
+                _mm256_unpacklo_ps(a, b)
+            } else {
+                _mm256_unpackhi_ps(a, b)
+            }
+        });
+        // s[4 h + q]: from t[4 h..4 h + 4].
+        let s: [__m256; 8] = std::array::from_fn(|i| {
+            let (h, q) = (i / 4, i % 4);
+            let (a, b) = (t[4 * h + q / 2], t[4 * h + q / 2 + 2]);
+            if q % 2 == 0 {
+                _mm256_shuffle_ps::<0x44>(a, b)
+            } else {
+                _mm256_shuffle_ps::<0xEE>(a, b)
+            }
+        });
+        for q in 0..4 {
+            r[q] = _mm256_permute2f128_ps::<0x20>(s[q], s[4 + q]);
+            r[4 + q] = _mm256_permute2f128_ps::<0x31>(s[q], s[4 + q]);
+        }
+    }
+
+    /// 8 x 8 tiles: each lower tile transposed onto its upper mirror; on the diagonal tiles the
+    /// lanes above the diagonal come from the transpose.
+    ///
+    /// # Safety
+    /// avx2 and fma; `w.len() == p * p`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn mirror_lower(w: &mut [f32], p: usize) {
+        let wp = w.as_mut_ptr();
+        for cb in (0..p).step_by(8) {
+            let nc = (p - cb).min(8);
+            let tc = Tail::new(nc);
+            for rb in (0..=cb).step_by(8) {
+                let mut t = [_mm256_setzero_ps(); 8];
+                // SAFETY: lower tile: columns rb + l < p, rows cb + lane < p (by the tail);
+                // upper stores: columns cb + i < p, rows rb + lane < p (lanes l < i on the
+                // diagonal). All offsets < p * p.
+                unsafe {
+                    let nl = if rb == cb { nc } else { 8 };
+                    for (l, v) in t.iter_mut().enumerate().take(nl) {
+                        *v = tc.load(wp.add((rb + l) * p + cb));
+                    }
+                    transpose8(&mut t);
+                    for (i, v) in t.iter().enumerate().take(nc) {
+                        let ptr = wp.add((cb + i) * p + rb);
+                        if rb == cb {
+                            if i > 0 {
+                                Tail::new(i).store(ptr, *v);
+                            }
+                        } else {
+                            _mm256_storeu_ps(ptr, *v);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// # Safety
+    /// avx2 and fma; `ab < k <= ld`, `e.len() >= ld * (p - 1) + k`,
+    /// `vblk.len() >= min(16, k - ab) * p`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn combine_transposed(
+        e: &mut [f32],
+        (k, ld, p): (usize, usize, usize),
+        ab: usize,
+        alpha: f32,
+        beta: f32,
+        vblk: &[f32],
+    ) {
+        let (va, vb) = (_mm256_set1_ps(alpha), _mm256_set1_ps(beta));
+        let na_all = (k - ab).min(16);
+        // Two halves of up to 8 rows of the 16-row block.
+        for h in 0..na_all.div_ceil(8) {
+            let na = (na_all - 8 * h).min(8);
+            let trow = Tail::new(na);
+            for jb in (0..p).step_by(8) {
+                let nj = (p - jb).min(8);
+                let tj = Tail::new(nj);
+                let mut t = [_mm256_setzero_ps(); 8];
+                // SAFETY: vblk rows 8 h + i < na_all, lanes jb + lane < p (by the tail); e
+                // offsets (jb + l) * ld + ab + 8 h + lane with l < nj, lane < na are inside
+                // the k rows of column jb + l < p.
+                unsafe {
+                    for (i, v) in t.iter_mut().enumerate().take(na) {
+                        *v = tj.load(vblk.as_ptr().add((8 * h + i) * p + jb));
+                    }
+                    transpose8(&mut t);
+                    for (l, v) in t.iter().enumerate().take(nj) {
+                        let ptr = e.as_mut_ptr().add((jb + l) * ld + ab + 8 * h);
+                        let x = trow.load(ptr);
+                        trow.store(ptr, _mm256_fmadd_ps(va, x, _mm256_mul_ps(vb, *v)));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Pass 1 and 2 of [`super::Isa::gram_update`] (8 x 8 tiles in pass 2).
+    ///
+    /// # Safety
+    /// avx2 and fma; as the checks of [`super::Isa::gram_update`].
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn gram_update(
+        (g, ldg): (&mut [f32], usize),
+        k: usize,
+        scale: &[f32],
+        weight: &[f32],
+        (e, ld): (&[f32], usize),
+        code: super::ByAtom<'_>,
+    ) {
+        let gp = g.as_mut_ptr();
+        // Pass 1: M[:, c] = G[:, c] / 2 + sum kappa E[:, j], in registers per block of rows.
+        for c in 0..k {
+            let entries = code.atom(c);
+            if entries.is_empty() {
+                continue;
+            }
+            // SAFETY: column c of g and every E column j hold k values (caller).
+            unsafe {
+                let col = gp.add(c * ldg);
+                for blk in blocks(k) {
+                    combine_store(col, (col, 0.5), blk, entries.len(), |t| {
+                        let (j, kap) = entries[t];
+                        (kap, e.as_ptr().add(j * ld))
+                    });
+                }
+            }
+        }
+        // Pass 2: G' = S (M + M^T) S on the upper block triangle of 8 x 8 tiles, each result
+        // tile and its transpose written.
+        for cb in (0..k).step_by(8) {
+            let nc = (k - cb).min(8);
+            for rb in (0..=cb).step_by(8) {
+                let nr = (k - rb).min(8);
+                // SAFETY: the tile's rows and columns are < k (caller's shapes).
+                unsafe {
+                    if nc == 8 && nr == 8 {
+                        sym_tile::<true>((gp, ldg), scale, weight, (rb, cb), (8, 8));
+                    } else {
+                        sym_tile::<false>((gp, ldg), scale, weight, (rb, cb), (nr, nc));
+                    }
+                }
+            }
+        }
+    }
+
+    /// One tile pair of pass 2 of [`gram_update`]: upper tile (rows `rb..rb + nr`, columns
+    /// `cb..cb + nc`) and, off the diagonal, its mirror. `FULL`: an 8 x 8 tile.
+    ///
+    /// # Safety
+    /// avx2 and fma; `rb <= cb`, `rb + nr <= k`, `cb + nc <= k`, `g` is `k x k` at `gp` with
+    /// column stride `ld`, `scale` and `weight` hold `k` values; `nr == nc == 8` if `FULL`.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn sym_tile<const FULL: bool>(
+        (gp, ld): (*mut f32, usize),
+        scale: &[f32],
+        weight: &[f32],
+        (rb, cb): (usize, usize),
+        (nr, nc): (usize, usize),
+    ) {
+        let (nr, nc) = if FULL { (8, 8) } else { (nr, nc) };
+        let (tr, tc) = (Tail::new(nr), Tail::new(nc));
+        let mut t = [_mm256_setzero_ps(); 8];
+        // SAFETY: the tails keep rows rb + lane < k (upper tile, columns cb + i < k) and rows
+        // cb + lane < k (lower tile, columns rb + l < k): all offsets < ld * (k - 1) + k.
+        unsafe {
+            // t = the lower tile (the upper one on the diagonal), transposed: t[i] lane l is
+            // M[cb + i, rb + l].
+            if rb == cb {
+                for (i, v) in t.iter_mut().enumerate().take(nc) {
+                    *v = tr.load(gp.add((cb + i) * ld + rb));
+                }
+            } else {
+                for (l, v) in t.iter_mut().enumerate().take(nr) {
+                    *v = tc.load(gp.add((rb + l) * ld + cb));
+                }
+            }
+            transpose8(&mut t);
+            let sr = tr.load(scale.as_ptr().add(rb));
+            let wr = tr.load(weight.as_ptr().add(rb));
+            for (i, v) in t.iter_mut().enumerate().take(nc) {
+                let ptr = gp.add((cb + i) * ld + rb);
+                let u = tr.load(ptr);
+                let s = _mm256_mul_ps(_mm256_set1_ps(*scale.get_unchecked(cb + i)), sr);
+                let wc = _mm256_set1_ps(*weight.get_unchecked(cb + i));
+                let m = _mm256_add_ps(_mm256_mul_ps(u, wc), _mm256_mul_ps(*v, wr));
+                *v = _mm256_mul_ps(s, m);
+                tr.store(ptr, *v);
+            }
+            if rb != cb {
+                transpose8(&mut t);
+                for (l, v) in t.iter().enumerate().take(nr) {
+                    tc.store(gp.add((rb + l) * ld + cb), *v);
+                }
+            }
+        }
     }
 }
 
@@ -1463,39 +2195,75 @@ mod tests {
         (0..n).map(|_| rng.random_range(-1.0f32..1.0)).collect()
     }
 
+    /// Every SIMD level this CPU runs; the tests below compare each with the portable path.
+    fn simd_levels() -> Vec<Isa> {
+        #[allow(unused_mut)]
+        let mut levels = Vec::new();
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx2") && has!("fma") {
+                levels.push(Isa::Avx2);
+            }
+            if has!("avx512f") {
+                levels.push(Isa::Avx512);
+            }
+        }
+        levels
+    }
+
+    /// The AVX2 kernels are tested (and used by the coder) wherever AVX2 + FMA is detected, and
+    /// the coder takes the best level.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn every_detected_level_is_tested() {
+        use std::arch::is_x86_feature_detected as has;
+        let avx2 = has!("avx2") && has!("fma");
+        assert_eq!(simd_levels().contains(&Isa::Avx2), avx2);
+        let best = if has!("avx512f") {
+            Isa::Avx512
+        } else if avx2 {
+            Isa::Avx2
+        } else {
+            Isa::Scalar
+        };
+        assert_eq!(Isa::detect(), best);
+    }
+
     /// The SIMD and scalar paths agree on every length around the block sizes (masked tails,
     /// the two-accumulator merge) and on ties (first index wins in both).
     #[test]
     fn simd_matches_scalar() {
-        let simd = Isa::detect();
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
-        for n in (1..100).chain([255, 256, 257, 600, 601, 800]) {
-            for _ in 0..20 {
-                let c = random_vec(&mut rng, n);
-                let g = random_vec(&mut rng, n);
-                let a = rng.random_range(-2.0f32..2.0);
-                assert_eq!(
-                    simd.argmax_abs(&c),
-                    Isa::Scalar.argmax_abs(&c),
-                    "argmax n={n}"
-                );
+        for simd in simd_levels() {
+            let mut rng = ChaCha8Rng::seed_from_u64(7);
+            for n in (1..100).chain([255, 256, 257, 600, 601, 800]) {
+                for _ in 0..20 {
+                    let c = random_vec(&mut rng, n);
+                    let g = random_vec(&mut rng, n);
+                    let a = rng.random_range(-2.0f32..2.0);
+                    assert_eq!(
+                        simd.argmax_abs(&c),
+                        Isa::Scalar.argmax_abs(&c),
+                        "argmax n={n}"
+                    );
 
-                let (mut c1, mut c2) = (c.clone(), c.clone());
-                let i1 = simd.sub_scaled_argmax_abs(&mut c1, a, &g);
-                let i2 = Isa::Scalar.sub_scaled_argmax_abs(&mut c2, a, &g);
-                for (x, y) in c1.iter().zip(&c2) {
-                    assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "update n={n}");
-                }
-                // FMA vs separate rounding may reorder a genuine near-tie only.
-                if i1 != i2 {
-                    assert!((c2[i1].abs() - c2[i2].abs()).abs() <= 1e-6, "argmax n={n}");
-                }
+                    let (mut c1, mut c2) = (c.clone(), c.clone());
+                    let i1 = simd.sub_scaled_argmax_abs(&mut c1, a, &g);
+                    let i2 = Isa::Scalar.sub_scaled_argmax_abs(&mut c2, a, &g);
+                    for (x, y) in c1.iter().zip(&c2) {
+                        assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "update n={n}");
+                    }
+                    // FMA vs separate rounding may reorder a genuine near-tie only.
+                    if i1 != i2 {
+                        assert!((c2[i1].abs() - c2[i2].abs()).abs() <= 1e-6, "argmax n={n}");
+                    }
 
-                let (mut y1, mut y2) = (c.clone(), c.clone());
-                simd.axpy(&mut y1, a, &g);
-                Isa::Scalar.axpy(&mut y2, a, &g);
-                for (x, y) in y1.iter().zip(&y2) {
-                    assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "axpy n={n}");
+                    let (mut y1, mut y2) = (c.clone(), c.clone());
+                    simd.axpy(&mut y1, a, &g);
+                    Isa::Scalar.axpy(&mut y2, a, &g);
+                    for (x, y) in y1.iter().zip(&y2) {
+                        assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "axpy n={n}");
+                    }
                 }
             }
         }
@@ -1505,7 +2273,6 @@ mod tests {
     /// cannot change the code); lengths around the block sizes.
     #[test]
     fn paired_pursuit_matches_single() {
-        let simd = Isa::detect();
         let mut rng = ChaCha8Rng::seed_from_u64(12);
         for n in (1..70).chain([255, 256, 257, 600, 601]) {
             for _ in 0..10 {
@@ -1515,7 +2282,7 @@ mod tests {
                     rng.random_range(-2.0f32..2.0),
                     rng.random_range(-2.0f32..2.0),
                 );
-                for isa in [simd, Isa::Scalar] {
+                for isa in simd_levels().into_iter().chain([Isa::Scalar]) {
                     let (mut p0, mut p1) = (c0.clone(), c1.clone());
                     let (i0, i1) = isa.sub_scaled_argmax_abs2(&mut p0, a0, &g0, &mut p1, a1, &g1);
                     let (mut s0, mut s1) = (c0.clone(), c1.clone());
@@ -1529,42 +2296,45 @@ mod tests {
     }
 
     /// The register-blocked sparse combinations (residual of a patch, eq. 7 on one atom, a sparse
-    /// sum of columns) agree with the scalar ones on lengths around the 16-lane and 256-value blocks.
+    /// sum of columns) agree with the scalar ones on lengths around the 8- and 16-lane vectors and
+    /// the 96- and 256-value blocks.
     #[test]
     fn sparse_combinations_match_scalar() {
-        let simd = Isa::detect();
-        let mut rng = ChaCha8Rng::seed_from_u64(13);
-        for n in [1usize, 5, 16, 17, 64, 255, 256, 257, 300, 512, 600] {
-            let k = 12;
-            let dict = random_vec(&mut rng, n * k);
-            for terms in [0usize, 1, 3, 10] {
-                let atoms: Vec<usize> = (0..terms).map(|_| rng.random_range(0..k)).collect();
-                let coefs = random_vec(&mut rng, terms);
-                let x = random_vec(&mut rng, n);
-                let (mut r1, mut r2) = (vec![0.0; n], vec![0.0; n]);
-                let (rr1, xx1) = simd.residual(&mut r1, &x, &dict, &atoms, &coefs);
-                let (rr2, xx2) = Isa::Scalar.residual(&mut r2, &x, &dict, &atoms, &coefs);
-                for (a, b) in r1.iter().zip(&r2) {
-                    assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "residual n={n}");
-                }
-                assert!((rr1 - rr2).abs() <= 1e-5 * rr2.max(1.0), "|r|^2 n={n}");
-                assert!((xx1 - xx2).abs() <= 1e-5 * xx2.max(1.0), "|x|^2 n={n}");
+        for simd in simd_levels() {
+            let mut rng = ChaCha8Rng::seed_from_u64(13);
+            for n in [1usize, 5, 16, 17, 64, 255, 256, 257, 300, 512, 600] {
+                let k = 12;
+                let dict = random_vec(&mut rng, n * k);
+                for terms in [0usize, 1, 3, 10] {
+                    let atoms: Vec<usize> = (0..terms).map(|_| rng.random_range(0..k)).collect();
+                    let coefs = random_vec(&mut rng, terms);
+                    let x = random_vec(&mut rng, n);
+                    let (mut r1, mut r2) = (vec![0.0; n], vec![0.0; n]);
+                    let (rr1, xx1) = simd.residual(&mut r1, &x, &dict, &atoms, &coefs);
+                    let (rr2, xx2) = Isa::Scalar.residual(&mut r2, &x, &dict, &atoms, &coefs);
+                    for (a, b) in r1.iter().zip(&r2) {
+                        assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "residual n={n}");
+                    }
+                    assert!((rr1 - rr2).abs() <= 1e-5 * rr2.max(1.0), "|r|^2 n={n}");
+                    assert!((xx1 - xx2).abs() <= 1e-5 * xx2.max(1.0), "|x|^2 n={n}");
 
-                let entries: Vec<(usize, f32)> = atoms.iter().copied().zip(coefs.clone()).collect();
-                let (mut d1, mut d2) = (x.clone(), x.clone());
-                let q1 = simd.update_atom(&mut d1, 0.7, &entries, &dict);
-                let q2 = Isa::Scalar.update_atom(&mut d2, 0.7, &entries, &dict);
-                for (a, b) in d1.iter().zip(&d2) {
-                    assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "update n={n}");
-                }
-                assert!((q1 - q2).abs() <= 1e-5 * q2.max(1.0), "|d|^2 n={n}");
+                    let entries: Vec<(usize, f32)> =
+                        atoms.iter().copied().zip(coefs.clone()).collect();
+                    let (mut d1, mut d2) = (x.clone(), x.clone());
+                    let q1 = simd.update_atom(&mut d1, 0.7, &entries, &dict);
+                    let q2 = Isa::Scalar.update_atom(&mut d2, 0.7, &entries, &dict);
+                    for (a, b) in d1.iter().zip(&d2) {
+                        assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "update n={n}");
+                    }
+                    assert!((q1 - q2).abs() <= 1e-5 * q2.max(1.0), "|d|^2 n={n}");
 
-                // Garbage in `out` must not leak in (the sum starts from zero).
-                let (mut o1, mut o2) = (vec![f32::NAN; n], vec![f32::NAN; n]);
-                simd.sparse_sum(&mut o1, &entries, &dict);
-                Isa::Scalar.sparse_sum(&mut o2, &entries, &dict);
-                for (a, b) in o1.iter().zip(&o2) {
-                    assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "sparse_sum n={n}");
+                    // Garbage in `out` must not leak in (the sum starts from zero).
+                    let (mut o1, mut o2) = (vec![f32::NAN; n], vec![f32::NAN; n]);
+                    simd.sparse_sum(&mut o1, &entries, &dict);
+                    Isa::Scalar.sparse_sum(&mut o2, &entries, &dict);
+                    for (a, b) in o1.iter().zip(&o2) {
+                        assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "sparse_sum n={n}");
+                    }
                 }
             }
         }
@@ -1573,18 +2343,19 @@ mod tests {
     /// The tiled mirror gives the scalar mirror's bits (partial tiles, diagonal tiles).
     #[test]
     fn mirror_lower_matches_scalar() {
-        let simd = Isa::detect();
-        let mut rng = ChaCha8Rng::seed_from_u64(14);
-        for p in [1usize, 2, 15, 16, 17, 33, 49, 225] {
-            let w = random_vec(&mut rng, p * p);
-            let (mut w1, mut w2) = (w.clone(), w.clone());
-            simd.mirror_lower(&mut w1, p);
-            Isa::Scalar.mirror_lower(&mut w2, p);
-            assert_eq!(w1, w2, "p={p}");
-            for c in 0..p {
-                for r in 0..p {
-                    let want = if r < c { w[r * p + c] } else { w[c * p + r] };
-                    assert_eq!(w1[c * p + r], want);
+        for simd in simd_levels() {
+            let mut rng = ChaCha8Rng::seed_from_u64(14);
+            for p in [1usize, 2, 15, 16, 17, 33, 49, 225] {
+                let w = random_vec(&mut rng, p * p);
+                let (mut w1, mut w2) = (w.clone(), w.clone());
+                simd.mirror_lower(&mut w1, p);
+                Isa::Scalar.mirror_lower(&mut w2, p);
+                assert_eq!(w1, w2, "p={p}");
+                for c in 0..p {
+                    for r in 0..p {
+                        let want = if r < c { w[r * p + c] } else { w[c * p + r] };
+                        assert_eq!(w1[c * p + r], want);
+                    }
                 }
             }
         }
@@ -1595,12 +2366,11 @@ mod tests {
     /// exactly symmetric.
     #[test]
     fn rtr_matches_reference() {
-        let simd = Isa::detect();
         let mut rng = ChaCha8Rng::seed_from_u64(15);
         for n in [1usize, 5, 16, 17, 64, 256, 300] {
             for p in [1usize, 2, 3, 4, 5, 7, 16, 17, 49, 70] {
                 let r = random_vec(&mut rng, n * p);
-                for isa in [simd, Isa::Scalar] {
+                for isa in simd_levels().into_iter().chain([Isa::Scalar]) {
                     let mut w = vec![f32::NAN; p * p];
                     isa.rtr(&mut w, &r, n, p, Par::Seq);
                     for i in 0..p {
@@ -1626,7 +2396,6 @@ mod tests {
     /// the 12-patch blocks, with a padded column stride.
     #[test]
     fn corr_matches_reference() {
-        let simd = Isa::detect();
         let mut rng = ChaCha8Rng::seed_from_u64(16);
         for (n, k) in [
             (1usize, 1usize),
@@ -1639,14 +2408,16 @@ mod tests {
             let d = random_vec(&mut rng, n * k);
             for pi in 0..k.div_ceil(PANEL) {
                 let (mut p1, mut p2) = (vec![f32::NAN; PANEL * n], vec![f32::NAN; PANEL * n]);
-                simd.pack_panel(&mut p1, &d, (n, k), pi);
                 Isa::Scalar.pack_panel(&mut p2, &d, (n, k), pi);
-                assert_eq!(p1, p2, "pack n={n} k={k}");
+                for simd in simd_levels() {
+                    simd.pack_panel(&mut p1, &d, (n, k), pi);
+                    assert_eq!(p1, p2, "{simd:?} pack n={n} k={k}");
+                }
             }
             for p in [1usize, 2, 11, 12, 13, 25, 49] {
                 let x = random_vec(&mut rng, n * p);
                 let ldc = k.next_multiple_of(16) + 16;
-                for isa in [simd, Isa::Scalar] {
+                for isa in simd_levels().into_iter().chain([Isa::Scalar]) {
                     let mut c = vec![f32::NAN; ldc * p];
                     let mut panel = vec![0.0; PANEL * n];
                     isa.corr((&mut c, ldc), &mut panel, &d, &x, (n, k, p));
@@ -1669,21 +2440,23 @@ mod tests {
         }
     }
 
-    /// The finiteness test of both paths finds a NaN or an infinity at any position (tails
-    /// around the 16-lane vectors and 64-value chunks) and passes large finite values.
+    /// The finiteness test of every path finds a NaN or an infinity at any position (tails
+    /// around the 8- and 16-lane vectors and the 32- and 64-value chunks) and passes large finite
+    /// values.
     #[test]
     fn all_finite_finds_every_bad_value() {
-        let simd = Isa::detect();
-        for n in [0usize, 1, 15, 16, 17, 63, 64, 65, 200] {
-            let x: Vec<f32> = (0..n).map(|i| (i as f32 - 50.0) * 1e36).collect();
-            assert!(x.iter().all(|v| v.is_finite()));
-            assert!(simd.all_finite(&x) && Isa::Scalar.all_finite(&x));
-            for at in 0..n {
-                for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
-                    let mut y = x.clone();
-                    y[at] = bad;
-                    assert!(!simd.all_finite(&y), "n={n} at={at}");
-                    assert!(!Isa::Scalar.all_finite(&y), "n={n} at={at}");
+        for simd in simd_levels() {
+            for n in [0usize, 1, 15, 16, 17, 63, 64, 65, 200] {
+                let x: Vec<f32> = (0..n).map(|i| (i as f32 - 50.0) * 1e36).collect();
+                assert!(x.iter().all(|v| v.is_finite()));
+                assert!(simd.all_finite(&x) && Isa::Scalar.all_finite(&x));
+                for at in 0..n {
+                    for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+                        let mut y = x.clone();
+                        y[at] = bad;
+                        assert!(!simd.all_finite(&y), "n={n} at={at}");
+                        assert!(!Isa::Scalar.all_finite(&y), "n={n} at={at}");
+                    }
                 }
             }
         }
@@ -1713,28 +2486,36 @@ mod tests {
     /// blocks, blocks at the end of `e`).
     #[test]
     fn combine_transposed_matches_scalar() {
-        let simd = Isa::detect();
-        let mut rng = ChaCha8Rng::seed_from_u64(9);
-        for k in [1usize, 7, 16, 17, 40, 600] {
-            for ld in [k, k.next_multiple_of(16) + 16] {
-                for p in [1usize, 5, 16, 17, 49, 225] {
-                    for ab in (0..k).step_by(16) {
-                        let e = random_vec(&mut rng, ld * p);
-                        let vblk = random_vec(&mut rng, (k - ab).min(16) * p);
-                        let (mut e1, mut e2) = (e.clone(), e.clone());
-                        simd.combine_transposed(&mut e1, (k, ld, p), ab, 0.3, -1.7, &vblk);
-                        Isa::Scalar.combine_transposed(&mut e2, (k, ld, p), ab, 0.3, -1.7, &vblk);
-                        for (x, y) in e1.iter().zip(&e2) {
-                            assert!(
-                                (x - y).abs() <= 1e-6 * (1.0 + y.abs()),
-                                "k={k} ld={ld} p={p} ab={ab}"
+        for simd in simd_levels() {
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            for k in [1usize, 7, 16, 17, 40, 600] {
+                for ld in [k, k.next_multiple_of(16) + 16] {
+                    for p in [1usize, 5, 16, 17, 49, 225] {
+                        for ab in (0..k).step_by(16) {
+                            let e = random_vec(&mut rng, ld * p);
+                            let vblk = random_vec(&mut rng, (k - ab).min(16) * p);
+                            let (mut e1, mut e2) = (e.clone(), e.clone());
+                            simd.combine_transposed(&mut e1, (k, ld, p), ab, 0.3, -1.7, &vblk);
+                            Isa::Scalar.combine_transposed(
+                                &mut e2,
+                                (k, ld, p),
+                                ab,
+                                0.3,
+                                -1.7,
+                                &vblk,
                             );
-                        }
-                        // Rows outside the block (and the padding rows) are untouched.
-                        for (idx, (x, y)) in e1.iter().zip(&e).enumerate() {
-                            let row = idx % ld;
-                            if row < ab || row >= (ab + 16).min(k) {
-                                assert_eq!(x, y);
+                            for (x, y) in e1.iter().zip(&e2) {
+                                assert!(
+                                    (x - y).abs() <= 1e-6 * (1.0 + y.abs()),
+                                    "k={k} ld={ld} p={p} ab={ab}"
+                                );
+                            }
+                            // Rows outside the block (and the padding rows) are untouched.
+                            for (idx, (x, y)) in e1.iter().zip(&e).enumerate() {
+                                let row = idx % ld;
+                                if row < ab || row >= (ab + 16).min(k) {
+                                    assert_eq!(x, y);
+                                }
                             }
                         }
                     }
@@ -1743,69 +2524,70 @@ mod tests {
         }
     }
 
-    /// The two-pass AVX-512 Gram update agrees with the scalar one and with the definition
+    /// The two-pass SIMD Gram updates agree with the scalar one and with the definition
     /// (partial tiles, an asymmetric input so a missed triangle shows, atoms with 0..3 entries).
     #[test]
     fn gram_update_matches_scalar() {
-        let simd = Isa::detect();
-        let mut rng = ChaCha8Rng::seed_from_u64(10);
-        for k in [1usize, 7, 16, 17, 33, 49, 600] {
-            for p in [1usize, 5, 49] {
-                // E with padded columns (stride ld > k) on odd k.
-                let ld = if k % 2 == 1 {
-                    k.next_multiple_of(16)
-                } else {
-                    k
-                };
-                // G with padded columns (stride ldg > k) unless 3 divides k; the padding rows
-                // must stay untouched.
-                let ldg = if k % 3 == 0 {
-                    k
-                } else {
-                    k.next_multiple_of(16) + 16
-                };
-                let g = random_vec(&mut rng, ldg * k);
-                let e = random_vec(&mut rng, ld * p);
-                let sc = random_vec(&mut rng, k);
-                let mut starts = vec![0usize; k + 1];
-                let mut entries = Vec::new();
-                for a in 0..k {
-                    for _ in 0..rng.random_range(0..4usize) {
-                        entries.push((rng.random_range(0..p), rng.random_range(-1.0f32..1.0)));
+        for simd in simd_levels() {
+            let mut rng = ChaCha8Rng::seed_from_u64(10);
+            for k in [1usize, 7, 16, 17, 33, 49, 600] {
+                for p in [1usize, 5, 49] {
+                    // E with padded columns (stride ld > k) on odd k.
+                    let ld = if k % 2 == 1 {
+                        k.next_multiple_of(16)
+                    } else {
+                        k
+                    };
+                    // G with padded columns (stride ldg > k) unless 3 divides k; the padding rows
+                    // must stay untouched.
+                    let ldg = if k % 3 == 0 {
+                        k
+                    } else {
+                        k.next_multiple_of(16) + 16
+                    };
+                    let g = random_vec(&mut rng, ldg * k);
+                    let e = random_vec(&mut rng, ld * p);
+                    let sc = random_vec(&mut rng, k);
+                    let mut starts = vec![0usize; k + 1];
+                    let mut entries = Vec::new();
+                    for a in 0..k {
+                        for _ in 0..rng.random_range(0..4usize) {
+                            entries.push((rng.random_range(0..p), rng.random_range(-1.0f32..1.0)));
+                        }
+                        starts[a + 1] = entries.len();
                     }
-                    starts[a + 1] = entries.len();
-                }
-                let code = ByAtom {
-                    starts: &starts,
-                    entries: &entries,
-                };
-                let (mut g1, mut g2) = (g.clone(), g.clone());
-                let mut w = vec![0.0; k];
-                simd.gram_update((&mut g1, ldg), k, &sc, &mut w, (&e, ld), code);
-                Isa::Scalar.gram_update((&mut g2, ldg), k, &sc, &mut w, (&e, ld), code);
-                for (x, y) in g1.iter().zip(&g2) {
-                    assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "k={k} p={p}");
-                }
-                for (idx, ((x, y), z)) in g1.iter().zip(&g2).zip(&g).enumerate() {
-                    if idx % ldg >= k {
-                        assert!(x.to_bits() == z.to_bits() && y.to_bits() == z.to_bits());
+                    let code = ByAtom {
+                        starts: &starts,
+                        entries: &entries,
+                    };
+                    let (mut g1, mut g2) = (g.clone(), g.clone());
+                    let mut w = vec![0.0; k];
+                    simd.gram_update((&mut g1, ldg), k, &sc, &mut w, (&e, ld), code);
+                    Isa::Scalar.gram_update((&mut g2, ldg), k, &sc, &mut w, (&e, ld), code);
+                    for (x, y) in g1.iter().zip(&g2) {
+                        assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "k={k} p={p}");
                     }
-                }
-                // Against the definition (the input's symmetric part: both triangles are read), and
-                // exactly symmetric.
-                let h = |r: usize, c: usize| -> f32 {
-                    code.atom(c)
-                        .iter()
-                        .map(|&(j, kap)| kap * e[j * ld + r])
-                        .sum()
-                };
-                for c in 0..k {
-                    for r in 0..k {
-                        let sym = 0.5 * (g[c * ldg + r] + g[r * ldg + c]);
-                        let want = sc[r] * sc[c] * (sym + h(r, c) + h(c, r));
-                        assert!((g1[c * ldg + r] - want).abs() <= 1e-5 * (1.0 + want.abs()));
-                        assert_eq!(g1[c * ldg + r].to_bits(), g1[r * ldg + c].to_bits());
-                        assert_eq!(g2[c * ldg + r].to_bits(), g2[r * ldg + c].to_bits());
+                    for (idx, ((x, y), z)) in g1.iter().zip(&g2).zip(&g).enumerate() {
+                        if idx % ldg >= k {
+                            assert!(x.to_bits() == z.to_bits() && y.to_bits() == z.to_bits());
+                        }
+                    }
+                    // Against the definition (the input's symmetric part: both triangles are read), and
+                    // exactly symmetric.
+                    let h = |r: usize, c: usize| -> f32 {
+                        code.atom(c)
+                            .iter()
+                            .map(|&(j, kap)| kap * e[j * ld + r])
+                            .sum()
+                    };
+                    for c in 0..k {
+                        for r in 0..k {
+                            let sym = 0.5 * (g[c * ldg + r] + g[r * ldg + c]);
+                            let want = sc[r] * sc[c] * (sym + h(r, c) + h(c, r));
+                            assert!((g1[c * ldg + r] - want).abs() <= 1e-5 * (1.0 + want.abs()));
+                            assert_eq!(g1[c * ldg + r].to_bits(), g1[r * ldg + c].to_bits());
+                            assert_eq!(g2[c * ldg + r].to_bits(), g2[r * ldg + c].to_bits());
+                        }
                     }
                 }
             }
@@ -1839,24 +2621,52 @@ mod tests {
         }
     }
 
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn transpose8_transposes() {
+        if !(std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma"))
+        {
+            return;
+        }
+        use std::arch::x86_64::*;
+        let m: Vec<f32> = (0..64).map(|v| v as f32).collect();
+        let mut out = [0.0f32; 64];
+        // SAFETY: avx2 and fma detected above; every load/store covers 8 values inside the arrays.
+        unsafe {
+            let mut r: [__m256; 8] =
+                std::array::from_fn(|i| _mm256_loadu_ps(m.as_ptr().add(8 * i)));
+            avx2::transpose8(&mut r);
+            for (i, v) in r.iter().enumerate() {
+                _mm256_storeu_ps(out.as_mut_ptr().add(8 * i), *v);
+            }
+        }
+        for i in 0..8 {
+            for l in 0..8 {
+                assert_eq!(out[8 * l + i], m[8 * i + l]);
+            }
+        }
+    }
+
     #[test]
     fn ties_pick_the_first_index() {
-        let simd = Isa::detect();
-        for n in [5usize, 16, 17, 33, 64, 600] {
-            for first in [0, n / 3, n - 1] {
-                let mut c = vec![0.25f32; n];
-                c[first] = -1.0;
-                // Equal magnitudes later on (every 7th index) must not win.
-                c.iter_mut()
-                    .enumerate()
-                    .skip(first + 1)
-                    .filter(|(j, _)| j % 7 == 0)
-                    .for_each(|(_, v)| *v = 1.0);
-                assert_eq!(simd.argmax_abs(&c), first);
-                assert_eq!(Isa::Scalar.argmax_abs(&c), first);
+        for simd in simd_levels() {
+            for n in [5usize, 16, 17, 33, 64, 600] {
+                for first in [0, n / 3, n - 1] {
+                    let mut c = vec![0.25f32; n];
+                    c[first] = -1.0;
+                    // Equal magnitudes later on (every 7th index) must not win.
+                    c.iter_mut()
+                        .enumerate()
+                        .skip(first + 1)
+                        .filter(|(j, _)| j % 7 == 0)
+                        .for_each(|(_, v)| *v = 1.0);
+                    assert_eq!(simd.argmax_abs(&c), first);
+                    assert_eq!(Isa::Scalar.argmax_abs(&c), first);
+                }
+                let zeros = vec![0.0f32; n];
+                assert_eq!(simd.argmax_abs(&zeros), 0);
             }
-            let zeros = vec![0.0f32; n];
-            assert_eq!(simd.argmax_abs(&zeros), 0);
         }
     }
 }
