@@ -240,7 +240,7 @@ impl Isa {
     /// Whether [`Self::corr`] has its own kernel here (else the caller uses faer's GEMM).
     #[inline]
     pub(crate) fn has_corr(self) -> bool {
-        matches!(self, Isa::Avx512)
+        !matches!(self, Isa::Scalar)
     }
 
     /// Packs panel `panel` of the `n x k` column-major dictionary `d` into `dst` (`PANEL * n`
@@ -257,7 +257,10 @@ impl Isa {
         assert!(n > 0 && d.len() == n * k && panel * PANEL < k);
         assert_eq!(dst.len(), PANEL * n);
         match self {
-            Isa::Scalar | Isa::Avx2 => scalar::pack_panel(dst, d, (n, k), panel),
+            Isa::Scalar => scalar::pack_panel(dst, d, (n, k), panel),
+            // SAFETY: avx2 and fma detected; shapes checked above.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { avx2::pack_panel(dst, d, (n, k), panel) },
             // SAFETY: avx512f detected; shapes checked above.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { avx512::pack_panel(dst, d, (n, k), panel) },
@@ -269,6 +272,8 @@ impl Isa {
     /// written); `panel` is a workspace of `PANEL * n` values. Panel by panel: [`PANEL`] atoms
     /// are packed into `panel` (in L1), then every block of patches runs over it (faer packs the
     /// whole `D^T` per call instead). AVX-512: 32 atoms x up to 12 patches in 24 registers.
+    /// AVX2: each 16-atom half of the panel x up to 6 patches in 12 registers (a 32 x 3 block
+    /// spilled; faer's AVX2 GEMM was ~5 % slower).
     /// Portable: the same packing and a plain loop (the reference of the tests).
     #[inline]
     pub(crate) fn corr(
@@ -287,7 +292,10 @@ impl Isa {
         for pi in 0..k.div_ceil(PANEL) {
             self.pack_panel(panel, d, (n, k), pi);
             match self {
-                Isa::Scalar | Isa::Avx2 => scalar::panel_corr((c, ldc), panel, x, (n, k, p), pi),
+                Isa::Scalar => scalar::panel_corr((c, ldc), panel, x, (n, k, p), pi),
+                // SAFETY: avx2 and fma detected; shapes checked above.
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx2 => unsafe { avx2::panel_corr((c, ldc), panel, x, (n, k, p), pi) },
                 // SAFETY: avx512f detected; shapes checked above.
                 #[cfg(target_arch = "x86_64")]
                 Isa::Avx512 => unsafe { avx512::panel_corr((c, ldc), panel, x, (n, k, p), pi) },
@@ -1154,6 +1162,122 @@ mod avx2 {
                         let x = trow.load(ptr);
                         trow.store(ptr, _mm256_fmadd_ps(va, x, _mm256_mul_ps(vb, *v)));
                     }
+                }
+            }
+        }
+    }
+
+    /// # Safety
+    /// avx2 and fma; as [`super::Isa::pack_panel`]'s checks.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn pack_panel(
+        dst: &mut [f32],
+        d: &[f32],
+        (n, k): (usize, usize),
+        panel: usize,
+    ) {
+        const P: usize = super::PANEL;
+        for h in 0..P / 8 {
+            let a0 = panel * P + 8 * h;
+            let na = k.saturating_sub(a0).min(8);
+            for ib in (0..n).step_by(8) {
+                let ni = (n - ib).min(8);
+                let tail = Tail::new(ni);
+                let mut t = [_mm256_setzero_ps(); 8];
+                // SAFETY: atoms a0 + l < k, dimensions ib + lane < n (by the tail): inside d;
+                // stores at (ib + i) P + 8 h + lane with i < ni, lane < 8: inside dst (P n
+                // values).
+                unsafe {
+                    for (l, v) in t.iter_mut().enumerate().take(na) {
+                        *v = tail.load(d.as_ptr().add((a0 + l) * n + ib));
+                    }
+                    transpose8(&mut t);
+                    for (i, v) in t.iter().enumerate().take(ni) {
+                        _mm256_storeu_ps(dst.as_mut_ptr().add((ib + i) * P + 8 * h), *v);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Patches per block of [`panel_corr`] (2 x 6 accumulators, two atom vectors and the
+    /// broadcast patch value: 15 of the 16 ymm registers).
+    const CORR_NJ: usize = 6;
+
+    /// One block of [`panel_corr`]: `rows` (`1..=16`) atoms of one half panel x `NJ` patches,
+    /// accumulated over the `n` dimensions in 2 x `NJ` registers.
+    ///
+    /// # Safety
+    /// avx2 and fma; `panel` points at a half of a packed panel of `n` dimensions (row stride
+    /// `PANEL`), `x` at `NJ` columns of `n` values, `c` at `NJ` columns (stride `ldc`) whose
+    /// first `rows` values are writable.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn corr_block<const NJ: usize>(
+        (c, ldc): (*mut f32, usize),
+        panel: *const f32,
+        x: *const f32,
+        n: usize,
+        rows: usize,
+    ) {
+        let mut acc = [[_mm256_setzero_ps(); 2]; NJ];
+        // SAFETY: offsets i < n within the panel and the columns; the stores by tails of the
+        // `rows` valid values (caller).
+        unsafe {
+            for i in 0..n {
+                let d0 = _mm256_loadu_ps(panel.add(i * super::PANEL));
+                let d1 = _mm256_loadu_ps(panel.add(i * super::PANEL + 8));
+                for (jj, a) in acc.iter_mut().enumerate() {
+                    let xv = _mm256_broadcast_ss(&*x.add(jj * n + i));
+                    a[0] = _mm256_fmadd_ps(d0, xv, a[0]);
+                    a[1] = _mm256_fmadd_ps(d1, xv, a[1]);
+                }
+            }
+            for (jj, a) in acc.iter().enumerate() {
+                Tail::new(rows.min(8)).store(c.add(jj * ldc), a[0]);
+                if rows > 8 {
+                    Tail::new(rows - 8).store(c.add(jj * ldc + 8), a[1]);
+                }
+            }
+        }
+    }
+
+    /// Rows `pi * PANEL..` of `C = D^T X` from the packed panel, one half (16 atoms, 16 KB of
+    /// the panel) at a time over all patches.
+    ///
+    /// # Safety
+    /// avx2 and fma; as [`super::Isa::corr`]'s checks, `panel` packed from panel
+    /// `pi < k / PANEL`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn panel_corr(
+        (c, ldc): (&mut [f32], usize),
+        panel: &[f32],
+        x: &[f32],
+        (n, k, p): (usize, usize, usize),
+        pi: usize,
+    ) {
+        for h in 0..2 {
+            let a0 = pi * super::PANEL + 16 * h;
+            if a0 >= k {
+                break;
+            }
+            let rows = (k - a0).min(16);
+            for j0 in (0..p).step_by(CORR_NJ) {
+                // SAFETY: columns j0..j0 + nj of x and c exist (j0 + nj <= p); rows a0 + r < k
+                // by `rows`; the panel holds n dimensions of PANEL values.
+                unsafe {
+                    let cp = (c.as_mut_ptr().add(j0 * ldc + a0), ldc);
+                    let xp = x.as_ptr().add(j0 * n);
+                    let pp = panel.as_ptr().add(16 * h);
+                    macro_rules! dispatch {
+                        ($($v:literal)*) => {
+                            match (p - j0).min(CORR_NJ) {
+                                $($v => corr_block::<$v>(cp, pp, xp, n, rows),)*
+                                _ => unreachable!("blocks have 1..=CORR_NJ patches"),
+                            }
+                        };
+                    }
+                    dispatch!(1 2 3 4 5 6);
                 }
             }
         }
