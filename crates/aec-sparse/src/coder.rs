@@ -809,7 +809,8 @@ impl Encoder for SparseCoder {
         self.dictionary.dim()
     }
 
-    /// Batched matching pursuit (section 2.4): `C = D^T X` once (faer GEMM), then per patch and
+    /// Batched matching pursuit (section 2.4): `C = D^T X` once (own SIMD kernel, or faer's GEMM
+    /// on the portable path and with a parallel `Par`), then per patch and
     /// iteration `i* = argmax |C[:, j]|`, `kappa_{i*}^j += C[i*, j]`,
     /// `C[:, j] -= G[:, i*] C[i*, j]`. Then the explicit residual and eq. 2.
     ///

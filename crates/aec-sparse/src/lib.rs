@@ -16,11 +16,11 @@
 //!
 //! # Speed
 //!
-//! The pursuit is batched with the Gram trick: `C = D^T X` once (an AVX-512 kernel over
+//! The pursuit is batched with the Gram trick: `C = D^T X` once (an AVX-512 or AVX2 kernel over
 //! 32-atom panels of `D` packed one at a time; faer's GEMM on the portable path or with a
 //! parallel [`Par`]), then per iteration `i* = argmax |C[:, j]|` and
-//! `C[:, j] -= G[:, i*] C[i*, j]` with `G = D^T D`, in one fused explicit-SIMD pass (AVX-512 with
-//! run-time detection, portable fallback). The residual and the dictionary update touch only the
+//! `C[:, j] -= G[:, i*] C[i*, j]` with `G = D^T D`, in one fused explicit-SIMD pass (AVX-512 or
+//! AVX2 + FMA by run-time detection, portable fallback). The residual and the dictionary update touch only the
 //! `L` chosen atoms per patch. The dense buffers are 64-byte aligned and the columns of `C` and
 //! `G` padded to whole cache lines. `G` is not recomputed
 //! after each learning step (that would cost `2 K^2 n` flops): since `D^T R` is exactly the

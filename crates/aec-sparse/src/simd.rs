@@ -334,8 +334,9 @@ impl Isa {
     /// `W = R^T R` (`p x p` column-major, both triangles, exactly symmetric) for the `n x p`
     /// column-major `r` (`n > 0`). With AVX-512 and `Par::Seq`: register-blocked dot products of
     /// the lower block triangle (4 x 4 column pairs, 16-lane partial sums, one tree reduction per
-    /// block), each result written to both triangles. Otherwise (the portable path, or a parallel
-    /// setting): faer's lower-triangular product, then [`Self::mirror_lower`].
+    /// block), each result written to both triangles. Otherwise (AVX2, the portable path, or a
+    /// parallel setting): faer's lower-triangular product, then [`Self::mirror_lower`] (an own
+    /// AVX2 kernel of 4 x 2 column pairs was slower than faer's AVX2 one).
     #[inline]
     pub(crate) fn rtr(self, w: &mut [f32], r: &[f32], n: usize, p: usize, par: Par) {
         assert!(n > 0 && p > 0);
