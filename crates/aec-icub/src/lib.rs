@@ -119,7 +119,8 @@ pub use ground_truth::GroundTruth;
 pub use protocol::{IntervalSetup, TrainingDraw, TrainingDrawParams};
 pub use rig::{
     Eye, EyeCommand, EyePose, EyeRig, EyeRigParams, EyeRigValidParams, JointsOutOfRange, RigState,
-    RigStepOutcome, azimuth_elevation_deg, direction, fixation_vergence_deg, rotation,
+    RigStepOutcome, VergenceLimit, azimuth_elevation_deg, direction, fixation_vergence_deg,
+    rotation,
 };
 pub use stimulus::{
     Reversals, Stimulus, StimulusParams, StimulusShape, StimulusState, StimulusValidParams,

@@ -80,6 +80,21 @@ pub struct EyeRigParams {
     pub iteration_s: f64,
     /// Fixation distances (m) a gaze reset draws uniformly from. Default [0.3, 3].
     pub reset_fixation_range: Bounds,
+    /// What a vergence outside its range does. Default [`VergenceLimit::Reset`] (section 2.6:
+    /// every joint limit resets the gaze).
+    pub vergence_limit: VergenceLimit,
+}
+
+/// What happens when a vergence action leaves the vergence range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VergenceLimit {
+    /// A gaze reset, as for pan and tilt (the paper, section 2.6).
+    #[default]
+    Reset,
+    /// The vergence stops at the bound it passed; no reset (the lab's discrete MATLAB model,
+    /// `OESDiscrete.m`: `max(0.01, angle + command)`). A non-finite vergence still resets.
+    Clamp,
 }
 
 impl Default for EyeRigParams {
@@ -95,6 +110,7 @@ impl Default for EyeRigParams {
             pan_tilt_gain: 1.0,
             iteration_s: 0.1,
             reset_fixation_range: Bounds::new(0.3, 3.0),
+            vergence_limit: VergenceLimit::Reset,
         }
     }
 }
@@ -255,6 +271,10 @@ impl EyeRigValidParams {
     /// Range of the fixation distance drawn at a gaze reset (m).
     pub fn reset_fixation_range(&self) -> Bounds {
         self.0.reset_fixation_range
+    }
+    /// What a vergence outside its range does.
+    pub fn vergence_limit(&self) -> VergenceLimit {
+        self.0.vergence_limit
     }
 }
 
@@ -549,12 +569,16 @@ impl EyeRig {
         s.pan_velocity += p.pan_tilt_gain() * command.pan;
         s.tilt_velocity += p.pan_tilt_gain() * command.tilt;
         s.vergence += command.vergence;
+        let vergence_range = p.vergence_range_deg();
+        if p.vergence_limit() == VergenceLimit::Clamp && s.vergence.is_finite() {
+            s.vergence = s.vergence.clamp(vergence_range.min, vergence_range.max);
+        }
         s.pan += s.pan_velocity * p.iteration_s();
         s.tilt += s.tilt_velocity * p.iteration_s();
         let out_of_range = JointsOutOfRange {
             pan: !p.pan_range_deg().contains(s.pan) || !s.pan_velocity.is_finite(),
             tilt: !p.tilt_range_deg().contains(s.tilt) || !s.tilt_velocity.is_finite(),
-            vergence: !p.vergence_range_deg().contains(s.vergence),
+            vergence: !vergence_range.contains(s.vergence),
         };
         if !out_of_range.any() {
             return RigStepOutcome::default();

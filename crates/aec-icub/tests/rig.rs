@@ -2,7 +2,7 @@
 
 use aec_icub::{
     Bounds, Eye, EyeCommand, EyeRig, EyeRigParams, EyeRigValidParams, IcubError, IcubParamsError,
-    RigState, azimuth_elevation_deg, direction, fixation_vergence_deg,
+    RigState, VergenceLimit, azimuth_elevation_deg, direction, fixation_vergence_deg,
 };
 use glam::{DVec2, DVec3};
 use proptest::prelude::*;
@@ -257,6 +257,38 @@ proptest! {
             prop_assert_eq!(s.vergence, vergence);
             // No reset: the random stream is untouched.
             prop_assert_eq!(rng, twin);
+        }
+    }
+
+    /// `vergence_limit = clamp`: a vergence past a bound stops at it without a reset, and pan
+    /// and tilt still reset exactly as with the paper's rule.
+    #[test]
+    fn clamped_vergence_stops_at_its_bound_without_a_reset(
+        state in rig_state(),
+        cmd in command(),
+        seed in any::<u64>(),
+    ) {
+        let clamped = EyeRigParams { vergence_limit: VergenceLimit::Clamp, ..Default::default() }
+            .check()
+            .unwrap();
+        let mut rig = EyeRig::new(clamped, 1.0).unwrap();
+        let mut paper = EyeRig::new(icub(), 1.0).unwrap();
+        rig.set_state(state).unwrap();
+        paper.set_state(state).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let outcome = rig.step(cmd, &mut rng);
+        let paper_outcome = paper.step(cmd, &mut ChaCha8Rng::seed_from_u64(seed));
+        let out_pan_tilt = paper_outcome.out_of_range.pan || paper_outcome.out_of_range.tilt;
+        prop_assert!(!outcome.out_of_range.vergence);
+        prop_assert_eq!(outcome.gaze_reset(), out_pan_tilt);
+        if out_pan_tilt {
+            prop_assert_eq!(rig.state(), paper.state());
+        } else {
+            let want = (state.vergence + cmd.vergence).clamp(0.2, 16.3);
+            prop_assert_eq!(rig.state().vergence, want);
+            let pan_velocity = state.pan_velocity + cmd.pan;
+            prop_assert_eq!(rig.state().pan_velocity, pan_velocity);
+            prop_assert_eq!(rig.state().pan, state.pan + pan_velocity * 0.1);
         }
     }
 }
