@@ -2355,8 +2355,9 @@ mod tests {
         assert_eq!(Isa::detect(), best);
     }
 
-    /// The SIMD and scalar paths agree on every length around the block sizes (masked tails,
-    /// the two-accumulator merge) and on ties (first index wins in both).
+    /// The SIMD and scalar paths (argmax, fused update + argmax, axpy, scaling) agree on every
+    /// length around the block sizes (masked tails, the two-accumulator merge) and on ties
+    /// (first index wins in both).
     #[test]
     fn simd_matches_scalar() {
         for simd in simd_levels() {
@@ -2389,6 +2390,12 @@ mod tests {
                     for (x, y) in y1.iter().zip(&y2) {
                         assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "axpy n={n}");
                     }
+
+                    // One rounded product per value on every path: the same bits.
+                    let (mut s1, mut s2) = (c.clone(), c.clone());
+                    simd.scale(&mut s1, a);
+                    Isa::Scalar.scale(&mut s2, a);
+                    assert_eq!(s1, s2, "scale n={n}");
                 }
             }
         }
