@@ -9,7 +9,9 @@
 //! It fails when the pan and tilt actors stop following the slip in the frame pairs, e.g. when
 //! they are credited with the paper's delay of 2 (measured with seed 1: pan 0.175, tilt 0.225
 //! deg/iteration) instead of 1 (`agent.actor_delays`, the default; measured: 0.150 and 0.125,
-//! from 0.875 and 1.025 untrained). Test errors come in steps of 0.025 deg/iteration.
+//! from 0.875 and 1.025 untrained, on an AVX-512 machine; 0.150 and 0.175 on an AVX2 AMD EPYC
+//! with the portable sparse kernels: runs differ between kernel levels by rounding, and learning
+//! amplifies it). Test errors come in steps of 0.025 deg/iteration.
 
 use aec::experiment::ExperimentConfig;
 use aec::experiment::config::Joint;
