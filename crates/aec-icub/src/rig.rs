@@ -556,7 +556,7 @@ impl EyeRig {
 
     /// One iteration of the joints, in this order:
     /// 1. apply the actions: pan/tilt velocity `+= gain * action` (deg/s), vergence `+=` action
-    ///    (deg);
+    ///    (deg), clamped to its range under [`VergenceLimit::Clamp`];
     /// 2. integrate: pan/tilt `+=` velocity * iteration time;
     /// 3. limit check: if any joint is outside its range (or not finite, e.g. after a NaN
     ///    action), zero the velocities and reset the gaze: straight ahead, vergence fixating a

@@ -396,7 +396,8 @@ impl World {
     /// 2. integrate the eyes: pan/tilt `+= velocity * iteration time`;
     /// 3. limit check: if a joint is outside its range, zero the velocities and reset the gaze
     ///    (straight ahead, fixation distance drawn from the reset range with the world's
-    ///    reset stream);
+    ///    reset stream); under [`VergenceLimit::Clamp`](crate::VergenceLimit::Clamp) step 1
+    ///    already stopped the vergence at its bound;
     /// 4. move the stimulus by its velocities for one iteration, reversing each component at
     ///    its bound.
     ///
