@@ -107,8 +107,8 @@
 //! are not anti-aliased and the filtering is isotropic (see `docs/rendering.md`). The fast path
 //! has portable, AVX2 and AVX-512 kernels ([`Kernels`], chosen at run time, all with the same
 //! bits); rendering both eyes' 160 x 160 ROI takes about 0.22 ms of CPU time with AVX-512 and
-//! 0.48 ms with AVX2 on the (loaded) development machine, for a 0.5 ms target
-//! (`docs/PERFORMANCE.md`).
+//! 0.48 ms with AVX2 on the (loaded) Intel development machine, 0.47-0.54 ms with AVX2 on an AMD
+//! Zen 3 one, for a 0.5 ms target (`docs/PERFORMANCE.md`).
 #![warn(missing_docs)]
 
 pub mod camera;

@@ -499,9 +499,11 @@ fn sample_portable(
 }
 
 /// The portable geometry pass (the nearest plane hit of every pixel, its texture coordinates
-/// and level of detail, `PlaneFrame::hit`), 4 pixels per AVX2 instruction in `f64`, with the
-/// same operations in the same order (no fused multiply-add), hence the same bits. Pixel `k`
-/// is `(x_start + k + 0.5, py)`; all slices have the same length, a multiple of 4.
+/// and level of detail, `PlaneFrame::hit`), 4 pixels per AVX2 instruction in `f64`, two such
+/// groups per step (the level of detail from the winner's footprint afterwards, 8 pixels at a
+/// time), with the same operations in the same order (no fused multiply-add), hence the same
+/// bits. Pixel `k` is `(x_start + k + 0.5, py)`; all slices have the same length, a multiple
+/// of 8.
 ///
 /// # Safety
 /// The CPU must support AVX2.
@@ -522,124 +524,162 @@ unsafe fn geometry_avx2(
     use std::arch::x86_64::*;
     let n = which.len();
     assert!(
-        n.is_multiple_of(4) && ts.len() == n && us.len() == n && vs.len() == n && lods.len() == n
+        n.is_multiple_of(8) && ts.len() == n && us.len() == n && vs.len() == n && lods.len() == n
     );
     let lanes = _mm256_setr_pd(0.0, 1.0, 2.0, 3.0);
     let half = _mm256_set1_pd(0.5);
-    // The low 32 bits of each 64-bit mask lane, as a 4 x 32-bit mask.
+    // The low 32 bits of each 64-bit mask lane of two masks, as one 8 x 32-bit mask.
     let narrow = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
-    let to_ps_mask = |m: __m256d| {
-        _mm_castsi128_ps(_mm256_castsi256_si128(_mm256_permutevar8x32_epi32(
-            _mm256_castpd_si256(m),
-            narrow,
-        )))
+    let to_ps_mask = |lo: __m256d, hi: __m256d| {
+        let n = |m: __m256d| {
+            _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(m), narrow))
+        };
+        _mm256_castsi256_ps(_mm256_set_m128i(n(hi), n(lo)))
     };
-    let c = crate::texture::LOG2_POLY;
-    for g in (0..n).step_by(4) {
-        let px = _mm256_add_pd(
-            _mm256_add_pd(_mm256_set1_pd((x_start + g) as f64), lanes),
-            half,
-        );
-        let mut best = _mm256_set1_pd(f64::INFINITY);
-        let mut wh = _mm256_set1_pd(NONE as f64);
-        let mut u4 = _mm_setzero_ps();
-        let mut v4 = _mm_setzero_ps();
-        let mut lod4 = _mm_setzero_ps();
-        for (idx, (p, &tl)) in planes.iter().zip(t_lower).enumerate() {
+    let to_ps =
+        |lo: __m256d, hi: __m256d| _mm256_set_m128(_mm256_cvtpd_ps(hi), _mm256_cvtpd_ps(lo));
+    // The row's constant terms `a0 + ay * py` of Q, S and T per plane (the same operations as
+    // `PlaneFrame::hit`, once per row instead of once per pixel group).
+    let mut rows = [[0.0f64; 3]; MAX_FAST_PLANES];
+    for (r, p) in rows.iter_mut().zip(planes) {
+        if let Some(p) = p {
+            *r = [&p.q, &p.s, &p.t].map(|a| a.a0 + a.ay * py);
+        }
+    }
+    // 8 pixels per step, as two groups of 4 lanes: the per-plane tests, branches and
+    // broadcasts are shared by both.
+    for g in (0..n).step_by(8) {
+        let px = [g, g + 4].map(|h| {
+            _mm256_add_pd(
+                _mm256_add_pd(_mm256_set1_pd((x_start + h) as f64), lanes),
+                half,
+            )
+        });
+        let mut best = [_mm256_set1_pd(f64::INFINITY); 2];
+        let mut wh = _mm256_set1_epi32(NONE as i32);
+        let mut u8s = _mm256_setzero_ps();
+        let mut v8s = _mm256_setzero_ps();
+        let mut f8 = _mm256_setzero_ps();
+        for (idx, ((p, &tl), row)) in planes.iter().zip(t_lower).zip(&rows).enumerate() {
             let Some(p) = p else { continue };
             // Every lane has a hit nearer than this plane can be: skip it (exact, see caller).
-            if _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(best, _mm256_set1_pd(tl))) == 0xf {
+            let tlv = _mm256_set1_pd(tl);
+            let near = _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_LE_OQ>(best[0], tlv),
+                _mm256_cmp_pd::<_CMP_LE_OQ>(best[1], tlv),
+            );
+            if _mm256_movemask_pd(near) == 0xf {
                 continue;
             }
-            let row = |a: &Affine| _mm256_set1_pd(a.a0 + a.ay * py);
-            let q = _mm256_add_pd(row(&p.q), _mm256_mul_pd(_mm256_set1_pd(p.q.ax), px));
-            let inv = _mm256_div_pd(_mm256_set1_pd(1.0), q);
-            let t = _mm256_mul_pd(_mm256_set1_pd(p.h), inv);
-            let u = _mm256_mul_pd(
-                _mm256_add_pd(row(&p.s), _mm256_mul_pd(_mm256_set1_pd(p.s.ax), px)),
-                inv,
-            );
-            let v = _mm256_mul_pd(
-                _mm256_add_pd(row(&p.t), _mm256_mul_pd(_mm256_set1_pd(p.t.ax), px)),
-                inv,
-            );
+            let [q_row, s_row, t_row] = row.map(|r| _mm256_set1_pd(r));
+            let [qx, sx, tx, h] = [p.q.ax, p.s.ax, p.t.ax, p.h].map(|c| _mm256_set1_pd(c));
             let [u0, u1, v0, v1] = p.bounds.map(|b| _mm256_set1_pd(b));
-            let ok = _mm256_and_pd(
-                _mm256_and_pd(
-                    _mm256_cmp_pd::<_CMP_GT_OQ>(t, _mm256_set1_pd(T_MIN)),
-                    _mm256_cmp_pd::<_CMP_LT_OQ>(t, best),
-                ),
-                _mm256_and_pd(
+            let tmin = _mm256_set1_pd(T_MIN);
+            let hit = |px: __m256d, best: __m256d| {
+                let q = _mm256_add_pd(q_row, _mm256_mul_pd(qx, px));
+                let inv = _mm256_div_pd(_mm256_set1_pd(1.0), q);
+                let t = _mm256_mul_pd(h, inv);
+                let u = _mm256_mul_pd(_mm256_add_pd(s_row, _mm256_mul_pd(sx, px)), inv);
+                let v = _mm256_mul_pd(_mm256_add_pd(t_row, _mm256_mul_pd(tx, px)), inv);
+                let ok = _mm256_and_pd(
                     _mm256_and_pd(
-                        _mm256_cmp_pd::<_CMP_GE_OQ>(u, u0),
-                        _mm256_cmp_pd::<_CMP_LE_OQ>(u, u1),
+                        _mm256_cmp_pd::<_CMP_GT_OQ>(t, tmin),
+                        _mm256_cmp_pd::<_CMP_LT_OQ>(t, best),
                     ),
                     _mm256_and_pd(
-                        _mm256_cmp_pd::<_CMP_GE_OQ>(v, v0),
-                        _mm256_cmp_pd::<_CMP_LE_OQ>(v, v1),
+                        _mm256_and_pd(
+                            _mm256_cmp_pd::<_CMP_GE_OQ>(u, u0),
+                            _mm256_cmp_pd::<_CMP_LE_OQ>(u, u1),
+                        ),
+                        _mm256_and_pd(
+                            _mm256_cmp_pd::<_CMP_GE_OQ>(v, v0),
+                            _mm256_cmp_pd::<_CMP_LE_OQ>(v, v1),
+                        ),
                     ),
-                ),
-            );
-            if _mm256_movemask_pd(ok) == 0 {
+                );
+                (ok, inv, t, u, v)
+            };
+            let (ok_a, inv_a, t_a, u_a, v_a) = hit(px[0], best[0]);
+            let (ok_b, inv_b, t_b, u_b, v_b) = hit(px[1], best[1]);
+            if _mm256_movemask_pd(_mm256_or_pd(ok_a, ok_b)) == 0 {
                 continue;
             }
-            let [sxw, qxw, txh, qxh, syw, qyw, tyh, qyh] = p.jac;
-            let d = |a: f64, w: __m256d, qa: f64| {
-                _mm256_sub_pd(_mm256_set1_pd(a), _mm256_mul_pd(w, _mm256_set1_pd(qa)))
+            let [sxw, qxw, txh, qxh, syw, qyw, tyh, qyh] = p.jac.map(|c| _mm256_set1_pd(c));
+            let footprint = |inv: __m256d, u: __m256d, v: __m256d| {
+                let d =
+                    |a: __m256d, w: __m256d, qa: __m256d| _mm256_sub_pd(a, _mm256_mul_pd(w, qa));
+                let (ux, vx) = (d(sxw, u, qxw), d(txh, v, qxh));
+                let (uy, vy) = (d(syw, u, qyw), d(tyh, v, qyh));
+                _mm256_mul_pd(
+                    _mm256_max_pd(
+                        _mm256_add_pd(_mm256_mul_pd(ux, ux), _mm256_mul_pd(vx, vx)),
+                        _mm256_add_pd(_mm256_mul_pd(uy, uy), _mm256_mul_pd(vy, vy)),
+                    ),
+                    _mm256_mul_pd(inv, inv),
+                )
             };
-            let (ux, vx) = (d(sxw, u, qxw), d(txh, v, qxh));
-            let (uy, vy) = (d(syw, u, qyw), d(tyh, v, qyh));
-            let fp2 = _mm256_mul_pd(
-                _mm256_max_pd(
-                    _mm256_add_pd(_mm256_mul_pd(ux, ux), _mm256_mul_pd(vx, vx)),
-                    _mm256_add_pd(_mm256_mul_pd(uy, uy), _mm256_mul_pd(vy, vy)),
-                ),
-                _mm256_mul_pd(inv, inv),
-            );
-            // lod_from_footprint_sq: 0.5 * fast_log2(f) for f > 1, else 0.
-            let f = _mm256_cvtpd_ps(fp2);
-            let bits = _mm_castps_si128(f);
-            let e = _mm_cvtepi32_ps(_mm_sub_epi32(
-                _mm_and_si128(_mm_srli_epi32::<23>(bits), _mm_set1_epi32(0xff)),
-                _mm_set1_epi32(127),
+            // The level of detail is a function of the footprint as f32 only: keep the
+            // winner's, take the log below.
+            let f = to_ps(footprint(inv_a, u_a, v_a), footprint(inv_b, u_b, v_b));
+            let ok8 = to_ps_mask(ok_a, ok_b);
+            best = [
+                _mm256_blendv_pd(best[0], t_a, ok_a),
+                _mm256_blendv_pd(best[1], t_b, ok_b),
+            ];
+            wh = _mm256_castps_si256(_mm256_blendv_ps(
+                _mm256_castsi256_ps(wh),
+                _mm256_castsi256_ps(_mm256_set1_epi32(idx as i32)),
+                ok8,
             ));
-            let m = _mm_castsi128_ps(_mm_or_si128(
-                _mm_and_si128(bits, _mm_set1_epi32(0x007f_ffff)),
-                _mm_set1_epi32(0x3f80_0000),
-            ));
-            let x = _mm_sub_ps(m, _mm_set1_ps(1.0));
-            // t * (c0 + t * (c1 + t * (c2 + t * (c3 + t * c4)))), as in `fast_log2`.
-            let step = |ci: f32, acc: __m128| _mm_add_ps(_mm_set1_ps(ci), _mm_mul_ps(x, acc));
-            let poly = step(c[0], step(c[1], step(c[2], step(c[3], _mm_set1_ps(c[4])))));
-            let log = _mm_add_ps(e, _mm_mul_ps(x, poly));
-            let lod = _mm_and_ps(
-                _mm_mul_ps(_mm_set1_ps(0.5), log),
-                _mm_cmpgt_ps(f, _mm_set1_ps(1.0)),
-            );
-            let ok4 = to_ps_mask(ok);
-            best = _mm256_blendv_pd(best, t, ok);
-            wh = _mm256_blendv_pd(wh, _mm256_set1_pd(idx as f64), ok);
-            u4 = _mm_blendv_ps(u4, _mm256_cvtpd_ps(u), ok4);
-            v4 = _mm_blendv_ps(v4, _mm256_cvtpd_ps(v), ok4);
-            lod4 = _mm_blendv_ps(lod4, lod, ok4);
+            u8s = _mm256_blendv_ps(u8s, to_ps(u_a, u_b), ok8);
+            v8s = _mm256_blendv_ps(v8s, to_ps(v_a, v_b), ok8);
+            f8 = _mm256_blendv_ps(f8, f, ok8);
         }
-        // The plane indices (0..=255, exact in f64) as 4 bytes.
-        let w32 = _mm256_cvttpd_epi32(wh);
-        let w8 = _mm_packus_epi16(_mm_packus_epi32(w32, w32), _mm_setzero_si128());
-        which[g..g + 4].copy_from_slice(&_mm_cvtsi128_si32(w8).to_le_bytes());
-        let (t4, u4s, v4s, l4s) = (
-            &mut ts[g..g + 4],
-            &mut us[g..g + 4],
-            &mut vs[g..g + 4],
-            &mut lods[g..g + 4],
+        // The plane indices (0..=255) as 8 bytes.
+        let w16 = _mm_packus_epi32(
+            _mm256_castsi256_si128(wh),
+            _mm256_extracti128_si256::<1>(wh),
         );
-        // SAFETY: each slice has exactly the 4 lanes stored (unaligned stores).
+        let w8 = _mm_packus_epi16(w16, w16);
+        which[g..g + 8].copy_from_slice(&_mm_cvtsi128_si64(w8).to_le_bytes());
+        let t8 = &mut ts[g..g + 8];
+        // SAFETY: the slice has exactly the 8 lanes stored (unaligned stores).
         unsafe {
-            _mm256_storeu_pd(t4.as_mut_ptr(), best);
-            _mm_storeu_ps(u4s.as_mut_ptr(), u4);
-            _mm_storeu_ps(v4s.as_mut_ptr(), v4);
-            _mm_storeu_ps(l4s.as_mut_ptr(), lod4);
+            _mm256_storeu_pd(t8.as_mut_ptr(), best[0]);
+            _mm256_storeu_pd(t8.as_mut_ptr().add(4), best[1]);
         }
+        crate::texture::avx2::store8(&mut us[g..g + 8], u8s);
+        crate::texture::avx2::store8(&mut vs[g..g + 8], v8s);
+        crate::texture::avx2::store8(&mut lods[g..g + 8], f8);
+    }
+    // lod_from_footprint_sq of the winners' footprints, 8 at a time: 0.5 * fast_log2(f) for
+    // f > 1, else 0. A pass of its own, as with AVX-512: in the loop above, the polynomial's
+    // chain of dependent operations lengthened each group's latency.
+    let c = crate::texture::LOG2_POLY;
+    for g in (0..n).step_by(8) {
+        let f = crate::texture::avx2::load8(&lods[g..g + 8]);
+        let bits = _mm256_castps_si256(f);
+        let e = _mm256_cvtepi32_ps(_mm256_sub_epi32(
+            _mm256_and_si256(_mm256_srli_epi32::<23>(bits), _mm256_set1_epi32(0xff)),
+            _mm256_set1_epi32(127),
+        ));
+        let m = _mm256_castsi256_ps(_mm256_or_si256(
+            _mm256_and_si256(bits, _mm256_set1_epi32(0x007f_ffff)),
+            _mm256_set1_epi32(0x3f80_0000),
+        ));
+        let x = _mm256_sub_ps(m, _mm256_set1_ps(1.0));
+        // t * (c0 + t * (c1 + t * (c2 + t * (c3 + t * c4)))), as in `fast_log2`.
+        let step = |ci: f32, acc: __m256| _mm256_add_ps(_mm256_set1_ps(ci), _mm256_mul_ps(x, acc));
+        let poly = step(
+            c[0],
+            step(c[1], step(c[2], step(c[3], _mm256_set1_ps(c[4])))),
+        );
+        let log = _mm256_add_ps(e, _mm256_mul_ps(x, poly));
+        let lod = _mm256_and_ps(
+            _mm256_mul_ps(_mm256_set1_ps(0.5), log),
+            _mm256_cmp_ps::<_CMP_GT_OQ>(f, _mm256_set1_ps(1.0)),
+        );
+        crate::texture::avx2::store8(&mut lods[g..g + 8], lod);
     }
 }
 

@@ -58,7 +58,8 @@ impl Level {
 }
 
 /// Each level's constants as tables of 32 entries (zero-padded; a texture has fewer than 32
-/// levels), indexed by level in the SIMD samplers (AVX-512: one two-register permute each).
+/// levels), indexed by level in the SIMD samplers (AVX-512: one two-register permute each;
+/// AVX2: the offsets, by four permutes, when a group of pixels spans several levels).
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))] // read by the x86-64 samplers only
 struct LevelTables {
@@ -301,7 +302,7 @@ impl Texture {
 pub(crate) mod avx2 {
     use std::arch::x86_64::*;
 
-    use super::{Address, Texture};
+    use super::{Address, Level, Texture};
 
     /// Whether [`sample_masked`] can run on this CPU for `texture`.
     pub(crate) fn usable(texture: &Texture) -> bool {
@@ -345,6 +346,10 @@ pub(crate) mod avx2 {
             .as_ref()
             .expect("sample_masked needs a `usable` texture")
             .offset;
+        // SAFETY: 32 readable entries; unaligned loads.
+        let offsets: [__m256i; 4] = std::array::from_fn(|j| unsafe {
+            _mm256_loadu_si256(table.as_ptr().add(8 * j).cast())
+        });
         for g in (0..n).step_by(8) {
             // which[g..g + 8] as i32 lanes.
             let wb = load8_u8(&which[g..g + 8]);
@@ -370,13 +375,28 @@ pub(crate) mod avx2 {
                 _mm256_and_ps(pos, _mm256_castsi256_ps(below_top)),
             );
             let k1 = _mm256_min_epi32(_mm256_add_epi32(k, _mm256_set1_epi32(1)), top);
-            // SAFETY: AVX2 is enabled here; `usable` guaranteed 32-bit offsets.
-            let (a, b) = unsafe {
+            // The levels as broadcasts if all the plane's lanes have the same k (the other
+            // lanes are not stored, and any level keeps their reads in bounds), else per lane.
+            let k_first = _mm256_cvtsi256_si32(k);
+            let same = _mm256_or_si256(
+                _mm256_cmpeq_epi32(k, _mm256_set1_epi32(k_first)),
+                _mm256_xor_si256(mask, _mm256_set1_epi32(-1)),
+            );
+            let (la, lb) = if _mm256_movemask_ps(_mm256_castsi256_ps(same)) == 0xff {
+                // k_first is a level index (0 ..= top).
+                let k = k_first as usize;
                 (
-                    bilinear(texture, table, w0, h0, k, u, v),
-                    bilinear(texture, table, w0, h0, k1, u, v),
+                    LevelLanes::broadcast(&texture.levels[k]),
+                    LevelLanes::broadcast(&texture.levels[(k + 1).min(texture.levels.len() - 1)]),
+                )
+            } else {
+                (
+                    LevelLanes::per_lane(&offsets, w0, h0, k),
+                    LevelLanes::per_lane(&offsets, w0, h0, k1),
                 )
             };
+            // SAFETY: AVX2 is enabled here; `la`, `lb` are levels of `texture`.
+            let (a, b) = unsafe { (bilinear(texture, &la, u, v), bilinear(texture, &lb, u, v)) };
             let r = _mm256_add_ps(a, _mm256_mul_ps(f, _mm256_sub_ps(b, a)));
             let old = load8(&vals[g..g + 8]);
             let out = _mm256_blendv_ps(old, r, _mm256_castsi256_ps(mask));
@@ -430,63 +450,131 @@ pub(crate) mod avx2 {
         }
     }
 
-    /// Scalar `bilinear` on level `k` (per lane) of `texture`, whose level 0 is `w0 x h0`.
+    /// Entry `k` (per lane, `< 32`) of a 32-entry table held as 4 registers: a permute of
+    /// each, selected by bits 3 and 4 of `k` (instead of a gather, which AMD Zen 3 runs as
+    /// ~40 micro-ops).
+    #[target_feature(enable = "avx2")]
+    fn look_up(t: &[__m256i; 4], k: __m256i) -> __m256i {
+        let pick = |a: __m256i, b: __m256i, sign: __m256i| {
+            _mm256_castps_si256(_mm256_blendv_ps(
+                _mm256_castsi256_ps(a),
+                _mm256_castsi256_ps(b),
+                _mm256_castsi256_ps(sign),
+            ))
+        };
+        let bit3 = _mm256_slli_epi32::<28>(k);
+        let lo = pick(
+            _mm256_permutevar8x32_epi32(t[0], k),
+            _mm256_permutevar8x32_epi32(t[1], k),
+            bit3,
+        );
+        let hi = pick(
+            _mm256_permutevar8x32_epi32(t[2], k),
+            _mm256_permutevar8x32_epi32(t[3], k),
+            bit3,
+        );
+        pick(lo, hi, _mm256_slli_epi32::<27>(k))
+    }
+
+    /// The constants of each lane's mip level, the values of the scalar `Level` fields.
+    #[derive(Clone, Copy)]
+    struct LevelLanes {
+        offset: __m256i,
+        width: __m256i,
+        last_y: __m256i,
+        width_f: __m256,
+        height_f: __m256,
+        last_xf: __m256,
+        last_yf: __m256,
+    }
+
+    impl LevelLanes {
+        /// Level `k` (per lane, a level index) of a texture whose level 0 is `w0 x h0`, with
+        /// the level offsets `offsets`.
+        #[target_feature(enable = "avx2")]
+        fn per_lane(offsets: &[__m256i; 4], w0: __m256i, h0: __m256i, k: __m256i) -> Self {
+            let one = _mm256_set1_epi32(1);
+            let width = _mm256_max_epi32(_mm256_srlv_epi32(w0, k), one);
+            let height = _mm256_max_epi32(_mm256_srlv_epi32(h0, k), one);
+            let last_y = _mm256_sub_epi32(height, one);
+            Self {
+                offset: look_up(offsets, k),
+                width,
+                last_y,
+                width_f: _mm256_cvtepi32_ps(width),
+                height_f: _mm256_cvtepi32_ps(height),
+                last_xf: _mm256_cvtepi32_ps(_mm256_sub_epi32(width, one)),
+                last_yf: _mm256_cvtepi32_ps(last_y),
+            }
+        }
+
+        /// One level in every lane (the common case: all pixels of a group on one level).
+        #[target_feature(enable = "avx2")]
+        fn broadcast(l: &Level) -> Self {
+            // All below the data length, which fits an i32 (`LevelTables::new`).
+            let i = |x: usize| _mm256_set1_epi32(x as i32);
+            Self {
+                offset: i(l.offset),
+                width: i(l.width),
+                last_y: i(l.last_y),
+                width_f: _mm256_set1_ps(l.width_f),
+                height_f: _mm256_set1_ps(l.height_f),
+                last_xf: _mm256_set1_ps(l.last_xf),
+                last_yf: _mm256_set1_ps(l.last_yf),
+            }
+        }
+    }
+
+    /// Scalar `bilinear`, lane-wise, on the levels `l` of `texture`.
     ///
     /// # Safety
-    /// AVX2; `table` is `texture.simd_tables.offset` and every `k` is a level index.
+    /// AVX2; `l` holds level constants of `texture`.
     #[target_feature(enable = "avx2")]
-    unsafe fn bilinear(
-        texture: &Texture,
-        table: &[i32; 32],
-        w0: __m256i,
-        h0: __m256i,
-        k: __m256i,
-        u: __m256,
-        v: __m256,
-    ) -> __m256 {
+    unsafe fn bilinear(texture: &Texture, l: &LevelLanes, u: __m256, v: __m256) -> __m256 {
         let one = _mm256_set1_epi32(1);
-        let w = _mm256_max_epi32(_mm256_srlv_epi32(w0, k), one);
-        let h = _mm256_max_epi32(_mm256_srlv_epi32(h0, k), one);
-        let last_x = _mm256_sub_epi32(w, one);
-        let last_y = _mm256_sub_epi32(h, one);
         let half = _mm256_set1_ps(0.5);
         let zero = _mm256_setzero_ps();
         // max(x, 0) returns 0 for NaN x, like the scalar `max`.
         let x = _mm256_min_ps(
-            _mm256_max_ps(
-                _mm256_sub_ps(_mm256_mul_ps(u, _mm256_cvtepi32_ps(w)), half),
-                zero,
-            ),
-            _mm256_cvtepi32_ps(last_x),
+            _mm256_max_ps(_mm256_sub_ps(_mm256_mul_ps(u, l.width_f), half), zero),
+            l.last_xf,
         );
         let y = _mm256_min_ps(
-            _mm256_max_ps(
-                _mm256_sub_ps(_mm256_mul_ps(v, _mm256_cvtepi32_ps(h)), half),
-                zero,
-            ),
-            _mm256_cvtepi32_ps(last_y),
+            _mm256_max_ps(_mm256_sub_ps(_mm256_mul_ps(v, l.height_f), half), zero),
+            l.last_yf,
         );
         let x0 = _mm256_cvttps_epi32(x);
         let y0 = _mm256_cvttps_epi32(y);
         let fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(x0));
         let fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(y0));
-        let x1 = _mm256_min_epi32(_mm256_add_epi32(x0, one), last_x);
-        let y1 = _mm256_min_epi32(_mm256_add_epi32(y0, one), last_y);
-        // SAFETY: k indexes `table` (32 entries, k < number of levels < 32), and every
-        // texel index is offset + y * w + x with x < w, y < h of that level, inside `data`.
-        unsafe {
-            let off = _mm256_i32gather_epi32::<4>(table.as_ptr(), k);
-            let r0 = _mm256_add_epi32(off, _mm256_mullo_epi32(y0, w));
-            let r1 = _mm256_add_epi32(off, _mm256_mullo_epi32(y1, w));
-            let d = texture.data.as_ptr();
-            let a0 = _mm256_i32gather_ps::<4>(d, _mm256_add_epi32(r0, x0));
-            let a1 = _mm256_i32gather_ps::<4>(d, _mm256_add_epi32(r0, x1));
-            let b0 = _mm256_i32gather_ps::<4>(d, _mm256_add_epi32(r1, x0));
-            let b1 = _mm256_i32gather_ps::<4>(d, _mm256_add_epi32(r1, x1));
-            let a = _mm256_add_ps(a0, _mm256_mul_ps(fx, _mm256_sub_ps(a1, a0)));
-            let b = _mm256_add_ps(b0, _mm256_mul_ps(fx, _mm256_sub_ps(b1, b0)));
-            _mm256_add_ps(a, _mm256_mul_ps(fy, _mm256_sub_ps(b, a)))
-        }
+        let y1 = _mm256_min_epi32(_mm256_add_epi32(y0, one), l.last_y);
+        let r0 = _mm256_add_epi32(l.offset, _mm256_mullo_epi32(y0, l.width));
+        let r1 = _mm256_add_epi32(l.offset, _mm256_mullo_epi32(y1, l.width));
+        // Each texel with its right neighbour as one 64-bit element: two 4-element gathers
+        // per row instead of two 8-element ones (the AVX-512 sampler's pairs; the same
+        // argument for the right edge). The index lanes go in the order 0, 1, 4, 5 | 2, 3, 6,
+        // 7, so that `shuffle_ps` of the two gathers gives the left and the right texels in
+        // pixel order.
+        let d = texture.data.as_ptr().cast::<f64>();
+        // SAFETY: every index i = offset + y * w + x has x < w, y < h of level k, so i and
+        // i + 1 lie inside `data` (which ends with a padding texel).
+        let pairs = |row: __m256i| unsafe {
+            let i = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_add_epi32(row, x0));
+            let p = _mm256_castpd_ps(_mm256_i32gather_pd::<4>(d, _mm256_castsi256_si128(i)));
+            let q = _mm256_castpd_ps(_mm256_i32gather_pd::<4>(
+                d,
+                _mm256_extracti128_si256::<1>(i),
+            ));
+            (
+                _mm256_shuffle_ps::<0b10_00_10_00>(p, q),
+                _mm256_shuffle_ps::<0b11_01_11_01>(p, q),
+            )
+        };
+        let (a0, a1) = pairs(r0);
+        let (b0, b1) = pairs(r1);
+        let a = _mm256_add_ps(a0, _mm256_mul_ps(fx, _mm256_sub_ps(a1, a0)));
+        let b = _mm256_add_ps(b0, _mm256_mul_ps(fx, _mm256_sub_ps(b1, b0)));
+        _mm256_add_ps(a, _mm256_mul_ps(fy, _mm256_sub_ps(b, a)))
     }
 }
 
@@ -969,8 +1057,8 @@ mod tests {
 
     /// The AVX2 and AVX-512 samplers against the scalar one, bit for bit, on hostile input:
     /// NaN, infinite and huge coordinates and levels of detail, both address modes, `-0.0`
-    /// texels, odd sizes,
-    /// a 1 x 1 texture and one with 18 levels (the upper half of the AVX-512 offset table),
+    /// texels, odd sizes, a 1 x 1 texture and one with 18 levels (the upper halves of the
+    /// offset tables), levels of detail mixed within a group of 8 pixels or shared by it,
     /// 120 pixels (a last group of 8 for AVX-512), and pixels of other planes left untouched.
     #[cfg(target_arch = "x86_64")]
     #[test]
@@ -1011,6 +1099,14 @@ mod tests {
                 _ => 24.0 * next() - 2.0,
             })
             .collect();
+        // And one level per group of 8 pixels (the AVX2 sampler's broadcast levels), with a
+        // lane of another level in every third group.
+        let lods_grouped: Vec<f32> = (0..n)
+            .map(|i| match (i / 8 % 3, i % 8) {
+                (0, 5) => 24.0 * next() - 2.0,
+                _ => ((i / 8) % 22) as f32 - 2.0 + next(),
+            })
+            .collect();
         let which: Vec<u8> = (0..n).map(|i| [0, 1, 0, 255][i % 4]).collect();
         // Values in [0, 1] with some -0.0 (valid texels, the one signed case of the edge reads).
         let texels = |w: usize, h: usize| -> Vec<f32> {
@@ -1029,7 +1125,10 @@ mod tests {
         ];
         assert_eq!(textures[3].level_count(), 18);
         let sentinel = -7.0f32;
-        for t in &textures {
+        for (t, lods) in textures
+            .iter()
+            .flat_map(|t| [(t, &lods), (t, &lods_grouped)])
+        {
             for address in [Address::Clamp, Address::Mirror] {
                 let expected: Vec<f32> = (0..n)
                     .map(|k| {
@@ -1045,7 +1144,7 @@ mod tests {
                     let mut vals = vec![sentinel; n];
                     // SAFETY: `usable` checked the CPU and the texture.
                     unsafe {
-                        avx2::sample_masked(t, address, &which, 0, &us, &vs, &lods, &mut vals)
+                        avx2::sample_masked(t, address, &which, 0, &us, &vs, lods, &mut vals)
                     };
                     assert!(
                         vals.iter()
@@ -1058,7 +1157,7 @@ mod tests {
                     let mut vals = vec![sentinel; n];
                     // SAFETY: `usable` checked the CPU and the texture.
                     unsafe {
-                        avx512::sample_masked(t, address, &which, 0, &us, &vs, &lods, &mut vals)
+                        avx512::sample_masked(t, address, &which, 0, &us, &vs, lods, &mut vals)
                     };
                     assert!(
                         vals.iter()
