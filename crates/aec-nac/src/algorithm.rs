@@ -6,7 +6,9 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use crate::error::{NacError, Result};
 use crate::hyperparams::{MAX_UPDATE_DELAY, NacValidParams, WeightInit};
 use crate::kernels::{advantage_actor_row, argmax, axpy, dot, sample_index, softmax_in_place};
-use crate::policy::{ActionMode, Learner, Policy, check_actions, check_features};
+use crate::policy::{
+    ActionMode, Learner, Policy, Restriction, check_actions, check_features, uniform_index,
+};
 
 /// Natural actor-critic with advantage parameters (Bhatnagar et al. 2009) as in section 2.5 of
 /// Lelais et al. (2019): a linear critic with average reward and a delayed TD error
@@ -89,6 +91,8 @@ struct Scratch {
     gains: Vec<f32>,
     /// Actions returned by `act`, `n_actors`.
     actions: Vec<usize>,
+    /// The restriction of the next decision ([`NaturalActorCritic::restrict_next_decision`]).
+    restriction: Restriction,
 }
 
 /// History slots for the critic's delay and the actors' delays.
@@ -138,6 +142,34 @@ fn draw_weights<R: Rng + ?Sized>(weights: &mut [f32], init: WeightInit, rng: &mu
             for w in weights {
                 *w = (2.0 * rng.random::<f32>() - 1.0) * half_width;
             }
+        }
+    }
+}
+
+/// Sets the logits of the actions that `allowed` excludes to `-inf`: probability 0 in the
+/// softmax.
+fn exclude(logits: &mut [f32], allowed: Option<&[bool]>) {
+    if let Some(allowed) = allowed {
+        for (z, &ok) in logits.iter_mut().zip(allowed) {
+            if !ok {
+                *z = f32::NEG_INFINITY;
+            }
+        }
+    }
+}
+
+/// The allowed action with the largest logit, lowest index on ties.
+fn argmax_allowed(logits: &[f32], allowed: Option<&[bool]>) -> usize {
+    match allowed {
+        None => argmax(logits),
+        Some(allowed) => {
+            let mut best = allowed.iter().position(|&ok| ok).unwrap_or(0);
+            for (i, (&z, &ok)) in logits.iter().zip(allowed).enumerate() {
+                if ok && z > logits[best] {
+                    best = i;
+                }
+            }
+            best
         }
     }
 }
@@ -281,6 +313,7 @@ impl NaturalActorCritic {
                 logits: vec![0.0; total],
                 gains: vec![0.0; total],
                 actions: vec![0; n_actors],
+                restriction: Restriction::default(),
             },
             offsets,
             state,
@@ -414,13 +447,16 @@ impl NaturalActorCritic {
             let probabilities =
                 &mut h.probabilities[slot * total + rows.start..slot * total + rows.end];
             probabilities.copy_from_slice(logits);
+            let allowed = self.scratch.restriction.rows(rows.clone());
+            exclude(probabilities, allowed);
             softmax_in_place(probabilities, inv_temperature);
             h.actions[slot * n_actors + k] = match mode {
-                ActionMode::Greedy => argmax(logits),
+                ActionMode::Greedy => argmax_allowed(logits, allowed),
                 ActionMode::Sample => sample_index(probabilities, rng.random::<f32>()),
-                ActionMode::Uniform => rng.random_range(0..rows.len()),
+                ActionMode::Uniform => uniform_index(rows.len(), allowed, rng),
             };
         }
+        self.scratch.restriction.clear();
         h.newest = slot;
         h.len = (h.len + 1).min(slots);
         st.steps += 1;
@@ -499,17 +535,41 @@ impl NaturalActorCritic {
             *z = dot(&st.actor_weights[row * n..(row + 1) * n], features);
         }
         for (k, action) in self.scratch.actions.iter_mut().enumerate() {
-            let logits = &mut self.scratch.logits[self.offsets[k]..self.offsets[k + 1]];
+            let rows = self.offsets[k]..self.offsets[k + 1];
+            let allowed = self.scratch.restriction.rows(rows.clone());
+            let logits = &mut self.scratch.logits[rows];
             *action = match mode {
-                ActionMode::Greedy => argmax(logits),
+                ActionMode::Greedy => argmax_allowed(logits, allowed),
                 ActionMode::Sample => {
+                    exclude(logits, allowed);
                     softmax_in_place(logits, inv_temperature);
                     sample_index(logits, rng.random::<f32>())
                 }
-                ActionMode::Uniform => rng.random_range(0..logits.len()),
+                ActionMode::Uniform => uniform_index(logits.len(), allowed, rng),
             };
         }
+        self.scratch.restriction.clear();
         Ok(&self.scratch.actions)
+    }
+
+    /// Restricts the next decision ([`act`](Self::act), [`step`](Self::step) or
+    /// [`step_ending_episode`](Self::step_ending_episode); a call that fails makes none) to the
+    /// actions whose entry of `allowed` (every actor's actions, actor after actor, as in
+    /// [`probabilities`](Self::probabilities)) is `true`. The softmax of eq. 11 is taken over
+    /// the allowed actions only (the others get probability 0), `Greedy` takes the allowed
+    /// action with the largest logit and `Uniform` draws among the allowed ones (one random
+    /// number, as without a restriction). A training step stores these probabilities, so
+    /// eq. 12 later credits the decision with the gradient of the restricted policy's
+    /// log-probability: its compatible features are zero for the excluded actions, and eq. 13
+    /// leaves their advantage parameters as they are. In AEC:
+    /// the vergence changes that would leave the joint range (`agent.vergence_mask`).
+    ///
+    /// # Errors
+    /// [`NacError::RestrictionLength`], [`NacError::NoAllowedAction`]; then nothing changes.
+    pub fn restrict_next_decision(&mut self, allowed: &[bool]) -> Result<()> {
+        self.scratch
+            .restriction
+            .set(allowed, &self.state.actions_per_actor)
     }
 
     /// Forgets the decision history, so that the next `max(d, 1)` calls of
@@ -725,6 +785,10 @@ impl Policy for NaturalActorCritic {
 
     fn act(&mut self, features: &[f32], mode: ActionMode, rng: &mut dyn Rng) -> Result<&[usize]> {
         NaturalActorCritic::act(self, features, mode, rng)
+    }
+
+    fn restrict_next_decision(&mut self, allowed: &[bool]) -> Result<()> {
+        NaturalActorCritic::restrict_next_decision(self, allowed)
     }
 }
 

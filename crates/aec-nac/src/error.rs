@@ -129,6 +129,20 @@ pub enum NacError {
         /// Length of the given buffer.
         actual: usize,
     },
+    /// An action restriction whose length is not the total number of actions.
+    #[error("action restriction has {actual} entries, expected one per action ({expected})")]
+    RestrictionLength {
+        /// Total number of actions over all actors.
+        expected: usize,
+        /// Length of the given restriction.
+        actual: usize,
+    },
+    /// An action restriction that leaves an actor no action.
+    #[error("action restriction allows no action of actor {actor}")]
+    NoAllowedAction {
+        /// Index of the actor.
+        actor: usize,
+    },
     /// New parameters with another update delay than the learner was built with.
     #[error(
         "the update delay cannot change after construction (is {current}, requested {requested})"

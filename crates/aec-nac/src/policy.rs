@@ -34,6 +34,82 @@ pub trait Policy {
     /// # Errors
     /// [`NacError::FeatureLength`] or [`NacError::NonFiniteFeature`] for bad features.
     fn act(&mut self, features: &[f32], mode: ActionMode, rng: &mut dyn Rng) -> Result<&[usize]>;
+
+    /// Restricts the next decision (the next successful call of [`Policy::act`],
+    /// [`Learner::step`] or [`Learner::step_ending_episode`]) to the actions whose entry of
+    /// `allowed` is `true`; `allowed` lists every actor's actions, actor after actor. In AEC:
+    /// vergence changes that would leave the joint range. See
+    /// [`crate::NaturalActorCritic::restrict_next_decision`] for what it does to learning.
+    ///
+    /// # Errors
+    /// [`NacError::RestrictionLength`], or [`NacError::NoAllowedAction`] if an actor would have
+    /// no action left; then nothing changes.
+    fn restrict_next_decision(&mut self, allowed: &[bool]) -> Result<()>;
+}
+
+/// A one-call action restriction (see [`Policy::restrict_next_decision`]): `allowed` has one
+/// entry per action of all actors; `active` says whether the next decision uses it.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub(crate) struct Restriction {
+    allowed: Vec<bool>,
+    active: bool,
+}
+
+impl Restriction {
+    /// Checks `allowed` against the action counts and arms it for the next decision (allocates
+    /// only the first time).
+    pub(crate) fn set(&mut self, allowed: &[bool], actions_per_actor: &[usize]) -> Result<()> {
+        let total: usize = actions_per_actor.iter().sum();
+        if allowed.len() != total {
+            return Err(NacError::RestrictionLength {
+                expected: total,
+                actual: allowed.len(),
+            });
+        }
+        let mut start = 0;
+        for (actor, &n) in actions_per_actor.iter().enumerate() {
+            if !allowed[start..start + n].contains(&true) {
+                return Err(NacError::NoAllowedAction { actor });
+            }
+            start += n;
+        }
+        self.allowed.clear();
+        self.allowed.extend_from_slice(allowed);
+        self.active = true;
+        Ok(())
+    }
+
+    /// The allowed flags of the actions `rows` if a restriction is armed, `None` otherwise.
+    pub(crate) fn rows(&self, rows: std::ops::Range<usize>) -> Option<&[bool]> {
+        self.active.then(|| &self.allowed[rows])
+    }
+
+    /// Disarms the restriction (after the decision that used it).
+    pub(crate) fn clear(&mut self) {
+        self.active = false;
+    }
+}
+
+/// A uniform draw among the allowed actions (all of them without a restriction): one random
+/// number, the same one as an unrestricted draw.
+pub(crate) fn uniform_index<R: Rng + ?Sized>(
+    n: usize,
+    allowed: Option<&[bool]>,
+    rng: &mut R,
+) -> usize {
+    match allowed {
+        None => rng.random_range(0..n),
+        Some(allowed) => {
+            let count = allowed.iter().filter(|&&a| a).count();
+            let pick = rng.random_range(0..count);
+            allowed
+                .iter()
+                .enumerate()
+                .filter(|&(_, &a)| a)
+                .nth(pick)
+                .map_or(0, |(i, _)| i)
+        }
+    }
 }
 
 /// A policy that learns from a reward signal, called once per iteration.
@@ -106,6 +182,8 @@ pub struct UniformRandomPolicy {
     n_features: usize,
     actions_per_actor: Vec<usize>,
     actions: Vec<usize>,
+    #[serde(skip)]
+    restriction: Restriction,
 }
 
 impl UniformRandomPolicy {
@@ -123,13 +201,17 @@ impl UniformRandomPolicy {
             n_features,
             actions_per_actor: actions_per_actor.to_vec(),
             actions: vec![0; actions_per_actor.len()],
+            restriction: Restriction::default(),
         })
     }
 
     fn draw(&mut self, rng: &mut dyn Rng) -> &[usize] {
+        let mut start = 0;
         for (a, &n) in self.actions.iter_mut().zip(&self.actions_per_actor) {
-            *a = rng.random_range(0..n);
+            *a = uniform_index(n, self.restriction.rows(start..start + n), rng);
+            start += n;
         }
+        self.restriction.clear();
         &self.actions
     }
 }
@@ -146,6 +228,10 @@ impl Policy for UniformRandomPolicy {
     fn act(&mut self, features: &[f32], _mode: ActionMode, rng: &mut dyn Rng) -> Result<&[usize]> {
         check_features(features, self.n_features)?;
         Ok(self.draw(rng))
+    }
+
+    fn restrict_next_decision(&mut self, allowed: &[bool]) -> Result<()> {
+        self.restriction.set(allowed, &self.actions_per_actor)
     }
 }
 
