@@ -2,7 +2,7 @@
 //! error is the reward and whose pooled activations are the state of the natural actor-critic
 //! that moves the eyes.
 
-use aec_icub::EyeCommand;
+use aec_icub::{Bounds, EyeCommand};
 use aec_nac::{ActionMode, Learner, NacParams, NaturalActorCritic, Policy, UniformRandomPolicy};
 use aec_sparse::{
     DictionaryInit, DictionaryLearner, DictionaryParams, Encoder, GaborInit, SparseCoder,
@@ -152,6 +152,13 @@ pub struct Agent {
     /// training decision ends the episode. Cleared by every decision and episode start (so it
     /// never needs a checkpoint: checkpoints are taken at interval starts).
     reset_pending: bool,
+    learn_reset_frames: bool,
+    vergence_mask: bool,
+    /// Which actions the next decision may take (`agent.vergence_mask`), all actors' actions.
+    allowed: Vec<bool>,
+    /// The environment reset the gaze after the last command: the next frame's `t-1` half is
+    /// the view before the reset. Set by every command, cleared at an episode start.
+    after_reset: bool,
     feature_centering: f32,
     /// The state the learner sees: the features, centred if `agent.feature_centering > 0`.
     state: Vec<f32>,
@@ -305,6 +312,18 @@ impl Agent {
             view,
             gaze_reset: config.agent.gaze_reset,
             reset_pending: false,
+            learn_reset_frames: config.agent.learn_reset_frames,
+            vergence_mask: config.agent.vergence_mask,
+            allowed: vec![
+                true;
+                config
+                    .agent
+                    .joints
+                    .iter()
+                    .map(|&j| config.actions.of(j).len())
+                    .sum()
+            ],
+            after_reset: false,
             feature_centering: centering as f32,
             state: vec![0.0; n_features],
         })
@@ -352,6 +371,7 @@ impl Agent {
     pub fn begin_episode(&mut self) {
         self.pipeline.has_previous = false;
         self.reset_pending = false;
+        self.after_reset = false;
         self.model.policy.learner().begin_episode();
     }
 
@@ -366,13 +386,23 @@ impl Agent {
         Ok(&self.pipeline.perception)
     }
 
-    /// Chooses the command for the last perception; in [`Mode::Train`] the policy first learns
-    /// from the reward (eqs. 8-14). With `agent.feature_centering > 0` the learner sees the
-    /// features minus their running mean, which [`Mode::Train`] updates first.
+    /// Chooses the command for the last perception in `env`; in [`Mode::Train`] the policy
+    /// first learns from the reward (eqs. 8-14). With `agent.feature_centering > 0` the learner
+    /// sees the features minus their running mean, which [`Mode::Train`] updates first. With
+    /// `agent.vergence_mask` the vergence actor chooses among the changes that keep the vergence
+    /// within `env`'s [`Environment::vergence_headroom`].
     ///
     /// # Errors
     /// Non-finite features or reward.
-    pub fn decide(&mut self, mode: Mode, rng: &mut RunRng) -> Result<EyeCommand> {
+    pub fn decide<E: Environment + ?Sized>(
+        &mut self,
+        env: &E,
+        mode: Mode,
+        rng: &mut RunRng,
+    ) -> Result<EyeCommand> {
+        if self.vergence_mask {
+            self.restrict_vergence(env.vergence_headroom())?;
+        }
         let reward = self.pipeline.perception.reward;
         let features = if self.model.feature_mean.is_empty() {
             &self.pipeline.features
@@ -410,6 +440,31 @@ impl Agent {
         Ok(command)
     }
 
+    /// Restricts the next decision of the vergence actor to the changes within `headroom`;
+    /// nothing if the world gives no headroom or no action fits in it.
+    fn restrict_vergence(&mut self, headroom: Option<Bounds>) -> Result<()> {
+        let Some(headroom) = headroom else {
+            return Ok(());
+        };
+        let mut start = 0;
+        let mut fits = true;
+        for (joint, values) in self.joints.iter().zip(&self.action_values) {
+            let allowed = &mut self.allowed[start..start + values.len()];
+            for (ok, &value) in allowed.iter_mut().zip(values) {
+                *ok = *joint != Joint::Vergence || headroom.contains(value);
+            }
+            fits &= allowed.contains(&true);
+            start += values.len();
+        }
+        if fits {
+            self.model
+                .policy
+                .learner()
+                .restrict_next_decision(&self.allowed)?;
+        }
+        Ok(())
+    }
+
     /// One dictionary-learning step of every scale from the last perception (eq. 7).
     ///
     /// # Errors
@@ -431,7 +486,8 @@ impl Agent {
     }
 
     /// One full iteration in `env`: observe, perceive, decide (and learn in [`Mode::Train`]),
-    /// act. After a gaze reset, `agent.gaze_reset` decides: `end_episode` makes the next
+    /// act. The coders do not learn from the first frame after a gaze reset unless
+    /// `agent.learn_reset_frames` is set. After a gaze reset, `agent.gaze_reset` decides: `end_episode` makes the next
     /// training decision a [`Learner::step_ending_episode`] (the frame the reset produced is
     /// credited to the pending decisions, then a new episode starts), `new_episode` begins a
     /// new episode at once, `continue` does nothing.
@@ -448,12 +504,13 @@ impl Agent {
         env.observe(left, right)?;
         self.pipeline
             .perceive(&mut self.model.coders, &self.raw[0], &self.raw[1])?;
-        let command = self.decide(mode, rng)?;
-        if mode == Mode::Train {
+        let command = self.decide(env, mode, rng)?;
+        if mode == Mode::Train && (self.learn_reset_frames || !self.after_reset) {
             self.learn_dictionaries()?;
         }
         self.end_iteration();
         let gaze_reset = env.act(command)?;
+        self.after_reset = gaze_reset;
         if gaze_reset {
             match self.gaze_reset {
                 GazeResetCredit::EndEpisode => self.reset_pending = true,

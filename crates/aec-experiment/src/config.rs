@@ -363,6 +363,20 @@ pub struct AgentConfig {
     /// coefficients, all positive with a large common part; without centring the linear
     /// learner settles on "keep still" or "reset" (see `docs/agent.md`).
     pub feature_centering: f64,
+    /// Whether the sparse coders learn (eq. 7) from the first frame after a gaze reset (ours,
+    /// the paper does not say). That frame pairs the new view (`t`) with the view before the
+    /// reset (`t-1`): no object moves like that. `true` (default) learns from every frame;
+    /// `false` skips it, as vision is suppressed across a saccade. With `true` a seed that
+    /// resets often teaches its coders to encode such pairs, which can make resets cheap
+    /// (`docs/agent.md`).
+    pub learn_reset_frames: bool,
+    /// Whether the vergence actor chooses only vergence changes that keep the vergence within
+    /// its joint range (ours; the eye muscles sense the vergence). `false` (the paper): every
+    /// action can be chosen, and one that leaves the range resets the gaze to a random
+    /// fixation, which some seeds learn to use as a lottery (`docs/agent.md`). With `true` the
+    /// softmax is taken over the allowed actions (`NaturalActorCritic::restrict_next_decision`)
+    /// in training and testing; pan and tilt are not restricted.
+    pub vergence_mask: bool,
 }
 
 /// Per-joint actor update delays (`agent.actor_delays`); `None` takes `learner.update_delay`.
@@ -439,6 +453,8 @@ impl Default for AgentConfig {
             actor_delays: ActorDelays::default(),
             reward: RewardScale::Mean,
             feature_centering: 0.001,
+            learn_reset_frames: true,
+            vergence_mask: true,
         }
     }
 }

@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use aec_icub::{EyeCommand, GroundTruth, IntervalSetup, World};
+use aec_icub::{Bounds, EyeCommand, GroundTruth, IntervalSetup, World};
 use aec_render::{Roi, Texture};
 
 use crate::error::Result;
@@ -26,6 +26,13 @@ pub trait Environment {
     /// # Errors
     /// Whatever stops the world from moving.
     fn act(&mut self, command: EyeCommand) -> Result<bool>;
+
+    /// The vergence changes (deg) that keep the vergence within its joint range now,
+    /// `[min - xi, max - xi]` for the vergence `xi` (what the eye muscles sense). `None` (the
+    /// default) if the world does not say; `agent.vergence_mask` then restricts nothing.
+    fn vergence_headroom(&self) -> Option<Bounds> {
+        None
+    }
 }
 
 /// The simulated iCub world of `aec-icub` seen through the agent's view.
@@ -84,5 +91,12 @@ impl Environment for IcubEnvironment {
     fn act(&mut self, command: EyeCommand) -> Result<bool> {
         self.last_outcome = self.world.step(command);
         Ok(self.last_outcome.gaze_reset)
+    }
+
+    fn vergence_headroom(&self) -> Option<Bounds> {
+        let rig = self.world.rig();
+        let range = rig.params().vergence_range_deg();
+        let vergence = rig.state().vergence;
+        Some(Bounds::new(range.min - vergence, range.max - vergence))
     }
 }

@@ -1,5 +1,5 @@
-//! What the agent's learner does around a gaze reset under each `agent.gaze_reset` rule, and that
-//! the per-joint actor delays reach the learner.
+//! What the agent's learner and coders do around a gaze reset under each `agent.gaze_reset`
+//! rule and `agent.learn_reset_frames`, and that the per-joint actor delays reach the learner.
 
 use aec_experiment::config::{GazeResetCredit, Joint};
 use aec_experiment::seed::stream;
@@ -98,4 +98,51 @@ fn actor_delays_reach_the_learner() {
     assert_eq!(delays(&config), [1, 3, 0]);
     config.agent.joints = vec![Joint::Vergence];
     assert_eq!(delays(&config), [0]);
+}
+
+/// Trains 8 iterations with a reset after iteration 4; returns, for each iteration, whether some
+/// dictionary changed.
+fn dictionary_steps(learn_reset_frames: bool, rule: GazeResetCredit) -> Vec<bool> {
+    let mut config = ExperimentConfig::tiny();
+    config.agent.learn_reset_frames = learn_reset_frames;
+    config.agent.gaze_reset = rule;
+    let mut agent = Agent::new(&config, 1).unwrap();
+    let mut world = NoiseWorld {
+        rng: stream(1, "noise"),
+        iteration: 0,
+        reset_at: 4,
+    };
+    let mut rng = stream(1, "actions");
+    let snapshot = |agent: &Agent| -> Vec<Vec<f32>> {
+        let coders = &agent.model().coders;
+        coders
+            .iter()
+            .map(|c| c.dictionary().as_slice().to_vec())
+            .collect()
+    };
+    agent.begin_episode();
+    (0..8)
+        .map(|_| {
+            let before = snapshot(&agent);
+            agent.iterate(&mut world, Mode::Train, &mut rng).unwrap();
+            snapshot(&agent) != before
+        })
+        .collect()
+}
+
+#[test]
+fn coders_skip_the_frame_after_a_reset_unless_told_to_learn_it() {
+    // Iteration 5 is the first frame after the reset: its `t-1` half is the view before it.
+    let mut skipped = [true; 8];
+    skipped[5] = false;
+    for rule in [GazeResetCredit::EndEpisode, GazeResetCredit::Continue] {
+        assert_eq!(dictionary_steps(false, rule), skipped, "{rule:?}");
+        assert_eq!(dictionary_steps(true, rule), [true; 8], "{rule:?}");
+    }
+    // new_episode restarts the frame pair at the reset: the next frame is its own `t-1`, a
+    // real frame, and is learned.
+    assert_eq!(
+        dictionary_steps(false, GazeResetCredit::NewEpisode),
+        [true; 8]
+    );
 }

@@ -170,7 +170,7 @@ fn greedy_after_one_step(
     env.act(EyeCommand::default())?;
     env.observe(&mut left, &mut right)?;
     agent.perceive(&left, &right)?;
-    agent.decide(Mode::Test, &mut rng)
+    agent.decide(env, Mode::Test, &mut rng)
 }
 
 fn command_of(command: &EyeCommand, joint: Joint) -> f64 {
