@@ -314,15 +314,7 @@ impl Agent {
             reset_pending: false,
             learn_reset_frames: config.agent.learn_reset_frames,
             vergence_mask: config.agent.vergence_mask,
-            allowed: vec![
-                true;
-                config
-                    .agent
-                    .joints
-                    .iter()
-                    .map(|&j| config.actions.of(j).len())
-                    .sum()
-            ],
+            allowed: vec![true; config.actions_per_actor().iter().sum()],
             after_reset: false,
             feature_centering: centering as f32,
             state: vec![0.0; n_features],
