@@ -29,19 +29,24 @@ impl Environment for NoiseWorld {
     }
 }
 
+/// An agent for `config`, a world that resets after iteration 4, and the action stream.
+fn around_reset(config: &ExperimentConfig) -> (Agent, NoiseWorld, aec_experiment::seed::RunRng) {
+    let mut agent = Agent::new(config, 1).unwrap();
+    agent.begin_episode();
+    let world = NoiseWorld {
+        rng: stream(1, "noise"),
+        iteration: 0,
+        reset_at: 4,
+    };
+    (agent, world, stream(1, "actions"))
+}
+
 /// Trains 8 iterations with a reset after iteration 4; returns, after each iteration, the
 /// learner's pending decisions and whether its critic made an update.
 fn run(rule: GazeResetCredit) -> Vec<(usize, bool)> {
     let mut config = ExperimentConfig::tiny();
     config.agent.gaze_reset = rule;
-    let mut agent = Agent::new(&config, 1).unwrap();
-    let mut world = NoiseWorld {
-        rng: stream(1, "noise"),
-        iteration: 0,
-        reset_at: 4,
-    };
-    let mut rng = stream(1, "actions");
-    agent.begin_episode();
+    let (mut agent, mut world, mut rng) = around_reset(&config);
     (0..8)
         .map(|_| {
             agent.iterate(&mut world, Mode::Train, &mut rng).unwrap();
@@ -106,13 +111,7 @@ fn dictionary_steps(learn_reset_frames: bool, rule: GazeResetCredit) -> Vec<bool
     let mut config = ExperimentConfig::tiny();
     config.agent.learn_reset_frames = learn_reset_frames;
     config.agent.gaze_reset = rule;
-    let mut agent = Agent::new(&config, 1).unwrap();
-    let mut world = NoiseWorld {
-        rng: stream(1, "noise"),
-        iteration: 0,
-        reset_at: 4,
-    };
-    let mut rng = stream(1, "actions");
+    let (mut agent, mut world, mut rng) = around_reset(&config);
     let snapshot = |agent: &Agent| -> Vec<Vec<f32>> {
         let coders = &agent.model().coders;
         coders
@@ -120,7 +119,6 @@ fn dictionary_steps(learn_reset_frames: bool, rule: GazeResetCredit) -> Vec<bool
             .map(|c| c.dictionary().as_slice().to_vec())
             .collect()
     };
-    agent.begin_episode();
     (0..8)
         .map(|_| {
             let before = snapshot(&agent);
