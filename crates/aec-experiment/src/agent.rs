@@ -478,9 +478,10 @@ impl Agent {
     }
 
     /// One full iteration in `env`: observe, perceive, decide (and learn in [`Mode::Train`]),
-    /// act. The coders do not learn from the first frame after a gaze reset unless
-    /// `agent.learn_reset_frames` is set. After a gaze reset, `agent.gaze_reset` decides: `end_episode` makes the next
-    /// training decision a [`Learner::step_ending_episode`] (the frame the reset produced is
+    /// act. The coders learn from the first frame after a gaze reset only if
+    /// `agent.learn_reset_frames` (the default). After a gaze reset, `agent.gaze_reset` decides:
+    /// `end_episode` makes the next training decision a [`Learner::step_ending_episode`] (the
+    /// frame the reset produced is
     /// credited to the pending decisions, then a new episode starts), `new_episode` begins a
     /// new episode at once, `continue` does nothing.
     ///
