@@ -481,9 +481,8 @@ impl Agent {
     /// act. The coders learn from the first frame after a gaze reset only if
     /// `agent.learn_reset_frames` (the default). After a gaze reset, `agent.gaze_reset` decides:
     /// `end_episode` makes the next training decision a [`Learner::step_ending_episode`] (the
-    /// frame the reset produced is
-    /// credited to the pending decisions, then a new episode starts), `new_episode` begins a
-    /// new episode at once, `continue` does nothing.
+    /// frame the reset produced is credited to the pending decisions, then a new episode
+    /// starts), `new_episode` begins a new episode at once, `continue` does nothing.
     ///
     /// # Errors
     /// From the environment, the preprocessing, the coders or the learner.
