@@ -6,7 +6,9 @@ use aec::experiment::ExperimentConfig;
 use aec::experiment::analysis::GaborFitParams;
 use aec::experiment::analysis::probe::ProbeParams;
 use aec::experiment::export::export_run;
-use aec::experiment::figures::{FigureOptions, FigureProgress, draw_comparison, draw_run_figures};
+use aec::experiment::figures::{
+    FigureOptions, FigureProgress, draw_comparison, draw_run_figures, each_run, pool_by_config,
+};
 use aec::experiment::run_data::RunData;
 use aec::experiment::testing::TestSummary;
 use aec::experiment::training::{Progress, Trainer};
@@ -75,9 +77,13 @@ enum Command {
         /// A random-policy control run, drawn dashed in Figure 3A.
         #[arg(long)]
         control: Option<PathBuf>,
-        /// Compare the final test errors of several runs (Figures 5B and 8).
+        /// Compare the final test errors of several runs (Figures 5B and 8); runs that differ
+        /// only in the seed are pooled into one box, as the paper pools its seeds.
         #[arg(long)]
         compare: bool,
+        /// With --compare: one box per run, seeds not pooled.
+        #[arg(long, requires = "compare")]
+        separate: bool,
         /// Test textures used by the policy probes (default: all of the run's).
         #[arg(long)]
         probe_textures: Option<usize>,
@@ -127,13 +133,18 @@ fn main() -> anyhow::Result<()> {
             out,
             control,
             compare,
+            separate,
             probe_textures,
             fit_starts,
         } => figures(
             runs,
             out,
             control,
-            compare,
+            compare.then_some(if separate {
+                Grouping::EachRun
+            } else {
+                Grouping::PoolSeeds
+            }),
             probe_textures,
             fit_starts,
             cli.quiet,
@@ -159,22 +170,35 @@ fn main() -> anyhow::Result<()> {
     }
 }
 
+/// How `aec figures --compare` forms its boxes.
+#[derive(Debug, Clone, Copy)]
+enum Grouping {
+    /// The runs of one configuration pooled.
+    PoolSeeds,
+    /// One box per run.
+    EachRun,
+}
+
 fn figures(
     runs: Vec<PathBuf>,
     out: Option<PathBuf>,
     control: Option<PathBuf>,
-    compare: bool,
+    compare: Option<Grouping>,
     probe_textures: Option<usize>,
     fit_starts: usize,
     quiet: bool,
 ) -> anyhow::Result<()> {
-    if compare {
+    if let Some(grouping) = compare {
         let data = runs
             .iter()
             .map(|r| RunData::open(r))
             .collect::<Result<Vec<_>, _>>()?;
+        let groups = match grouping {
+            Grouping::PoolSeeds => pool_by_config(&data)?,
+            Grouping::EachRun => each_run(&data),
+        };
         let out = out.unwrap_or_else(|| runs[0].join("figures").join("comparison"));
-        let files = draw_comparison(&data, &out)?;
+        let files = draw_comparison(&groups, &out)?;
         report_files(&files, &out, quiet);
         return Ok(());
     }

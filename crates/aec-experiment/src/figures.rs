@@ -17,9 +17,10 @@
 //! | `atoms_<scale>_<stage>.csv` | every atom's tuning (orientation, disparities, velocities, residuals) |
 //! | `probes.json`, `trajectories.json` | the data of Figures 6 and 7 |
 //!
-//! [`draw_comparison`] reads several runs and writes `comparison.png` (Figures 5B and 8: the
-//! final test errors of every run, median and IQR per joint) and `comparison.csv` (the same
-//! numbers with Student's t-test and Cohen's d of every run against the first).
+//! [`draw_comparison`] reads groups of runs ([`pool_by_config`]: the seeds of each
+//! configuration; [`each_run`]: one run each) and writes `comparison.png` (Figures 5B and 8: the
+//! final test errors of every group, median and IQR per joint) and `comparison.csv` (the same
+//! numbers with Student's t-test and Cohen's d of every group against the first).
 
 use std::fmt::Write as _;
 use std::fs;
@@ -984,15 +985,109 @@ fn describe(config: &ExperimentConfig) -> String {
     )
 }
 
-/// Figures 5B and 8 from several runs: per joint, the median and IQR of the absolute errors at
-/// the last test point of every run; writes `comparison.png` and `comparison.csv` (with
-/// Student's t-test and Cohen's d of every run against the first) into `out`.
+/// Runs drawn as one box of a comparison: one run, or the seeds of one configuration.
+#[derive(Debug, Clone)]
+pub struct RunGroup<'a> {
+    /// The box's label.
+    pub label: String,
+    /// The runs whose test trials are pooled.
+    pub runs: Vec<&'a RunData>,
+}
+
+/// One group per run, labelled by the run's name.
+#[must_use]
+pub fn each_run(runs: &[RunData]) -> Vec<RunGroup<'_>> {
+    runs.iter()
+        .map(|r| RunGroup {
+            label: r.name.clone(),
+            runs: vec![r],
+        })
+        .collect()
+}
+
+/// Pools the runs that share their resolved configuration, i.e. differ only in the seed, as the
+/// paper pools its seeds in Figures 5B and 8; groups keep the order of their first run, labelled
+/// by its name and the number of seeds (`cas-s1 (3 seeds)`).
 ///
 /// # Errors
-/// [`FigureError::NoData`] for no runs or a run without tests; [`FigureError::Stats`] for
-/// samples too small for a test.
-pub fn draw_comparison(runs: &[RunData], out: &Path) -> Result<Vec<PathBuf>> {
-    let Some(first) = runs.first() else {
+/// [`FigureError::NoData`] when two runs of a group have the same seed (the same experiment
+/// twice would count its trials twice).
+pub fn pool_by_config(runs: &[RunData]) -> Result<Vec<RunGroup<'_>>> {
+    let mut groups: Vec<RunGroup<'_>> = Vec::new();
+    for run in runs {
+        match groups.iter_mut().find(|g| g.runs[0].config == run.config) {
+            Some(group) => {
+                if let Some(twin) = group.runs.iter().find(|r| r.seed == run.seed) {
+                    return Err(FigureError::NoData {
+                        run: run.name.clone(),
+                        what: format!(
+                            "same configuration and seed ({}) as run {}: pooling it would \
+                             count the same trials twice",
+                            run.seed, twin.name
+                        ),
+                    });
+                }
+                group.runs.push(run);
+            }
+            None => groups.push(RunGroup {
+                label: String::new(),
+                runs: vec![run],
+            }),
+        }
+    }
+    for group in &mut groups {
+        group.label = match group.runs.len() {
+            1 => group.runs[0].name.clone(),
+            n => format!("{} ({n} seeds)", group.runs[0].name),
+        };
+    }
+    Ok(groups)
+}
+
+/// The last test point of every run of `group` (the same for all of them) and the pooled rows.
+fn final_rows(group: &RunGroup<'_>) -> Result<(u64, Vec<TestRow>)> {
+    let mut last = None;
+    let mut rows = Vec::new();
+    for run in &group.runs {
+        let Some(&it) = run.tests.iterations().last() else {
+            return Err(FigureError::NoData {
+                run: run.name.clone(),
+                what: "tests.csv has no test point".into(),
+            });
+        };
+        match last {
+            Some(first) if first != it => {
+                return Err(FigureError::NoData {
+                    run: run.name.clone(),
+                    what: format!(
+                        "last test point at iteration {it}, the other runs of {} at {first}",
+                        group.label
+                    ),
+                });
+            }
+            _ => last = Some(it),
+        }
+        rows.extend(run.tests.at(it));
+    }
+    let Some(it) = last else {
+        return Err(FigureError::NoData {
+            run: group.label.clone(),
+            what: "no run to compare".into(),
+        });
+    };
+    Ok((it, rows))
+}
+
+/// Figures 5B and 8 from groups of runs: per joint, the median and IQR of the absolute errors at
+/// the last test point, the trials of a group's runs pooled; writes `comparison.png` and
+/// `comparison.csv` (with Student's t-test and Cohen's d of every group against the first) into
+/// `out`.
+///
+/// # Errors
+/// [`FigureError::NoData`] for no groups, an empty group, a run without tests or runs of one
+/// group whose last test points differ; [`FigureError::Stats`] for samples too small for a test.
+pub fn draw_comparison(groups: &[RunGroup<'_>], out: &Path) -> Result<Vec<PathBuf>> {
+    let Some(first) = groups.first() else {
         return Err(FigureError::NoData {
             run: String::new(),
             what: "no run to compare".into(),
@@ -1002,33 +1097,21 @@ pub fn draw_comparison(runs: &[RunData], out: &Path) -> Result<Vec<PathBuf>> {
         path: out.to_path_buf(),
         source,
     })?;
-    let finals: Vec<(u64, Vec<TestRow>)> = runs
-        .iter()
-        .map(|r| {
-            let its = r.tests.iterations();
-            match its.last() {
-                Some(&it) => Ok((it, r.tests.at(it))),
-                None => Err(FigureError::NoData {
-                    run: r.name.clone(),
-                    what: "tests.csv has no test point".into(),
-                }),
-            }
-        })
-        .collect::<Result<_>>()?;
+    let finals: Vec<(u64, Vec<TestRow>)> = groups.iter().map(final_rows).collect::<Result<_>>()?;
     let mut csv = String::from(
-        "run,config,iteration,joint,unit,trials,median,q1,q3,t_vs_first,df,p_vs_first,cohens_d_vs_first\n",
+        "group,runs,seeds,config,iteration,joint,unit,trials,median,q1,q3,t_vs_first,df,p_vs_first,cohens_d_vs_first\n",
     );
     let mut panels = Vec::new();
     for joint in Joint::ALL {
-        let samples: Vec<Vec<f64>> = runs
+        let samples: Vec<Vec<f64>> = groups
             .iter()
             .zip(&finals)
-            .map(|(r, (_, rows))| joint_errors(rows, joint, r.config.world.rig.iteration_s))
+            .map(|(g, (_, rows))| joint_errors(rows, joint, g.runs[0].config.world.rig.iteration_s))
             .collect();
         let mut boxes = Vec::new();
-        for (i, ((run, (it, _)), x)) in runs.iter().zip(&finals).zip(&samples).enumerate() {
+        for (i, ((group, (it, _)), x)) in groups.iter().zip(&finals).zip(&samples).enumerate() {
             let q: Quartiles = stats::quartiles(x)?;
-            // Against the first run; none for the first itself or for degenerate samples
+            // Against the first group; none for the first itself or for degenerate samples
             // (e.g. all errors zero), which leave the cells empty.
             let test = (i > 0)
                 .then(|| {
@@ -1038,11 +1121,15 @@ pub fn draw_comparison(runs: &[RunData], out: &Path) -> Result<Vec<PathBuf>> {
                 })
                 .flatten()
                 .unwrap_or_else(|| ",,,".to_owned());
+            let names: Vec<&str> = group.runs.iter().map(|r| r.name.as_str()).collect();
+            let seeds: Vec<String> = group.runs.iter().map(|r| r.seed.to_string()).collect();
             let _ = writeln!(
                 csv,
-                "{},\"{}\",{it},{},{},{},{},{},{},{test}",
-                run.name,
-                describe(&run.config),
+                "\"{}\",\"{}\",{},\"{}\",{it},{},{},{},{},{},{},{test}",
+                group.label,
+                names.join(" "),
+                seeds.join(" "),
+                describe(&group.runs[0].config),
                 joint.name(),
                 error_unit(joint),
                 x.len(),
@@ -1051,7 +1138,7 @@ pub fn draw_comparison(runs: &[RunData], out: &Path) -> Result<Vec<PathBuf>> {
                 q.q3
             );
             boxes.push(CategoryBox {
-                label: run.name.clone(),
+                label: group.label.clone(),
                 q1: q.q1,
                 median: q.median,
                 q3: q.q3,
@@ -1065,7 +1152,7 @@ pub fn draw_comparison(runs: &[RunData], out: &Path) -> Result<Vec<PathBuf>> {
         }));
     }
     let mut files = Vec::new();
-    let width = (560 + 40 * runs.len() as u32).min(1000) * 3;
+    let width = (560 + 40 * groups.len() as u32).min(1000) * 3;
     save(
         out.join("comparison.png"),
         &Figure {
@@ -1075,7 +1162,7 @@ pub fn draw_comparison(runs: &[RunData], out: &Path) -> Result<Vec<PathBuf>> {
             columns: 3,
             title: format!(
                 "Final test errors (median, IQR box); t-test and Cohen's d vs {} in comparison.csv",
-                first.name
+                first.label
             ),
             panels,
         },

@@ -8,7 +8,9 @@ use std::sync::OnceLock;
 use aec_experiment::analysis::GaborFitParams;
 use aec_experiment::analysis::probe::{ProbeParams, TrajectoryParams};
 use aec_experiment::export::export_run;
-use aec_experiment::figures::{FigureOptions, draw_comparison, draw_run_figures};
+use aec_experiment::figures::{
+    FigureError, FigureOptions, draw_comparison, draw_run_figures, each_run, pool_by_config,
+};
 use aec_experiment::run_data::{RunData, RunDataError};
 use aec_experiment::run_dir::RunDirError;
 use aec_experiment::training::Trainer;
@@ -155,7 +157,8 @@ fn comparison_of_a_run_with_itself_finds_no_difference() {
     let run = RunData::open(tiny_run()).expect("open");
     let other = RunData::open(tiny_run()).expect("open");
     let out = temp("compare");
-    let files = draw_comparison(&[run, other], &out).expect("compare");
+    let runs = [run, other];
+    let files = draw_comparison(&each_run(&runs), &out).expect("compare");
     let (w, h, colours) = png_stats(&out.join("comparison.png"));
     assert_eq!((w, h), (3 * 640, 560));
     assert!(colours > 20);
@@ -178,7 +181,50 @@ fn comparison_of_a_run_with_itself_finds_no_difference() {
     }
     assert!(matches!(
         draw_comparison(&[], &out),
-        Err(aec_experiment::figures::FigureError::NoData { .. })
+        Err(FigureError::NoData { .. })
+    ));
+}
+
+#[test]
+fn pooling_joins_the_seeds_of_one_configuration_only() {
+    let open = || RunData::open(tiny_run()).expect("open");
+    let (a, mut b, mut c) = (open(), open(), open());
+    b.seed += 1;
+    b.name = "second-seed".into();
+    c.config.agent.vergence_mask = !c.config.agent.vergence_mask;
+    c.name = "other-config".into();
+    let runs = [a, b, c];
+    let groups = pool_by_config(&runs).expect("pool");
+    let labels: Vec<&str> = groups.iter().map(|g| g.label.as_str()).collect();
+    let name = runs[0].name.clone();
+    assert_eq!(
+        labels,
+        [format!("{name} (2 seeds)").as_str(), "other-config"]
+    );
+    let out = temp("pool");
+    draw_comparison(&groups, &out).expect("compare");
+    let csv = std::fs::read_to_string(out.join("comparison.csv")).expect("csv");
+    let trials = |group: &str, joint: &str| -> usize {
+        let line = csv
+            .lines()
+            .find(|l| l.starts_with(&format!("\"{group}\"")) && l.contains(&format!(",{joint},")))
+            .unwrap_or_else(|| panic!("no {group} {joint} row in {csv}"));
+        // The cell after the unit: trials.
+        let cells: Vec<&str> = line.split(',').collect();
+        let unit = cells
+            .iter()
+            .position(|c| *c == "deg" || *c == "deg/s")
+            .expect("unit");
+        cells[unit + 1].parse().expect("trials")
+    };
+    // The tiny run has 8 trials per test point: pooled, the two seeds count 16.
+    assert_eq!(trials(&format!("{name} (2 seeds)"), "vergence"), 16);
+    assert_eq!(trials("other-config", "vergence"), 8);
+    // The same configuration and seed twice is one experiment counted twice: an error.
+    let twins = [open(), open()];
+    assert!(matches!(
+        pool_by_config(&twins),
+        Err(FigureError::NoData { what, .. }) if what.contains("same configuration and seed")
     ));
 }
 
