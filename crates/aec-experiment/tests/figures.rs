@@ -220,6 +220,17 @@ fn pooling_joins_the_seeds_of_one_configuration_only() {
     // The tiny run has 8 trials per test point: pooled, the two seeds count 16.
     assert_eq!(trials(&format!("{name} (2 seeds)"), "vergence"), 16);
     assert_eq!(trials("other-config", "vergence"), 8);
+    // A seed stopped before the last test point cannot be pooled with one that reached it.
+    let mut stopped = open();
+    stopped.seed += 2;
+    let last = *stopped.tests.iterations().last().expect("test points");
+    stopped.tests.rows.retain(|r| r.iteration < last);
+    let early = [open(), stopped];
+    let groups = pool_by_config(&early).expect("pool");
+    assert!(matches!(
+        draw_comparison(&groups, &temp("pool-early")),
+        Err(FigureError::NoData { what, .. }) if what.contains("last test point at iteration")
+    ));
     // The same configuration and seed twice is one experiment counted twice: an error.
     let twins = [open(), open()];
     assert!(matches!(
