@@ -26,8 +26,9 @@ use serde::de::DeserializeOwned;
 pub const MAGIC: [u8; 8] = *b"AECCKPT\0";
 /// Version of the checkpoint format this build reads and writes. 2: the learner's
 /// `actor_decay` and the model's `feature_mean` (the payload layout changed, so version-1 files
-/// are refused by name instead of failing to decode). 3: the learner's per-actor delays.
-pub const FORMAT_VERSION: u32 = 3;
+/// are refused by name instead of failing to decode). 3: the learner's per-actor delays. 4: the
+/// policy entropies of the metrics window.
+pub const FORMAT_VERSION: u32 = 4;
 /// Largest payload a checkpoint may have (64 MiB; a paper-sized agent needs about 10 MiB).
 pub const MAX_PAYLOAD: usize = 64 << 20;
 const HEADER_LEN: usize = 8 + 4 + 8 + 4;

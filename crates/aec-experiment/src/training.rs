@@ -93,6 +93,10 @@ pub struct MetricsWindow {
     pub tilt: f64,
     /// Gaze resets.
     pub resets: u64,
+    /// Sum of each actor's policy entropy (nats) at its training decisions.
+    pub entropy: Vec<f64>,
+    /// Training decisions of the learner (none for the random policy).
+    pub decisions: u64,
 }
 
 impl MetricsWindow {
@@ -115,10 +119,17 @@ impl MetricsWindow {
             ]
             .map(str::to_owned),
         );
+        columns.extend(
+            config
+                .agent
+                .joints
+                .iter()
+                .map(|j| format!("entropy_{}", j.name())),
+        );
         columns
     }
 
-    fn row(&self, iteration: u64) -> String {
+    fn row(&self, iteration: u64, n_joints: usize) -> String {
         let n = self.iterations.max(1) as f64;
         let mut row = iteration.to_string();
         for e in &self.reconstruction {
@@ -137,8 +148,25 @@ impl MetricsWindow {
             self.tilt / n,
             self.resets
         ));
+        for h in &self.entropy {
+            row.push_str(&format!(",{}", h / self.decisions as f64));
+        }
+        if self.entropy.is_empty() {
+            for _ in 0..n_joints {
+                row.push_str(",NaN");
+            }
+        }
         row
     }
+}
+
+/// Entropy `-sum p ln p` (nats) of one actor's action probabilities.
+fn entropy(probabilities: &[f32]) -> f64 {
+    probabilities
+        .iter()
+        .filter(|&&p| p > 0.0)
+        .map(|&p| -f64::from(p) * f64::from(p).ln())
+        .sum()
 }
 
 /// What a running training reports to its observer.
@@ -361,8 +389,11 @@ impl Trainer {
             self.train_iteration()?;
             self.state.iteration += 1;
             if self.state.iteration.is_multiple_of(t.metrics_window) {
-                self.pending_metrics
-                    .push(self.state.window.row(self.state.iteration));
+                self.pending_metrics.push(
+                    self.state
+                        .window
+                        .row(self.state.iteration, self.config.agent.joints.len()),
+                );
                 self.state.window = MetricsWindow::default();
             }
             if self.state.iteration.is_multiple_of(100) {
@@ -394,11 +425,18 @@ impl Trainer {
             *sum += f64::from(e);
         }
         w.reward += perception.reward;
-        if let AgentPolicy::Nac(nac) = &self.agent.model().policy
-            && let Some(td) = nac.td_error()
-        {
-            w.td_error += f64::from(td).abs();
-            w.td_updates += 1;
+        if let AgentPolicy::Nac(nac) = &self.agent.model().policy {
+            if let Some(td) = nac.td_error() {
+                w.td_error += f64::from(td).abs();
+                w.td_updates += 1;
+            }
+            if let Some(pi) = nac.last_decision_probabilities() {
+                w.entropy.resize(nac.n_actors(), 0.0);
+                for (k, sum) in w.entropy.iter_mut().enumerate() {
+                    *sum += entropy(&pi[nac.actor_rows(k)?]);
+                }
+                w.decisions += 1;
+            }
         }
         let truth = self.env.ground_truth();
         w.vergence += truth.vergence_error_deg.abs();

@@ -610,6 +610,18 @@ impl NaturalActorCritic {
         Ok(())
     }
 
+    /// The softmax probabilities (eq. 11) of the most recent decision of [`step`](Self::step) or
+    /// [`step_ending_episode`](Self::step_ending_episode), restricted as that decision was,
+    /// actor after actor as in [`probabilities`](Self::probabilities); `None` after
+    /// [`begin_episode`](Self::begin_episode) until the next step. Their entropy shows how much
+    /// a policy still explores (with `actor_decay = 0` it falls towards 0 and eq. 12 vanishes,
+    /// see docs/learner.md).
+    pub fn last_decision_probabilities(&self) -> Option<&[f32]> {
+        let h = &self.state.history;
+        let total = self.scratch.logits.len();
+        (h.len > 0).then(|| &h.probabilities[h.newest * total..(h.newest + 1) * total])
+    }
+
     /// The critic's value `V(s) = <theta_V, s>` of `features`.
     ///
     /// # Errors

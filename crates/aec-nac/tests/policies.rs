@@ -108,3 +108,30 @@ fn after_a_reset_the_first_steps_do_not_learn() {
         assert_eq!(nac.steps(), 12);
     }
 }
+
+#[test]
+fn last_decision_probabilities_are_those_the_decision_was_drawn_from() {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let params = NacParams::default().check().unwrap();
+    let mut nac = NaturalActorCritic::new(params, 2, &[3, 4], &mut rng).unwrap();
+    assert!(nac.last_decision_probabilities().is_none());
+    let mut expected = vec![0.0; 7];
+    for t in 0..5 {
+        let features = [0.3, t as f32 / 5.0];
+        nac.step(&features, -0.5, ActionMode::Sample, &mut rng)
+            .unwrap();
+        nac.probabilities(&features, &mut expected).unwrap();
+        assert_eq!(nac.last_decision_probabilities().unwrap(), &expected[..]);
+    }
+    // A restricted decision: the excluded actions had probability 0.
+    let allowed = [true, false, true, true, true, true, false];
+    nac.restrict_next_decision(&allowed).unwrap();
+    nac.step(&[0.1, 0.2], -0.5, ActionMode::Sample, &mut rng)
+        .unwrap();
+    let pi = nac.last_decision_probabilities().unwrap();
+    assert_eq!((pi[1], pi[6]), (0.0, 0.0));
+    assert!((pi[..3].iter().sum::<f32>() - 1.0).abs() < 1e-6);
+    assert!((pi[3..].iter().sum::<f32>() - 1.0).abs() < 1e-6);
+    nac.begin_episode();
+    assert!(nac.last_decision_probabilities().is_none());
+}
