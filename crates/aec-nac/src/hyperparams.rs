@@ -49,7 +49,8 @@ impl Default for WeightInit {
     }
 }
 
-/// Unchecked parameters of [`crate::NaturalActorCritic`], defaults from section 2.5 of the paper.
+/// Unchecked parameters of [`crate::NaturalActorCritic`], defaults from section 2.5 of the paper
+/// (plus a small actor weight decay of ours, see [`actor_decay`](Self::actor_decay)).
 ///
 /// Build with [`NacParams::default`], adjust with the
 /// builder methods, then [`NacParams::check`] it into a [`NacValidParams`]. The type is also
@@ -67,7 +68,7 @@ impl Default for WeightInit {
 /// | [`update_delay`](Self::update_delay) | the `2` in `s_{t-2}` (eqs. 8, 10, 12) | 2 |
 /// | [`critic_init`](Self::critic_init), [`actor_init`](Self::actor_init) | not given | uniform `[-0.01, 0.01)` |
 /// | [`initial_avg_reward`](Self::initial_avg_reward) | `J_0` (not given) | 0 |
-/// | [`actor_decay`](Self::actor_decay) | not in the paper (the lab's NAC code has it) | 0 |
+/// | [`actor_decay`](Self::actor_decay) | not in the paper (the lab's NAC code has it) | 0.001 (ours; 0 = eq. 14) |
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NacParams {
@@ -97,13 +98,13 @@ impl Default for NacParams {
             critic_init: WeightInit::DEFAULT,
             actor_init: WeightInit::DEFAULT,
             initial_avg_reward: 0.0,
-            actor_decay: 0.0,
+            actor_decay: 0.001,
         }
     }
 }
 
 impl NacParams {
-    /// The paper's parameters (same as [`Default`]).
+    /// The defaults (same as [`Default`]): the paper's parameters and our actor weight decay.
     pub fn new() -> Self {
         Self::default()
     }
@@ -170,9 +171,13 @@ impl NacParams {
     }
 
     /// Weight decay `lambda` of the actors: eq. 14 becomes `theta <- (1 - eta lambda) theta +
-    /// eta w`. The paper does not mention one (0, the default, is eq. 14); the discrete NAC of
-    /// the authors' lab (`ReinforcementLearning.m` of the AEC MATLAB code) shrinks the actor
-    /// weights this way, which keeps a softmax actor from saturating for good.
+    /// eta w`. The paper does not mention one (0 is eq. 14); the discrete NAC of the authors'
+    /// lab (`ReinforcementLearning.m` of the AEC MATLAB code, `lambda = 0.01`) shrinks the actor
+    /// weights this way. Default 0.001 (ours). Without it, once a softmax actor is nearly
+    /// deterministic its compatible features (eq. 12) vanish, `w` (eq. 13) stops changing and
+    /// eq. 14 adds `eta w` at every step: the logits grow without bound and the actor never
+    /// explores again (in AEC the pan actor's logits spread over ~270 after 10^5 iterations and
+    /// ~2000 after 5 x 10^5; docs/learner.md). With it they settle near `w / lambda`.
     pub fn actor_decay(mut self, value: f64) -> Self {
         self.actor_decay = value;
         self
@@ -268,7 +273,7 @@ impl From<NacValidParams> for NacParams {
 }
 
 impl Default for NacValidParams {
-    /// The paper's parameters, which are valid.
+    /// The defaults of [`NacParams`], which are valid.
     fn default() -> Self {
         NacValidParams(NacParams::default())
     }

@@ -25,7 +25,7 @@ fn paper_defaults_are_valid() {
     );
     assert_eq!(p.critic_init(), WeightInit::Uniform { half_width: 0.01 });
     assert_eq!(p.initial_avg_reward(), 0.0);
-    assert_eq!(p.actor_decay(), 0.0, "eq. 14 has no weight decay");
+    assert_eq!(p.actor_decay(), 0.001, "ours: eq. 14 has no weight decay");
 }
 
 #[test]

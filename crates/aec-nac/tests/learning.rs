@@ -138,3 +138,50 @@ fn delayed_control_task_is_solved_from_every_start() {
         );
     }
 }
+
+/// Logits of a one-feature, three-action bandit whose first action pays `0.01` more than the
+/// others (AEC's reward differences between neighbouring actions are of this size), after
+/// `steps` steps with the paper's rates and weight decay `decay`.
+fn bandit_logits(decay: f64, steps: usize) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let params = NacParams::default().actor_decay(decay).check().unwrap();
+    let mut nac = NaturalActorCritic::new(params, 1, &[3], &mut rng).unwrap();
+    let mut reward = 0.0;
+    for _ in 0..steps {
+        let action = nac
+            .step(&[1.0], reward, ActionMode::Sample, &mut rng)
+            .unwrap()[0];
+        reward = if action == 0 { 0.01 } else { 0.0 } + 0.01 * (rng.random::<f64>() - 0.5);
+    }
+    nac.actor_weights(0).unwrap().to_vec()
+}
+
+fn spread(logits: &[f32]) -> f32 {
+    let (lo, hi) = logits
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+    hi - lo
+}
+
+/// Why `actor_decay` is not 0 by default: once the softmax is nearly deterministic, the
+/// compatible features of eq. 12 vanish, the advantage parameters `w` of eq. 13 stop changing
+/// and eq. 14 keeps adding `eta w` to the weights at every step, so the logits grow without
+/// bound and the policy never explores again. With the decay they stay at about `w / lambda`:
+/// the best action leads, the others are still tried.
+#[test]
+fn without_weight_decay_the_logits_grow_without_bound() {
+    let (short, long) = (bandit_logits(0.0, 20_000), bandit_logits(0.0, 40_000));
+    assert!(
+        spread(&long) > 1.5 * spread(&short) && spread(&long) > 20.0,
+        "no decay: spread {} -> {}",
+        spread(&short),
+        spread(&long)
+    );
+    for logits in [bandit_logits(1e-3, 20_000), bandit_logits(1e-3, 40_000)] {
+        let best = (0..3)
+            .max_by(|&a, &b| logits[a].total_cmp(&logits[b]))
+            .unwrap();
+        assert_eq!(best, 0, "decay: logits {logits:?}");
+        assert!(spread(&logits) < 5.0, "decay: logits {logits:?}");
+    }
+}

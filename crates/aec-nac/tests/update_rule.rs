@@ -18,7 +18,9 @@ fn close(a: f64, b: f64, tol: f64) -> bool {
 /// from eqs. 8-14 with the paper's rates (gamma 0.3, xi 0.01, alpha 0.4, beta 0.16, eta 0.4, T 1).
 #[test]
 fn delay_two_credits_the_decision_two_steps_back_with_its_stored_value() {
+    // Eq. 14 as printed (no weight decay), so that the numbers below can be worked by hand.
     let params = NacParams::default()
+        .actor_decay(0.0)
         .critic_init(WeightInit::Zero)
         .actor_init(WeightInit::Zero)
         .check()
@@ -130,6 +132,7 @@ fn reference_for(nac: &NaturalActorCritic) -> Reference {
         alpha: p.critic_rate(),
         beta: p.natural_rate(),
         eta: p.actor_rate(),
+        decay: p.actor_decay(),
         temperature: p.temperature(),
         delay: p.update_delay(),
         actor_delays: nac.actor_delays().to_vec(),
@@ -232,6 +235,7 @@ fn compare_with_reference(mut nac: NaturalActorCritic, rng: &mut ChaCha8Rng) -> 
 fn reference_params(delay: usize) -> aec_nac::NacValidParams {
     NacParams::default()
         .update_delay(delay)
+        .actor_decay(0.05)
         .temperature(0.7)
         .critic_init(WeightInit::Uniform { half_width: 0.3 })
         .actor_init(WeightInit::Uniform { half_width: 0.3 })

@@ -119,6 +119,8 @@ pub struct Reference {
     pub alpha: f64,
     pub beta: f64,
     pub eta: f64,
+    /// Actor weight decay `lambda`: `theta <- (1 - eta lambda) theta + eta w`.
+    pub decay: f64,
     pub temperature: f64,
     pub delay: usize,
     /// Per-actor delays (empty: every actor uses `delay`).
@@ -217,7 +219,7 @@ impl Reference {
                     *wi += self.beta * (delta * zi - zi * zeta_w);
                 }
                 for (ti, wi) in self.theta[k].iter_mut().zip(&self.w[k]) {
-                    *ti += self.eta * wi;
+                    *ti = (1.0 - self.eta * self.decay) * *ti + self.eta * wi;
                 }
             }
         }
