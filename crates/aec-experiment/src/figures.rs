@@ -42,8 +42,8 @@ use crate::config::{ExperimentConfig, Joint};
 use crate::error::ExperimentError;
 use crate::plot::{
     AtomGrid, CategoryBox, CategoryPlot, Figure, GrayImage, GrayScale, HeatMap, HistogramPlot,
-    HistogramSeries, ImageGrid, LinePlot, PALETTE, Panel, PlotError, ScatterPlot, ScatterSeries,
-    Series, save_png,
+    HistogramSeries, ImageGrid, LinePlot, PALETTE, Panel, PlotError, Rgb, ScatterPlot,
+    ScatterSeries, Series, save_png,
 };
 use crate::run_data::{RunData, RunDataError, TestRow};
 use crate::textures::TextureSet;
@@ -247,6 +247,60 @@ pub fn figure_3a(run: &RunData, control: Option<&RunData>) -> Result<Figure> {
         series,
     };
     Ok(Figure::single(Panel::Line(plot), 1000, 650))
+}
+
+/// Not in the paper: the mean entropy (nats) of every actor's softmax policy over training, from
+/// `metrics.csv` (`entropy_<joint>`), with the entropy of a uniform choice dashed. An actor near
+/// 0 chooses one action with probability ~1 and has stopped learning (docs/learner.md).
+/// `None` for a run without a learner (the random control writes no entropies).
+pub fn policy_entropy(run: &RunData) -> Option<Figure> {
+    let x = run.metrics.column("iteration")?;
+    let mut series = Vec::new();
+    let mut last = 0.0f64;
+    for (k, &joint) in run.config.agent.joints.iter().enumerate() {
+        let Some(y) = run.metrics.column(&format!("entropy_{}", joint.name())) else {
+            continue;
+        };
+        let points: Vec<(f64, f64)> = x
+            .iter()
+            .zip(&y)
+            .filter(|(_, h)| h.is_finite())
+            .map(|(&i, &h)| (i, h))
+            .collect();
+        if let Some(&(i, _)) = points.last() {
+            last = last.max(i);
+            series.push(Series {
+                label: joint_label(joint).to_owned(),
+                points,
+                band: None,
+                color: Some(PALETTE[k % PALETTE.len()]),
+                dashed: false,
+            });
+        }
+    }
+    if series.is_empty() {
+        return None;
+    }
+    let most = run
+        .config
+        .actions_per_actor()
+        .into_iter()
+        .max()
+        .unwrap_or(1) as f64;
+    series.push(Series {
+        label: format!("uniform over {most} actions"),
+        points: vec![(0.0, most.ln()), (last, most.ln())],
+        band: None,
+        color: Some(Rgb(128, 128, 128)),
+        dashed: true,
+    });
+    let plot = LinePlot {
+        title: format!("Policy entropy during training ({})", run.name),
+        x_label: "training iteration".into(),
+        y_label: "mean entropy of the softmax policy (nats)".into(),
+        series,
+    };
+    Some(Figure::single(Panel::Line(plot), 1000, 650))
 }
 
 /// Indices of `n` atoms evenly spread over `k` (the "representative" atoms of Figure 3B).
@@ -902,6 +956,9 @@ pub fn draw_run_figures(
         &mut files,
     )?;
     save(out.join("figure5a.png"), &figure_5a(run)?, &mut files)?;
+    if let Some(figure) = policy_entropy(run) {
+        save(out.join("entropy.png"), &figure, &mut files)?;
+    }
     save(
         out.join("figure3b.png"),
         &figure_3b(run, &initial),

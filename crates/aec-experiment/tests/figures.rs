@@ -94,6 +94,7 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
     assert!(stages.len() > 5, "progress reported: {stages:?}");
     let expected = [
         ("figure3a.png", 1000, 650),
+        ("entropy.png", 1000, 650),
         ("figure3b.png", 1400, 840),
         ("figure4.png", 1500, 880),
         ("figure5a.png", 1650, 520),
