@@ -9,7 +9,7 @@ use aec::experiment::export::export_run;
 use aec::experiment::figures::{
     FigureOptions, FigureProgress, draw_comparison, draw_run_figures, each_run, pool_by_config,
 };
-use aec::experiment::run_data::RunData;
+use aec::experiment::run_data::{RunData, RunResults};
 use aec::experiment::testing::TestSummary;
 use aec::experiment::training::{Progress, Trainer};
 use anyhow::Context;
@@ -191,7 +191,7 @@ fn figures(
     if let Some(grouping) = compare {
         let data = runs
             .iter()
-            .map(|r| RunData::open(r))
+            .map(|r| RunResults::open(r))
             .collect::<Result<Vec<_>, _>>()?;
         let groups = match grouping {
             Grouping::PoolSeeds => pool_by_config(&data)?,

@@ -45,7 +45,7 @@ use crate::plot::{
     HistogramSeries, ImageGrid, LinePlot, PALETTE, Panel, PlotError, Rgb, ScatterPlot,
     ScatterSeries, Series, save_png,
 };
-use crate::run_data::{RunData, RunDataError, TestRow};
+use crate::run_data::{RunData, RunDataError, RunResults, TestRow};
 use crate::textures::TextureSet;
 
 /// Why figures could not be drawn.
@@ -1048,12 +1048,12 @@ pub struct RunGroup<'a> {
     /// The box's label.
     pub label: String,
     /// The runs whose test trials are pooled.
-    pub runs: Vec<&'a RunData>,
+    pub runs: Vec<&'a RunResults>,
 }
 
 /// One group per run, labelled by the run's name.
 #[must_use]
-pub fn each_run(runs: &[RunData]) -> Vec<RunGroup<'_>> {
+pub fn each_run(runs: &[RunResults]) -> Vec<RunGroup<'_>> {
     runs.iter()
         .map(|r| RunGroup {
             label: r.name.clone(),
@@ -1069,7 +1069,7 @@ pub fn each_run(runs: &[RunData]) -> Vec<RunGroup<'_>> {
 /// # Errors
 /// [`FigureError::NoData`] when two runs of a group have the same seed (the same experiment
 /// twice would count its trials twice).
-pub fn pool_by_config(runs: &[RunData]) -> Result<Vec<RunGroup<'_>>> {
+pub fn pool_by_config(runs: &[RunResults]) -> Result<Vec<RunGroup<'_>>> {
     let mut groups: Vec<RunGroup<'_>> = Vec::new();
     for run in runs {
         match groups.iter_mut().find(|g| g.runs[0].config == run.config) {

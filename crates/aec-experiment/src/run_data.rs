@@ -256,9 +256,10 @@ impl TestTable {
     }
 }
 
-/// A run read back for analysis.
+/// A run's results without its model: what a comparison of runs needs. Opens runs whose
+/// checkpoint another version of aec wrote (or that has none yet).
 #[derive(Debug, Clone)]
-pub struct RunData {
+pub struct RunResults {
     /// The run's name: its directory's last component.
     pub name: String,
     /// The run directory.
@@ -271,8 +272,24 @@ pub struct RunData {
     pub metrics: NumericTable,
     /// `tests.csv`.
     pub tests: TestTable,
+}
+
+/// A run read back for analysis: its results and its latest checkpoint. Dereferences to its
+/// [`RunResults`] (`run.config`, `run.tests`, ...).
+#[derive(Debug, Clone)]
+pub struct RunData {
+    /// Configuration, seed, metrics and test results.
+    pub results: RunResults,
     /// The latest checkpoint (the trained model is `state.model`).
     pub state: TrainingState,
+}
+
+impl std::ops::Deref for RunData {
+    type Target = RunResults;
+
+    fn deref(&self) -> &RunResults {
+        &self.results
+    }
 }
 
 fn read_text(path: &Path) -> Result<String, RunDataError> {
@@ -290,9 +307,8 @@ fn read_text(path: &Path) -> Result<String, RunDataError> {
     })
 }
 
-impl RunData {
-    /// Reads the run in `root`: `config.toml`, `seed`, `metrics.csv`, `tests.csv` and
-    /// `checkpoint.bin`.
+impl RunResults {
+    /// Reads `config.toml`, `seed`, `metrics.csv` and `tests.csv` of the run in `root`.
     ///
     /// # Errors
     /// [`RunDataError`], naming the file at fault.
@@ -309,20 +325,6 @@ impl RunData {
         let metrics = NumericTable::parse(&read_text(&metrics_path)?, &metrics_path)?;
         let tests_path = dir.tests();
         let tests = TestTable::parse(&read_text(&tests_path)?, &tests_path)?;
-        let checkpoint_path = dir.checkpoint();
-        if !checkpoint_path.exists() {
-            return Err(RunDataError::Missing {
-                path: checkpoint_path,
-            });
-        }
-        let state: TrainingState = checkpoint::load(&checkpoint_path)?;
-        if state.seed != seed {
-            return Err(RunDataError::SeedMismatch {
-                path: checkpoint_path,
-                found: state.seed,
-                expected: seed,
-            });
-        }
         let name = root.file_name().map_or_else(
             || root.display().to_string(),
             |n| n.to_string_lossy().into_owned(),
@@ -334,8 +336,32 @@ impl RunData {
             seed,
             metrics,
             tests,
-            state,
         })
+    }
+}
+
+impl RunData {
+    /// Reads the run in `root`: its [`RunResults`] and `checkpoint.bin`.
+    ///
+    /// # Errors
+    /// [`RunDataError`], naming the file at fault.
+    pub fn open(root: &Path) -> Result<Self, RunDataError> {
+        let results = RunResults::open(root)?;
+        let checkpoint_path = results.dir.checkpoint();
+        if !checkpoint_path.exists() {
+            return Err(RunDataError::Missing {
+                path: checkpoint_path,
+            });
+        }
+        let state: TrainingState = checkpoint::load(&checkpoint_path)?;
+        if state.seed != results.seed {
+            return Err(RunDataError::SeedMismatch {
+                path: checkpoint_path,
+                found: state.seed,
+                expected: results.seed,
+            });
+        }
+        Ok(Self { results, state })
     }
 }
 

@@ -11,7 +11,7 @@ use aec_experiment::export::export_run;
 use aec_experiment::figures::{
     FigureError, FigureOptions, draw_comparison, draw_run_figures, each_run, pool_by_config,
 };
-use aec_experiment::run_data::{RunData, RunDataError};
+use aec_experiment::run_data::{RunData, RunDataError, RunResults};
 use aec_experiment::run_dir::RunDirError;
 use aec_experiment::training::Trainer;
 use aec_experiment::{ExperimentConfig, Model};
@@ -155,8 +155,8 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
 
 #[test]
 fn comparison_of_a_run_with_itself_finds_no_difference() {
-    let run = RunData::open(tiny_run()).expect("open");
-    let other = RunData::open(tiny_run()).expect("open");
+    let run = RunResults::open(tiny_run()).expect("open");
+    let other = RunResults::open(tiny_run()).expect("open");
     let out = temp("compare");
     let runs = [run, other];
     let files = draw_comparison(&each_run(&runs), &out).expect("compare");
@@ -188,7 +188,7 @@ fn comparison_of_a_run_with_itself_finds_no_difference() {
 
 #[test]
 fn pooling_joins_the_seeds_of_one_configuration_only() {
-    let open = || RunData::open(tiny_run()).expect("open");
+    let open = || RunResults::open(tiny_run()).expect("open");
     let (a, mut b, mut c) = (open(), open(), open());
     b.seed += 1;
     b.name = "second-seed".into();
@@ -238,6 +238,28 @@ fn pooling_joins_the_seeds_of_one_configuration_only() {
         pool_by_config(&twins),
         Err(FigureError::NoData { what, .. }) if what.contains("same configuration and seed")
     ));
+}
+
+/// A comparison needs the test results, not the model: a run whose checkpoint another format
+/// version wrote (an older aec) cannot be drawn alone but can be compared.
+#[test]
+fn runs_with_a_checkpoint_of_another_version_can_still_be_compared() {
+    let dir = copy_run("old-checkpoint");
+    let checkpoint = dir.join("checkpoint.bin");
+    let mut bytes = std::fs::read(&checkpoint).expect("read");
+    bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
+    std::fs::write(&checkpoint, bytes).expect("write");
+    assert!(matches!(
+        RunData::open(&dir),
+        Err(RunDataError::Checkpoint(_))
+    ));
+    let runs = [
+        RunResults::open(tiny_run()).expect("open"),
+        RunResults::open(&dir).expect("results without the model"),
+    ];
+    let out = temp("compare-old");
+    draw_comparison(&each_run(&runs), &out).expect("compare");
+    assert!(out.join("comparison.png").is_file());
 }
 
 /// Parses an `.npy` v1.0 header: returns (descr, fortran_order, shape, data offset).
