@@ -11,7 +11,8 @@
 //! deg/iteration) instead of 1 (`agent.actor_delays`, the default; measured: 0.150 and 0.125,
 //! from 0.875 and 1.025 untrained, on an AVX-512 machine; 0.150 and 0.175 on an AVX2 AMD EPYC
 //! with the portable sparse kernels: runs differ between kernel levels by rounding, and learning
-//! amplifies it). Test errors come in steps of 0.025 deg/iteration.
+//! amplifies it; with the actor weight decay, the default since 2026-12-17, 0.125 and 0.100 on
+//! the AMD EPYC). Test errors come in steps of 0.025 deg/iteration.
 
 use aec::experiment::ExperimentConfig;
 use aec::experiment::config::Joint;
