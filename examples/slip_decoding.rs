@@ -19,14 +19,12 @@
 //! ```
 
 use std::path::Path;
-use std::sync::Arc;
 
+use aec::experiment::analysis::probe::{ProbeWorld, fixate_centred_stimulus, perceive_two_frames};
 use aec::experiment::config::Joint;
 use aec::experiment::run_data::RunData;
-use aec::experiment::seed::stream;
 use aec::experiment::textures::TextureSet;
-use aec::experiment::{Agent, AgentPolicy, Environment, IcubEnvironment};
-use aec::icub::{EyeCommand, IntervalSetup, StimulusState, World};
+use aec::experiment::{Agent, AgentPolicy};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 
@@ -71,31 +69,23 @@ fn main() -> anyhow::Result<()> {
     let textures = TextureSet::load(config)?;
     let slips: Vec<f64> = (-16..=16).map(|i| f64::from(i) * 0.5).collect();
 
+    let world = ProbeWorld {
+        config,
+        textures: &textures.test,
+        background: &textures.background,
+    };
     let mut agent = Agent::with_model(config, run.state.model.clone())?;
     let view = agent.view();
-    let (mut left, mut right) = (vec![0.0; view * view], vec![0.0; view * view]);
     let mut probabilities = vec![0.0f32; nac.actions_per_actor().iter().sum()];
     let mut probes = Vec::new();
-    for (t, texture) in textures.test.iter().enumerate() {
-        let world = World::new(
-            config.world.clone().check()?,
-            Arc::clone(texture),
-            Arc::clone(&textures.background),
-            stream(config.testing.seed, &format!("slip-decoding/{t}")),
-        )?;
-        let mut env = IcubEnvironment::new(world, view);
+    for t in 0..textures.test.len() {
+        let texture = world.texture(t)?;
+        let mut env = world.environment(texture, view, &format!("slip-decoding/{t}"))?;
         for (d, &distance) in DISTANCES.iter().enumerate() {
             for (o, &offset) in OFFSETS_DEG.iter().enumerate() {
                 for &slip in &slips {
-                    let setup = IntervalSetup {
-                        texture: t,
-                        stimulus: StimulusState::at(0.0, 0.0, distance),
-                        fixation_distance: distance,
-                    };
-                    env.begin_interval(&setup, Arc::clone(texture))?;
-                    env.world_mut().fixate_stimulus()?;
+                    let mut stimulus = fixate_centred_stimulus(&mut env, t, texture, distance)?;
                     let mut rig = env.world().rig().state();
-                    let mut stimulus = setup.stimulus;
                     if joint == Joint::Pan {
                         rig.pan += offset;
                         stimulus.azimuth_velocity = slip;
@@ -105,14 +95,8 @@ fn main() -> anyhow::Result<()> {
                     }
                     env.world_mut().set_rig_state(rig)?;
                     env.world_mut().set_stimulus_state(stimulus)?;
-                    // Two frames, the second with a real previous frame (as the policy probes).
-                    agent.begin_episode();
-                    env.observe(&mut left, &mut right)?;
-                    agent.perceive(&left, &right)?;
-                    agent.end_iteration();
-                    env.act(EyeCommand::default())?;
-                    env.observe(&mut left, &mut right)?;
-                    let reward = agent.perceive(&left, &right)?.reward;
+                    perceive_two_frames(&mut agent, &mut env, view)?;
+                    let reward = agent.perception().reward;
                     let model = agent.model();
                     let state: Vec<f32> = if model.feature_mean.is_empty() {
                         agent.features().to_vec()

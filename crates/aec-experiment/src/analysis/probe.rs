@@ -128,7 +128,12 @@ pub struct ProbeWorld<'a> {
 }
 
 impl ProbeWorld<'_> {
-    fn environment(
+    /// A world of the configuration with `texture` as the stimulus, seeded from the test seed
+    /// and `name`, seen through a `view` x `view` region.
+    ///
+    /// # Errors
+    /// Invalid world parameters.
+    pub fn environment(
         &self,
         texture: &Arc<Texture>,
         view: usize,
@@ -143,7 +148,11 @@ impl ProbeWorld<'_> {
         Ok(IcubEnvironment::new(world, view))
     }
 
-    fn texture(&self, index: usize) -> Result<&Arc<Texture>> {
+    /// Test texture `index`.
+    ///
+    /// # Errors
+    /// [`ExperimentError::Mismatch`] for an index past the textures.
+    pub fn texture(&self, index: usize) -> Result<&Arc<Texture>> {
         self.textures.get(index).ok_or_else(|| {
             ExperimentError::Mismatch(format!(
                 "texture {index} asked for, {} available",
@@ -153,16 +162,40 @@ impl ProbeWorld<'_> {
     }
 }
 
-/// Two frames in the current world state and one greedy decision: the first frame after
-/// [`Agent::begin_episode`] is its own `t-1`; between the frames the world takes one step with
-/// the eyes' own velocities (no command), so the second frame's `t-1` is a real previous frame.
-fn greedy_after_one_step(
+/// Starts an interval in `env` with texture `index` as the stimulus, static and centred at
+/// `distance`, and the eyes fixating it exactly; returns the stimulus state (to set a velocity).
+///
+/// # Errors
+/// A distance outside the stimulus range, world errors.
+pub fn fixate_centred_stimulus(
+    env: &mut IcubEnvironment,
+    index: usize,
+    texture: &Arc<Texture>,
+    distance: f64,
+) -> Result<StimulusState> {
+    let setup = IntervalSetup {
+        texture: index,
+        stimulus: StimulusState::at(0.0, 0.0, distance),
+        fixation_distance: distance,
+    };
+    env.begin_interval(&setup, Arc::clone(texture))?;
+    env.world_mut().fixate_stimulus()?;
+    Ok(setup.stimulus)
+}
+
+/// Two frames in the current world state: after [`Agent::begin_episode`] the first frame is its
+/// own `t-1`; then the world takes one step with the eyes' own velocities (no command), so the
+/// second frame's `t-1` is a real previous frame. The agent's perception and features are then
+/// those of the second frame.
+///
+/// # Errors
+/// Rendering errors.
+pub fn perceive_two_frames(
     agent: &mut Agent,
     env: &mut IcubEnvironment,
     view: usize,
-) -> Result<EyeCommand> {
+) -> Result<()> {
     let (mut left, mut right) = (vec![0.0; view * view], vec![0.0; view * view]);
-    let mut rng = stream(0, "probe/greedy");
     agent.begin_episode();
     env.observe(&mut left, &mut right)?;
     agent.perceive(&left, &right)?;
@@ -170,7 +203,17 @@ fn greedy_after_one_step(
     env.act(EyeCommand::default())?;
     env.observe(&mut left, &mut right)?;
     agent.perceive(&left, &right)?;
-    agent.decide(env, Mode::Test, &mut rng)
+    Ok(())
+}
+
+/// [`perceive_two_frames`], then one greedy decision.
+fn greedy_after_one_step(
+    agent: &mut Agent,
+    env: &mut IcubEnvironment,
+    view: usize,
+) -> Result<EyeCommand> {
+    perceive_two_frames(agent, env, view)?;
+    agent.decide(env, Mode::Test, &mut stream(0, "probe/greedy"))
 }
 
 fn command_of(command: &EyeCommand, joint: Joint) -> f64 {
@@ -219,14 +262,7 @@ pub fn probe_policy(
                 let actions = config.actions.of(joint);
                 let mut column = Vec::new();
                 for &error in grid(joint) {
-                    let setup = IntervalSetup {
-                        texture: t,
-                        stimulus: StimulusState::at(0.0, 0.0, distance),
-                        fixation_distance: distance,
-                    };
-                    env.begin_interval(&setup, Arc::clone(texture))?;
-                    env.world_mut().fixate_stimulus()?;
-                    let mut stimulus = setup.stimulus;
+                    let mut stimulus = fixate_centred_stimulus(&mut env, t, texture, distance)?;
                     match joint {
                         Joint::Pan => stimulus.azimuth_velocity = error,
                         Joint::Tilt => stimulus.elevation_velocity = error,
@@ -370,13 +406,7 @@ pub fn trajectories(
         .map(|&joint| -> Result<Trajectory> {
             let mut agent = Agent::with_model(config, model.clone())?;
             let mut env = world.environment(texture, agent.view(), "trajectory")?;
-            let setup = IntervalSetup {
-                texture: params.texture,
-                stimulus: StimulusState::at(0.0, 0.0, distance),
-                fixation_distance: distance,
-            };
-            env.begin_interval(&setup, Arc::clone(texture))?;
-            env.world_mut().fixate_stimulus()?;
+            fixate_centred_stimulus(&mut env, params.texture, texture, distance)?;
             agent.begin_episode();
             let mut rng = stream(0, "trajectory/greedy");
             let (mut target, mut eyes, mut gaze_resets) = (Vec::new(), Vec::new(), Vec::new());
@@ -510,13 +540,7 @@ pub fn reconstructions(
     let distance = distance.unwrap_or(0.5 * (range.min + range.max));
     let tex = world.texture(texture)?;
     let mut env = world.environment(tex, view, "reconstruction")?;
-    let setup = IntervalSetup {
-        texture,
-        stimulus: StimulusState::at(0.0, 0.0, distance),
-        fixation_distance: distance,
-    };
-    env.begin_interval(&setup, Arc::clone(tex))?;
-    env.world_mut().fixate_stimulus()?;
+    fixate_centred_stimulus(&mut env, texture, tex, distance)?;
     let (mut left, mut right) = (vec![0.0; view * view], vec![0.0; view * view]);
     env.observe(&mut left, &mut right)?;
     let mut whitening = WhiteningFilter::new(config.whitening, view, view)?;
