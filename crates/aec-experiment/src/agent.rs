@@ -48,6 +48,60 @@ pub struct Model {
 }
 
 impl Model {
+    /// Checks that this model has the shapes `config` asks for: one coder per scale with the
+    /// scale's atoms and patch size, a policy with the features and action sets of the
+    /// configuration, and a feature mean if and only if features are centred.
+    ///
+    /// # Errors
+    /// [`ExperimentError::Mismatch`] naming what differs.
+    pub fn check_fits(&self, config: &ExperimentConfig) -> Result<()> {
+        if self.coders.len() != config.scales.len() {
+            return Err(ExperimentError::Mismatch(format!(
+                "{} sparse coders for {} scales",
+                self.coders.len(),
+                config.scales.len()
+            )));
+        }
+        for (scale, coder) in config.scales.iter().zip(&self.coders) {
+            let dim = BinocularLayout::new(scale.patch).dim();
+            if coder.patch_dim() != dim || coder.n_features() != scale.atoms {
+                return Err(ExperimentError::Mismatch(format!(
+                    "scale {}: coder has {} atoms of {} values, config wants {} of {}",
+                    scale.name,
+                    coder.n_features(),
+                    coder.patch_dim(),
+                    scale.atoms,
+                    dim
+                )));
+            }
+        }
+        let n_features: usize = self.coders.iter().map(|c| c.n_features()).sum();
+        let policy: &dyn Policy = match &self.policy {
+            AgentPolicy::Nac(nac) => nac.as_ref(),
+            AgentPolicy::Random(random) => random,
+        };
+        let actions = config.actions_per_actor();
+        if policy.n_features() != n_features || policy.actions_per_actor() != actions {
+            return Err(ExperimentError::Mismatch(format!(
+                "policy has {} features and actions {:?}, config wants {} and {:?}",
+                policy.n_features(),
+                policy.actions_per_actor(),
+                n_features,
+                actions
+            )));
+        }
+        let centering = config.agent.feature_centering;
+        let expected_mean = if centering > 0.0 { n_features } else { 0 };
+        if self.feature_mean.len() != expected_mean {
+            return Err(ExperimentError::Mismatch(format!(
+                "model has a feature mean of {} values, agent.feature_centering = {centering} \
+                 wants {expected_mean}",
+                self.feature_mean.len()
+            )));
+        }
+        Ok(())
+    }
+
     /// A new model for `config`: dictionaries from the streams `dictionary/<scale>`, learner
     /// weights from `learner/init` of `seed`.
     ///
@@ -230,28 +284,12 @@ impl Agent {
     /// [`ExperimentError::Mismatch`] if the model does not fit the configuration.
     pub fn with_model(config: &ExperimentConfig, model: Model) -> Result<Self> {
         config.validate()?;
+        model.check_fits(config)?;
         let view = config.agent.view;
-        if model.coders.len() != config.scales.len() {
-            return Err(ExperimentError::Mismatch(format!(
-                "{} sparse coders for {} scales",
-                model.coders.len(),
-                config.scales.len()
-            )));
-        }
         let mut channels = Vec::with_capacity(config.scales.len());
-        for (scale_config, coder) in config.scales.iter().zip(&model.coders) {
+        for scale_config in &config.scales {
             let scale = scale_config.params().check(view, view)?;
             let layout = scale.layout();
-            if coder.patch_dim() != layout.dim() || coder.n_features() != scale_config.atoms {
-                return Err(ExperimentError::Mismatch(format!(
-                    "scale {}: coder has {} atoms of {} values, config wants {} of {}",
-                    scale_config.name,
-                    coder.n_features(),
-                    coder.patch_dim(),
-                    scale_config.atoms,
-                    layout.dim()
-                )));
-            }
             let patches = || [scale.new_patches(), scale.new_patches()];
             channels.push(Channel {
                 batch: vec![0.0; layout.dim() * scale.patch_count()],
@@ -262,29 +300,7 @@ impl Agent {
             });
         }
         let n_features: usize = model.coders.iter().map(|c| c.n_features()).sum();
-        let policy: &dyn Policy = match &model.policy {
-            AgentPolicy::Nac(nac) => nac.as_ref(),
-            AgentPolicy::Random(random) => random,
-        };
-        let actions = config.actions_per_actor();
-        if policy.n_features() != n_features || policy.actions_per_actor() != actions {
-            return Err(ExperimentError::Mismatch(format!(
-                "policy has {} features and actions {:?}, config wants {} and {:?}",
-                policy.n_features(),
-                policy.actions_per_actor(),
-                n_features,
-                actions
-            )));
-        }
         let centering = config.agent.feature_centering;
-        let expected_mean = if centering > 0.0 { n_features } else { 0 };
-        if model.feature_mean.len() != expected_mean {
-            return Err(ExperimentError::Mismatch(format!(
-                "model has a feature mean of {} values, agent.feature_centering = {centering} \
-                 wants {expected_mean}",
-                model.feature_mean.len()
-            )));
-        }
         let pixels = view * view;
         let pipeline = Pipeline {
             whitening: WhiteningFilter::new(config.whitening, view, view)?,

@@ -27,10 +27,14 @@ pub const MAGIC: [u8; 8] = *b"AECCKPT\0";
 /// Version of the checkpoint format this build reads and writes. 2: the learner's
 /// `actor_decay` and the model's `feature_mean` (the payload layout changed, so version-1 files
 /// are refused by name instead of failing to decode). 3: the learner's per-actor delays. 4: the
-/// policy entropies of the metrics window.
-pub const FORMAT_VERSION: u32 = 4;
-/// Largest payload a checkpoint may have (64 MiB; a paper-sized agent needs about 10 MiB).
-pub const MAX_PAYLOAD: usize = 64 << 20;
+/// policy entropies of the metrics window. 5: the run's identity (resolved configuration and
+/// texture fingerprint) in place of the wall time, so that two identical runs write identical
+/// files (version-4 files are still read, see [`load_versioned`]).
+pub const FORMAT_VERSION: u32 = 5;
+/// Largest payload a checkpoint may have (512 MiB; a paper-sized agent needs about 4 MiB, one
+/// with 4000 atoms per scale about 300 MiB). [`crate::ExperimentConfig::check_memory`] refuses
+/// a configuration whose model would exceed it.
+pub const MAX_PAYLOAD: usize = 512 << 20;
 const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 
 /// Why a checkpoint could not be written or read.
@@ -88,13 +92,35 @@ pub enum CheckpointError {
         source: bincode::error::EncodeError,
     },
     /// The payload could not be decoded into the expected state.
-    #[error("cannot decode checkpoint {path}: {source}")]
+    #[error("cannot decode checkpoint {path}: {}", describe(error))]
     Decode {
         /// The file.
         path: PathBuf,
-        /// The underlying error.
-        source: bincode::error::DecodeError,
+        /// The decoder's error.
+        error: bincode::error::DecodeError,
     },
+}
+
+/// The decoder's error in words (its `Display` shows Rust structs such as
+/// `UnexpectedEnd { additional: 2 }`).
+fn describe(error: &bincode::error::DecodeError) -> String {
+    use bincode::error::DecodeError as E;
+    match error {
+        E::UnexpectedEnd { additional } => format!(
+            "the payload ends {additional} byte(s) too early: it does not hold the state this \
+             build expects"
+        ),
+        E::LimitExceeded => format!(
+            "a length in the payload exceeds the {} MiB limit",
+            MAX_PAYLOAD >> 20
+        ),
+        E::UnexpectedVariant { found, .. } => {
+            format!("the payload holds an unknown variant ({found}) of an enum")
+        }
+        E::Utf8 { .. } => "a string in the payload is not UTF-8".into(),
+        E::InvalidBooleanValue(v) => format!("a boolean in the payload has the value {v}"),
+        other => format!("the payload does not hold the state this build expects ({other})"),
+    }
 }
 
 fn config() -> impl bincode::config::Config {
@@ -143,6 +169,49 @@ pub fn save<T: Serialize>(path: &Path, state: &T) -> Result<(), CheckpointError>
 /// # Errors
 /// Every way the file can be wrong has its own [`CheckpointError`] variant.
 pub fn load<T: DeserializeOwned>(path: &Path) -> Result<T, CheckpointError> {
+    let (_, payload) = read_payload(path, &[FORMAT_VERSION])?;
+    decode(path, &payload)
+}
+
+/// A checkpoint of this format version, or of the one older version a reader still accepts.
+#[derive(Debug)]
+pub enum Versioned<T, O> {
+    /// Written by this format version.
+    Current(T),
+    /// Written by the older version.
+    Older(O),
+}
+
+/// Reads the checkpoint at `path` as `T` if it has this format version, as `O` if it has version
+/// `older`; returns the file's version with the state.
+///
+/// # Errors
+/// As [`load`]; [`CheckpointError::Version`] for any other version.
+pub fn load_versioned<T: DeserializeOwned, O: DeserializeOwned>(
+    path: &Path,
+    older: u32,
+) -> Result<(u32, Versioned<T, O>), CheckpointError> {
+    let (version, payload) = read_payload(path, &[FORMAT_VERSION, older])?;
+    let state = if version == FORMAT_VERSION {
+        Versioned::Current(decode(path, &payload)?)
+    } else {
+        Versioned::Older(decode(path, &payload)?)
+    };
+    Ok((version, state))
+}
+
+fn decode<T: DeserializeOwned>(path: &Path, payload: &[u8]) -> Result<T, CheckpointError> {
+    let (state, _) = bincode::serde::decode_from_slice(payload, config()).map_err(|error| {
+        CheckpointError::Decode {
+            path: path.to_path_buf(),
+            error,
+        }
+    })?;
+    Ok(state)
+}
+
+/// The verified payload of the file and its format version (one of `versions`).
+fn read_payload(path: &Path, versions: &[u32]) -> Result<(u32, Vec<u8>), CheckpointError> {
     let p = || path.to_path_buf();
     let mut file =
         fs::File::open(path).map_err(|source| CheckpointError::Io { path: p(), source })?;
@@ -160,7 +229,7 @@ pub fn load<T: DeserializeOwned>(path: &Path) -> Result<T, CheckpointError> {
         return Err(CheckpointError::BadMagic { path: p() });
     }
     let version = u32::from_le_bytes(header[8..12].try_into().expect("4-byte slice"));
-    if version != FORMAT_VERSION {
+    if !versions.contains(&version) {
         return Err(CheckpointError::Version {
             path: p(),
             found: version,
@@ -184,9 +253,7 @@ pub fn load<T: DeserializeOwned>(path: &Path) -> Result<T, CheckpointError> {
     if crc32fast::hash(&payload) != checksum {
         return Err(CheckpointError::Checksum { path: p() });
     }
-    let (state, _) = bincode::serde::decode_from_slice(&payload, config())
-        .map_err(|source| CheckpointError::Decode { path: p(), source })?;
-    Ok(state)
+    Ok((version, payload))
 }
 
 fn temporary_path(path: &Path) -> PathBuf {
@@ -272,10 +339,28 @@ mod tests {
         ));
 
         write(&good);
+        let err = load::<(u64, Vec<f32>, u64)>(&path).unwrap_err();
+        assert!(matches!(err, CheckpointError::Decode { .. }), "{err}");
+        assert!(
+            err.to_string().contains("too early") && !err.to_string().contains('{'),
+            "the decoder's error in words: {err}"
+        );
+    }
+
+    #[test]
+    fn an_older_version_is_read_as_its_own_type() {
+        let path = dir("older").join("ckpt.bin");
+        save(&path, &state()).expect("save");
+        let mut bytes = fs::read(&path).expect("read");
+        bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
+        fs::write(&path, &bytes).expect("write");
         assert!(matches!(
-            load::<Vec<String>>(&path),
-            Err(CheckpointError::Decode { .. })
+            load::<State>(&path),
+            Err(CheckpointError::Version { found: 3, .. })
         ));
+        let (version, read) = load_versioned::<Vec<u8>, State>(&path, 3).expect("older");
+        assert_eq!(version, 3);
+        assert!(matches!(read, Versioned::Older(s) if s == state()));
     }
 
     #[test]

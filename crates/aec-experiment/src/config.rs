@@ -16,6 +16,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::ConfigError;
 
+/// Largest `training.iterations` (10^12: about three years of training at 0.1 ms an iteration).
+pub const MAX_ITERATIONS: u64 = 1_000_000_000_000;
+/// Largest `training.test_points`.
+pub const MAX_TEST_POINTS: u64 = 10_000;
+/// Largest `textures.size` (px): a 16384 x 16384 texture takes 1 GiB; the memory check
+/// ([`ExperimentConfig::check_memory`]) bounds the whole set.
+pub const MAX_TEXTURE_SIZE: usize = 16_384;
+
 /// The whole configuration of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -520,12 +528,29 @@ impl ExperimentConfig {
     ///
     /// # Errors
     /// [`ConfigError::Read`], or those of [`ExperimentConfig::from_toml`].
+    ///
+    /// A relative `textures.folder` is taken relative to the file's directory and made absolute,
+    /// so the resolved configuration a run stores works from any working directory.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::from_toml(&text, &path.display().to_string())
+        let mut config = Self::from_toml(&text, &path.display().to_string())?;
+        if let Some(folder) = &config.textures.folder
+            && folder.is_relative()
+        {
+            let base = path.parent().unwrap_or(Path::new(""));
+            let joined = base.join(folder);
+            config.textures.folder =
+                Some(
+                    std::path::absolute(&joined).map_err(|source| ConfigError::Read {
+                        path: joined,
+                        source,
+                    })?,
+                );
+        }
+        Ok(config)
     }
 
     /// The configuration as TOML, every value written out (the run's `config.toml`).
@@ -567,6 +592,31 @@ impl ExperimentConfig {
                     "must be a positive multiple of training.metrics_window ({}), got {}",
                     t.metrics_window, t.checkpoint_every
                 ),
+            ));
+        }
+        if t.iterations > MAX_ITERATIONS {
+            return Err(invalid(
+                "training.iterations",
+                format!("must be at most {MAX_ITERATIONS}, got {}", t.iterations),
+            ));
+        }
+        if !t.iterations.is_multiple_of(t.interval) {
+            let below = t.iterations / t.interval * t.interval;
+            return Err(invalid(
+                "training.iterations",
+                format!(
+                    "must be a whole number of intervals (training.interval = {}), got {}: use \
+                     {below} or {}",
+                    t.interval,
+                    t.iterations,
+                    below + t.interval
+                ),
+            ));
+        }
+        if t.test_points > MAX_TEST_POINTS {
+            return Err(invalid(
+                "training.test_points",
+                format!("must be at most {MAX_TEST_POINTS}, got {}", t.test_points),
             ));
         }
         if let Some(annealing) = t.learner_annealing {
@@ -617,16 +667,37 @@ impl ExperimentConfig {
                 format!("must be finite and >= 0, got {f}"),
             ));
         }
+        if self.testing.velocity_fractions.is_empty() {
+            return Err(invalid(
+                "testing.velocity_fractions",
+                "needs at least one fraction (the paper's: [0.1, 0.5, 1.0])".into(),
+            ));
+        }
+        if self.testing.max_textures == Some(0) {
+            return Err(invalid(
+                "testing.max_textures",
+                "must be at least 1 (or left out: every test texture)".into(),
+            ));
+        }
         if self.textures.train == 0 {
             return Err(invalid(
                 "textures.train",
                 "need at least one training texture".into(),
             ));
         }
-        if self.textures.size < 16 {
+        if self.textures.test == 0 {
+            return Err(invalid(
+                "textures.test",
+                "need at least one test texture (every run tests before training)".into(),
+            ));
+        }
+        if !(16..=MAX_TEXTURE_SIZE).contains(&self.textures.size) {
             return Err(invalid(
                 "textures.size",
-                format!("must be at least 16 px, got {}", self.textures.size),
+                format!(
+                    "must lie in [16, {MAX_TEXTURE_SIZE}] px, got {}",
+                    self.textures.size
+                ),
             ));
         }
         let world = self

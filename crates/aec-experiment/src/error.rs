@@ -78,6 +78,31 @@ pub enum ExperimentError {
     /// From the run directory.
     #[error(transparent)]
     RunDir(#[from] crate::run_dir::RunDirError),
+    /// The run's `config.toml` was edited after the run started.
+    #[error(
+        "{path} is not the configuration this run was started with: {} changed (a run must \
+         resume as it started; undo the edit, or start a new run with the new configuration)",
+        keys.join(", ")
+    )]
+    ConfigChanged {
+        /// The run's configuration file.
+        path: std::path::PathBuf,
+        /// The dotted keys whose values differ.
+        keys: Vec<String>,
+    },
+    /// The textures a run loads are no longer those it was started with.
+    #[error(
+        "the textures of {path} changed since the run started (fingerprint {stored}, now \
+         {found}): restore the texture folder, or start a new run"
+    )]
+    TexturesChanged {
+        /// The run directory.
+        path: std::path::PathBuf,
+        /// The fingerprint in the checkpoint.
+        stored: String,
+        /// The fingerprint of the textures now.
+        found: String,
+    },
     /// A checkpoint or model that does not match the configuration.
     #[error("model does not match the configuration: {0}")]
     Mismatch(String),

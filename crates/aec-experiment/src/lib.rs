@@ -14,6 +14,7 @@ pub mod environment;
 pub mod error;
 pub mod export;
 pub mod figures;
+pub mod memory;
 pub mod plot;
 pub mod run_data;
 pub mod run_dir;

@@ -7,7 +7,7 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use crate::checkpoint::{self, CheckpointError};
+use crate::checkpoint::CheckpointError;
 use crate::config::ExperimentConfig;
 use crate::error::ConfigError;
 use crate::run_dir::{RunDir, RunDirError};
@@ -56,6 +56,14 @@ pub enum RunDataError {
     /// The checkpoint is damaged or of another version (the error names the file).
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    /// The checkpoint's model does not have the shapes of the run's configuration.
+    #[error("{path} does not hold a model of this run's configuration: {reason}")]
+    ModelMismatch {
+        /// The checkpoint.
+        path: PathBuf,
+        /// What differs.
+        reason: String,
+    },
     /// The checkpoint belongs to another seed than the run's `seed` file.
     #[error("{path} holds seed {found}, the run's seed file says {expected}")]
     SeedMismatch {
@@ -353,12 +361,22 @@ impl RunData {
                 path: checkpoint_path,
             });
         }
-        let state: TrainingState = checkpoint::load(&checkpoint_path)?;
+        let state = TrainingState::load(&checkpoint_path)?;
         if state.seed != results.seed {
             return Err(RunDataError::SeedMismatch {
                 path: checkpoint_path,
                 found: state.seed,
                 expected: results.seed,
+            });
+        }
+        if let Err(e) = state.model.check_fits(&results.config) {
+            let reason = match e {
+                crate::ExperimentError::Mismatch(reason) => reason,
+                other => other.to_string(),
+            };
+            return Err(RunDataError::ModelMismatch {
+                path: checkpoint_path,
+                reason,
             });
         }
         Ok(Self { results, state })

@@ -8,6 +8,7 @@
 //! streams), so the results do not depend on the number of threads.
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use aec_icub::{Bounds, IntervalSetup, StimulusState, World};
 use aec_render::Texture;
@@ -131,17 +132,42 @@ pub fn run_trials(
     textures: &[Arc<Texture>],
     background: &Arc<Texture>,
 ) -> Result<Vec<TrialResult>> {
+    let never = AtomicBool::new(false);
+    run_trials_until(config, agent, trials, textures, background, &never)
+        .map(|r| r.unwrap_or_default())
+}
+
+/// As [`run_trials`], but gives up (`Ok(None)`) as soon as `interrupt` is set: the trials
+/// under way finish, no new one starts.
+///
+/// # Errors
+/// As [`run_trials`].
+pub fn run_trials_until(
+    config: &ExperimentConfig,
+    agent: &Agent,
+    trials: &[TestTrial],
+    textures: &[Arc<Texture>],
+    background: &Arc<Texture>,
+    interrupt: &AtomicBool,
+) -> Result<Option<Vec<TrialResult>>> {
     let world_params = config.world.clone().check()?;
-    trials
+    let results: Vec<Option<TrialResult>> = trials
         .par_iter()
         .map_init(
             || Agent::with_model(config, agent.model().clone()),
-            |copy, trial| match copy {
-                Ok(copy) => run_trial(config, &world_params, copy, trial, textures, background),
-                Err(e) => Err(ExperimentError::Mismatch(format!("copying the agent: {e}"))),
+            |copy, trial| {
+                if interrupt.load(Ordering::Relaxed) {
+                    return Ok(None);
+                }
+                match copy {
+                    Ok(copy) => run_trial(config, &world_params, copy, trial, textures, background)
+                        .map(Some),
+                    Err(e) => Err(ExperimentError::Mismatch(format!("copying the agent: {e}"))),
+                }
             },
         )
-        .collect()
+        .collect::<Result<_>>()?;
+    Ok(results.into_iter().collect())
 }
 
 fn run_trial(

@@ -12,6 +12,7 @@
 //! summaries. A resumed run therefore continues bit-identically.
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use aec_icub::{World, WorldState};
@@ -23,7 +24,7 @@ use crate::checkpoint;
 use crate::config::ExperimentConfig;
 use crate::environment::IcubEnvironment;
 use crate::error::{ExperimentError, Result};
-use crate::run_dir::{CsvLog, RunDir, RunDirError};
+use crate::run_dir::{CsvLog, RunDir, RunDirError, RunLock};
 use crate::seed::{RunRng, stream};
 use crate::testing::{self, TestSummary, TestTrial};
 use crate::textures::TextureSet;
@@ -48,16 +49,61 @@ pub struct TrainingState {
     pub window: MetricsWindow,
     /// The summaries of the test points done.
     pub tests: Vec<TestSummary>,
-    /// Wall time spent training and testing so far (s).
-    pub wall_seconds: f64,
+    /// What the run is: its resolved configuration and texture set, checked on resume. `None`
+    /// in a checkpoint of format version 4, which did not record it.
+    pub identity: Option<RunIdentity>,
+}
+
+/// A checkpoint of format version 4: the same state with the wall time where the identity is
+/// now (read so that older runs resume; the identity is then taken from their `config.toml`).
+#[derive(Deserialize)]
+struct TrainingStateV4 {
+    seed: u64,
+    iteration: u64,
+    model: Model,
+    world: Option<WorldState>,
+    interval_rng: RunRng,
+    action_rng: RunRng,
+    window: MetricsWindow,
+    tests: Vec<TestSummary>,
+    #[allow(
+        dead_code,
+        reason = "read to skip it: timing is kept out of checkpoints now"
+    )]
+    wall_seconds: f64,
 }
 
 impl TrainingState {
+    /// Reads the checkpoint at `path`, of this format version or of version 4.
+    ///
+    /// # Errors
+    /// As [`checkpoint::load`].
+    pub fn load(path: &std::path::Path) -> Result<Self, checkpoint::CheckpointError> {
+        let (version, state) = checkpoint::load_versioned::<Self, TrainingStateV4>(path, 4)?;
+        Ok(match state {
+            checkpoint::Versioned::Current(state) => state,
+            checkpoint::Versioned::Older(old) => {
+                debug_assert_eq!(version, 4);
+                Self {
+                    seed: old.seed,
+                    iteration: old.iteration,
+                    model: old.model,
+                    world: old.world,
+                    interval_rng: old.interval_rng,
+                    action_rng: old.action_rng,
+                    window: old.window,
+                    tests: old.tests,
+                    identity: None,
+                }
+            }
+        })
+    }
+
     /// The state of a new run: a new model, fresh streams, nothing done.
     ///
     /// # Errors
     /// Invalid dictionary, coder or learner parameters.
-    pub fn fresh(config: &ExperimentConfig, seed: u64) -> Result<Self> {
+    pub fn fresh(config: &ExperimentConfig, seed: u64, identity: RunIdentity) -> Result<Self> {
         Ok(Self {
             seed,
             iteration: 0,
@@ -67,8 +113,108 @@ impl TrainingState {
             action_rng: stream(seed, "training/actions"),
             window: MetricsWindow::default(),
             tests: Vec::new(),
-            wall_seconds: 0.0,
+            identity: Some(identity),
         })
+    }
+}
+
+/// What a run is, beyond its seed: the resolved configuration it was started with and the
+/// texture set it trains and tests on. A resumed run must still be the same run.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RunIdentity {
+    /// The resolved configuration as TOML (the run's `config.toml` when it started).
+    pub config: String,
+    /// CRC-32 of every texture's pixels (training, test, background, in order).
+    pub textures: u32,
+}
+
+impl RunIdentity {
+    /// The identity of a run of `config` on `textures`.
+    ///
+    /// # Errors
+    /// [`crate::ConfigError::Serialize`] (not expected for a valid configuration).
+    pub fn of(config: &ExperimentConfig, textures: &TextureSet) -> Result<Self> {
+        let mut hasher = crc32fast::Hasher::new();
+        for texture in textures
+            .train
+            .iter()
+            .chain(&textures.test)
+            .chain(std::iter::once(&textures.background))
+        {
+            hasher.update(&(texture.width() as u64).to_le_bytes());
+            hasher.update(&(texture.height() as u64).to_le_bytes());
+            let bytes: Vec<u8> = texture
+                .pixels()
+                .iter()
+                .flat_map(|p| p.to_le_bytes())
+                .collect();
+            hasher.update(&bytes);
+        }
+        Ok(Self {
+            config: config.to_toml()?,
+            textures: hasher.finalize(),
+        })
+    }
+
+    /// A short fingerprint: the CRC-32 of the configuration and that of the textures, in hex.
+    pub fn fingerprint(&self) -> String {
+        format!(
+            "{:08x}-{:08x}",
+            crc32fast::hash(self.config.as_bytes()),
+            self.textures
+        )
+    }
+
+    /// The keys (dotted TOML paths) whose values differ between this identity's configuration
+    /// and `config`; empty when they are the same.
+    pub fn changed_keys(&self, config: &ExperimentConfig) -> Result<Vec<String>> {
+        let ours: toml::Table =
+            toml::from_str(&self.config).map_err(|e| crate::ConfigError::Parse {
+                origin: "the checkpoint's configuration".into(),
+                message: e.to_string(),
+            })?;
+        let theirs: toml::Table =
+            toml::from_str(&config.to_toml()?).map_err(|e| crate::ConfigError::Parse {
+                origin: "config.toml".into(),
+                message: e.to_string(),
+            })?;
+        let mut keys = Vec::new();
+        diff_tables("", &ours, &theirs, &mut keys);
+        Ok(keys)
+    }
+}
+
+fn diff_tables(prefix: &str, a: &toml::Table, b: &toml::Table, keys: &mut Vec<String>) {
+    let mut names: Vec<&String> = a.keys().chain(b.keys()).collect();
+    names.sort();
+    names.dedup();
+    for name in names {
+        let key = if prefix.is_empty() {
+            name.clone()
+        } else {
+            format!("{prefix}.{name}")
+        };
+        diff_values(&key, a.get(name), b.get(name), keys);
+    }
+}
+
+fn diff_values(
+    key: &str,
+    a: Option<&toml::Value>,
+    b: Option<&toml::Value>,
+    keys: &mut Vec<String>,
+) {
+    match (a, b) {
+        (Some(toml::Value::Table(a)), Some(toml::Value::Table(b))) => diff_tables(key, a, b, keys),
+        (Some(toml::Value::Array(a)), Some(toml::Value::Array(b)))
+            if a.len() == b.len() && a.iter().all(toml::Value::is_table) =>
+        {
+            for (i, (a, b)) in a.iter().zip(b).enumerate() {
+                diff_values(&format!("{key}[{i}]"), Some(a), Some(b), keys);
+            }
+        }
+        (a, b) if a != b => keys.push(key.to_owned()),
+        _ => {}
     }
 }
 
@@ -169,6 +315,34 @@ fn entropy(probabilities: &[f32]) -> f64 {
         .sum()
 }
 
+/// The means of one finished metrics window, as progress reports show them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowMeans {
+    /// Iteration at the window's end.
+    pub iteration: u64,
+    /// Reconstruction error summed over the scales.
+    pub reconstruction: f64,
+    /// |vergence error| (deg).
+    pub vergence: f64,
+    /// |pan velocity error| (deg/iteration).
+    pub pan: f64,
+    /// |tilt velocity error| (deg/iteration).
+    pub tilt: f64,
+}
+
+impl MetricsWindow {
+    fn means(&self, iteration: u64) -> WindowMeans {
+        let n = self.iterations.max(1) as f64;
+        WindowMeans {
+            iteration,
+            reconstruction: self.reconstruction.iter().sum::<f64>() / n,
+            vergence: self.vergence / n,
+            pan: self.pan / n,
+            tilt: self.tilt / n,
+        }
+    }
+}
+
 /// What a running training reports to its observer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Progress {
@@ -178,6 +352,15 @@ pub enum Progress {
         iteration: u64,
         /// Iterations in the whole run.
         total: u64,
+    },
+    /// A checkpoint was written at `iteration`.
+    Checkpoint {
+        /// Iterations done.
+        iteration: u64,
+        /// Iterations in the whole run.
+        total: u64,
+        /// The last finished metrics window, if any.
+        window: Option<WindowMeans>,
     },
     /// A test point starts.
     TestStarted {
@@ -190,10 +373,29 @@ pub enum Progress {
     TestDone(TestSummary),
 }
 
+/// How [`Trainer::run`] ended; a checkpoint is written in every case.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEnd {
+    /// Training is complete.
+    Finished,
+    /// Stopped at the requested iteration (an interval boundary).
+    Stopped {
+        /// Iterations done.
+        iteration: u64,
+    },
+    /// Stopped early because the interrupt flag was set (at the next interval boundary, or
+    /// during a test point, which a resumed run repeats).
+    Interrupted {
+        /// Iterations done.
+        iteration: u64,
+    },
+}
+
 /// A training run in a run directory.
 pub struct Trainer {
     config: ExperimentConfig,
     run: RunDir,
+    _lock: RunLock,
     textures: TextureSet,
     trials: Vec<TestTrial>,
     agent: Agent,
@@ -204,8 +406,12 @@ pub struct Trainer {
     tests: CsvLog,
     pending_metrics: Vec<String>,
     pending_tests: Vec<String>,
-    /// The interval boundary whose tests and checkpoint are done (a resumed run's checkpoint).
+    /// The interval boundary whose checkpoint is written (a resumed run's checkpoint).
     boundary_done: Option<u64>,
+    /// Wall time of the run before this process (from `summary.json`).
+    wall_before: f64,
+    last_window: Option<WindowMeans>,
+    interrupt: Arc<AtomicBool>,
 }
 
 impl std::fmt::Debug for Trainer {
@@ -217,58 +423,22 @@ impl std::fmt::Debug for Trainer {
     }
 }
 
-impl Trainer {
-    /// Starts a new run in `root` (which must not hold one yet): writes the resolved config and
-    /// builds a fresh agent from `seed`.
-    ///
-    /// # Errors
-    /// An invalid configuration, an existing run, unreadable textures, I/O errors.
-    pub fn start(root: &std::path::Path, config: ExperimentConfig, seed: u64) -> Result<Self> {
-        config.validate()?;
-        let run = RunDir::create(root)?;
-        let state = TrainingState::fresh(&config, seed)?;
-        RunDir::write_atomic(&run.config(), config.to_toml()?.as_bytes())?;
-        RunDir::write_atomic(&run.seed(), format!("{seed}\n").as_bytes())?;
-        Self::assemble(run, config, state)
-    }
+/// The parts of a trainer that do not touch the run directory.
+struct Parts {
+    textures: TextureSet,
+    trials: Vec<TestTrial>,
+    agent: Agent,
+    env: IcubEnvironment,
+    draw: aec_icub::TrainingDraw,
+}
 
-    /// Opens the run in `root` and continues from its checkpoint (or from the start if it was
-    /// killed before the first checkpoint). Rows written after the checkpoint are dropped.
-    ///
-    /// # Errors
-    /// Not a run, a damaged checkpoint or config, I/O errors.
-    pub fn resume(root: &std::path::Path) -> Result<Self> {
-        let run = RunDir::open(root)?;
-        let config = ExperimentConfig::load(&run.config())?;
-        let seed = run.read_seed()?;
-        if !run.checkpoint().exists() {
-            // Killed before the first checkpoint: start over.
-            for path in [run.metrics(), run.tests()] {
-                if path.exists() {
-                    std::fs::remove_file(&path)
-                        .map_err(|source| RunDirError::Io { path, source })?;
-                }
-            }
-            let state = TrainingState::fresh(&config, seed)?;
-            return Self::assemble(run, config, state);
-        }
-        let state: TrainingState = checkpoint::load(&run.checkpoint())?;
-        if state.seed != seed {
-            return Err(ExperimentError::Mismatch(format!(
-                "checkpoint seed {} but run seed {seed}",
-                state.seed
-            )));
-        }
-        let mut trainer = Self::assemble(run, config, state)?;
-        trainer.metrics.truncate_after(trainer.state.iteration)?;
-        trainer.tests.truncate_after(trainer.state.iteration)?;
-        trainer.boundary_done = Some(trainer.state.iteration);
-        Ok(trainer)
-    }
-
-    fn assemble(run: RunDir, config: ExperimentConfig, state: TrainingState) -> Result<Self> {
-        let textures = TextureSet::load(&config)?;
-        let agent = Agent::with_model(&config, state.model.clone())?;
+impl Parts {
+    fn build(
+        config: &ExperimentConfig,
+        state: &TrainingState,
+        textures: TextureSet,
+    ) -> Result<Self> {
+        let agent = Agent::with_model(config, state.model.clone())?;
         let world_params = config.world.clone().check()?;
         let first = Arc::clone(&textures.train[0]);
         let mut world = World::new(
@@ -282,28 +452,178 @@ impl Trainer {
         }
         let env = IcubEnvironment::new(world, config.agent.view);
         let draw = config.draw.clone().check()?;
-        let trials = testing::test_trials(&config, textures.test.len());
+        let trials = testing::test_trials(config, textures.test.len());
+        Ok(Self {
+            textures,
+            trials,
+            agent,
+            env,
+            draw,
+        })
+    }
+}
+
+impl Trainer {
+    /// Starts a new run in `root` (which must not hold one yet): checks the configuration and
+    /// the memory it needs, builds the textures and a fresh agent from `seed`, and only then
+    /// creates the run directory and writes the resolved config. A start that fails leaves no
+    /// run behind.
+    ///
+    /// # Errors
+    /// An invalid configuration, an existing or locked run, unreadable textures, I/O errors.
+    pub fn start(root: &std::path::Path, config: ExperimentConfig, seed: u64) -> Result<Self> {
+        config.validate()?;
+        RunDir::check_free(root)?;
+        config.check_memory()?;
+        let textures = TextureSet::load(&config)?;
+        let state = TrainingState::fresh(&config, seed, RunIdentity::of(&config, &textures)?)?;
+        let parts = Parts::build(&config, &state, textures)?;
+        let new = RunDir::create(root)?;
+        let written = RunDir::write_atomic(&new.dir.config(), config.to_toml()?.as_bytes())
+            .and_then(|()| RunDir::write_atomic(&new.dir.seed(), format!("{seed}\n").as_bytes()));
+        if let Err(e) = written {
+            new.abandon();
+            return Err(e.into());
+        }
+        Ok(Self::assemble(new.dir, new.lock, config, state, parts, 0.0))
+    }
+
+    /// Opens the run in `root` and continues from its checkpoint (or from the start if it was
+    /// killed before the first checkpoint). Takes the run's lock, removes temporary files a
+    /// kill left, drops the rows written after the checkpoint, and refuses a run whose
+    /// `config.toml` or textures are no longer those it was started with, or whose
+    /// `metrics.csv` / `tests.csv` lost rows.
+    ///
+    /// # Errors
+    /// Not a run, a run in use, a changed configuration or texture set, missing rows, a
+    /// damaged checkpoint or config, I/O errors.
+    pub fn resume(root: &std::path::Path) -> Result<Self> {
+        let run = RunDir::open(root)?;
+        let lock = run.lock()?;
+        run.remove_stale_temporaries(&lock)?;
+        let config = ExperimentConfig::load(&run.config())?;
+        config.check_memory()?;
+        let seed = run.read_seed()?;
+        let textures = TextureSet::load(&config)?;
+        let identity = RunIdentity::of(&config, &textures)?;
+        if !run.checkpoint().exists() {
+            // Killed before the first checkpoint: start over.
+            for path in [run.metrics(), run.tests()] {
+                if path.exists() {
+                    std::fs::remove_file(&path)
+                        .map_err(|source| RunDirError::Io { path, source })?;
+                }
+            }
+            let state = TrainingState::fresh(&config, seed, identity)?;
+            let parts = Parts::build(&config, &state, textures)?;
+            return Ok(Self::assemble(run, lock, config, state, parts, 0.0));
+        }
+        let mut state = TrainingState::load(&run.checkpoint())?;
+        if state.seed != seed {
+            return Err(ExperimentError::Mismatch(format!(
+                "checkpoint seed {} but run seed {seed}",
+                state.seed
+            )));
+        }
+        match &state.identity {
+            Some(stored) => {
+                let keys = stored.changed_keys(&config)?;
+                if !keys.is_empty() {
+                    return Err(ExperimentError::ConfigChanged {
+                        path: run.config(),
+                        keys,
+                    });
+                }
+                if stored.textures != identity.textures {
+                    return Err(ExperimentError::TexturesChanged {
+                        path: run.root().to_path_buf(),
+                        stored: stored.fingerprint(),
+                        found: identity.fingerprint(),
+                    });
+                }
+            }
+            // A version-4 checkpoint: nothing to compare with; from now on it is recorded.
+            None => state.identity = Some(identity),
+        }
+        let parts = Parts::build(&config, &state, textures)?;
+        let wall_before = read_wall_seconds(&run);
+        let mut trainer = Self::assemble(run, lock, config, state, parts, wall_before);
+        trainer.check_rows()?;
+        trainer.boundary_done = Some(trainer.state.iteration);
+        Ok(trainer)
+    }
+
+    fn assemble(
+        run: RunDir,
+        lock: RunLock,
+        config: ExperimentConfig,
+        state: TrainingState,
+        parts: Parts,
+        wall_before: f64,
+    ) -> Self {
         let columns = MetricsWindow::columns(&config);
         let metrics = CsvLog::new(
             run.metrics(),
             &columns.iter().map(String::as_str).collect::<Vec<_>>(),
         );
         let tests = CsvLog::new(run.tests(), &testing::CSV_COLUMNS);
-        Ok(Self {
+        Self {
             config,
             run,
-            textures,
-            trials,
-            agent,
-            env,
-            draw,
+            _lock: lock,
+            textures: parts.textures,
+            trials: parts.trials,
+            agent: parts.agent,
+            env: parts.env,
+            draw: parts.draw,
             state,
             metrics,
             tests,
             pending_metrics: Vec::new(),
             pending_tests: Vec::new(),
             boundary_done: None,
-        })
+            wall_before,
+            last_window: None,
+            interrupt: Arc::new(AtomicBool::new(false)),
+        }
+    }
+
+    /// Drops the rows written after the checkpoint and checks that the rows up to it are all
+    /// there: `iteration / metrics_window` rows of metrics, every trial of every test point.
+    fn check_rows(&self) -> Result<()> {
+        let it = self.state.iteration;
+        let expected = [
+            (&self.metrics, it / self.config.training.metrics_window),
+            (
+                &self.tests,
+                (self.state.tests.len() * self.trials.len()) as u64,
+            ),
+        ];
+        for (log, expected) in expected {
+            let found = log.truncate_after(it)?;
+            if found != expected {
+                return Err(RunDirError::RowsMissing {
+                    path: log.path().to_path_buf(),
+                    iteration: it,
+                    found,
+                    expected,
+                }
+                .into());
+            }
+        }
+        Ok(())
+    }
+
+    /// The flag that stops [`Trainer::run`] early: when it is set (by a signal handler, say)
+    /// the run finishes the current interval (or abandons the current test point), writes a
+    /// checkpoint and returns [`RunEnd::Interrupted`].
+    pub fn interrupt_flag(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.interrupt)
+    }
+
+    /// Uses `flag` as the interrupt flag (see [`Trainer::interrupt_flag`]).
+    pub fn set_interrupt_flag(&mut self, flag: Arc<AtomicBool>) {
+        self.interrupt = flag;
     }
 
     /// The run directory.
@@ -331,9 +651,22 @@ impl Trainer {
         &self.textures
     }
 
+    /// The trials of every test point.
+    pub fn test_trials(&self) -> &[TestTrial] {
+        &self.trials
+    }
+
     /// The summaries of the test points done so far.
     pub fn test_summaries(&self) -> &[TestSummary] {
         &self.state.tests
+    }
+
+    /// The run's identity fingerprint (configuration and textures; also in `summary.json`).
+    pub fn fingerprint(&self) -> String {
+        self.state
+            .identity
+            .as_ref()
+            .map_or_else(String::new, RunIdentity::fingerprint)
     }
 
     /// The iterations at which the testing protocol runs: before training and at
@@ -344,40 +677,65 @@ impl Trainer {
         if t.test_points > 0 && t.iterations > 0 {
             for i in 1..=t.test_points {
                 let at = (t.iterations * i / t.test_points).div_ceil(t.interval) * t.interval;
-                points.push(at.min(t.iterations.div_ceil(t.interval) * t.interval));
+                points.push(at.min(t.iterations));
             }
         }
         points.dedup();
         points
     }
 
+    /// The interval boundary at which `run(Some(stop))` stops: `stop` rounded up to a whole
+    /// interval, at most the end of training.
+    pub fn stop_boundary(&self, stop: u64) -> u64 {
+        let t = &self.config.training;
+        stop.div_ceil(t.interval)
+            .saturating_mul(t.interval)
+            .min(t.iterations)
+    }
+
     /// Runs until `stop` iterations are done (the end of training if `None`; rounded up to an
-    /// interval boundary), testing and checkpointing on the way, and writes a checkpoint there.
+    /// interval boundary, see [`Trainer::stop_boundary`]), testing and checkpointing on the way,
+    /// and writes a checkpoint where it ends. Ends early when the interrupt flag is set.
     ///
     /// # Errors
     /// From the agent, the world, the test protocol or the run files.
-    pub fn run(&mut self, stop: Option<u64>, observer: &mut dyn FnMut(Progress)) -> Result<()> {
+    pub fn run(&mut self, stop: Option<u64>, observer: &mut dyn FnMut(Progress)) -> Result<RunEnd> {
         let t = self.config.training.clone();
-        let end = t.iterations.div_ceil(t.interval) * t.interval;
-        let stop = stop.map_or(end, |s| (s.div_ceil(t.interval) * t.interval).min(end));
+        let end = t.iterations;
+        let stop = stop.map_or(end, |s| self.stop_boundary(s));
         let tests = self.test_iterations();
         let started = Instant::now();
-        let wall_before = self.state.wall_seconds;
-        while self.state.iteration <= stop {
+        loop {
             let it = self.state.iteration;
             if it.is_multiple_of(t.interval) {
-                if self.boundary_done != Some(it) {
-                    if tests.contains(&it) {
-                        self.test_point(observer)?;
+                let resumed_here = self.boundary_done == Some(it);
+                let mut tested = false;
+                if tests.contains(&it) && !self.state.tests.iter().any(|s| s.iteration == it) {
+                    if !self.test_point(observer)? {
+                        self.checkpoint(started, observer)?;
+                        return Ok(RunEnd::Interrupted { iteration: it });
                     }
-                    if it.is_multiple_of(t.checkpoint_every) || tests.contains(&it) || it == stop {
-                        self.state.wall_seconds = wall_before + started.elapsed().as_secs_f64();
-                        self.checkpoint()?;
-                    }
-                    self.boundary_done = Some(it);
+                    tested = true;
                 }
+                let due = it.is_multiple_of(t.checkpoint_every) || it == stop;
+                let mut written = resumed_here;
+                if tested || (due && !resumed_here) {
+                    self.checkpoint(started, observer)?;
+                    written = true;
+                }
+                self.boundary_done = Some(it);
                 if it >= stop {
-                    break;
+                    return Ok(if it >= end {
+                        RunEnd::Finished
+                    } else {
+                        RunEnd::Stopped { iteration: it }
+                    });
+                }
+                if self.interrupt.load(Ordering::Relaxed) {
+                    if !written {
+                        self.checkpoint(started, observer)?;
+                    }
+                    return Ok(RunEnd::Interrupted { iteration: it });
                 }
                 let setup = self
                     .draw
@@ -389,11 +747,13 @@ impl Trainer {
             self.train_iteration()?;
             self.state.iteration += 1;
             if self.state.iteration.is_multiple_of(t.metrics_window) {
+                let iteration = self.state.iteration;
                 self.pending_metrics.push(
                     self.state
                         .window
-                        .row(self.state.iteration, self.config.agent.joints.len()),
+                        .row(iteration, self.config.agent.joints.len()),
                 );
+                self.last_window = Some(self.state.window.means(iteration));
                 self.state.window = MetricsWindow::default();
             }
             if self.state.iteration.is_multiple_of(100) {
@@ -403,7 +763,6 @@ impl Trainer {
                 });
             }
         }
-        Ok(())
     }
 
     fn train_iteration(&mut self) -> Result<()> {
@@ -447,29 +806,35 @@ impl Trainer {
         Ok(())
     }
 
-    fn test_point(&mut self, observer: &mut dyn FnMut(Progress)) -> Result<()> {
+    /// Runs the test point at the current iteration; `false` if it was interrupted (nothing of
+    /// it is kept, a resumed run repeats it).
+    fn test_point(&mut self, observer: &mut dyn FnMut(Progress)) -> Result<bool> {
         let it = self.state.iteration;
         observer(Progress::TestStarted {
             iteration: it,
             trials: self.trials.len(),
         });
-        let results = testing::run_trials(
+        let Some(results) = testing::run_trials_until(
             &self.config,
             &self.agent,
             &self.trials,
             &self.textures.test,
             &self.textures.background,
-        )?;
+            &self.interrupt,
+        )?
+        else {
+            return Ok(false);
+        };
         self.pending_tests
             .extend(results.iter().map(|r| testing::csv_row(it, r)));
         let summary = testing::summarize(it, &results)?;
         self.state.tests.push(summary);
         observer(Progress::TestDone(summary));
-        Ok(())
+        Ok(true)
     }
 
     /// Flushes the rows, then writes the checkpoint and the summary.
-    fn checkpoint(&mut self) -> Result<()> {
+    fn checkpoint(&mut self, started: Instant, observer: &mut dyn FnMut(Progress)) -> Result<()> {
         self.metrics.append(&self.pending_metrics)?;
         self.tests.append(&self.pending_tests)?;
         self.pending_metrics.clear();
@@ -479,14 +844,30 @@ impl Trainer {
         checkpoint::save(&self.run.checkpoint(), &self.state)?;
         let summary = serde_json::json!({
             "seed": self.state.seed,
+            "fingerprint": self.fingerprint(),
             "iterations_done": self.state.iteration,
             "iterations_total": self.config.training.iterations,
-            "wall_seconds": self.state.wall_seconds,
+            "wall_seconds": self.wall_before + started.elapsed().as_secs_f64(),
             "tests": self.state.tests,
         });
         let text = serde_json::to_string_pretty(&summary)
             .map_err(|e| ExperimentError::Mismatch(e.to_string()))?;
         RunDir::write_atomic(&self.run.summary(), text.as_bytes())?;
+        observer(Progress::Checkpoint {
+            iteration: self.state.iteration,
+            total: self.config.training.iterations,
+            window: self.last_window,
+        });
         Ok(())
     }
+}
+
+/// The wall time a run's `summary.json` records (0 when it cannot be read: it is informative
+/// only, never part of the run's results).
+fn read_wall_seconds(run: &RunDir) -> f64 {
+    std::fs::read_to_string(run.summary())
+        .ok()
+        .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
+        .and_then(|v| v.get("wall_seconds").and_then(serde_json::Value::as_f64))
+        .unwrap_or(0.0)
 }

@@ -1,0 +1,273 @@
+//! Runs that cannot be corrupted (issue 15): one writer per run, a run resumes only as the run it
+//! started as, lost rows are found, a failed start leaves nothing, an interrupted run checkpoints
+//! and resumes exactly, and two identical runs write identical files.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+
+use aec_experiment::error::ExperimentError;
+use aec_experiment::run_data::{RunData, RunDataError};
+use aec_experiment::run_dir::RunDirError;
+use aec_experiment::training::{Progress, RunEnd, Trainer};
+use aec_experiment::{ConfigError, ExperimentConfig};
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aec-integrity-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn read(dir: &Path, file: &str) -> String {
+    std::fs::read_to_string(dir.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"))
+}
+
+fn bytes(dir: &Path, file: &str) -> Vec<u8> {
+    std::fs::read(dir.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"))
+}
+
+fn quiet(_: Progress) {}
+
+/// A tiny run stopped at iteration 80 (of 160), its trainer dropped.
+fn half_run(name: &str) -> PathBuf {
+    let dir = fresh_dir(name);
+    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 5).expect("start");
+    let end = trainer.run(Some(80), &mut quiet).expect("run");
+    assert_eq!(end, RunEnd::Stopped { iteration: 80 });
+    dir
+}
+
+#[test]
+fn a_second_writer_is_refused_while_the_first_holds_the_run() {
+    let dir = fresh_dir("writers");
+    let trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 1).expect("start");
+    let err = Trainer::resume(&dir).expect_err("a second writer must be refused");
+    assert!(
+        matches!(err, ExperimentError::RunDir(RunDirError::Locked { pid: Some(p), .. }) if p == std::process::id()),
+        "{err}"
+    );
+    drop(trainer);
+    Trainer::resume(&dir).expect("the lock goes with its holder");
+}
+
+#[test]
+fn an_edited_config_is_refused_on_resume_naming_the_keys() {
+    let dir = half_run("edited");
+    let path = dir.join("config.toml");
+    let original = read(&dir, "config.toml");
+    let mut config = ExperimentConfig::load(&path).expect("load");
+    config.learner = config.learner.critic_rate(0.2);
+    config.testing.velocity_fractions = vec![0.5];
+    std::fs::write(&path, config.to_toml().expect("toml")).expect("write");
+    let err = Trainer::resume(&dir).expect_err("an edited run must be refused");
+    let ExperimentError::ConfigChanged { keys, .. } = &err else {
+        panic!("expected ConfigChanged, got {err}");
+    };
+    assert_eq!(
+        keys,
+        &["learner.critic_rate", "testing.velocity_fractions"],
+        "{err}"
+    );
+    std::fs::write(&path, original).expect("undo");
+    Trainer::resume(&dir).expect("the undone edit resumes");
+}
+
+#[test]
+fn a_checkpoint_of_another_run_with_the_same_shapes_is_refused() {
+    let ours = half_run("ours");
+    let theirs = fresh_dir("theirs");
+    let mut config = ExperimentConfig::tiny();
+    config.learner = config.learner.actor_rate(0.1);
+    let mut other = Trainer::start(&theirs, config, 5).expect("start");
+    other.run(Some(80), &mut quiet).expect("run");
+    drop(other);
+    std::fs::copy(theirs.join("checkpoint.bin"), ours.join("checkpoint.bin")).expect("copy");
+    let err = Trainer::resume(&ours).expect_err("a foreign checkpoint must be refused");
+    assert!(
+        matches!(&err, ExperimentError::ConfigChanged { keys, .. } if keys == &["learner.actor_rate"]),
+        "{err}"
+    );
+}
+
+#[test]
+fn lost_rows_are_found_on_resume() {
+    for (file, cut) in [("metrics.csv", "truncated"), ("tests.csv", "deleted")] {
+        let dir = half_run(&format!("lost-{file}"));
+        let path = dir.join(file);
+        if cut == "deleted" {
+            std::fs::remove_file(&path).expect("delete");
+        } else {
+            let text = read(&dir, file);
+            let kept: Vec<&str> = text.lines().take(3).collect();
+            std::fs::write(&path, kept.join("\n") + "\n").expect("truncate");
+        }
+        let err = Trainer::resume(&dir).expect_err("lost rows must be found");
+        assert!(
+            matches!(
+                err,
+                ExperimentError::RunDir(RunDirError::RowsMissing { .. })
+            ),
+            "{file} {cut}: {err}"
+        );
+        assert!(err.to_string().contains(file), "{err}");
+    }
+}
+
+#[test]
+fn a_failed_start_leaves_nothing_behind() {
+    let dir = fresh_dir("failed-start");
+    let mut config = ExperimentConfig::tiny();
+    config.textures.folder = Some(dir.with_extension("no-such-folder"));
+    let err = Trainer::start(&dir, config, 1).expect_err("no such texture folder");
+    assert!(matches!(err, ExperimentError::Textures(_)), "{err}");
+    assert!(
+        !dir.exists(),
+        "a failed start must not create the run directory"
+    );
+    Trainer::start(&dir, ExperimentConfig::tiny(), 1).expect("the directory is still free");
+}
+
+#[test]
+fn a_temporary_file_left_by_a_full_disk_does_not_block_resume() {
+    let dir = half_run("stale");
+    std::fs::write(dir.join("checkpoint.bin.tmp"), b"half a checkpoint").expect("write");
+    let mut trainer = Trainer::resume(&dir).expect("resume");
+    assert!(!dir.join("checkpoint.bin.tmp").exists());
+    assert_eq!(
+        trainer.run(None, &mut quiet).expect("run"),
+        RunEnd::Finished
+    );
+}
+
+#[test]
+fn a_relative_texture_folder_is_resolved_against_the_config_file() {
+    let dir = fresh_dir("relative");
+    std::fs::create_dir_all(dir.join("study")).expect("dir");
+    let path = dir.join("study").join("run.toml");
+    std::fs::write(&path, "[textures]\nfolder = \"../images\"\n").expect("write");
+    let config = ExperimentConfig::load(&path).expect("load");
+    let folder = config.textures.folder.expect("folder");
+    assert!(folder.is_absolute(), "{}", folder.display());
+    assert_eq!(
+        folder,
+        std::path::absolute(dir.join("study/../images")).expect("abs")
+    );
+}
+
+#[test]
+fn counts_that_are_not_whole_intervals_or_overflow_are_refused() {
+    let invalid_key = |text: &str| match ExperimentConfig::from_toml(text, "t.toml") {
+        Err(ConfigError::Invalid { key, message }) => (key, message),
+        other => panic!("{text}: expected an invalid key, got {other:?}"),
+    };
+    let (key, message) = invalid_key("[training]\niterations = 250\n");
+    assert_eq!(key, "training.iterations");
+    assert!(message.contains("240 or 280"), "{message}");
+    let (key, _) = invalid_key(&format!("[training]\niterations = {}\n", i64::MAX));
+    assert_eq!(key, "training.iterations");
+    let (key, _) = invalid_key("[testing]\nvelocity_fractions = []\n");
+    assert_eq!(key, "testing.velocity_fractions");
+    let (key, _) = invalid_key("[textures]\ntest = 0\n");
+    assert_eq!(key, "textures.test");
+    let (key, _) = invalid_key("[textures]\nsize = 100000\n");
+    assert_eq!(key, "textures.size");
+}
+
+#[test]
+fn a_run_is_refused_before_anything_is_allocated_when_it_cannot_fit_memory() {
+    let dir = fresh_dir("memory");
+    let mut config = ExperimentConfig::tiny();
+    config.scales[0].atoms = 100_000_000;
+    let err = Trainer::start(&dir, config, 1).expect_err("too large");
+    assert!(
+        err.to_string().contains("scales[0] (coarse).atoms"),
+        "{err}"
+    );
+    assert!(!dir.exists());
+}
+
+/// Interrupted during the first test point and again in the middle of training, the run
+/// checkpoints each time, and resumed it ends with files identical to an uninterrupted run's
+/// (checkpoints compared byte for byte: no wall time in them).
+#[test]
+fn an_interrupted_run_checkpoints_and_resumes_exactly() {
+    let straight = fresh_dir("straight");
+    let mut trainer = Trainer::start(&straight, ExperimentConfig::tiny(), 9).expect("start");
+    assert_eq!(
+        trainer.run(None, &mut quiet).expect("run"),
+        RunEnd::Finished
+    );
+    drop(trainer);
+
+    let broken = fresh_dir("broken");
+    let mut trainer = Trainer::start(&broken, ExperimentConfig::tiny(), 9).expect("start");
+    let flag = trainer.interrupt_flag();
+    flag.store(true, Ordering::Relaxed);
+    assert_eq!(
+        trainer.run(None, &mut quiet).expect("run"),
+        RunEnd::Interrupted { iteration: 0 },
+        "interrupted during the test point before training"
+    );
+    assert!(
+        trainer.test_summaries().is_empty(),
+        "the cut test point is dropped"
+    );
+    drop(trainer);
+
+    let mut trainer = Trainer::resume(&broken).expect("resume");
+    let flag = trainer.interrupt_flag();
+    let end = trainer
+        .run(None, &mut |p| {
+            if let Progress::Training { iteration: 100, .. } = p {
+                flag.store(true, Ordering::Relaxed);
+            }
+        })
+        .expect("run");
+    assert_eq!(
+        end,
+        RunEnd::Interrupted { iteration: 100 },
+        "stops at the next interval boundary, a checkpoint written there though none is due"
+    );
+    drop(trainer);
+
+    let mut trainer = Trainer::resume(&broken).expect("resume");
+    assert_eq!(trainer.iteration(), 100);
+    assert_eq!(
+        trainer.run(None, &mut quiet).expect("run"),
+        RunEnd::Finished
+    );
+    drop(trainer);
+    for file in [
+        "checkpoint.bin",
+        "metrics.csv",
+        "tests.csv",
+        "config.toml",
+        "seed",
+    ] {
+        assert!(
+            bytes(&straight, file) == bytes(&broken, file),
+            "{file} differs between the interrupted and the uninterrupted run"
+        );
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&read(&broken, "summary.json")).expect("json");
+    assert!(
+        summary["fingerprint"]
+            .as_str()
+            .is_some_and(|f| f.len() == 17)
+    );
+}
+
+#[test]
+fn a_checkpoint_that_does_not_fit_its_config_is_a_typed_error_for_the_analysis() {
+    let dir = half_run("misfit");
+    let path = dir.join("config.toml");
+    let mut config = ExperimentConfig::load(&path).expect("load");
+    config.scales.truncate(1);
+    std::fs::write(&path, config.to_toml().expect("toml")).expect("write");
+    let err = RunData::open(&dir).expect_err("a misfit must be refused");
+    assert!(matches!(err, RunDataError::ModelMismatch { .. }), "{err}");
+    assert!(
+        err.to_string().contains("2 sparse coders for 1 scales"),
+        "{err}"
+    );
+}
