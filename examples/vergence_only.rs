@@ -58,6 +58,7 @@ fn main() -> anyhow::Result<()> {
             bar.set_message(format!("testing ({trials} trials)"))
         }
         Progress::TestDone(_) => bar.set_message(""),
+        Progress::Checkpoint { .. } => {}
     })?;
     bar.finish_and_clear();
 

@@ -1,6 +1,11 @@
 //! `aec`: train, resume and test Active Efficient Coding agents from the command line.
 
-use std::path::PathBuf;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Instant;
 
 use aec::experiment::ExperimentConfig;
 use aec::experiment::analysis::GaborFitParams;
@@ -10,11 +15,12 @@ use aec::experiment::figures::{
     FigureOptions, FigureProgress, draw_comparison, draw_run_figures, each_run, pool_by_config,
 };
 use aec::experiment::run_data::{RunData, RunResults};
-use aec::experiment::testing::TestSummary;
-use aec::experiment::training::{Progress, Trainer};
+use aec::experiment::run_dir::RunDir;
+use aec::experiment::testing::{self, TestSummary};
+use aec::experiment::training::{Progress, RunEnd, Trainer, TrainingState};
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{ProgressBar, ProgressState, ProgressStyle};
 
 #[derive(Parser)]
 #[command(
@@ -102,8 +108,83 @@ enum Command {
     },
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> ExitCode {
     let cli = Cli::parse();
+    let signals = match Signals::install() {
+        Ok(signals) => signals,
+        Err(e) => {
+            report(&e);
+            return ExitCode::FAILURE;
+        }
+    };
+    match run(cli, &signals) {
+        Ok(code) => code,
+        Err(e) => {
+            report(&e);
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Prints an error and the causes that add something to it: a library error often repeats its
+/// source's message, and a user's mistake needs no backtrace (even with `RUST_BACKTRACE=1`).
+fn report(error: &anyhow::Error) {
+    eprintln!("error: {error}");
+    let mut shown = error.to_string();
+    for cause in error.chain().skip(1) {
+        let text = cause.to_string();
+        if !shown.contains(&text) {
+            eprintln!("  caused by: {text}");
+            shown.push_str(&text);
+        }
+    }
+}
+
+/// SIGINT and SIGTERM: the first sets a flag (the run checkpoints and exits), a second one
+/// exits at once.
+struct Signals {
+    raised: Arc<AtomicBool>,
+    which: Arc<AtomicUsize>,
+}
+
+impl Signals {
+    #[cfg(unix)]
+    fn install() -> anyhow::Result<Self> {
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        let raised = Arc::new(AtomicBool::new(false));
+        let which = Arc::new(AtomicUsize::new(0));
+        for signal in [SIGINT, SIGTERM] {
+            // Registered first, so it sees the flag as the previous signal left it.
+            signal_hook::flag::register_conditional_shutdown(
+                signal,
+                128 + signal,
+                Arc::clone(&raised),
+            )
+            .context("installing the signal handlers")?;
+            signal_hook::flag::register_usize(signal, Arc::clone(&which), signal as usize)
+                .context("installing the signal handlers")?;
+            signal_hook::flag::register(signal, Arc::clone(&raised))
+                .context("installing the signal handlers")?;
+        }
+        Ok(Self { raised, which })
+    }
+
+    #[cfg(not(unix))]
+    fn install() -> anyhow::Result<Self> {
+        Ok(Self {
+            raised: Arc::new(AtomicBool::new(false)),
+            which: Arc::new(AtomicUsize::new(0)),
+        })
+    }
+
+    /// The exit code of a run the signal stopped: 128 + the signal's number.
+    fn exit_code(&self) -> ExitCode {
+        let signal = self.which.load(Ordering::Relaxed);
+        ExitCode::from(u8::try_from(128 + signal).unwrap_or(130))
+    }
+}
+
+fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Train {
             config,
@@ -112,21 +193,40 @@ fn main() -> anyhow::Result<()> {
             stop,
             textures,
         } => {
-            let mut config = match config {
-                Some(path) => ExperimentConfig::load(&path)?,
-                None => ExperimentConfig::default(),
+            let (mut config, origin) = match &config {
+                Some(path) => (ExperimentConfig::load(path)?, path.display().to_string()),
+                None => (
+                    ExperimentConfig::default(),
+                    "no --config: the paper's defaults".to_owned(),
+                ),
             };
-            if textures.is_some() {
-                config.textures.folder = textures;
+            if let Some(folder) = textures {
+                config.textures.folder = Some(
+                    std::path::absolute(&folder)
+                        .with_context(|| format!("--textures {}", folder.display()))?,
+                );
+            }
+            if !cli.quiet {
+                eprintln!("{}", describe_start(&config, &origin, seed, &out));
             }
             let trainer = Trainer::start(&out, config, seed)
                 .with_context(|| format!("starting {}", out.display()))?;
-            drive(trainer, stop, cli.quiet)
+            drive(trainer, stop, cli.quiet, signals)
         }
         Command::Resume { run, stop } => {
             let trainer =
                 Trainer::resume(&run).with_context(|| format!("resuming {}", run.display()))?;
-            drive(trainer, stop, cli.quiet)
+            if !cli.quiet {
+                eprintln!(
+                    "aec resume: {} at iteration {} of {} (configuration {}, fingerprint {})",
+                    run.display(),
+                    trainer.iteration(),
+                    trainer.config().training.iterations,
+                    trainer.run_dir().config().display(),
+                    trainer.fingerprint()
+                );
+            }
+            drive(trainer, stop, cli.quiet, signals)
         }
         Command::Figures {
             runs,
@@ -148,7 +248,8 @@ fn main() -> anyhow::Result<()> {
             probe_textures,
             fit_starts,
             cli.quiet,
-        ),
+        )
+        .map(|()| ExitCode::SUCCESS),
         Command::Export { run, out } => {
             let data = RunData::open(&run)?;
             let out = out.unwrap_or_else(|| run.join("export"));
@@ -159,15 +260,50 @@ fn main() -> anyhow::Result<()> {
                 }
             }
             println!("{}", out.display());
-            Ok(())
+            Ok(ExitCode::SUCCESS)
         }
         Command::Test { run } => {
-            let trainer =
-                Trainer::resume(&run).with_context(|| format!("opening {}", run.display()))?;
-            print_table(trainer.test_summaries());
-            Ok(())
+            // Read only: a run being trained can be looked at.
+            let dir = RunDir::open(&run)?;
+            let config = ExperimentConfig::load(&dir.config())?;
+            let checkpoint = dir.checkpoint();
+            if !checkpoint.exists() {
+                anyhow::bail!(
+                    "{} has no checkpoint yet: the run has not finished its first test point",
+                    run.display()
+                );
+            }
+            let state = TrainingState::load(&checkpoint)?;
+            let trials = testing::test_trials(&config, config.textures.test).len();
+            print_table(&state.tests, trials);
+            Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// The first line of `aec train`: which configuration, how long, where.
+fn describe_start(config: &ExperimentConfig, origin: &str, seed: u64, out: &Path) -> String {
+    let t = &config.training;
+    let paper = if *config == ExperimentConfig::default() {
+        " (every value the paper's default)"
+    } else {
+        ""
+    };
+    let textures = match &config.textures.folder {
+        Some(folder) => format!("images from {}", folder.display()),
+        None => "procedural textures".to_owned(),
+    };
+    format!(
+        "aec train: {origin}{paper}; {} iterations in intervals of {}, {} test points of {} \
+         trials; {} training / {} test {textures}; seed {seed} -> {}",
+        t.iterations,
+        t.interval,
+        t.test_points + 1,
+        testing::test_trials(config, config.textures.test).len(),
+        config.textures.train,
+        config.textures.test,
+        out.display()
+    )
 }
 
 /// How `aec figures --compare` forms its boxes.
@@ -254,43 +390,162 @@ fn report_files(files: &[PathBuf], out: &std::path::Path, quiet: bool) {
     println!("{}", out.display());
 }
 
-fn drive(mut trainer: Trainer, stop: Option<u64>, quiet: bool) -> anyhow::Result<()> {
+fn drive(
+    mut trainer: Trainer,
+    stop: Option<u64>,
+    quiet: bool,
+    signals: &Signals,
+) -> anyhow::Result<ExitCode> {
+    trainer.set_interrupt_flag(Arc::clone(&signals.raised));
     let total = trainer.config().training.iterations;
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
+    if let Some(requested) = stop {
+        let boundary = trainer.stop_boundary(requested);
+        if boundary != requested && !quiet {
+            eprintln!(
+                "note: --stop {requested} is not an interval boundary (training.interval = {}): \
+                 stopping at {boundary}",
+                trainer.config().training.interval
+            );
+        }
+    }
+    let interactive = !quiet && std::io::stderr().is_terminal();
+    let bar = if interactive {
         ProgressBar::new(total)
+    } else {
+        ProgressBar::hidden()
     };
     bar.set_style(
         ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} it ({per_sec}, eta {eta}) {msg}",
+            "{elapsed_precise} [{bar:40}] {pos}/{len} it ({rate}, eta {eta}) {msg}",
         )
         .context("progress style")?
+        .with_key(
+            "rate",
+            |state: &ProgressState, w: &mut dyn std::fmt::Write| {
+                let _ = write!(w, "{:.0} it/s", state.per_sec());
+            },
+        )
         .progress_chars("=> "),
     );
     bar.set_position(trainer.iteration());
-    trainer.run(stop, &mut |progress| match progress {
+    let plain = !quiet && !interactive;
+    let started = Instant::now();
+    let first = trainer.iteration();
+    let mut test_started = Instant::now();
+    let end = trainer.run(stop, &mut |progress| match progress {
         Progress::Training { iteration, .. } => bar.set_position(iteration),
+        Progress::Checkpoint {
+            iteration,
+            total,
+            window,
+        } if plain => {
+            eprintln!(
+                "{}",
+                plain_progress(iteration, total, first, started, window)
+            );
+        }
+        Progress::Checkpoint { .. } => {}
         Progress::TestStarted { iteration, trials } => {
-            bar.set_message(format!("testing at {iteration} ({trials} trials)"))
+            test_started = Instant::now();
+            bar.set_message(format!("testing at {iteration} ({trials} trials)"));
+            if plain {
+                eprintln!("test at {iteration}: {trials} trials ...");
+            }
         }
         Progress::TestDone(s) => {
             bar.set_message("");
-            bar.println(format!(
-                "test at {:>7}: |vergence| {:.3} deg, |pan| {:.3}, |tilt| {:.3} deg/it (medians)",
-                s.iteration, s.vergence.median, s.pan.median, s.tilt.median
-            ));
+            let line = format!(
+                "test at {:>7}: |vergence| {:.3} deg, |pan| {:.3}, |tilt| {:.3} deg/it (medians; \
+                 {:.0} s)",
+                s.iteration,
+                s.vergence.median,
+                s.pan.median,
+                s.tilt.median,
+                test_started.elapsed().as_secs_f64()
+            );
+            if interactive {
+                bar.println(line);
+            } else if plain {
+                eprintln!("{line}");
+            }
         }
     })?;
+    bar.set_position(trainer.iteration());
     bar.finish_and_clear();
-    if !quiet {
-        print_table(trainer.test_summaries());
+    let root = trainer.run_dir().root().display().to_string();
+    match end {
+        RunEnd::Finished => {
+            if !quiet {
+                print_table(trainer.test_summaries(), trainer.test_trials().len());
+            }
+            println!("{root}");
+            Ok(ExitCode::SUCCESS)
+        }
+        RunEnd::Stopped { iteration } => {
+            if !quiet {
+                eprintln!(
+                    "stopped at iteration {iteration} of {total} with a checkpoint; continue \
+                     with: aec resume {root}"
+                );
+            }
+            println!("{root}");
+            Ok(ExitCode::SUCCESS)
+        }
+        RunEnd::Interrupted { iteration } => {
+            eprintln!(
+                "interrupted at iteration {iteration} of {total}: checkpoint written; continue \
+                 with: aec resume {root}"
+            );
+            println!("{root}");
+            Ok(signals.exit_code())
+        }
     }
-    println!("{}", trainer.run_dir().root().display());
-    Ok(())
 }
 
-fn print_table(tests: &[TestSummary]) {
+/// One line of progress for a log (stderr not a terminal): where, how fast, the last window.
+fn plain_progress(
+    iteration: u64,
+    total: u64,
+    first: u64,
+    started: Instant,
+    window: Option<aec::experiment::training::WindowMeans>,
+) -> String {
+    let seconds = started.elapsed().as_secs_f64();
+    let rate = (iteration - first.min(iteration)) as f64 / seconds.max(1e-9);
+    let eta = if rate > 0.0 {
+        format_duration((total - iteration.min(total)) as f64 / rate)
+    } else {
+        "?".to_owned()
+    };
+    let mut line = format!(
+        "iteration {iteration}/{total} ({:.1} %), {rate:.0} it/s, eta {eta}",
+        100.0 * iteration as f64 / total.max(1) as f64
+    );
+    if let Some(w) = window {
+        line.push_str(&format!(
+            "; window to {}: reconstruction {:.4}, |vergence| {:.3} deg, |pan| {:.3}, |tilt| \
+             {:.3} deg/it",
+            w.iteration, w.reconstruction, w.vergence, w.pan, w.tilt
+        ));
+    }
+    line
+}
+
+/// `3725.0` s as `1h 02m 05s`.
+fn format_duration(seconds: f64) -> String {
+    let s = seconds.max(0.0).round() as u64;
+    match (s / 3600, s / 60 % 60, s % 60) {
+        (0, 0, sec) => format!("{sec}s"),
+        (0, min, sec) => format!("{min}m {sec:02}s"),
+        (h, min, sec) => format!("{h}h {min:02}m {sec:02}s"),
+    }
+}
+
+fn print_table(tests: &[TestSummary], trials: usize) {
+    println!(
+        "each cell: median [first quartile, third quartile] of the absolute error at the last \
+         iteration of the {trials} test trials"
+    );
     println!(
         "{:>9}  {:>22}  {:>22}  {:>22}",
         "iteration", "|vergence| deg", "|pan| deg/it", "|tilt| deg/it"

@@ -1,0 +1,271 @@
+//! The `aec` binary as a user on a cluster meets it: signals checkpoint before the exit, a
+//! second writer is refused by PID, logs get plain progress lines, user errors print clearly
+//! and without backtraces.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use aec::experiment::ExperimentConfig;
+use aec::experiment::training::TrainingState;
+
+const AEC: &str = env!("CARGO_BIN_EXE_aec");
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aec-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// The tiny configuration, 1200 iterations long with a checkpoint every 100, as a file.
+fn config_file(name: &str) -> PathBuf {
+    let mut config = ExperimentConfig::tiny();
+    config.training.iterations = 1200;
+    config.training.checkpoint_every = 100;
+    config.training.test_points = 2;
+    let dir = fresh_dir(name);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("tiny.toml");
+    std::fs::write(&path, config.to_toml().expect("toml")).expect("write");
+    path
+}
+
+fn aec(args: &[&str]) -> Command {
+    let mut command = Command::new(AEC);
+    command.args(args).stdin(Stdio::null());
+    command
+}
+
+fn output(args: &[&str]) -> Output {
+    aec(args).output().expect("spawn aec")
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+fn done(run: &Path) -> u64 {
+    TrainingState::load(&run.join("checkpoint.bin")).map_or(0, |s| s.iteration)
+}
+
+/// Waits until the run has a checkpoint past `iteration`.
+fn wait_for(child: &mut Child, run: &Path, iteration: u64) {
+    let deadline = Instant::now() + Duration::from_secs(300);
+    while done(run) <= iteration {
+        assert!(Instant::now() < deadline, "no checkpoint after 300 s");
+        assert!(
+            child.try_wait().expect("wait").is_none(),
+            "aec ended before the signal"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn signal(child: &Child, name: &str) {
+    let status = Command::new("kill")
+        .args([&format!("-{name}"), &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+}
+
+fn stderr_of(child: Child) -> (Option<i32>, String) {
+    let out = child.wait_with_output().expect("wait");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn signals_checkpoint_refuse_a_second_writer_and_resume_exactly() {
+    let config = config_file("signals-config");
+    let straight = fresh_dir("signals-straight");
+    let out = output(&[
+        "train",
+        "--quiet",
+        "--config",
+        path(&config),
+        "--seed",
+        "4",
+        "--out",
+        path(&straight),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let run = fresh_dir("signals-run");
+    let mut child = aec(&[
+        "train",
+        "--config",
+        path(&config),
+        "--seed",
+        "4",
+        "--out",
+        path(&run),
+    ])
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped())
+    .spawn()
+    .expect("spawn");
+    wait_for(&mut child, &run, 100);
+    let second = output(&["resume", path(&run)]);
+    let second_err = String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success());
+    assert!(
+        second_err.contains(&format!(
+            "in use by another aec process (PID {})",
+            child.id()
+        )),
+        "{second_err}"
+    );
+    signal(&child, "INT");
+    let (code, stderr) = stderr_of(child);
+    assert_eq!(code, Some(130), "{stderr}");
+    assert!(
+        stderr.contains(&format!("aec resume {}", path(&run))),
+        "{stderr}"
+    );
+    let at_int = done(&run);
+    assert!(at_int > 100 && at_int < 1200, "checkpoint at {at_int}");
+
+    let mut child = aec(&["resume", path(&run)])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    wait_for(&mut child, &run, at_int);
+    signal(&child, "TERM");
+    let (code, stderr) = stderr_of(child);
+    assert_eq!(code, Some(143), "{stderr}");
+
+    let out = output(&["resume", "--quiet", path(&run)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for file in ["checkpoint.bin", "metrics.csv", "tests.csv"] {
+        assert!(
+            std::fs::read(straight.join(file)).expect("read")
+                == std::fs::read(run.join(file)).expect("read"),
+            "{file} differs after SIGINT at {at_int}, SIGTERM and resume"
+        );
+    }
+    let table = output(&["test", path(&run)]);
+    let table = String::from_utf8_lossy(&table.stdout);
+    assert!(
+        table.starts_with("each cell: median [first quartile, third quartile]"),
+        "{table}"
+    );
+}
+
+#[test]
+fn a_log_gets_plain_progress_lines_and_the_first_line_says_what_runs() {
+    let mut config = ExperimentConfig::tiny();
+    config.training.checkpoint_every = 40;
+    let dir = fresh_dir("log");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let file = dir.join("tiny.toml");
+    std::fs::write(&file, config.to_toml().expect("toml")).expect("write");
+    let run = dir.join("run");
+    let out = output(&[
+        "train",
+        "--config",
+        path(&file),
+        "--out",
+        path(&run),
+        "--stop",
+        "50",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert!(
+        lines[0].starts_with("aec train: ") && lines[0].contains("160 iterations"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("--stop 50 is not an interval boundary"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("iteration 40/160"), "{stderr}");
+    assert!(stderr.contains("test at       0:"), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "stopped at iteration 60 of 160 with a checkpoint; continue with: aec resume {}",
+            path(&run)
+        )),
+        "{stderr}"
+    );
+
+    let empty = dir.join("empty.toml");
+    std::fs::write(&empty, "").expect("write");
+    // An empty config is the paper's protocol: say so (and stop at once: the run is refused
+    // by the existing directory, after the line).
+    let out = output(&["train", "--config", path(&empty), "--out", path(&run)]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("(every value the paper's default); 500000 iterations"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("already holds a run"), "{stderr}");
+}
+
+#[test]
+fn user_errors_are_clear_once_and_without_a_backtrace() {
+    let dir = fresh_dir("errors");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[training]\niterations = 250\n").expect("write");
+    let file = dir.join("a-file");
+    std::fs::write(&file, "not a directory").expect("write");
+    let damaged = dir.join("damaged");
+    std::fs::create_dir_all(&damaged).expect("dir");
+    std::fs::write(damaged.join("config.toml"), "").expect("write");
+    std::fs::write(damaged.join("seed"), "1\n").expect("write");
+    std::fs::write(damaged.join("checkpoint.bin"), b"AECCKPT\0").expect("write");
+    for (args, expected) in [
+        (
+            vec![
+                "train",
+                "--config",
+                path(&bad),
+                "--out",
+                path(&dir.join("x")),
+            ],
+            "training.iterations",
+        ),
+        (
+            vec!["train", "--out", path(&file)],
+            "is a file, not a directory",
+        ),
+        (vec!["test", path(&damaged)], "not an AEC checkpoint"),
+    ] {
+        let out = aec(&args)
+            .env("RUST_BACKTRACE", "1")
+            .output()
+            .expect("spawn");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+        assert!(
+            !stderr.to_lowercase().contains("backtrace"),
+            "{args:?}: {stderr}"
+        );
+        let error_lines: Vec<&str> = stderr
+            .lines()
+            .filter(|l| l.starts_with("error") || l.trim_start().starts_with("caused by"))
+            .collect();
+        for (i, line) in error_lines.iter().enumerate() {
+            let message = line.split_once(": ").map_or(*line, |(_, m)| m);
+            assert!(
+                !error_lines[..i].iter().any(|l| l.contains(message)),
+                "{args:?}: a cause repeats the message above it:\n{stderr}"
+            );
+        }
+    }
+}
