@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use aec::experiment::seed::stream;
 use aec::experiment::textures::TextureSet;
-use aec::experiment::{Agent, ExperimentConfig, IcubEnvironment, Mode};
+use aec::experiment::{Agent, ExperimentConfig, IcubEnvironment, Mode, ProtocolEnvironment};
 use aec::icub::World;
 use criterion::{Criterion, criterion_group, criterion_main};
 

@@ -1,11 +1,26 @@
 //! The interface between the agent and a world, and its implementation for the simulated iCub.
+//!
+//! Three traits, from narrow to wide: [`Environment`] is what the agent talks to (views in,
+//! commands out); [`ProtocolEnvironment`] adds what the training and testing protocols need
+//! (set up an interval from the protocol's draw, the ground truth for the metrics, a snapshot
+//! for checkpoints); [`EnvironmentFactory`] builds the worlds of a run, the training one and one
+//! per test trial. [`IcubFactory`] builds the simulated iCub world of `aec-icub`; another world
+//! (a real robot bridge, another renderer) implements the three and is trained and tested by
+//! [`crate::training::Trainer::start_with`] with the same protocols.
 
+use std::fmt::Debug;
 use std::sync::Arc;
 
-use aec_icub::{Bounds, EyeCommand, GroundTruth, IntervalSetup, World};
+use aec_icub::{
+    Bounds, EyeCommand, GroundTruth, IntervalSetup, World, WorldState, WorldValidParams,
+};
 use aec_render::{Roi, Texture};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
 
+use crate::config::ExperimentConfig;
 use crate::error::Result;
+use crate::seed::stream;
 
 /// A world the agent can look at and move its eyes in.
 ///
@@ -32,6 +47,119 @@ pub trait Environment {
     /// default) if the world does not say; `agent.vergence_mask` then restricts nothing.
     fn vergence_headroom(&self) -> Option<Bounds> {
         None
+    }
+}
+
+/// A world the training and testing protocols can run: intervals set up from the protocol's
+/// draws, ground truth for the metrics and the test errors, and a snapshot for checkpoints.
+pub trait ProtocolEnvironment: Environment {
+    /// What a checkpoint keeps of the world at an interval boundary (its random streams, its
+    /// joint state), so that a resumed run continues exactly.
+    type Snapshot: Serialize + DeserializeOwned + Clone + Debug + Send;
+
+    /// Starts a training interval or a test trial: the stimulus and the eyes as `setup` says,
+    /// showing `texture` (the protocol's draw of section 2.6, or a test trial of section 3).
+    ///
+    /// # Errors
+    /// A set-up the world cannot take.
+    fn begin_interval(&mut self, setup: &IntervalSetup, texture: Arc<Texture>) -> Result<()>;
+
+    /// The ground-truth errors now (eq. 15 and the velocity errors).
+    fn ground_truth(&self) -> GroundTruth;
+
+    /// The state a checkpoint keeps.
+    fn snapshot(&self) -> Self::Snapshot;
+
+    /// Returns to a snapshot, showing `texture`.
+    ///
+    /// # Errors
+    /// A snapshot the world cannot take.
+    fn restore(&mut self, snapshot: &Self::Snapshot, texture: Arc<Texture>) -> Result<()>;
+}
+
+/// Builds the worlds of a run: one for training, a fresh one for every test trial (trials run
+/// in parallel, each a pure function of the model and its set-up).
+pub trait EnvironmentFactory: Sync {
+    /// The world.
+    type Env: ProtocolEnvironment;
+
+    /// The training world of the run with seed `seed`, showing `texture` before its first
+    /// interval.
+    ///
+    /// # Errors
+    /// Whatever stops the world from being built.
+    fn training(
+        &self,
+        seed: u64,
+        texture: Arc<Texture>,
+        background: &Arc<Texture>,
+    ) -> Result<Self::Env>;
+
+    /// The world of test trial `trial` (its index in the trial list), showing `texture`.
+    ///
+    /// # Errors
+    /// Whatever stops the world from being built.
+    fn test_trial(
+        &self,
+        trial: usize,
+        texture: Arc<Texture>,
+        background: &Arc<Texture>,
+    ) -> Result<Self::Env>;
+}
+
+/// Builds [`IcubEnvironment`]s from a configuration's `[world]`, its view and its test seed.
+#[derive(Debug, Clone)]
+pub struct IcubFactory {
+    params: WorldValidParams,
+    view: usize,
+    test_seed: u64,
+}
+
+impl IcubFactory {
+    /// The factory of the iCub world `config` describes.
+    ///
+    /// # Errors
+    /// Invalid `[world]` parameters.
+    pub fn new(config: &ExperimentConfig) -> Result<Self> {
+        Ok(Self {
+            params: config.world.clone().check()?,
+            view: config.agent.view,
+            test_seed: config.testing.seed,
+        })
+    }
+}
+
+impl EnvironmentFactory for IcubFactory {
+    type Env = IcubEnvironment;
+
+    fn training(
+        &self,
+        seed: u64,
+        texture: Arc<Texture>,
+        background: &Arc<Texture>,
+    ) -> Result<IcubEnvironment> {
+        let world = World::new(
+            self.params.clone(),
+            texture,
+            Arc::clone(background),
+            stream(seed, "world/resets"),
+        )?;
+        Ok(IcubEnvironment::new(world, self.view))
+    }
+
+    fn test_trial(
+        &self,
+        trial: usize,
+        texture: Arc<Texture>,
+        background: &Arc<Texture>,
+    ) -> Result<IcubEnvironment> {
+        let world = World::new(
+            self.params.clone(),
+            texture,
+            Arc::clone(background),
+            stream(self.test_seed, &format!("test/resets/{trial}")),
+        )?;
+        Ok(IcubEnvironment::new(world, self.view))
     }
 }
 
@@ -64,19 +192,6 @@ impl IcubEnvironment {
         &mut self.world
     }
 
-    /// Starts an interval or test trial with the texture `texture`.
-    ///
-    /// # Errors
-    /// A set-up outside the world's ranges.
-    pub fn begin_interval(&mut self, setup: &IntervalSetup, texture: Arc<Texture>) -> Result<()> {
-        Ok(self.world.begin_interval(setup, texture)?)
-    }
-
-    /// The ground-truth errors now (eq. 15 and the velocity errors).
-    pub fn ground_truth(&self) -> GroundTruth {
-        self.world.ground_truth()
-    }
-
     /// What the last [`Environment::act`] did.
     pub fn last_outcome(&self) -> &aec_icub::StepOutcome {
         &self.last_outcome
@@ -98,5 +213,25 @@ impl Environment for IcubEnvironment {
         let range = rig.params().vergence_range_deg();
         let vergence = rig.state().vergence;
         Some(Bounds::new(range.min - vergence, range.max - vergence))
+    }
+}
+
+impl ProtocolEnvironment for IcubEnvironment {
+    type Snapshot = WorldState;
+
+    fn begin_interval(&mut self, setup: &IntervalSetup, texture: Arc<Texture>) -> Result<()> {
+        Ok(self.world.begin_interval(setup, texture)?)
+    }
+
+    fn ground_truth(&self) -> GroundTruth {
+        self.world.ground_truth()
+    }
+
+    fn snapshot(&self) -> WorldState {
+        self.world.snapshot()
+    }
+
+    fn restore(&mut self, snapshot: &WorldState, texture: Arc<Texture>) -> Result<()> {
+        Ok(self.world.restore(snapshot, texture)?)
     }
 }

@@ -25,5 +25,7 @@ pub mod training;
 
 pub use agent::{Agent, AgentPolicy, Mode, Model};
 pub use config::ExperimentConfig;
-pub use environment::{Environment, IcubEnvironment};
+pub use environment::{
+    Environment, EnvironmentFactory, IcubEnvironment, IcubFactory, ProtocolEnvironment,
+};
 pub use error::{ConfigError, ExperimentError, Result};

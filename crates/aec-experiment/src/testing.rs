@@ -10,7 +10,7 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use aec_icub::{Bounds, IntervalSetup, StimulusState, World};
+use aec_icub::{Bounds, IntervalSetup, StimulusState};
 use aec_render::Texture;
 use rand::RngExt;
 use rayon::prelude::*;
@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent::{Agent, Mode};
 use crate::analysis::stats::{Quartiles, quartiles};
 use crate::config::ExperimentConfig;
-use crate::environment::IcubEnvironment;
+use crate::environment::{EnvironmentFactory, ProtocolEnvironment};
 use crate::error::{ExperimentError, Result};
 use crate::seed::stream;
 
@@ -121,28 +121,14 @@ fn uniform(rng: &mut impl RngExt, range: Bounds) -> f64 {
     }
 }
 
-/// Runs `trials` with a copy of `agent`'s model per worker thread (the agent is not changed).
-///
-/// # Errors
-/// The first error of any trial (a set-up outside the world's ranges, a rendering error).
-pub fn run_trials(
-    config: &ExperimentConfig,
-    agent: &Agent,
-    trials: &[TestTrial],
-    textures: &[Arc<Texture>],
-    background: &Arc<Texture>,
-) -> Result<Vec<TrialResult>> {
-    let never = AtomicBool::new(false);
-    run_trials_until(config, agent, trials, textures, background, &never)
-        .map(|r| r.unwrap_or_default())
-}
-
-/// As [`run_trials`], but gives up (`Ok(None)`) as soon as `interrupt` is set: the trials
+/// Runs `trials` in worlds built by `factory`, with a copy of `agent`'s model per worker thread
+/// (the agent is not changed). Gives up (`Ok(None)`) as soon as `interrupt` is set: the trials
 /// under way finish, no new one starts.
 ///
 /// # Errors
-/// As [`run_trials`].
-pub fn run_trials_until(
+/// The first error of any trial (a set-up outside the world's ranges, a rendering error).
+pub fn run_trials<F: EnvironmentFactory>(
+    factory: &F,
     config: &ExperimentConfig,
     agent: &Agent,
     trials: &[TestTrial],
@@ -150,7 +136,6 @@ pub fn run_trials_until(
     background: &Arc<Texture>,
     interrupt: &AtomicBool,
 ) -> Result<Option<Vec<TrialResult>>> {
-    let world_params = config.world.clone().check()?;
     let results: Vec<Option<TrialResult>> = trials
         .par_iter()
         .map_init(
@@ -160,8 +145,9 @@ pub fn run_trials_until(
                     return Ok(None);
                 }
                 match copy {
-                    Ok(copy) => run_trial(config, &world_params, copy, trial, textures, background)
-                        .map(Some),
+                    Ok(copy) => {
+                        run_trial(factory, config, copy, trial, textures, background).map(Some)
+                    }
                     Err(e) => Err(ExperimentError::Mismatch(format!("copying the agent: {e}"))),
                 }
             },
@@ -170,9 +156,9 @@ pub fn run_trials_until(
     Ok(results.into_iter().collect())
 }
 
-fn run_trial(
+fn run_trial<F: EnvironmentFactory>(
+    factory: &F,
     config: &ExperimentConfig,
-    world_params: &aec_icub::WorldValidParams,
     agent: &mut Agent,
     trial: &TestTrial,
     textures: &[Arc<Texture>],
@@ -186,17 +172,13 @@ fn run_trial(
             textures.len()
         ))
     })?;
-    let seed = config.testing.seed;
-    let world = World::new(
-        world_params.clone(),
-        Arc::clone(texture),
-        Arc::clone(background),
-        stream(seed, &format!("test/resets/{}", trial.index)),
-    )?;
-    let mut env = IcubEnvironment::new(world, agent.view());
+    let mut env = factory.test_trial(trial.index, Arc::clone(texture), background)?;
     env.begin_interval(&trial.setup, Arc::clone(texture))?;
     agent.begin_episode();
-    let mut rng = stream(seed, &format!("test/actions/{}", trial.index));
+    let mut rng = stream(
+        config.testing.seed,
+        &format!("test/actions/{}", trial.index),
+    );
     for _ in 0..config.testing.iterations {
         agent.iterate(&mut env, Mode::Test, &mut rng)?;
     }

@@ -15,23 +15,28 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use aec_icub::{World, WorldState};
+use aec_icub::WorldState;
 use aec_nac::NacParams;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, AgentPolicy, Mode, Model};
 use crate::checkpoint;
 use crate::config::ExperimentConfig;
-use crate::environment::IcubEnvironment;
+use crate::environment::{EnvironmentFactory, IcubFactory, ProtocolEnvironment};
 use crate::error::{ExperimentError, Result};
 use crate::run_dir::{CsvLog, RunDir, RunDirError, RunLock};
 use crate::seed::{RunRng, stream};
 use crate::testing::{self, TestSummary, TestTrial};
 use crate::textures::TextureSet;
 
-/// Everything a checkpoint holds.
+/// Everything a checkpoint holds; `S` is the world's snapshot ([`ProtocolEnvironment::Snapshot`],
+/// the iCub world's by default).
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct TrainingState {
+#[serde(bound(
+    serialize = "S: Serialize",
+    deserialize = "S: serde::de::DeserializeOwned"
+))]
+pub struct TrainingState<S = WorldState> {
     /// The run seed.
     pub seed: u64,
     /// Iterations done.
@@ -40,7 +45,7 @@ pub struct TrainingState {
     pub model: Model,
     /// The world's state (at an interval boundary only its random stream matters); `None`
     /// before the first checkpoint.
-    pub world: Option<WorldState>,
+    pub world: Option<S>,
     /// Stream of the interval draws.
     pub interval_rng: RunRng,
     /// Stream of the sampled actions.
@@ -57,11 +62,12 @@ pub struct TrainingState {
 /// A checkpoint of format version 4: the same state with the wall time where the identity is
 /// now (read so that older runs resume; the identity is then taken from their `config.toml`).
 #[derive(Deserialize)]
-struct TrainingStateV4 {
+#[serde(bound(deserialize = "S: serde::de::DeserializeOwned"))]
+struct TrainingStateV4<S> {
     seed: u64,
     iteration: u64,
     model: Model,
-    world: Option<WorldState>,
+    world: Option<S>,
     interval_rng: RunRng,
     action_rng: RunRng,
     window: MetricsWindow,
@@ -74,12 +80,23 @@ struct TrainingStateV4 {
 }
 
 impl TrainingState {
-    /// Reads the checkpoint at `path`, of this format version or of version 4.
+    /// Reads the checkpoint of an iCub run at `path` (see [`TrainingState::read`]).
     ///
     /// # Errors
     /// As [`checkpoint::load`].
     pub fn load(path: &std::path::Path) -> Result<Self, checkpoint::CheckpointError> {
-        let (version, state) = checkpoint::load_versioned::<Self, TrainingStateV4>(path, 4)?;
+        Self::read(path)
+    }
+}
+
+impl<S: serde::de::DeserializeOwned> TrainingState<S> {
+    /// Reads the checkpoint at `path`, of this format version or of version 4, for a world
+    /// whose snapshot is `S`.
+    ///
+    /// # Errors
+    /// As [`checkpoint::load`].
+    pub fn read(path: &std::path::Path) -> Result<Self, checkpoint::CheckpointError> {
+        let (version, state) = checkpoint::load_versioned::<Self, TrainingStateV4<S>>(path, 4)?;
         Ok(match state {
             checkpoint::Versioned::Current(state) => state,
             checkpoint::Versioned::Older(old) => {
@@ -98,7 +115,9 @@ impl TrainingState {
             }
         })
     }
+}
 
+impl<S> TrainingState<S> {
     /// The state of a new run: a new model, fresh streams, nothing done.
     ///
     /// # Errors
@@ -391,17 +410,18 @@ pub enum RunEnd {
     },
 }
 
-/// A training run in a run directory.
-pub struct Trainer {
+/// A training run in a run directory, in the worlds `F` builds (the simulated iCub by default).
+pub struct Trainer<F: EnvironmentFactory = IcubFactory> {
     config: ExperimentConfig,
     run: RunDir,
     _lock: RunLock,
     textures: TextureSet,
     trials: Vec<TestTrial>,
     agent: Agent,
-    env: IcubEnvironment,
+    factory: F,
+    env: F::Env,
     draw: aec_icub::TrainingDraw,
-    state: TrainingState,
+    state: TrainingState<EnvSnapshot<F>>,
     metrics: CsvLog,
     tests: CsvLog,
     pending_metrics: Vec<String>,
@@ -414,7 +434,10 @@ pub struct Trainer {
     interrupt: Arc<AtomicBool>,
 }
 
-impl std::fmt::Debug for Trainer {
+/// The world snapshot a trainer's checkpoints hold.
+type EnvSnapshot<F> = <<F as EnvironmentFactory>::Env as ProtocolEnvironment>::Snapshot;
+
+impl<F: EnvironmentFactory> std::fmt::Debug for Trainer<F> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Trainer")
             .field("run", &self.run)
@@ -424,60 +447,83 @@ impl std::fmt::Debug for Trainer {
 }
 
 /// The parts of a trainer that do not touch the run directory.
-struct Parts {
+struct Parts<F: EnvironmentFactory> {
     textures: TextureSet,
     trials: Vec<TestTrial>,
     agent: Agent,
-    env: IcubEnvironment,
+    factory: F,
+    env: F::Env,
     draw: aec_icub::TrainingDraw,
 }
 
-impl Parts {
+impl<F: EnvironmentFactory> Parts<F> {
     fn build(
         config: &ExperimentConfig,
-        state: &TrainingState,
+        state: &TrainingState<EnvSnapshot<F>>,
         textures: TextureSet,
+        factory: F,
     ) -> Result<Self> {
         let agent = Agent::with_model(config, state.model.clone())?;
-        let world_params = config.world.clone().check()?;
         let first = Arc::clone(&textures.train[0]);
-        let mut world = World::new(
-            world_params,
-            Arc::clone(&first),
-            Arc::clone(&textures.background),
-            stream(state.seed, "world/resets"),
-        )?;
+        let mut env = factory.training(state.seed, Arc::clone(&first), &textures.background)?;
         if let Some(snapshot) = &state.world {
-            world.restore(snapshot, first)?;
+            env.restore(snapshot, first)?;
         }
-        let env = IcubEnvironment::new(world, config.agent.view);
         let draw = config.draw.clone().check()?;
         let trials = testing::test_trials(config, textures.test.len());
         Ok(Self {
             textures,
             trials,
             agent,
+            factory,
             env,
             draw,
         })
     }
 }
 
-impl Trainer {
-    /// Starts a new run in `root` (which must not hold one yet): checks the configuration and
+impl Trainer<IcubFactory> {
+    /// Starts a new run of the simulated iCub world in `root`; see [`Trainer::start_with`].
+    ///
+    /// # Errors
+    /// As [`Trainer::start_with`].
+    pub fn start(root: &std::path::Path, config: ExperimentConfig, seed: u64) -> Result<Self> {
+        let factory = IcubFactory::new(&config)?;
+        Self::start_with(root, config, seed, factory)
+    }
+
+    /// Continues the run of the simulated iCub world in `root`; see [`Trainer::resume_with`].
+    ///
+    /// # Errors
+    /// As [`Trainer::resume_with`].
+    pub fn resume(root: &std::path::Path) -> Result<Self> {
+        let run = RunDir::open(root)?;
+        let config = ExperimentConfig::load(&run.config())?;
+        Self::resume_with(root, IcubFactory::new(&config)?)
+    }
+}
+
+impl<F: EnvironmentFactory> Trainer<F> {
+    /// Starts a new run in `root` (which must not hold one yet) in the worlds `factory` builds:
+    /// checks the configuration and
     /// the memory it needs, builds the textures and a fresh agent from `seed`, and only then
     /// creates the run directory and writes the resolved config. A start that fails leaves no
     /// run behind.
     ///
     /// # Errors
     /// An invalid configuration, an existing or locked run, unreadable textures, I/O errors.
-    pub fn start(root: &std::path::Path, config: ExperimentConfig, seed: u64) -> Result<Self> {
+    pub fn start_with(
+        root: &std::path::Path,
+        config: ExperimentConfig,
+        seed: u64,
+        factory: F,
+    ) -> Result<Self> {
         config.validate()?;
         RunDir::check_free(root)?;
         config.check_memory()?;
         let textures = TextureSet::load(&config)?;
         let state = TrainingState::fresh(&config, seed, RunIdentity::of(&config, &textures)?)?;
-        let parts = Parts::build(&config, &state, textures)?;
+        let parts = Parts::build(&config, &state, textures, factory)?;
         let new = RunDir::create(root)?;
         let written = RunDir::write_atomic(&new.dir.config(), config.to_toml()?.as_bytes())
             .and_then(|()| RunDir::write_atomic(&new.dir.seed(), format!("{seed}\n").as_bytes()));
@@ -488,7 +534,7 @@ impl Trainer {
         Ok(Self::assemble(new.dir, new.lock, config, state, parts, 0.0))
     }
 
-    /// Opens the run in `root` and continues from its checkpoint (or from the start if it was
+    /// Opens the run in `root` and continues, in the worlds `factory` builds, from its checkpoint (or from the start if it was
     /// killed before the first checkpoint). Takes the run's lock, removes temporary files a
     /// kill left, drops the rows written after the checkpoint, and refuses a run whose
     /// `config.toml` or textures are no longer those it was started with, or whose
@@ -497,7 +543,7 @@ impl Trainer {
     /// # Errors
     /// Not a run, a run in use, a changed configuration or texture set, missing rows, a
     /// damaged checkpoint or config, I/O errors.
-    pub fn resume(root: &std::path::Path) -> Result<Self> {
+    pub fn resume_with(root: &std::path::Path, factory: F) -> Result<Self> {
         let run = RunDir::open(root)?;
         let lock = run.lock()?;
         run.remove_stale_temporaries(&lock)?;
@@ -515,10 +561,10 @@ impl Trainer {
                 }
             }
             let state = TrainingState::fresh(&config, seed, identity)?;
-            let parts = Parts::build(&config, &state, textures)?;
+            let parts = Parts::build(&config, &state, textures, factory)?;
             return Ok(Self::assemble(run, lock, config, state, parts, 0.0));
         }
-        let mut state = TrainingState::load(&run.checkpoint())?;
+        let mut state = TrainingState::<EnvSnapshot<F>>::read(&run.checkpoint())?;
         if state.seed != seed {
             return Err(ExperimentError::Mismatch(format!(
                 "checkpoint seed {} but run seed {seed}",
@@ -545,7 +591,7 @@ impl Trainer {
             // A version-4 checkpoint: nothing to compare with; from now on it is recorded.
             None => state.identity = Some(identity),
         }
-        let parts = Parts::build(&config, &state, textures)?;
+        let parts = Parts::build(&config, &state, textures, factory)?;
         let wall_before = read_wall_seconds(&run);
         let mut trainer = Self::assemble(run, lock, config, state, parts, wall_before);
         trainer.check_rows()?;
@@ -557,8 +603,8 @@ impl Trainer {
         run: RunDir,
         lock: RunLock,
         config: ExperimentConfig,
-        state: TrainingState,
-        parts: Parts,
+        state: TrainingState<EnvSnapshot<F>>,
+        parts: Parts<F>,
         wall_before: f64,
     ) -> Self {
         let columns = MetricsWindow::columns(&config);
@@ -574,6 +620,7 @@ impl Trainer {
             textures: parts.textures,
             trials: parts.trials,
             agent: parts.agent,
+            factory: parts.factory,
             env: parts.env,
             draw: parts.draw,
             state,
@@ -814,7 +861,8 @@ impl Trainer {
             iteration: it,
             trials: self.trials.len(),
         });
-        let Some(results) = testing::run_trials_until(
+        let Some(results) = testing::run_trials(
+            &self.factory,
             &self.config,
             &self.agent,
             &self.trials,
@@ -840,7 +888,7 @@ impl Trainer {
         self.pending_metrics.clear();
         self.pending_tests.clear();
         self.state.model = self.agent.model().clone();
-        self.state.world = Some(self.env.world().snapshot());
+        self.state.world = Some(self.env.snapshot());
         checkpoint::save(&self.run.checkpoint(), &self.state)?;
         let summary = serde_json::json!({
             "seed": self.state.seed,

@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, Mode, Model};
 use crate::config::{ExperimentConfig, Joint};
-use crate::environment::{Environment, IcubEnvironment};
+use crate::environment::{Environment, IcubEnvironment, ProtocolEnvironment};
 use crate::error::{ExperimentError, Result};
 use crate::seed::stream;
 
