@@ -422,6 +422,15 @@ impl CsvLog {
     /// [`RunDirError::Malformed`] when the header differs or a complete row has no numeric
     /// iteration or the wrong number of columns.
     pub fn truncate_after(&self, iteration: u64) -> Result<u64, RunDirError> {
+        self.retain(|row| row <= iteration)
+    }
+
+    /// Keeps the rows whose iteration `keep` accepts (and drops a last line without its
+    /// newline), and returns how many rows are kept. A missing file keeps none.
+    ///
+    /// # Errors
+    /// As [`CsvLog::truncate_after`].
+    pub fn retain(&self, keep: impl Fn(u64) -> bool) -> Result<u64, RunDirError> {
         if !self.path.exists() {
             return Ok(0);
         }
@@ -455,7 +464,7 @@ impl CsvLog {
                 let row_iteration: u64 = first
                     .parse()
                     .map_err(|_| malformed("no iteration in the first column".into()))?;
-                if row_iteration > iteration {
+                if !keep(row_iteration) {
                     continue;
                 }
                 let fields = line.split(',').count();

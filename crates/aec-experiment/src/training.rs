@@ -525,8 +525,11 @@ impl<F: EnvironmentFactory> Trainer<F> {
         let state = TrainingState::fresh(&config, seed, RunIdentity::of(&config, &textures)?)?;
         let parts = Parts::build(&config, &state, textures, factory)?;
         let new = RunDir::create(root)?;
-        let written = RunDir::write_atomic(&new.dir.config(), config.to_toml()?.as_bytes())
-            .and_then(|()| RunDir::write_atomic(&new.dir.seed(), format!("{seed}\n").as_bytes()));
+        // The seed first: `config.toml` is what marks a run, so a start killed between the two
+        // leaves a dead claim that the next start takes over.
+        let toml = config.to_toml()?;
+        let written = RunDir::write_atomic(&new.dir.seed(), format!("{seed}\n").as_bytes())
+            .and_then(|()| RunDir::write_atomic(&new.dir.config(), toml.as_bytes()));
         if let Err(e) = written {
             new.abandon();
             return Err(e.into());
@@ -595,6 +598,8 @@ impl<F: EnvironmentFactory> Trainer<F> {
         let wall_before = read_wall_seconds(&run);
         let mut trainer = Self::assemble(run, lock, config, state, parts, wall_before);
         trainer.check_rows()?;
+        // A kill between the checkpoint's rename and the summary's leaves an older summary.
+        trainer.write_summary(wall_before)?;
         trainer.boundary_done = Some(trainer.state.iteration);
         Ok(trainer)
     }
@@ -639,15 +644,27 @@ impl<F: EnvironmentFactory> Trainer<F> {
     /// there: `iteration / metrics_window` rows of metrics, every trial of every test point.
     fn check_rows(&self) -> Result<()> {
         let it = self.state.iteration;
+        let metrics = self.metrics.truncate_after(it)?;
+        // A test point at the checkpoint's own iteration may be missing from it (interrupted,
+        // then repeated by a run killed before its next checkpoint): keep only the tests the
+        // checkpoint holds.
+        let tested = |row: u64| self.state.tests.iter().any(|s| s.iteration == row);
+        let tests = self
+            .tests
+            .retain(|row| row < it || (row == it && tested(row)))?;
         let expected = [
-            (&self.metrics, it / self.config.training.metrics_window),
+            (
+                &self.metrics,
+                metrics,
+                it / self.config.training.metrics_window,
+            ),
             (
                 &self.tests,
+                tests,
                 (self.state.tests.len() * self.trials.len()) as u64,
             ),
         ];
-        for (log, expected) in expected {
-            let found = log.truncate_after(it)?;
+        for (log, found, expected) in expected {
             if found != expected {
                 return Err(RunDirError::RowsMissing {
                     path: log.path().to_path_buf(),
@@ -747,11 +764,22 @@ impl<F: EnvironmentFactory> Trainer<F> {
     /// # Errors
     /// From the agent, the world, the test protocol or the run files.
     pub fn run(&mut self, stop: Option<u64>, observer: &mut dyn FnMut(Progress)) -> Result<RunEnd> {
+        let started = Instant::now();
+        let end = self.run_from(started, stop, observer);
+        self.wall_before += started.elapsed().as_secs_f64();
+        end
+    }
+
+    fn run_from(
+        &mut self,
+        started: Instant,
+        stop: Option<u64>,
+        observer: &mut dyn FnMut(Progress),
+    ) -> Result<RunEnd> {
         let t = self.config.training.clone();
         let end = t.iterations;
         let stop = stop.map_or(end, |s| self.stop_boundary(s));
         let tests = self.test_iterations();
-        let started = Instant::now();
         loop {
             let it = self.state.iteration;
             if it.is_multiple_of(t.interval) {
@@ -890,23 +918,30 @@ impl<F: EnvironmentFactory> Trainer<F> {
         self.state.model = self.agent.model().clone();
         self.state.world = Some(self.env.snapshot());
         checkpoint::save(&self.run.checkpoint(), &self.state)?;
-        let summary = serde_json::json!({
-            "seed": self.state.seed,
-            "fingerprint": self.fingerprint(),
-            "iterations_done": self.state.iteration,
-            "iterations_total": self.config.training.iterations,
-            "wall_seconds": self.wall_before + started.elapsed().as_secs_f64(),
-            "tests": self.state.tests,
-        });
-        let text = serde_json::to_string_pretty(&summary)
-            .map_err(|e| ExperimentError::Mismatch(e.to_string()))?;
-        RunDir::write_atomic(&self.run.summary(), text.as_bytes())?;
+        self.write_summary(self.wall_before + started.elapsed().as_secs_f64())?;
         observer(Progress::Checkpoint {
             iteration: self.state.iteration,
             total: self.config.training.iterations,
             window: self.last_window,
         });
         Ok(())
+    }
+}
+
+impl<F: EnvironmentFactory> Trainer<F> {
+    /// Writes `summary.json` for the state of the last checkpoint.
+    fn write_summary(&self, wall_seconds: f64) -> Result<()> {
+        let summary = serde_json::json!({
+            "seed": self.state.seed,
+            "fingerprint": self.fingerprint(),
+            "iterations_done": self.state.iteration,
+            "iterations_total": self.config.training.iterations,
+            "wall_seconds": wall_seconds,
+            "tests": self.state.tests,
+        });
+        let text = serde_json::to_string_pretty(&summary)
+            .map_err(|e| ExperimentError::Mismatch(e.to_string()))?;
+        Ok(RunDir::write_atomic(&self.run.summary(), text.as_bytes())?)
     }
 }
 

@@ -271,3 +271,78 @@ fn a_checkpoint_that_does_not_fit_its_config_is_a_typed_error_for_the_analysis()
         "{err}"
     );
 }
+
+/// Kill campaign, bug 1: a start killed after writing `seed` but before `config.toml` (which
+/// marks a run) leaves a dead claim that the next start takes over.
+#[test]
+fn a_start_killed_before_its_config_is_taken_over_by_the_next_start() {
+    let dir = fresh_dir("dead-start");
+    std::fs::create_dir_all(&dir).expect("dir");
+    std::fs::write(dir.join(".aec-run"), "999999\n").expect("claim");
+    std::fs::write(dir.join("seed"), "5\n").expect("seed");
+    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 5).expect("taken over");
+    assert_eq!(
+        trainer.run(Some(40), &mut quiet).expect("run"),
+        RunEnd::Stopped { iteration: 40 }
+    );
+}
+
+/// Kill campaign, bug 2: a kill between the final checkpoint's rename and the summary's left
+/// `summary.json` at the checkpoint before for good; resume rewrites it.
+#[test]
+fn a_summary_left_behind_by_a_kill_is_rewritten_on_resume() {
+    let dir = half_run("stale-summary");
+    let older = read(&dir, "summary.json");
+    let mut trainer = Trainer::resume(&dir).expect("resume");
+    assert_eq!(
+        trainer.run(None, &mut quiet).expect("run"),
+        RunEnd::Finished
+    );
+    drop(trainer);
+    std::fs::write(dir.join("summary.json"), older).expect("put the old summary back");
+    let trainer = Trainer::resume(&dir).expect("resume a finished run");
+    drop(trainer);
+    let summary: serde_json::Value =
+        serde_json::from_str(&read(&dir, "summary.json")).expect("json");
+    assert_eq!(summary["iterations_done"], 160);
+    assert_eq!(summary["tests"].as_array().map(Vec::len), Some(2));
+}
+
+/// Kill campaign, bug 3: interrupted during a test point (a checkpoint without that test), then
+/// killed after the repeated test's rows were appended but before its checkpoint: the rows of
+/// the test the checkpoint does not hold are dropped, and the run ends as an uninterrupted one.
+#[test]
+fn rows_of_a_repeated_test_point_that_its_checkpoint_lacks_are_dropped() {
+    let straight = fresh_dir("retest-straight");
+    let mut trainer = Trainer::start(&straight, ExperimentConfig::tiny(), 6).expect("start");
+    trainer.run(None, &mut quiet).expect("run");
+    drop(trainer);
+
+    let dir = fresh_dir("retest");
+    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 6).expect("start");
+    trainer.interrupt_flag().store(true, Ordering::Relaxed);
+    assert_eq!(
+        trainer.run(None, &mut quiet).expect("run"),
+        RunEnd::Interrupted { iteration: 0 }
+    );
+    drop(trainer);
+    let untested = bytes(&dir, "checkpoint.bin");
+    let mut trainer = Trainer::resume(&dir).expect("resume");
+    trainer.run(Some(20), &mut quiet).expect("repeat the test");
+    drop(trainer);
+    // The state a kill before the new checkpoint's rename leaves: the old checkpoint, the
+    // repeated test's rows appended.
+    std::fs::write(dir.join("checkpoint.bin"), untested).expect("write");
+    let mut trainer = Trainer::resume(&dir).expect("resume after the kill");
+    assert_eq!(
+        trainer.run(None, &mut quiet).expect("run"),
+        RunEnd::Finished
+    );
+    drop(trainer);
+    for file in ["checkpoint.bin", "metrics.csv", "tests.csv"] {
+        assert!(
+            bytes(&straight, file) == bytes(&dir, file),
+            "{file} differs"
+        );
+    }
+}
