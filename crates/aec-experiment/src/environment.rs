@@ -129,6 +129,18 @@ impl IcubFactory {
     }
 }
 
+impl IcubFactory {
+    fn world(
+        &self,
+        texture: Arc<Texture>,
+        background: &Arc<Texture>,
+        resets: crate::seed::RunRng,
+    ) -> Result<IcubEnvironment> {
+        let world = World::new(self.params.clone(), texture, Arc::clone(background), resets)?;
+        Ok(IcubEnvironment::new(world, self.view))
+    }
+}
+
 impl EnvironmentFactory for IcubFactory {
     type Env = IcubEnvironment;
 
@@ -138,13 +150,7 @@ impl EnvironmentFactory for IcubFactory {
         texture: Arc<Texture>,
         background: &Arc<Texture>,
     ) -> Result<IcubEnvironment> {
-        let world = World::new(
-            self.params.clone(),
-            texture,
-            Arc::clone(background),
-            stream(seed, "world/resets"),
-        )?;
-        Ok(IcubEnvironment::new(world, self.view))
+        self.world(texture, background, stream(seed, "world/resets"))
     }
 
     fn test_trial(
@@ -153,13 +159,8 @@ impl EnvironmentFactory for IcubFactory {
         texture: Arc<Texture>,
         background: &Arc<Texture>,
     ) -> Result<IcubEnvironment> {
-        let world = World::new(
-            self.params.clone(),
-            texture,
-            Arc::clone(background),
-            stream(self.test_seed, &format!("test/resets/{trial}")),
-        )?;
-        Ok(IcubEnvironment::new(world, self.view))
+        let resets = stream(self.test_seed, &format!("test/resets/{trial}"));
+        self.world(texture, background, resets)
     }
 }
 

@@ -130,6 +130,17 @@ struct ShiftFactory {
     view: usize,
 }
 
+impl ShiftFactory {
+    fn world(&self, texture: Arc<Texture>, rng: RunRng) -> ShiftWorld {
+        ShiftWorld {
+            view: self.view,
+            texture,
+            error_deg: 0.0,
+            rng,
+        }
+    }
+}
+
 impl EnvironmentFactory for ShiftFactory {
     type Env = ShiftWorld;
 
@@ -139,12 +150,7 @@ impl EnvironmentFactory for ShiftFactory {
         texture: Arc<Texture>,
         _background: &Arc<Texture>,
     ) -> aec_experiment::Result<ShiftWorld> {
-        Ok(ShiftWorld {
-            view: self.view,
-            texture,
-            error_deg: 0.0,
-            rng: stream(seed, "shift/resets"),
-        })
+        Ok(self.world(texture, stream(seed, "shift/resets")))
     }
 
     fn test_trial(
@@ -153,12 +159,7 @@ impl EnvironmentFactory for ShiftFactory {
         texture: Arc<Texture>,
         _background: &Arc<Texture>,
     ) -> aec_experiment::Result<ShiftWorld> {
-        Ok(ShiftWorld {
-            view: self.view,
-            texture,
-            error_deg: 0.0,
-            rng: stream(7, &format!("shift/test/{trial}")),
-        })
+        Ok(self.world(texture, stream(7, &format!("shift/test/{trial}"))))
     }
 }
 
