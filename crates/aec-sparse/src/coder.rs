@@ -556,6 +556,17 @@ impl SparseCoder {
         self.steps_since_refresh = 0;
     }
 
+    /// Makes the kernels use `isa` instead of the detected level (tests only: to run every
+    /// level this CPU has against the portable path). Panics if the CPU cannot run `isa`.
+    #[cfg(test)]
+    pub(crate) fn force_isa(&mut self, isa: Isa) {
+        assert!(isa.is_supported(), "{isa:?} does not run on this CPU");
+        // Sets up the per-coder part of the workspace (which detects once), then overrides it;
+        // later encodes only grow the buffers.
+        self.ensure_workspace(1);
+        self.ws.isa = isa;
+    }
+
     fn ensure_workspace(&mut self, p: usize) {
         let (n, k) = (self.dictionary.dim(), self.dictionary.n_atoms());
         let ws = &mut self.ws;
@@ -844,6 +855,131 @@ impl DictionaryLearner for SparseCoder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// What one encode and learn step of a coder produced.
+    struct Step {
+        info: EncodeInfo,
+        /// Per patch, its atoms in first-pick order.
+        atoms: Vec<Vec<usize>>,
+        /// All coefficients, patch after patch.
+        coefs: Vec<f32>,
+        residual: Vec<f32>,
+        features: Vec<f32>,
+        learn: LearnInfo,
+        /// The dictionary and the maintained Gram matrix after `learn`.
+        dictionary: Vec<f32>,
+        gram: Vec<f32>,
+    }
+
+    /// `steps` encode + learn steps of a seeded coder (`n x K` white-noise dictionary, batches
+    /// of `p` random unit-norm patches) on the kernels of `isa`. Every level gets the same
+    /// dictionary and batches.
+    fn run(isa: Isa, (n, k, p, refresh): (usize, usize, usize, usize), steps: usize) -> Vec<Step> {
+        let mut rng = ChaCha8Rng::seed_from_u64(0x5eed ^ (n * 1000 + k) as u64);
+        let dictionary = Dictionary::white_noise(k, n, &mut rng).unwrap();
+        let params = SparseCoderParams::new().gram_refresh_interval(refresh);
+        let mut coder = SparseCoder::new(dictionary, &params).unwrap();
+        coder.force_isa(isa);
+        (0..steps)
+            .map(|_| {
+                let mut patches: Vec<f32> =
+                    (0..n * p).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+                for x in patches.chunks_exact_mut(n) {
+                    let norm = x.iter().map(|v| v * v).sum::<f32>().sqrt();
+                    x.iter_mut().for_each(|v| *v /= norm);
+                }
+                let info = coder.encode(&patches, p).unwrap();
+                let code = coder.code();
+                let atoms = (0..p).map(|j| code.patch(j).0.to_vec()).collect();
+                let coefs = (0..p).flat_map(|j| code.patch(j).1.to_vec()).collect();
+                let residual = coder.residual().to_vec();
+                let mut features = vec![0.0; k];
+                coder.features(&mut features).unwrap();
+                let learn = coder.learn().unwrap();
+                Step {
+                    info,
+                    atoms,
+                    coefs,
+                    residual,
+                    features,
+                    learn,
+                    dictionary: coder.dictionary().as_slice().to_vec(),
+                    gram: coder.gram().to_vec(),
+                }
+            })
+            .collect()
+    }
+
+    /// Largest `|a - b| / (1 + |b|)`.
+    fn max_rel_diff(a: &[f32], b: &[f32]) -> f32 {
+        assert_eq!(a.len(), b.len());
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs() / (1.0 + y.abs()))
+            .fold(0.0, f32::max)
+    }
+
+    /// The whole coder (pursuit with `C = D^T X`, residual and eq. 2, features, eq. 7, the
+    /// incremental Gram update with `W = R^T R`, and the exact refresh) on every instruction
+    /// set this CPU runs, forced one by one (scalar included), against the portable path:
+    /// the same atoms for every patch, the same learn info, and every value within
+    /// [`TOLERANCE`] after every step. Shapes: AEC's (256 x 600, 49 patches,
+    /// incremental Gram updates only) and odd ones (tails of every vector width and of the
+    /// 32-atom panels; Gram refreshes every 3 or 5 steps; one patch left over by the pair
+    /// pursuit; 225 patches).
+    ///
+    /// Why a tolerance and not the bits: the SIMD kernels fuse multiply-adds and sum in other
+    /// orders than the portable ones (and the portable `C = D^T X` is faer's GEMM), so each
+    /// value differs by a few `f32` rounding errors (`2^-24 ~ 6e-8` relative) per step of
+    /// its sum. Over 8 steps of learning the largest difference measured (AVX2, 40 seeds) was
+    /// 2.7e-7; [`TOLERANCE`] leaves a factor 30 of margin and is still far below any change of
+    /// behaviour (one atom picked differently moves coefficients and atoms by ~1e-2). The
+    /// atoms must be identical: an argmax could only differ at a tie to within rounding, which
+    /// none of those 40 seeds produced.
+    #[test]
+    fn every_isa_level_matches_the_portable_coder() {
+        let levels = Isa::levels_in_test("every_isa_level_matches_the_portable_coder");
+        assert_eq!(levels[0], Isa::Scalar);
+        let mut worst = 0.0f32;
+        for shape in [(256, 600, 49, 1000), (70, 75, 13, 3), (37, 40, 225, 5)] {
+            let steps = 8;
+            let reference = run(Isa::Scalar, shape, steps);
+            assert!(reference.iter().any(|s| s.learn.gram_refreshed) == (shape.3 < steps));
+            assert!(reference.iter().any(|s| !s.learn.gram_refreshed));
+            for &isa in &levels {
+                let got = run(isa, shape, steps);
+                for (t, (g, r)) in got.iter().zip(&reference).enumerate() {
+                    let at = format!("{isa:?}, shape {shape:?}, step {t}");
+                    assert_eq!(g.atoms, r.atoms, "{at}: atoms");
+                    assert_eq!(g.learn, r.learn, "{at}: learn info");
+                    let info = |i: &EncodeInfo| {
+                        [i.reconstruction_error, i.residual_energy, i.input_energy]
+                    };
+                    assert_eq!(g.info.n_patches, r.info.n_patches);
+                    let diffs = [
+                        max_rel_diff(&info(&g.info), &info(&r.info)),
+                        max_rel_diff(&g.coefs, &r.coefs),
+                        max_rel_diff(&g.residual, &r.residual),
+                        max_rel_diff(&g.features, &r.features),
+                        max_rel_diff(&g.dictionary, &r.dictionary),
+                        max_rel_diff(&g.gram, &r.gram),
+                    ];
+                    let d = diffs.iter().copied().fold(0.0, f32::max);
+                    assert!(d <= TOLERANCE, "{at}: differences {diffs:?}");
+                    worst = worst.max(d);
+                }
+            }
+        }
+        eprintln!(
+            "every_isa_level_matches_the_portable_coder: ran {:?}; largest difference {worst:.1e}",
+            levels
+        );
+    }
+
+    /// See [`every_isa_level_matches_the_portable_coder`].
+    const TOLERANCE: f32 = 1e-5;
 
     /// The padded Gram matrix serialises exactly as the compact K x K `Vec<f32>` did (checkpoints
     /// keep their format), its compact copy is the K x K matrix, and a write drops a stale copy.

@@ -64,6 +64,86 @@ impl ByAtom<'_> {
 /// Atoms per panel of the packed dictionary of [`Isa::packed_corr`] (two AVX-512 vectors).
 pub(crate) const PANEL: usize = 32;
 
+/// Test support: which levels a test runs, and a visible note of the ones it cannot.
+#[cfg(test)]
+impl Isa {
+    /// Every level compiled for this target, narrowest first.
+    pub(crate) const ALL: &[Isa] = &[
+        Isa::Scalar,
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2,
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512,
+    ];
+
+    /// The level's name in `AEC_REQUIRE_SIMD` and in the test output.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Isa::Scalar => "scalar",
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => "avx2",
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => "avx512",
+        }
+    }
+
+    /// Whether `test` can run this level here. If not, says so on stderr (visible with
+    /// `cargo test -- --nocapture`), so that a skipped level is never reported as tested; and
+    /// if the environment variable `AEC_REQUIRE_SIMD` (comma-separated level names, e.g.
+    /// `avx2,avx512`) names it, panics instead (for a machine that must run it).
+    pub(crate) fn runs_in_test(self, test: &str) -> bool {
+        if self.is_supported() {
+            return true;
+        }
+        let needs = match self {
+            Isa::Scalar => "nothing",
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => "avx2 and fma",
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => "avx512f",
+        };
+        let message = format!(
+            "{test}: SKIPPED the {} kernels: this CPU lacks {needs}, so they are NOT tested here",
+            self.name()
+        );
+        assert!(
+            !required_in_test(self.name()),
+            "{message} (AEC_REQUIRE_SIMD requires them)"
+        );
+        eprintln!("{message}");
+        false
+    }
+
+    /// The levels of [`Self::ALL`] that `test` can run here (scalar included), after
+    /// [`Self::runs_in_test`] reported the others. On a target without x86-64 SIMD kernels it
+    /// says that too.
+    pub(crate) fn levels_in_test(test: &str) -> Vec<Isa> {
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let message = format!(
+                "{test}: SKIPPED the avx2 and avx512 kernels: not compiled for this target"
+            );
+            assert!(
+                !(required_in_test("avx2") || required_in_test("avx512")),
+                "{message} (AEC_REQUIRE_SIMD requires them)"
+            );
+            eprintln!("{message}");
+        }
+        Isa::ALL
+            .iter()
+            .copied()
+            .filter(|isa| isa.runs_in_test(test))
+            .collect()
+    }
+}
+
+/// Whether `AEC_REQUIRE_SIMD` names the level `name`.
+#[cfg(test)]
+fn required_in_test(name: &str) -> bool {
+    std::env::var("AEC_REQUIRE_SIMD")
+        .is_ok_and(|v| v.split(',').any(|s| s.trim().eq_ignore_ascii_case(name)))
+}
+
 impl Isa {
     /// The best instruction set this CPU supports.
     pub(crate) fn detect() -> Self {

@@ -9,21 +9,13 @@ fn random_vec(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
     (0..n).map(|_| rng.random_range(-1.0f32..1.0)).collect()
 }
 
-/// Every SIMD level this CPU runs; the tests below compare each with the portable path.
-fn simd_levels() -> Vec<Isa> {
-    #[allow(unused_mut)]
-    let mut levels = Vec::new();
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::is_x86_feature_detected as has;
-        if has!("avx2") && has!("fma") {
-            levels.push(Isa::Avx2);
-        }
-        if has!("avx512f") {
-            levels.push(Isa::Avx512);
-        }
-    }
-    levels
+/// Every SIMD level this CPU runs; the tests below compare each with the portable path. The
+/// levels it cannot run are reported on stderr under the test's name.
+fn simd_levels(test: &str) -> Vec<Isa> {
+    Isa::levels_in_test(test)
+        .into_iter()
+        .filter(|&isa| isa != Isa::Scalar)
+        .collect()
 }
 
 /// The AVX2 kernels are tested (and used by the coder) wherever AVX2 + FMA is detected, and
@@ -33,7 +25,9 @@ fn simd_levels() -> Vec<Isa> {
 fn every_detected_level_is_tested() {
     use std::arch::is_x86_feature_detected as has;
     let avx2 = has!("avx2") && has!("fma");
-    assert_eq!(simd_levels().contains(&Isa::Avx2), avx2);
+    let levels = simd_levels("every_detected_level_is_tested");
+    assert_eq!(levels.contains(&Isa::Avx2), avx2);
+    assert_eq!(levels.contains(&Isa::Avx512), has!("avx512f"));
     let best = if has!("avx512f") {
         Isa::Avx512
     } else if avx2 {
@@ -49,7 +43,7 @@ fn every_detected_level_is_tested() {
 /// (first index wins in both).
 #[test]
 fn simd_matches_scalar() {
-    for simd in simd_levels() {
+    for simd in simd_levels("simd_matches_scalar") {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         for n in (1..100).chain([255, 256, 257, 600, 601, 800]) {
             for _ in 0..20 {
@@ -94,6 +88,7 @@ fn simd_matches_scalar() {
 /// cannot change the code); lengths around the block sizes.
 #[test]
 fn paired_pursuit_matches_single() {
+    let levels = simd_levels("paired_pursuit_matches_single");
     let mut rng = ChaCha8Rng::seed_from_u64(12);
     for n in (1..70).chain([255, 256, 257, 600, 601]) {
         for _ in 0..10 {
@@ -103,7 +98,7 @@ fn paired_pursuit_matches_single() {
                 rng.random_range(-2.0f32..2.0),
                 rng.random_range(-2.0f32..2.0),
             );
-            for isa in simd_levels().into_iter().chain([Isa::Scalar]) {
+            for isa in levels.iter().copied().chain([Isa::Scalar]) {
                 let (mut p0, mut p1) = (c0.clone(), c1.clone());
                 let (i0, i1) = isa.sub_scaled_argmax_abs2(&mut p0, a0, &g0, &mut p1, a1, &g1);
                 let (mut s0, mut s1) = (c0.clone(), c1.clone());
@@ -121,7 +116,7 @@ fn paired_pursuit_matches_single() {
 /// the 96- and 256-value blocks.
 #[test]
 fn sparse_combinations_match_scalar() {
-    for simd in simd_levels() {
+    for simd in simd_levels("sparse_combinations_match_scalar") {
         let mut rng = ChaCha8Rng::seed_from_u64(13);
         for n in [1usize, 5, 16, 17, 64, 255, 256, 257, 300, 512, 600] {
             let k = 12;
@@ -163,7 +158,7 @@ fn sparse_combinations_match_scalar() {
 /// The tiled mirror gives the scalar mirror's bits (partial tiles, diagonal tiles).
 #[test]
 fn mirror_lower_matches_scalar() {
-    for simd in simd_levels() {
+    for simd in simd_levels("mirror_lower_matches_scalar") {
         let mut rng = ChaCha8Rng::seed_from_u64(14);
         for p in [1usize, 2, 15, 16, 17, 33, 49, 225] {
             let w = random_vec(&mut rng, p * p);
@@ -186,11 +181,12 @@ fn mirror_lower_matches_scalar() {
 /// exactly symmetric.
 #[test]
 fn rtr_matches_reference() {
+    let levels = simd_levels("rtr_matches_reference");
     let mut rng = ChaCha8Rng::seed_from_u64(15);
     for n in [1usize, 5, 16, 17, 64, 256, 300] {
         for p in [1usize, 2, 3, 4, 5, 7, 16, 17, 49, 70] {
             let r = random_vec(&mut rng, n * p);
-            for isa in simd_levels().into_iter().chain([Isa::Scalar]) {
+            for isa in levels.iter().copied().chain([Isa::Scalar]) {
                 let mut w = vec![f32::NAN; p * p];
                 isa.rtr(&mut w, &r, n, p, Par::Seq);
                 for i in 0..p {
@@ -216,6 +212,7 @@ fn rtr_matches_reference() {
 /// the 12-patch blocks, with a padded column stride.
 #[test]
 fn corr_matches_reference() {
+    let levels = simd_levels("corr_matches_reference");
     let mut rng = ChaCha8Rng::seed_from_u64(16);
     for (n, k) in [
         (1usize, 1usize),
@@ -229,7 +226,7 @@ fn corr_matches_reference() {
         for pi in 0..k.div_ceil(PANEL) {
             let (mut p1, mut p2) = (vec![f32::NAN; PANEL * n], vec![f32::NAN; PANEL * n]);
             Isa::Scalar.pack_panel(&mut p2, &d, (n, k), pi);
-            for simd in simd_levels() {
+            for &simd in &levels {
                 simd.pack_panel(&mut p1, &d, (n, k), pi);
                 assert_eq!(p1, p2, "{simd:?} pack n={n} k={k}");
             }
@@ -237,7 +234,7 @@ fn corr_matches_reference() {
         for p in [1usize, 2, 11, 12, 13, 25, 49] {
             let x = random_vec(&mut rng, n * p);
             let ldc = k.next_multiple_of(16) + 16;
-            for isa in simd_levels().into_iter().chain([Isa::Scalar]) {
+            for isa in levels.iter().copied().chain([Isa::Scalar]) {
                 let mut c = vec![f32::NAN; ldc * p];
                 let mut panel = vec![0.0; PANEL * n];
                 isa.corr((&mut c, ldc), &mut panel, &d, &x, (n, k, p));
@@ -265,7 +262,7 @@ fn corr_matches_reference() {
 /// values.
 #[test]
 fn all_finite_finds_every_bad_value() {
-    for simd in simd_levels() {
+    for simd in simd_levels("all_finite_finds_every_bad_value") {
         for n in [0usize, 1, 15, 16, 17, 63, 64, 65, 200] {
             let x: Vec<f32> = (0..n).map(|i| (i as f32 - 50.0) * 1e36).collect();
             assert!(x.iter().all(|v| v.is_finite()));
@@ -286,7 +283,7 @@ fn all_finite_finds_every_bad_value() {
 #[cfg(target_arch = "x86_64")]
 #[test]
 fn reduce16_sums_each_vector() {
-    if !std::arch::is_x86_feature_detected!("avx512f") {
+    if !Isa::Avx512.runs_in_test("reduce16_sums_each_vector") {
         return;
     }
     use std::arch::x86_64::*;
@@ -306,7 +303,7 @@ fn reduce16_sums_each_vector() {
 /// blocks, blocks at the end of `e`).
 #[test]
 fn combine_transposed_matches_scalar() {
-    for simd in simd_levels() {
+    for simd in simd_levels("combine_transposed_matches_scalar") {
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         for k in [1usize, 7, 16, 17, 40, 600] {
             for ld in [k, k.next_multiple_of(16) + 16] {
@@ -341,7 +338,7 @@ fn combine_transposed_matches_scalar() {
 /// (partial tiles, an asymmetric input so a missed triangle shows, atoms with 0..3 entries).
 #[test]
 fn gram_update_matches_scalar() {
-    for simd in simd_levels() {
+    for simd in simd_levels("gram_update_matches_scalar") {
         let mut rng = ChaCha8Rng::seed_from_u64(10);
         for k in [1usize, 7, 16, 17, 33, 49, 600] {
             for p in [1usize, 5, 49] {
@@ -410,7 +407,7 @@ fn gram_update_matches_scalar() {
 #[cfg(target_arch = "x86_64")]
 #[test]
 fn transpose16_transposes() {
-    if !std::arch::is_x86_feature_detected!("avx512f") {
+    if !Isa::Avx512.runs_in_test("transpose16_transposes") {
         return;
     }
     use std::arch::x86_64::*;
@@ -437,8 +434,7 @@ fn transpose16_transposes() {
 #[cfg(target_arch = "x86_64")]
 #[test]
 fn transpose8_transposes() {
-    if !(std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"))
-    {
+    if !Isa::Avx2.runs_in_test("transpose8_transposes") {
         return;
     }
     use std::arch::x86_64::*;
@@ -461,7 +457,7 @@ fn transpose8_transposes() {
 
 #[test]
 fn ties_pick_the_first_index() {
-    for simd in simd_levels() {
+    for simd in simd_levels("ties_pick_the_first_index") {
         for n in [5usize, 16, 17, 33, 64, 600] {
             for first in [0, n / 3, n - 1] {
                 let mut c = vec![0.25f32; n];
