@@ -61,7 +61,7 @@ impl ByAtom<'_> {
     }
 }
 
-/// Atoms per panel of the packed dictionary of [`Isa::packed_corr`] (two AVX-512 vectors).
+/// Atoms per panel of the packed dictionary of [`Isa::corr`] (two AVX-512 vectors).
 pub(crate) const PANEL: usize = 32;
 
 /// Test support: which levels a test runs, and a visible note of the ones it cannot.
