@@ -115,6 +115,7 @@ pub mod camera;
 pub mod error;
 pub mod io;
 pub mod procedural;
+mod raster;
 pub mod ray;
 pub mod rect;
 pub mod scene;

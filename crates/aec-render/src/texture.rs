@@ -27,18 +27,18 @@ pub enum Address {
 /// texture's one buffer (all levels back to back, so the SIMD sampler addresses every level
 /// from one base pointer).
 #[derive(Debug, Clone, PartialEq)]
-struct Level {
-    width: usize,
-    height: usize,
-    offset: usize,
+pub(crate) struct Level {
+    pub(crate) width: usize,
+    pub(crate) height: usize,
+    pub(crate) offset: usize,
     /// `width` and `height` as `f32`, the last column/row index as `f32` and `usize`,
     /// precomputed for the sampling hot path.
-    width_f: f32,
-    height_f: f32,
-    last_xf: f32,
-    last_yf: f32,
-    last_x: usize,
-    last_y: usize,
+    pub(crate) width_f: f32,
+    pub(crate) height_f: f32,
+    pub(crate) last_xf: f32,
+    pub(crate) last_yf: f32,
+    pub(crate) last_x: usize,
+    pub(crate) last_y: usize,
 }
 
 impl Level {
@@ -62,18 +62,18 @@ impl Level {
 /// AVX2: the offsets, by four permutes, when a group of pixels spans several levels).
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))] // read by the x86-64 samplers only
-struct LevelTables {
+pub(crate) struct LevelTables {
     /// Offset of the level's texels in the texture's buffer.
-    offset: [i32; 32],
+    pub(crate) offset: [i32; 32],
     /// Width, as `i32` and `f32`.
-    width: [i32; 32],
-    width_f: [f32; 32],
+    pub(crate) width: [i32; 32],
+    pub(crate) width_f: [f32; 32],
     /// Height as `f32`.
-    height_f: [f32; 32],
+    pub(crate) height_f: [f32; 32],
     /// Last column as `f32`, last row as `i32` and `f32`.
-    last_xf: [f32; 32],
-    last_y: [i32; 32],
-    last_yf: [f32; 32],
+    pub(crate) last_xf: [f32; 32],
+    pub(crate) last_y: [i32; 32],
+    pub(crate) last_yf: [f32; 32],
 }
 
 impl LevelTables {
@@ -247,6 +247,25 @@ impl Texture {
         })
     }
 
+    /// The pyramid's levels, level 0 first (for the SIMD samplers in `raster`).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))] // x86-64 samplers only
+    pub(crate) fn mip_levels(&self) -> &[Level] {
+        &self.levels
+    }
+
+    /// All levels' texels back to back, level 0 first, and one padding texel (0) at the end
+    /// (the SIMD samplers read every texel together with its right neighbour).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))] // x86-64 samplers only
+    pub(crate) fn texels_padded(&self) -> &[f32] {
+        &self.data
+    }
+
+    /// The per-level tables of the SIMD samplers; `None` if the texture is too large for
+    /// 32-bit indices (then only the scalar sampler can read it).
+    pub(crate) fn simd_tables(&self) -> Option<&LevelTables> {
+        self.simd_tables.as_ref()
+    }
+
     /// Bilinear sample of mip level `k` (clamped to the last level) at `(u, v)`.
     pub fn sample_level(&self, k: usize, u: f32, v: f32, address: Address) -> f32 {
         let l = &self.levels[k.min(self.levels.len() - 1)];
@@ -292,540 +311,6 @@ impl Texture {
             let b = bilinear(&self.levels[k + 1], &self.data, u, v);
             a + (lod - k as f32) * (b - a)
         }
-    }
-}
-
-/// Trilinear sampling of 8 pixels at a time with AVX2 gathers: the same arithmetic, in the
-/// same order, as [`Texture::sample_lod`] (no fused multiply-add), so the results are
-/// bit-identical to the scalar sampler (tested).
-#[cfg(target_arch = "x86_64")]
-pub(crate) mod avx2 {
-    use std::arch::x86_64::*;
-
-    use super::{Address, Level, Texture};
-
-    /// Whether [`sample_masked`] can run on this CPU for `texture`.
-    pub(crate) fn usable(texture: &Texture) -> bool {
-        texture.simd_tables.is_some() && std::arch::is_x86_feature_detected!("avx2")
-    }
-
-    /// For every group of 8 pixels with at least one `which[k] == id`, samples `texture` at
-    /// `(us[k], vs[k])` with level of detail `lods[k]` and stores the result in `vals[k]` for
-    /// the pixels with `which[k] == id` (the others keep their value). Lengths: equal and a
-    /// multiple of 8. Any input value is safe (NaN and out-of-range coordinates are clamped).
-    ///
-    /// # Safety
-    /// The CPU must support AVX2 and `texture` must pass [`usable`].
-    #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) unsafe fn sample_masked(
-        texture: &Texture,
-        address: Address,
-        which: &[u8],
-        id: u8,
-        us: &[f32],
-        vs: &[f32],
-        lods: &[f32],
-        vals: &mut [f32],
-    ) {
-        let n = which.len();
-        assert!(
-            n.is_multiple_of(8)
-                && us.len() == n
-                && vs.len() == n
-                && lods.len() == n
-                && vals.len() == n
-        );
-        let top = _mm256_set1_epi32(texture.levels.len() as i32 - 1);
-        let w0 = _mm256_set1_epi32(texture.levels[0].width as i32);
-        let h0 = _mm256_set1_epi32(texture.levels[0].height as i32);
-        let idv = _mm256_set1_epi32(id as i32);
-        // The caller's contract (`usable`); checked because the gathers' safety relies on it.
-        let table = &texture
-            .simd_tables
-            .as_ref()
-            .expect("sample_masked needs a `usable` texture")
-            .offset;
-        // SAFETY: 32 readable entries; unaligned loads.
-        let offsets: [__m256i; 4] = std::array::from_fn(|j| unsafe {
-            _mm256_loadu_si256(table.as_ptr().add(8 * j).cast())
-        });
-        for g in (0..n).step_by(8) {
-            // which[g..g + 8] as i32 lanes.
-            let wb = load8_u8(&which[g..g + 8]);
-            let mask = _mm256_cmpeq_epi32(_mm256_cvtepu8_epi32(wb), idv);
-            if _mm256_movemask_ps(_mm256_castsi256_ps(mask)) == 0 {
-                continue;
-            }
-            let u = address_coord(load8(&us[g..g + 8]), address);
-            let v = address_coord(load8(&vs[g..g + 8]), address);
-            let lod = load8(&lods[g..g + 8]);
-            // Scalar: lod NaN or <= 0 reads level 0 only; else k = min(floor(lod), top) and
-            // the blend with level k + 1 unless k == top. A zero blend weight reproduces
-            // "level k only" exactly (a + 0 * (b - a) = a).
-            let pos = _mm256_cmp_ps::<_CMP_GT_OQ>(lod, _mm256_setzero_ps());
-            let lod_c = _mm256_min_ps(lod, _mm256_set1_ps(1.0e4));
-            let k = _mm256_and_si256(
-                _mm256_min_epi32(_mm256_cvttps_epi32(lod_c), top),
-                _mm256_castps_si256(pos),
-            );
-            let below_top = _mm256_cmpgt_epi32(top, k);
-            let f = _mm256_and_ps(
-                _mm256_sub_ps(lod, _mm256_cvtepi32_ps(k)),
-                _mm256_and_ps(pos, _mm256_castsi256_ps(below_top)),
-            );
-            let k1 = _mm256_min_epi32(_mm256_add_epi32(k, _mm256_set1_epi32(1)), top);
-            // The levels as broadcasts if all the plane's lanes have the same k (the other
-            // lanes are not stored, and any level keeps their reads in bounds), else per lane.
-            let k_first = _mm256_cvtsi256_si32(k);
-            let same = _mm256_or_si256(
-                _mm256_cmpeq_epi32(k, _mm256_set1_epi32(k_first)),
-                _mm256_xor_si256(mask, _mm256_set1_epi32(-1)),
-            );
-            let (la, lb) = if _mm256_movemask_ps(_mm256_castsi256_ps(same)) == 0xff {
-                // k_first is a level index (0 ..= top).
-                let k = k_first as usize;
-                (
-                    LevelLanes::broadcast(&texture.levels[k]),
-                    LevelLanes::broadcast(&texture.levels[(k + 1).min(texture.levels.len() - 1)]),
-                )
-            } else {
-                (
-                    LevelLanes::per_lane(&offsets, w0, h0, k),
-                    LevelLanes::per_lane(&offsets, w0, h0, k1),
-                )
-            };
-            // SAFETY: AVX2 is enabled here; `la`, `lb` are levels of `texture`.
-            let (a, b) = unsafe { (bilinear(texture, &la, u, v), bilinear(texture, &lb, u, v)) };
-            let r = _mm256_add_ps(a, _mm256_mul_ps(f, _mm256_sub_ps(b, a)));
-            let old = load8(&vals[g..g + 8]);
-            let out = _mm256_blendv_ps(old, r, _mm256_castsi256_ps(mask));
-            store8(&mut vals[g..g + 8], out);
-        }
-    }
-
-    /// The 8 values of `s` (length 8).
-    #[target_feature(enable = "avx2")]
-    pub(crate) fn load8(s: &[f32]) -> __m256 {
-        assert!(s.len() == 8);
-        // SAFETY: 8 readable f32 (checked); unaligned load.
-        unsafe { _mm256_loadu_ps(s.as_ptr()) }
-    }
-
-    /// Stores 8 values into `s` (length 8).
-    #[target_feature(enable = "avx2")]
-    pub(crate) fn store8(s: &mut [f32], x: __m256) {
-        assert!(s.len() == 8);
-        // SAFETY: 8 writable f32 (checked); unaligned store.
-        unsafe { _mm256_storeu_ps(s.as_mut_ptr(), x) }
-    }
-
-    /// The 8 bytes of `s` (length 8) in the low half of a vector.
-    #[target_feature(enable = "avx2")]
-    fn load8_u8(s: &[u8]) -> __m128i {
-        assert!(s.len() == 8);
-        // SAFETY: 8 readable bytes (checked); unaligned load.
-        unsafe { _mm_loadl_epi64(s.as_ptr().cast()) }
-    }
-
-    /// Scalar `address_coord`, lane-wise.
-    #[target_feature(enable = "avx2")]
-    fn address_coord(u: __m256, address: Address) -> __m256 {
-        match address {
-            Address::Clamp => u,
-            Address::Mirror => {
-                // max first: it maps NaN to -1e6 like the scalar `max`.
-                let u = _mm256_min_ps(
-                    _mm256_max_ps(u, _mm256_set1_ps(-1.0e6)),
-                    _mm256_set1_ps(1.0e6),
-                );
-                let q = _mm256_mul_ps(_mm256_set1_ps(0.5), u);
-                let t = _mm256_cvtepi32_ps(_mm256_cvttps_epi32(q));
-                let gt = _mm256_cmp_ps::<_CMP_GT_OQ>(t, q);
-                let fl = _mm256_blendv_ps(t, _mm256_sub_ps(t, _mm256_set1_ps(1.0)), gt);
-                let m = _mm256_sub_ps(u, _mm256_mul_ps(_mm256_set1_ps(2.0), fl));
-                let over = _mm256_cmp_ps::<_CMP_GT_OQ>(m, _mm256_set1_ps(1.0));
-                _mm256_blendv_ps(m, _mm256_sub_ps(_mm256_set1_ps(2.0), m), over)
-            }
-        }
-    }
-
-    /// Entry `k` (per lane, `< 32`) of a 32-entry table held as 4 registers: a permute of
-    /// each, selected by bits 3 and 4 of `k` (instead of a gather, which AMD Zen 3 runs as
-    /// ~40 micro-ops).
-    #[target_feature(enable = "avx2")]
-    fn look_up(t: &[__m256i; 4], k: __m256i) -> __m256i {
-        let pick = |a: __m256i, b: __m256i, sign: __m256i| {
-            _mm256_castps_si256(_mm256_blendv_ps(
-                _mm256_castsi256_ps(a),
-                _mm256_castsi256_ps(b),
-                _mm256_castsi256_ps(sign),
-            ))
-        };
-        let bit3 = _mm256_slli_epi32::<28>(k);
-        let lo = pick(
-            _mm256_permutevar8x32_epi32(t[0], k),
-            _mm256_permutevar8x32_epi32(t[1], k),
-            bit3,
-        );
-        let hi = pick(
-            _mm256_permutevar8x32_epi32(t[2], k),
-            _mm256_permutevar8x32_epi32(t[3], k),
-            bit3,
-        );
-        pick(lo, hi, _mm256_slli_epi32::<27>(k))
-    }
-
-    /// The constants of each lane's mip level, the values of the scalar `Level` fields.
-    #[derive(Clone, Copy)]
-    struct LevelLanes {
-        offset: __m256i,
-        width: __m256i,
-        last_y: __m256i,
-        width_f: __m256,
-        height_f: __m256,
-        last_xf: __m256,
-        last_yf: __m256,
-    }
-
-    impl LevelLanes {
-        /// Level `k` (per lane, a level index) of a texture whose level 0 is `w0 x h0`, with
-        /// the level offsets `offsets`.
-        #[target_feature(enable = "avx2")]
-        fn per_lane(offsets: &[__m256i; 4], w0: __m256i, h0: __m256i, k: __m256i) -> Self {
-            let one = _mm256_set1_epi32(1);
-            let width = _mm256_max_epi32(_mm256_srlv_epi32(w0, k), one);
-            let height = _mm256_max_epi32(_mm256_srlv_epi32(h0, k), one);
-            let last_y = _mm256_sub_epi32(height, one);
-            Self {
-                offset: look_up(offsets, k),
-                width,
-                last_y,
-                width_f: _mm256_cvtepi32_ps(width),
-                height_f: _mm256_cvtepi32_ps(height),
-                last_xf: _mm256_cvtepi32_ps(_mm256_sub_epi32(width, one)),
-                last_yf: _mm256_cvtepi32_ps(last_y),
-            }
-        }
-
-        /// One level in every lane (the common case: all pixels of a group on one level).
-        #[target_feature(enable = "avx2")]
-        fn broadcast(l: &Level) -> Self {
-            // All below the data length, which fits an i32 (`LevelTables::new`).
-            let i = |x: usize| _mm256_set1_epi32(x as i32);
-            Self {
-                offset: i(l.offset),
-                width: i(l.width),
-                last_y: i(l.last_y),
-                width_f: _mm256_set1_ps(l.width_f),
-                height_f: _mm256_set1_ps(l.height_f),
-                last_xf: _mm256_set1_ps(l.last_xf),
-                last_yf: _mm256_set1_ps(l.last_yf),
-            }
-        }
-    }
-
-    /// Scalar `bilinear`, lane-wise, on the levels `l` of `texture`.
-    ///
-    /// # Safety
-    /// AVX2; `l` holds level constants of `texture`.
-    #[target_feature(enable = "avx2")]
-    unsafe fn bilinear(texture: &Texture, l: &LevelLanes, u: __m256, v: __m256) -> __m256 {
-        let one = _mm256_set1_epi32(1);
-        let half = _mm256_set1_ps(0.5);
-        let zero = _mm256_setzero_ps();
-        // max(x, 0) returns 0 for NaN x, like the scalar `max`.
-        let x = _mm256_min_ps(
-            _mm256_max_ps(_mm256_sub_ps(_mm256_mul_ps(u, l.width_f), half), zero),
-            l.last_xf,
-        );
-        let y = _mm256_min_ps(
-            _mm256_max_ps(_mm256_sub_ps(_mm256_mul_ps(v, l.height_f), half), zero),
-            l.last_yf,
-        );
-        let x0 = _mm256_cvttps_epi32(x);
-        let y0 = _mm256_cvttps_epi32(y);
-        let fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(x0));
-        let fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(y0));
-        let y1 = _mm256_min_epi32(_mm256_add_epi32(y0, one), l.last_y);
-        let r0 = _mm256_add_epi32(l.offset, _mm256_mullo_epi32(y0, l.width));
-        let r1 = _mm256_add_epi32(l.offset, _mm256_mullo_epi32(y1, l.width));
-        // Each texel with its right neighbour as one 64-bit element: two 4-element gathers
-        // per row instead of two 8-element ones (the AVX-512 sampler's pairs; the same
-        // argument for the right edge). The index lanes go in the order 0, 1, 4, 5 | 2, 3, 6,
-        // 7, so that `shuffle_ps` of the two gathers gives the left and the right texels in
-        // pixel order.
-        let d = texture.data.as_ptr().cast::<f64>();
-        // SAFETY: every index i = offset + y * w + x has x < w, y < h of level k, so i and
-        // i + 1 lie inside `data` (which ends with a padding texel).
-        let pairs = |row: __m256i| unsafe {
-            let i = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_add_epi32(row, x0));
-            let p = _mm256_castpd_ps(_mm256_i32gather_pd::<4>(d, _mm256_castsi256_si128(i)));
-            let q = _mm256_castpd_ps(_mm256_i32gather_pd::<4>(
-                d,
-                _mm256_extracti128_si256::<1>(i),
-            ));
-            (
-                _mm256_shuffle_ps::<0b10_00_10_00>(p, q),
-                _mm256_shuffle_ps::<0b11_01_11_01>(p, q),
-            )
-        };
-        let (a0, a1) = pairs(r0);
-        let (b0, b1) = pairs(r1);
-        let a = _mm256_add_ps(a0, _mm256_mul_ps(fx, _mm256_sub_ps(a1, a0)));
-        let b = _mm256_add_ps(b0, _mm256_mul_ps(fx, _mm256_sub_ps(b1, b0)));
-        _mm256_add_ps(a, _mm256_mul_ps(fy, _mm256_sub_ps(b, a)))
-    }
-}
-
-/// Trilinear sampling of 16 pixels at a time with AVX-512: the AVX2 sampler's arithmetic
-/// lane for lane (same operations, same order, no fused multiply-add), hence the scalar
-/// sampler's bits (tested). Differences that change no value: the per-level offsets come from
-/// a register table (`vpermt2d`) instead of a gather, only the lanes of the plane are gathered
-/// and stored (write masks), and a last group of 8 pixels runs with the upper half masked off.
-#[cfg(target_arch = "x86_64")]
-pub(crate) mod avx512 {
-    use std::arch::x86_64::*;
-
-    use super::{Address, Texture};
-
-    /// Whether this CPU has the AVX-512 subsets the kernels use (F, BW, VL; and AVX2).
-    pub(crate) fn cpu_has() -> bool {
-        std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512bw")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-            && std::arch::is_x86_feature_detected!("avx2")
-    }
-
-    /// Whether [`sample_masked`] can run on this CPU for `texture`.
-    pub(crate) fn usable(texture: &Texture) -> bool {
-        texture.simd_tables.is_some() && cpu_has()
-    }
-
-    /// [`super::avx2::sample_masked`] (same contract and results), 16 pixels at a time.
-    ///
-    /// # Safety
-    /// The CPU must pass [`cpu_has`] and `texture` must pass [`usable`].
-    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) unsafe fn sample_masked(
-        texture: &Texture,
-        address: Address,
-        which: &[u8],
-        id: u8,
-        us: &[f32],
-        vs: &[f32],
-        lods: &[f32],
-        vals: &mut [f32],
-    ) {
-        let n = which.len();
-        assert!(
-            n.is_multiple_of(8)
-                && us.len() == n
-                && vs.len() == n
-                && lods.len() == n
-                && vals.len() == n
-        );
-        // The caller's contract (`usable`); checked because the gathers' safety relies on it.
-        let tables = texture
-            .simd_tables
-            .as_ref()
-            .expect("sample_masked needs a `usable` texture");
-        let levels = Tables::load(tables);
-        let top = _mm512_set1_epi32(texture.levels.len() as i32 - 1);
-        let idv = _mm_set1_epi8(id as i8);
-        for g in (0..n).step_by(16) {
-            let lanes: __mmask16 = if n - g >= 16 { 0xffff } else { 0x00ff };
-            // SAFETY: the lanes of `lanes` are in bounds (g + 8 <= n, or g + 16 <= n); masked
-            // lanes are not accessed. Unaligned, masked loads.
-            let (wb, u, v, lod) = unsafe {
-                (
-                    _mm_maskz_loadu_epi8(lanes, which.as_ptr().add(g).cast()),
-                    _mm512_maskz_loadu_ps(lanes, us.as_ptr().add(g)),
-                    _mm512_maskz_loadu_ps(lanes, vs.as_ptr().add(g)),
-                    _mm512_maskz_loadu_ps(lanes, lods.as_ptr().add(g)),
-                )
-            };
-            let mask = _mm_mask_cmpeq_epi8_mask(lanes, wb, idv);
-            if mask == 0 {
-                continue;
-            }
-            let u = address_coord(u, address);
-            let v = address_coord(v, address);
-            let pos = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(lod, _mm512_setzero_ps());
-            let lod_c = _mm512_min_ps(lod, _mm512_set1_ps(1.0e4));
-            let k = _mm512_maskz_min_epi32(pos, _mm512_cvttps_epi32(lod_c), top);
-            let below_top = _mm512_cmpgt_epi32_mask(top, k);
-            let f = _mm512_maskz_sub_ps(pos & below_top, lod, _mm512_cvtepi32_ps(k));
-            let k1 = _mm512_min_epi32(_mm512_add_epi32(k, _mm512_set1_epi32(1)), top);
-            // SAFETY: AVX-512 is enabled here; every k, k1 is a level index.
-            let (a, b) = unsafe {
-                (
-                    bilinear(texture, &levels, mask, k, u, v),
-                    bilinear(texture, &levels, mask, k1, u, v),
-                )
-            };
-            let r = _mm512_add_ps(a, _mm512_mul_ps(f, _mm512_sub_ps(b, a)));
-            // SAFETY: the lanes of `mask` are within `lanes`, in bounds; masked store.
-            unsafe { _mm512_mask_storeu_ps(vals.as_mut_ptr().add(g), mask, r) };
-        }
-    }
-
-    /// [`super::LevelTables`] in registers: each table as its two 16-lane halves.
-    struct Tables {
-        offset: [__m512i; 2],
-        width: [__m512i; 2],
-        width_f: [__m512; 2],
-        height_f: [__m512; 2],
-        last_xf: [__m512; 2],
-        last_y: [__m512i; 2],
-        last_yf: [__m512; 2],
-    }
-
-    impl Tables {
-        #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
-        fn load(t: &super::LevelTables) -> Self {
-            // SAFETY: each table has 32 readable entries; unaligned loads.
-            let i = |a: &[i32; 32]| unsafe {
-                [
-                    _mm512_loadu_si512(a.as_ptr().cast()),
-                    _mm512_loadu_si512(a.as_ptr().add(16).cast()),
-                ]
-            };
-            // SAFETY: as above.
-            let f = |a: &[f32; 32]| unsafe {
-                [
-                    _mm512_loadu_ps(a.as_ptr()),
-                    _mm512_loadu_ps(a.as_ptr().add(16)),
-                ]
-            };
-            Self {
-                offset: i(&t.offset),
-                width: i(&t.width),
-                width_f: f(&t.width_f),
-                height_f: f(&t.height_f),
-                last_xf: f(&t.last_xf),
-                last_y: i(&t.last_y),
-                last_yf: f(&t.last_yf),
-            }
-        }
-    }
-
-    /// Entry `k` (per lane, `< 32`) of a 32-entry table.
-    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
-    fn look_up_i(t: &[__m512i; 2], k: __m512i) -> __m512i {
-        _mm512_permutex2var_epi32(t[0], k, t[1])
-    }
-
-    /// Entry `k` (per lane, `< 32`) of a 32-entry table.
-    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
-    fn look_up_f(t: &[__m512; 2], k: __m512i) -> __m512 {
-        _mm512_permutex2var_ps(t[0], k, t[1])
-    }
-
-    /// Scalar `address_coord`, lane-wise (as the AVX2 one).
-    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
-    fn address_coord(u: __m512, address: Address) -> __m512 {
-        match address {
-            Address::Clamp => u,
-            Address::Mirror => {
-                // max first: it maps NaN to -1e6 like the scalar `max`.
-                let u = _mm512_min_ps(
-                    _mm512_max_ps(u, _mm512_set1_ps(-1.0e6)),
-                    _mm512_set1_ps(1.0e6),
-                );
-                let q = _mm512_mul_ps(_mm512_set1_ps(0.5), u);
-                let t = _mm512_cvtepi32_ps(_mm512_cvttps_epi32(q));
-                let gt = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(t, q);
-                let fl = _mm512_mask_sub_ps(t, gt, t, _mm512_set1_ps(1.0));
-                let m = _mm512_sub_ps(u, _mm512_mul_ps(_mm512_set1_ps(2.0), fl));
-                let over = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(m, _mm512_set1_ps(1.0));
-                _mm512_mask_sub_ps(m, over, _mm512_set1_ps(2.0), m)
-            }
-        }
-    }
-
-    /// Scalar `bilinear` on level `k` (per lane) of `texture`, for the lanes of `mask` (the
-    /// others read 0). The level's sizes come from `levels` (the same values as the scalar
-    /// `Level` fields, so the same arithmetic).
-    ///
-    /// # Safety
-    /// AVX-512 (F, BW, VL); `levels` holds `texture`'s tables and every `k` of `mask` is a
-    /// level index.
-    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
-    unsafe fn bilinear(
-        texture: &Texture,
-        levels: &Tables,
-        mask: __mmask16,
-        k: __m512i,
-        u: __m512,
-        v: __m512,
-    ) -> __m512 {
-        let one = _mm512_set1_epi32(1);
-        let w = look_up_i(&levels.width, k);
-        let last_y = look_up_i(&levels.last_y, k);
-        let half = _mm512_set1_ps(0.5);
-        let zero = _mm512_setzero_ps();
-        // max(x, 0) returns 0 for NaN x, like the scalar `max`.
-        let x = _mm512_min_ps(
-            _mm512_max_ps(
-                _mm512_sub_ps(_mm512_mul_ps(u, look_up_f(&levels.width_f, k)), half),
-                zero,
-            ),
-            look_up_f(&levels.last_xf, k),
-        );
-        let y = _mm512_min_ps(
-            _mm512_max_ps(
-                _mm512_sub_ps(_mm512_mul_ps(v, look_up_f(&levels.height_f, k)), half),
-                zero,
-            ),
-            look_up_f(&levels.last_yf, k),
-        );
-        let x0 = _mm512_cvttps_epi32(x);
-        let y0 = _mm512_cvttps_epi32(y);
-        let fx = _mm512_sub_ps(x, _mm512_cvtepi32_ps(x0));
-        let fy = _mm512_sub_ps(y, _mm512_cvtepi32_ps(y0));
-        let y1 = _mm512_min_epi32(_mm512_add_epi32(y0, one), last_y);
-        let off = look_up_i(&levels.offset, k);
-        let r0 = _mm512_add_epi32(off, _mm512_mullo_epi32(y0, w));
-        let r1 = _mm512_add_epi32(off, _mm512_mullo_epi32(y1, w));
-        // Each texel with its right neighbour, as one 64-bit gather per 8 lanes (half the
-        // loads of four 32-bit gathers). At the right edge (x0 = last_x) the scalar code reads
-        // x1 = x0 and this reads the next texel instead, which changes no bit: there x = x0
-        // exactly, so fx = 0, and a0 + 0 * (a1 - a0) is a0 + (+-0), the bits of the scalar
-        // a0 + 0 * 0 for every finite texel value (texels lie in [0, 1]; for a0 = -0 both give
-        // +0).
-        let d = texture.data.as_ptr();
-        let lo = mask as __mmask8;
-        let hi = (mask >> 8) as __mmask8;
-        let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
-        let odd = _mm512_add_epi32(even, one);
-        // SAFETY: for the lanes of `mask`, every index i = offset + y * w + x has x < w, y < h
-        // of level k, so i and i + 1 lie inside `data` (which ends with a padding texel); the
-        // other lanes are not read.
-        let pairs = |row: __m512i| unsafe {
-            let i = _mm512_add_epi32(row, x0);
-            let p_lo = _mm512_castsi512_ps(_mm512_mask_i32gather_epi64::<4>(
-                _mm512_setzero_si512(),
-                lo,
-                _mm512_castsi512_si256(i),
-                d.cast(),
-            ));
-            let p_hi = _mm512_castsi512_ps(_mm512_mask_i32gather_epi64::<4>(
-                _mm512_setzero_si512(),
-                hi,
-                _mm512_extracti64x4_epi64::<1>(i),
-                d.cast(),
-            ));
-            let left = _mm512_permutex2var_ps(p_lo, even, p_hi);
-            let right = _mm512_permutex2var_ps(p_lo, odd, p_hi);
-            (left, right)
-        };
-        let (a0, a1) = pairs(r0);
-        let (b0, b1) = pairs(r1);
-        let a = _mm512_add_ps(a0, _mm512_mul_ps(fx, _mm512_sub_ps(a1, a0)));
-        let b = _mm512_add_ps(b0, _mm512_mul_ps(fx, _mm512_sub_ps(b1, b0)));
-        _mm512_add_ps(a, _mm512_mul_ps(fy, _mm512_sub_ps(b, a)))
     }
 }
 
@@ -1053,124 +538,6 @@ mod tests {
         assert!((s - 0.25).abs() < 1e-3, "{s}");
         assert!((t.sample(u, v, 1e9, Address::Clamp) - 0.5).abs() < 1e-6);
         assert_eq!(t.sample(u, v, f32::NAN, Address::Clamp), 0.0);
-    }
-
-    /// The AVX2 and AVX-512 samplers against the scalar one, bit for bit, on hostile input:
-    /// NaN, infinite and huge coordinates and levels of detail, both address modes, `-0.0`
-    /// texels, odd sizes, a 1 x 1 texture and one with 18 levels (the upper halves of the
-    /// offset tables), levels of detail mixed within a group of 8 pixels or shared by it,
-    /// 120 pixels (a last group of 8 for AVX-512), and pixels of other planes left untouched.
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn simd_samplers_give_the_scalar_bits() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1);
-            (state >> 33) as f32 / (1u64 << 31) as f32
-        };
-        let special = [
-            f32::NAN,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            0.0,
-            -0.0,
-            1.0,
-            2.0,
-            0.5,
-            1e7,
-            -1e7,
-        ];
-        let n = 120;
-        let coord = |next: &mut dyn FnMut() -> f32, i: usize| {
-            if i.is_multiple_of(7) {
-                special[(i / 7) % special.len()]
-            } else {
-                10.0 * next() - 5.0
-            }
-        };
-        let us: Vec<f32> = (0..n).map(|i| coord(&mut next, i)).collect();
-        let vs: Vec<f32> = (0..n).map(|i| coord(&mut next, i + 3)).collect();
-        let lods: Vec<f32> = (0..n)
-            .map(|i| match i % 5 {
-                0 => special[(i / 5) % special.len()],
-                1 => (24.0 * next() - 2.0).floor(),
-                _ => 24.0 * next() - 2.0,
-            })
-            .collect();
-        // And one level per group of 8 pixels (the AVX2 sampler's broadcast levels), with a
-        // lane of another level in every third group.
-        let lods_grouped: Vec<f32> = (0..n)
-            .map(|i| match (i / 8 % 3, i % 8) {
-                (0, 5) => 24.0 * next() - 2.0,
-                _ => ((i / 8) % 22) as f32 - 2.0 + next(),
-            })
-            .collect();
-        let which: Vec<u8> = (0..n).map(|i| [0, 1, 0, 255][i % 4]).collect();
-        // Values in [0, 1] with some -0.0 (valid texels, the one signed case of the edge reads).
-        let texels = |w: usize, h: usize| -> Vec<f32> {
-            (0..w * h)
-                .map(|i| match (i * 7919) % 1000 {
-                    0 => -0.0,
-                    j => j as f32 / 999.0,
-                })
-                .collect()
-        };
-        let textures = [
-            Texture::from_pixels(35, 21, texels(35, 21)).unwrap(),
-            Texture::from_pixels(600, 600, texels(600, 600)).unwrap(),
-            Texture::constant(1, 1, 0.3).unwrap(),
-            Texture::from_pixels(1 << 17, 1, texels(1 << 17, 1)).unwrap(),
-        ];
-        assert_eq!(textures[3].level_count(), 18);
-        let sentinel = -7.0f32;
-        for (t, lods) in textures
-            .iter()
-            .flat_map(|t| [(t, &lods), (t, &lods_grouped)])
-        {
-            for address in [Address::Clamp, Address::Mirror] {
-                let expected: Vec<f32> = (0..n)
-                    .map(|k| {
-                        if which[k] == 0 {
-                            t.sample_lod(us[k], vs[k], lods[k], address)
-                        } else {
-                            sentinel
-                        }
-                    })
-                    .collect();
-                let mut runs = 0;
-                if avx2::usable(t) {
-                    let mut vals = vec![sentinel; n];
-                    // SAFETY: `usable` checked the CPU and the texture.
-                    unsafe {
-                        avx2::sample_masked(t, address, &which, 0, &us, &vs, lods, &mut vals)
-                    };
-                    assert!(
-                        vals.iter()
-                            .zip(&expected)
-                            .all(|(a, b)| a.to_bits() == b.to_bits())
-                    );
-                    runs += 1;
-                }
-                if avx512::usable(t) {
-                    let mut vals = vec![sentinel; n];
-                    // SAFETY: `usable` checked the CPU and the texture.
-                    unsafe {
-                        avx512::sample_masked(t, address, &which, 0, &us, &vs, lods, &mut vals)
-                    };
-                    assert!(
-                        vals.iter()
-                            .zip(&expected)
-                            .all(|(a, b)| a.to_bits() == b.to_bits())
-                    );
-                    runs += 1;
-                }
-                let cpu = usize::from(std::arch::is_x86_feature_detected!("avx2"))
-                    + usize::from(avx512::cpu_has());
-                assert_eq!(runs, cpu);
-            }
-        }
     }
 
     proptest! {
