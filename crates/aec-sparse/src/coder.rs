@@ -581,6 +581,11 @@ impl SparseCoder {
         ws.residual.grow(n * p);
         ws.rtr.grow(p * p);
         ws.v.grow(16 * p);
+        // The by-atom code of `learn`, sized here so that a warm-up encode is enough.
+        let slots = p * self.params.atoms_per_patch();
+        if ws.by_atom.len() < slots {
+            ws.by_atom.resize(slots, (0, 0.0));
+        }
     }
 
     fn encode_impl(&mut self, patches: &[f32], p: usize) -> Result<EncodeInfo> {

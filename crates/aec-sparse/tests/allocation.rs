@@ -1,0 +1,68 @@
+//! `SparseCoder::encode` and `learn` allocate nothing after a warm-up (a counting global
+//! allocator).
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use aec_sparse::{DictionaryLearner, Encoder, SparseCoder, SparseCoderParams};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: delegates to the system allocator unchanged; only counts calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// AEC's shape (256 x 600, 10 atoms per patch) on the kernels this CPU detects, with batches of
+/// several sizes (the largest first, as the warm-up), the incremental Gram update and the exact
+/// refresh (every 4 steps), and the state features.
+#[test]
+fn encode_and_learn_allocate_nothing_after_warm_up() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (n, k) = (256, 600);
+    let dictionary = common::random_dictionary(&mut rng, n, k);
+    let params = SparseCoderParams::new().gram_refresh_interval(4);
+    let mut coder = SparseCoder::new(dictionary, &params).unwrap();
+    let batches: Vec<(usize, Vec<f32>)> = [225, 49, 1, 13, 49, 225, 2, 49, 100, 49]
+        .into_iter()
+        .map(|p| (p, common::random_patches(&mut rng, n, p)))
+        .collect();
+    let mut features = vec![0.0f32; k];
+
+    // Warm-up: one encode at the largest batch size, as the docs promise (no learn: before the
+    // by-atom code was sized by the encode, the first learn allocated it).
+    let (p, x) = &batches[0];
+    coder.encode(x, *p).unwrap();
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let (mut refreshed, mut incremental) = (0, 0);
+    for (p, x) in &batches {
+        let info = coder.encode(x, *p).unwrap();
+        assert!(info.reconstruction_error.is_finite());
+        coder.features(&mut features).unwrap();
+        let learned = coder.learn().unwrap();
+        if learned.gram_refreshed {
+            refreshed += 1;
+        } else {
+            incremental += 1;
+        }
+    }
+    assert_eq!(ALLOCATIONS.load(Ordering::Relaxed), before);
+    assert!(refreshed > 0 && incremental > 0, "both Gram paths run");
+}
