@@ -40,11 +40,47 @@ impl AgentPolicy {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Model {
     /// The sparse coders, in the order of the configuration's scales.
+    #[serde(deserialize_with = "at_most_max_scales")]
     pub coders: Vec<SparseCoder>,
     /// The policy.
     pub policy: AgentPolicy,
     /// Running mean of the state vector (`agent.feature_centering`; empty when it is off).
     pub feature_mean: Vec<f32>,
+}
+
+/// Reads at most [`crate::config::MAX_SCALES`] coders: a crafted checkpoint of a million tiny
+/// coders would otherwise build them all (each far larger in memory than its encoding) before
+/// the decoder found the payload's end.
+fn at_most_max_scales<'de, D: serde::Deserializer<'de>>(
+    deserializer: D,
+) -> std::result::Result<Vec<SparseCoder>, D::Error> {
+    use crate::config::MAX_SCALES;
+    struct Bounded;
+    impl<'de> serde::de::Visitor<'de> for Bounded {
+        type Value = Vec<SparseCoder>;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "at most {MAX_SCALES} sparse coders")
+        }
+
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(
+            self,
+            mut seq: A,
+        ) -> std::result::Result<Self::Value, A::Error> {
+            if let Some(n) = seq.size_hint().filter(|&n| n > MAX_SCALES) {
+                return Err(serde::de::Error::invalid_length(n, &self));
+            }
+            let mut coders = Vec::new();
+            while let Some(coder) = seq.next_element()? {
+                if coders.len() == MAX_SCALES {
+                    return Err(serde::de::Error::invalid_length(MAX_SCALES + 1, &self));
+                }
+                coders.push(coder);
+            }
+            Ok(coders)
+        }
+    }
+    deserializer.deserialize_seq(Bounded)
 }
 
 impl Model {

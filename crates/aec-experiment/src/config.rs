@@ -20,6 +20,9 @@ use crate::error::ConfigError;
 pub const MAX_ITERATIONS: u64 = 1_000_000_000_000;
 /// Largest `training.test_points`.
 pub const MAX_TEST_POINTS: u64 = 10_000;
+/// Most scales (`[[scales]]` entries, one sparse coder each) a configuration and a checkpoint
+/// may have.
+pub const MAX_SCALES: usize = 16;
 /// Largest `textures.size` (px): a 16384 x 16384 texture takes 1 GiB; the memory check
 /// ([`ExperimentConfig::check_memory`]) bounds the whole set.
 pub const MAX_TEXTURE_SIZE: usize = 16_384;
@@ -709,8 +712,7 @@ impl ExperimentConfig {
             .clone()
             .check()
             .map_err(|e| invalid("draw", e.to_string()))?;
-        let whitening = self
-            .whitening
+        self.whitening
             .check()
             .map_err(|e| invalid("whitening", e.to_string()))?;
         let rig = world.rig();
@@ -725,10 +727,17 @@ impl ExperimentConfig {
                 ),
             ));
         }
-        aec_whiten::WhiteningFilter::new(whitening, self.agent.view, self.agent.view)
-            .map_err(|e| invalid("agent.view", e.to_string()))?;
+        // The whitening filter for the view needs nothing beyond its checked parameters and a
+        // view that is not empty (checked above): it is built with the agent, not here, where
+        // it would allocate 16 bytes a pixel of a view that only check_memory bounds.
         if self.scales.is_empty() {
             return Err(invalid("scales", "need at least one scale".into()));
+        }
+        if self.scales.len() > MAX_SCALES {
+            return Err(invalid(
+                "scales",
+                format!("at most {MAX_SCALES} scales, got {}", self.scales.len()),
+            ));
         }
         for (i, scale) in self.scales.iter().enumerate() {
             let key = format!("scales[{i}] ({})", scale.name);

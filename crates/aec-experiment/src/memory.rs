@@ -79,9 +79,13 @@ impl ExperimentConfig {
         // Actor weights, advantage parameters and compatible features; the critic; the delay
         // line of states and the running mean of the features.
         let learner = F32 * (3.0 * actions * features + (3.0 + 8.0) * features);
+        // The rendered and whitened views of both eyes, the whitening filter's transforms and
+        // gains (16 bytes a pixel).
+        let view = self.agent.view as f64;
+        let pipeline = F32 * 4.0 * view * view + 16.0 * view * view;
         MemoryNeed {
             textures,
-            model: coder + learner,
+            model: coder + learner + pipeline,
             models: 1 + test_threads,
             checkpoint: serialised + learner,
         }
