@@ -10,7 +10,7 @@
 //!   carries the slip's direction;
 //! - the actor's mean policy entropy and its commonest greedy action: whether the policy uses it.
 //!
-//! docs/agent.md ("Tracking") used it to find that a saturated pan actor, not the state, limited
+//! docs/journal/agent.md ("the frozen actor") used it to find that a saturated pan actor, not the state, limited
 //! tracking (the reason for `learner.actor_decay`).
 //!
 //! ```sh
