@@ -20,6 +20,9 @@ use crate::error::ConfigError;
 pub const MAX_ITERATIONS: u64 = 1_000_000_000_000;
 /// Largest `training.test_points`.
 pub const MAX_TEST_POINTS: u64 = 10_000;
+/// Largest configuration file (1 MiB; `configs/paper.toml`, every key with its comment, is
+/// about 10 KiB). The TOML parser takes about 100 bytes a byte on nested input.
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
 /// Most scales (`[[scales]]` entries, one sparse coder each) a configuration and a checkpoint
 /// may have.
 pub const MAX_SCALES: usize = 16;
@@ -535,10 +538,19 @@ impl ExperimentConfig {
     /// A relative `textures.folder` is taken relative to the file's directory and made absolute,
     /// so the resolved configuration a run stores works from any working directory.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let read_err = |source| ConfigError::Read {
             path: path.to_path_buf(),
             source,
-        })?;
+        };
+        let bytes = std::fs::metadata(path).map_err(read_err)?.len();
+        if bytes > MAX_CONFIG_BYTES {
+            return Err(ConfigError::TooLarge {
+                path: path.to_path_buf(),
+                bytes,
+                limit: MAX_CONFIG_BYTES,
+            });
+        }
+        let text = std::fs::read_to_string(path).map_err(read_err)?;
         let mut config = Self::from_toml(&text, &path.display().to_string())?;
         if let Some(folder) = &config.textures.folder
             && folder.is_relative()

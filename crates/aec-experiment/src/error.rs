@@ -14,6 +14,16 @@ pub enum ConfigError {
         /// The underlying error.
         source: std::io::Error,
     },
+    /// The file is larger than any configuration ([`crate::config::MAX_CONFIG_BYTES`]).
+    #[error("config {path} has {bytes} bytes, more than the {limit} a configuration may have")]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its size.
+        bytes: u64,
+        /// The bound.
+        limit: u64,
+    },
     /// The text is not a valid configuration (syntax, unknown key, wrong type).
     #[error("config {origin}: {message}")]
     Parse {

@@ -346,3 +346,13 @@ fn rows_of_a_repeated_test_point_that_its_checkpoint_lacks_are_dropped() {
         );
     }
 }
+
+#[test]
+fn a_config_file_larger_than_any_configuration_is_refused_before_parsing() {
+    let dir = fresh_dir("big-config");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("big.toml");
+    std::fs::write(&path, "#".repeat(2 << 20)).expect("write");
+    let err = ExperimentConfig::load(&path).expect_err("too large");
+    assert!(matches!(err, ConfigError::TooLarge { .. }), "{err}");
+}
