@@ -20,11 +20,11 @@
 
 use std::path::Path;
 
-use aec::experiment::analysis::probe::{ProbeWorld, fixate_centred_stimulus, perceive_two_frames};
 use aec::experiment::config::Joint;
 use aec::experiment::run_data::RunData;
 use aec::experiment::textures::TextureSet;
 use aec::experiment::{Agent, AgentPolicy};
+use aec::figures::probe::{ProbeWorld, fixate_centred_stimulus, perceive_two_frames};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 

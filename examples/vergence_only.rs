@@ -12,11 +12,11 @@
 //! cargo run --release --example vergence_only -- 40000 my.toml  # another configuration
 //! ```
 
-use aec::experiment::analysis::probe::{ProbeParams, ProbeWorld, probe_policy};
 use aec::experiment::config::Joint;
 use aec::experiment::textures::TextureSet;
 use aec::experiment::training::{Progress, Trainer};
 use aec::experiment::{Agent, ExperimentConfig};
+use aec::figures::probe::{ProbeParams, ProbeWorld, probe_policy};
 use indicatif::{ProgressBar, ProgressStyle};
 
 fn main() -> anyhow::Result<()> {

@@ -11,10 +11,14 @@
 //! | [`sparse`] | `aec-sparse` | dictionaries, matching pursuit, dictionary learning |
 //! | [`nac`] | `aec-nac` | natural actor-critic with advantage parameters |
 //! | [`icub`] | `aec-icub` | eye rig, moving stimulus, ground truth |
-//! | [`experiment`] | `aec-experiment` | agent, protocols, runs, analysis, figures |
+//! | [`experiment`] | `aec-experiment` | agent, protocols, runs, checkpoints, `.npy` export |
+//! | [`analysis`] | `aec-analysis` | Gabor fits, tuning statistics, statistical tests |
+//! | [`figures`] | `aec-figures` | plots, policy probes, the paper's figures |
 #![warn(missing_docs)]
 
+pub use aec_analysis as analysis;
 pub use aec_experiment as experiment;
+pub use aec_figures as figures;
 pub use aec_icub as icub;
 pub use aec_nac as nac;
 pub use aec_render as render;

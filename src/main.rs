@@ -7,17 +7,18 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
+use aec::analysis::GaborFitParams;
 use aec::experiment::ExperimentConfig;
-use aec::experiment::analysis::GaborFitParams;
-use aec::experiment::analysis::probe::ProbeParams;
 use aec::experiment::export::export_run;
-use aec::experiment::figures::{
-    FigureOptions, FigureProgress, draw_comparison, draw_run_figures, each_run, pool_by_config,
-};
 use aec::experiment::run_data::{RunData, RunResults};
 use aec::experiment::run_dir::RunDir;
+use aec::experiment::summary::Quartiles;
 use aec::experiment::testing::{self, TestSummary};
 use aec::experiment::training::{Progress, RunEnd, Trainer, TrainingState};
+use aec::figures::probe::ProbeParams;
+use aec::figures::{
+    FigureOptions, FigureProgress, draw_comparison, draw_run_figures, each_run, pool_by_config,
+};
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressState, ProgressStyle};
@@ -551,9 +552,7 @@ fn print_table(tests: &[TestSummary], trials: usize) {
         "iteration", "|vergence| deg", "|pan| deg/it", "|tilt| deg/it"
     );
     for s in tests {
-        let cell = |q: &aec::experiment::analysis::stats::Quartiles| {
-            format!("{:.3} [{:.3}, {:.3}]", q.median, q.q1, q.q3)
-        };
+        let cell = |q: &Quartiles| format!("{:.3} [{:.3}, {:.3}]", q.median, q.q1, q.q3);
         println!(
             "{:>9}  {:>22}  {:>22}  {:>22}",
             s.iteration,

@@ -17,11 +17,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, Mode};
-use crate::analysis::stats::{Quartiles, quartiles};
 use crate::config::ExperimentConfig;
 use crate::environment::IcubEnvironment;
 use crate::error::{ExperimentError, Result};
 use crate::seed::stream;
+use crate::summary::{Quartiles, quartiles};
 
 /// One test trial: which test texture and how the stimulus and the eyes start.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

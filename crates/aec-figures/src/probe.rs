@@ -1,7 +1,7 @@
 //! Probing a model in the world: policy probes (Figure 6), movement trajectories (Figure 7) and
 //! reconstructions of a perfectly fixated stimulus (Figure 4).
 //!
-//! Unlike the rest of [`crate::analysis`], these run the agent: they build an
+//! Unlike the numerics of `aec-analysis`, these run the agent: they build an
 //! [`IcubEnvironment`] from the run's configuration, set the world to a chosen state with the
 //! public `aec-icub` API and ask the agent ([`Agent::perceive`], [`Agent::decide`] in
 //! [`Mode::Test`], i.e. greedy) what it does. Nothing learns.
@@ -22,11 +22,11 @@ use aec_whiten::{SubField, WhiteningFilter};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{Agent, Mode, Model};
-use crate::config::{ExperimentConfig, Joint};
-use crate::environment::{Environment, IcubEnvironment};
-use crate::error::{ExperimentError, Result};
-use crate::seed::stream;
+use aec_experiment::agent::{Agent, Mode, Model};
+use aec_experiment::config::{ExperimentConfig, Joint};
+use aec_experiment::environment::{Environment, IcubEnvironment};
+use aec_experiment::error::{ExperimentError, Result};
+use aec_experiment::seed::stream;
 
 fn linspace(low: f64, high: f64, n: usize) -> Vec<f64> {
     (0..n)

@@ -12,7 +12,7 @@
 //! `ab_glyph` renderer on first use: no system font is needed.
 //!
 //! ```no_run
-//! use aec_experiment::plot::{Figure, LinePlot, Panel, Series, save_png};
+//! use aec_figures::plot::{Figure, LinePlot, Panel, Series, save_png};
 //!
 //! let plot = LinePlot {
 //!     title: "Reconstruction error".into(),
@@ -21,13 +21,14 @@
 //!     series: vec![Series::new("coarse", vec![(0.0, 1.0), (1.0, 0.5), (2.0, 0.4)])],
 //! };
 //! save_png("/tmp/error.png".as_ref(), &Figure::single(Panel::Line(plot), 800, 600))?;
-//! # Ok::<(), aec_experiment::plot::PlotError>(())
+//! # Ok::<(), aec_figures::plot::PlotError>(())
 //! ```
 
 mod draw;
 
 use std::path::Path;
 
+use aec_whiten::BinocularLayout;
 use serde::{Deserialize, Serialize};
 
 /// Errors of the plot primitives.
@@ -234,15 +235,18 @@ pub struct CategoryPlot {
     pub boxes: Vec<CategoryBox>,
 }
 
-/// Grid of atoms, each shown as its four 8 x 8 sub-fields side by side
-/// (`[left_t, right_t, left_t-1, right_t-1]`), each sub-field scaled symmetrically around 0
-/// (0 is mid gray, the sub-field's largest magnitude is black or white) (Figure 3B).
+/// Grid of atoms, each shown as its four sub-fields side by side
+/// (`[left_t, right_t, left_t-1, right_t-1]`, 8 x 8 each in the paper), each sub-field scaled
+/// symmetrically around 0 (0 is mid gray, the sub-field's largest magnitude is black or white)
+/// (Figure 3B).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AtomGrid {
     /// Panel title.
     pub title: String,
-    /// The atoms, 256 values each.
+    /// The atoms, `layout.dim()` values each (256 in the paper).
     pub atoms: Vec<Vec<f32>>,
+    /// The layout of the atoms' sub-fields.
+    pub layout: BinocularLayout,
     /// Atoms per row of the grid.
     pub columns: usize,
 }

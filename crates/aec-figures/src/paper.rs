@@ -28,25 +28,27 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use crate::agent::Model;
-use crate::analysis::probe::{
-    PolicyProbe, ProbeParams, ProbeWorld, Reconstructions, Trajectory, TrajectoryParams,
-    probe_policy, reconstructions, trajectories,
+use aec_analysis::stats::{self, StatsError};
+use aec_analysis::{
+    AnalysisError, AtomTuning, BinocularLayout, GaborFitValidParams, TuningSummary, atom_tuning,
+    fit_dictionary, summarize,
 };
-use crate::analysis::stats::{self, Quartiles, StatsError};
-use crate::analysis::{
-    AnalysisError, AtomTuning, GaborFitValidParams, TuningSummary, atom_tuning, fit_dictionary,
-    summarize,
-};
-use crate::config::{ExperimentConfig, Joint};
-use crate::error::ExperimentError;
+use aec_experiment::agent::Model;
+use aec_experiment::config::{ExperimentConfig, Joint};
+use aec_experiment::error::ExperimentError;
+use aec_experiment::run_data::{RunData, RunDataError, RunResults, TestRow};
+use aec_experiment::summary::{self, Quartiles, QuartilesError};
+use aec_experiment::textures::TextureSet;
+
 use crate::plot::{
     AtomGrid, CategoryBox, CategoryPlot, Figure, GrayImage, GrayScale, HeatMap, HistogramPlot,
     HistogramSeries, ImageGrid, LinePlot, PALETTE, Panel, PlotError, Rgb, ScatterPlot,
     ScatterSeries, Series, save_png,
 };
-use crate::run_data::{RunData, RunDataError, RunResults, TestRow};
-use crate::textures::TextureSet;
+use crate::probe::{
+    PolicyProbe, ProbeParams, ProbeWorld, Reconstructions, Trajectory, TrajectoryParams,
+    probe_policy, reconstructions, trajectories,
+};
 
 /// Why figures could not be drawn.
 #[derive(Debug, thiserror::Error)]
@@ -77,6 +79,9 @@ pub enum FigureError {
     /// A statistic failed.
     #[error("statistics: {0}")]
     Stats(#[from] StatsError),
+    /// The median and quartiles of a sample failed (an empty or non-finite sample).
+    #[error("statistics: {0}")]
+    Quartiles(#[from] QuartilesError),
     /// Rebuilding the agent, its world or its textures failed.
     #[error(transparent)]
     Experiment(#[from] ExperimentError),
@@ -329,6 +334,7 @@ pub fn figure_3b(run: &RunData, initial: &Model) -> Figure {
             panels.push(Panel::Atoms(AtomGrid {
                 title: format!("{} atoms at {stage}", scale.name),
                 atoms,
+                layout: BinocularLayout::new(scale.patch),
                 columns: 2,
             }));
         }
@@ -382,7 +388,7 @@ pub fn figure_5a(run: &RunData) -> Result<Figure> {
         let mut points = Vec::new();
         let mut band = Vec::new();
         for &it in &its {
-            let q = stats::quartiles(&joint_errors(&run.tests.at(it), joint, dt))?;
+            let q = summary::quartiles(&joint_errors(&run.tests.at(it), joint, dt))?;
             points.push((it as f64, q.median));
             band.push((it as f64, q.q1, q.q3));
         }
@@ -637,10 +643,11 @@ pub fn tune_scales(
         .sum();
     let mut done = 0;
     let mut tune = |model: &Model, k: usize| -> Result<Vec<AtomTuning>> {
+        let layout = BinocularLayout::new(run.config.scales[k].patch);
         let d = model.coders[k].dictionary();
         let mut out = Vec::with_capacity(d.n_atoms());
         for chunk in d.as_slice().chunks(16 * d.dim()) {
-            out.extend(fit_dictionary(chunk, fit)?.iter().map(atom_tuning));
+            out.extend(fit_dictionary(chunk, &layout, fit)?.iter().map(atom_tuning));
             done += chunk.len() / d.dim();
             progress(FigureProgress::Fitting { done, total });
         }
@@ -1167,7 +1174,7 @@ pub fn draw_comparison(groups: &[RunGroup<'_>], out: &Path) -> Result<Vec<PathBu
             .collect();
         let mut boxes = Vec::new();
         for (i, ((group, (it, _)), x)) in groups.iter().zip(&finals).zip(&samples).enumerate() {
-            let q: Quartiles = stats::quartiles(x)?;
+            let q: Quartiles = summary::quartiles(x)?;
             // Against the first group; none for the first itself or for degenerate samples
             // (e.g. all errors zero), which leave the cells empty.
             let test = (i > 0)

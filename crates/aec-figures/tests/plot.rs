@@ -5,8 +5,8 @@
 use std::f64::consts::PI;
 use std::path::PathBuf;
 
-use aec_experiment::analysis::GaborParams;
-use aec_experiment::plot::{
+use aec_analysis::{BinocularLayout, GaborParams};
+use aec_figures::plot::{
     AtomGrid, CategoryBox, CategoryPlot, Figure, GrayImage, GrayScale, HeatMap, HistogramPlot,
     HistogramSeries, ImageGrid, LinePlot, Panel, PlotError, ScatterPlot, ScatterSeries, Series,
     save_png,
@@ -178,7 +178,7 @@ fn atom_grid() -> AtomGrid {
                         x_c: 4.5,
                         y_c: 4.5,
                     }
-                    .render()
+                    .render(8)
                 })
                 .map(|v| v as f32)
                 .collect()
@@ -187,6 +187,7 @@ fn atom_grid() -> AtomGrid {
     AtomGrid {
         title: "Atoms at initialisation".into(),
         atoms,
+        layout: BinocularLayout::default(),
         columns: 3,
     }
 }
@@ -359,6 +360,7 @@ fn bad_figures_are_errors() {
     let grid = AtomGrid {
         title: "x".into(),
         atoms: vec![vec![0.0; 255]],
+        layout: BinocularLayout::default(),
         columns: 1,
     };
     let fig = Figure::single(Panel::Atoms(grid), 600, 600);
@@ -366,4 +368,46 @@ fn bad_figures_are_errors() {
         save_png(&path, &fig),
         Err(PlotError::InvalidData { .. })
     ));
+    // 256 values are not atoms of 6 x 6 sub-fields.
+    let mut grid = atom_grid();
+    grid.layout = BinocularLayout::new(6);
+    let fig = Figure::single(Panel::Atoms(grid), 600, 600);
+    assert!(matches!(
+        save_png(&path, &fig),
+        Err(PlotError::InvalidData { .. })
+    ));
+}
+
+#[test]
+fn atom_grid_draws_the_sub_fields_of_its_layout() {
+    // Atoms of 6 x 6 sub-fields (144 values), as a scale with `patch = 6` learns them.
+    let atoms = (0..4)
+        .map(|i| {
+            (0..4)
+                .flat_map(|k| {
+                    GaborParams {
+                        amplitude: 0.25,
+                        lambda: 3.0 + i as f64,
+                        theta: 0.4 * i as f64 + 0.2 * k as f64,
+                        psi: k as f64 * PI / 3.0,
+                        sigma: 2.0,
+                        beta: 0.8,
+                        x_c: 3.5,
+                        y_c: 3.5,
+                    }
+                    .render(6)
+                })
+                .map(|v| v as f32)
+                .collect()
+        })
+        .collect();
+    let grid = AtomGrid {
+        title: "Atoms of 6 x 6 sub-fields".into(),
+        atoms,
+        layout: BinocularLayout::new(6),
+        columns: 2,
+    };
+    let path = out("atoms_6x6.png");
+    save_png(&path, &Figure::single(Panel::Atoms(grid), 900, 400)).unwrap();
+    check_png(&path, 900, 400);
 }

@@ -1,20 +1,21 @@
-//! `aec figures` and `aec export` on a tiny synthetic run: every figure is a non-empty PNG of
-//! the size its builder asks for, the numbers files are written, the `.npy` files parse and hold
-//! the dictionaries bit for bit, and a damaged run directory gives an error naming the file.
+//! `aec figures` on a tiny synthetic run: every figure is a non-empty PNG of the size its
+//! builder asks for, the numbers files are written, and runs can be compared and pooled. (The
+//! `.npy` export and the errors of damaged run directories are tested with the core, in
+//! `aec-experiment/tests/run_export.rs`.)
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use aec_experiment::analysis::GaborFitParams;
-use aec_experiment::analysis::probe::{ProbeParams, TrajectoryParams};
-use aec_experiment::export::export_run;
-use aec_experiment::figures::{
+use aec_analysis::GaborFitParams;
+use aec_analysis::stats::quantile;
+use aec_experiment::ExperimentConfig;
+use aec_experiment::run_data::{RunData, RunDataError, RunResults};
+use aec_experiment::summary::quartiles;
+use aec_experiment::training::Trainer;
+use aec_figures::probe::{ProbeParams, TrajectoryParams};
+use aec_figures::{
     FigureError, FigureOptions, draw_comparison, draw_run_figures, each_run, pool_by_config,
 };
-use aec_experiment::run_data::{RunData, RunDataError, RunResults};
-use aec_experiment::run_dir::RunDirError;
-use aec_experiment::training::Trainer;
-use aec_experiment::{ExperimentConfig, Model};
 
 /// The tiny configuration with 2 training textures, 24 atoms and 80 iterations: two test points
 /// of 8 trials (one texture, velocity fractions {+-1}^3).
@@ -262,80 +263,6 @@ fn runs_with_a_checkpoint_of_another_version_can_still_be_compared() {
     assert!(out.join("comparison.png").is_file());
 }
 
-/// Parses an `.npy` v1.0 header: returns (descr, fortran_order, shape, data offset).
-fn parse_npy_header(bytes: &[u8]) -> (String, bool, Vec<usize>, usize) {
-    assert_eq!(&bytes[..6], b"\x93NUMPY", "magic");
-    assert_eq!(&bytes[6..8], &[1, 0], "version 1.0");
-    let len = usize::from(u16::from_le_bytes([bytes[8], bytes[9]]));
-    let offset = 10 + len;
-    assert_eq!(offset % 64, 0, "data aligned to 64 bytes");
-    let dict = std::str::from_utf8(&bytes[10..offset]).expect("ascii header");
-    assert!(dict.ends_with('\n'));
-    let field = |key: &str| -> &str {
-        let start = dict.find(&format!("'{key}': ")).expect(key) + key.len() + 4;
-        &dict[start..]
-    };
-    let descr = field("descr")[1..4].to_owned();
-    let fortran = field("fortran_order").starts_with("True");
-    let shape_text = field("shape");
-    let shape_text = &shape_text[1..shape_text.find(')').expect("shape end")];
-    let shape = shape_text
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| s.parse().expect("dimension"))
-        .collect();
-    (descr, fortran, shape, offset)
-}
-
-#[test]
-fn export_writes_npy_files_that_hold_the_run_exactly() {
-    let run = RunData::open(tiny_run()).expect("open");
-    let out = temp("export");
-    let arrays = export_run(&run, &out).expect("export");
-    assert_eq!(arrays.len(), 2 * 2 + 2, "4 dictionaries, tests, metrics");
-    let initial = Model::new(&run.config, run.seed).expect("initial model");
-    for (stage, model) in [("init", &initial), ("final", &run.state.model)] {
-        for (k, scale) in ["coarse", "fine"].iter().enumerate() {
-            let bytes =
-                std::fs::read(out.join(format!("dictionary_{scale}_{stage}.npy"))).expect("npy");
-            let (descr, fortran, shape, offset) = parse_npy_header(&bytes);
-            assert_eq!((descr.as_str(), fortran), ("<f4", false));
-            assert_eq!(shape, vec![24, 256]);
-            assert_eq!(bytes.len(), offset + 24 * 256 * 4);
-            let values: Vec<f32> = bytes[offset..]
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect();
-            assert_eq!(
-                values,
-                model.coders[k].dictionary().as_slice(),
-                "{scale} {stage}"
-            );
-        }
-    }
-    assert_ne!(
-        initial.coders[0].dictionary().as_slice(),
-        run.state.model.coders[0].dictionary().as_slice(),
-        "training changed the dictionary"
-    );
-    let bytes = std::fs::read(out.join("tests.npy")).expect("tests.npy");
-    let (descr, _, shape, offset) = parse_npy_header(&bytes);
-    assert_eq!((descr.as_str(), shape.clone()), ("<f8", vec![16, 12]));
-    let first: Vec<f64> = bytes[offset..offset + 12 * 8]
-        .chunks_exact(8)
-        .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")))
-        .collect();
-    let row = run.tests.rows[0];
-    assert_eq!(first[0], row.iteration as f64);
-    assert_eq!(first[10], row.vergence_error);
-    let bytes = std::fs::read(out.join("metrics.npy")).expect("metrics.npy");
-    let (_, _, shape, _) = parse_npy_header(&bytes);
-    assert_eq!(shape, vec![4, run.metrics.columns.len()]);
-    let manifest = std::fs::read_to_string(out.join("manifest.json")).expect("manifest");
-    assert!(manifest.contains("vergence_error") && manifest.contains("dictionary_fine_init.npy"));
-}
-
 /// Copies the run's files into a new directory, to damage one of them.
 fn copy_run(name: &str) -> PathBuf {
     let dir = temp(name);
@@ -352,44 +279,20 @@ fn copy_run(name: &str) -> PathBuf {
     dir
 }
 
+/// The figures use the core's quartiles (Figure 5A, the comparison) and aec-analysis' quantiles
+/// (axis limits): both must be the same interpolation, bit for bit.
 #[test]
-fn damaged_run_directories_give_errors_naming_the_file() {
-    let empty = temp("empty");
-    std::fs::create_dir_all(&empty).expect("dir");
-    assert!(matches!(
-        RunData::open(&empty),
-        Err(RunDataError::RunDir(RunDirError::NotARun { .. }))
-    ));
-
-    let dir = copy_run("no-tests");
-    std::fs::remove_file(dir.join("tests.csv")).expect("rm");
-    let err = RunData::open(&dir).unwrap_err();
-    assert!(
-        matches!(&err, RunDataError::Missing { path } if path.ends_with("tests.csv")),
-        "{err}"
-    );
-
-    let dir = copy_run("bad-metrics");
-    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).expect("read");
-    std::fs::write(dir.join("metrics.csv"), format!("{metrics}100,oops\n")).expect("write");
-    let err = RunData::open(&dir).unwrap_err();
-    assert!(
-        matches!(&err, RunDataError::Malformed { path, line: 6, .. } if path.ends_with("metrics.csv")),
-        "{err}"
-    );
-
-    let dir = copy_run("bad-checkpoint");
-    let bytes = std::fs::read(dir.join("checkpoint.bin")).expect("read");
-    std::fs::write(dir.join("checkpoint.bin"), &bytes[..bytes.len() / 2]).expect("write");
-    let err = RunData::open(&dir).unwrap_err();
-    assert!(matches!(err, RunDataError::Checkpoint(_)), "{err}");
-    assert!(err.to_string().contains("checkpoint.bin"), "{err}");
-
-    let dir = copy_run("bad-config");
-    std::fs::write(dir.join("config.toml"), "[training]\ninterval = 0\n").expect("write");
-    let err = RunData::open(&dir).unwrap_err();
-    assert!(
-        matches!(&err, RunDataError::Config { path, .. } if path.ends_with("config.toml")),
-        "{err}"
-    );
+fn the_cores_quartiles_are_the_analysis_quantiles() {
+    let mut x = 0.3f64;
+    for n in 1..40 {
+        let sample: Vec<f64> = (0..n)
+            .map(|_| {
+                x = (x * 3.7 + 0.11).fract();
+                (x - 0.5) * 10.0
+            })
+            .collect();
+        let q = quartiles(&sample).expect("quartiles");
+        let want = [0.25, 0.5, 0.75].map(|p| quantile(&sample, p).expect("quantile"));
+        assert_eq!([q.q1, q.median, q.q3], want, "n = {n}");
+    }
 }

@@ -11,7 +11,8 @@ use super::{
     AtomGrid, CategoryPlot, Figure, GrayScale, HeatMap, HistogramPlot, ImageGrid, LinePlot,
     PALETTE, Panel, PlotError, Rgb, ScatterPlot,
 };
-use crate::analysis::stats::histogram;
+use aec_analysis::stats::histogram;
+use aec_whiten::SubField;
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
@@ -676,14 +677,17 @@ fn symmetric(data: &[f32]) -> (f32, f32) {
 }
 
 fn atoms(area: &Area, p: &AtomGrid) -> Result<(), PlotError> {
-    use crate::analysis::gabor::SUB_FIELD_LEN;
     if p.atoms.is_empty() || p.columns == 0 {
         return Err(invalid(&p.title, "no atoms or zero columns"));
     }
-    if let Some(i) = p.atoms.iter().position(|a| a.len() != 4 * SUB_FIELD_LEN) {
+    let n = p.layout.patch();
+    if n == 0 {
+        return Err(invalid(&p.title, "the layout has empty sub-fields"));
+    }
+    if let Some(i) = p.atoms.iter().position(|a| a.len() != p.layout.dim()) {
         return Err(invalid(
             &p.title,
-            format!("atom {i} does not have 256 values"),
+            format!("atom {i} does not have {} values", p.layout.dim()),
         ));
     }
     let fs = font_size(area);
@@ -692,11 +696,11 @@ fn atoms(area: &Area, p: &AtomGrid) -> Result<(), PlotError> {
     let note_h = (fs * 2.0) as i32;
     let rows = p.atoms.len().div_ceil(p.columns);
     let cols = p.columns.min(p.atoms.len());
-    // In sub-field pixels: an atom is 4 x 8 wide with 1 px gaps, atoms are 4 px apart.
-    let atom_w = 4 * 8 + 3;
+    // In sub-field pixels: an atom is 4 x n wide with 1 px gaps, atoms are 4 px apart.
+    let atom_w = 4 * n + 3;
     let (gap_x, gap_y) = (4, 4);
     let total_w = cols * atom_w + (cols - 1) * gap_x;
-    let total_h = rows * 8 + (rows - 1) * gap_y;
+    let total_h = rows * n + (rows - 1) * gap_y;
     let margin = (fs * 0.8) as i32;
     let avail_w = aw as i32 - 2 * margin;
     let avail_h = ah as i32 - 2 * margin - note_h;
@@ -709,15 +713,23 @@ fn atoms(area: &Area, p: &AtomGrid) -> Result<(), PlotError> {
     }
     let x0 = margin + (avail_w - cell * total_w as i32) / 2;
     let y0 = margin + (avail_h - cell * total_h as i32) / 2;
-    let side = (8 * cell) as f64;
+    let side = (n as i32 * cell) as f64;
     for (i, atom) in p.atoms.iter().enumerate() {
         let (r, c) = (i / p.columns, i % p.columns);
         let ax = x0 + cell * (c * (atom_w + gap_x)) as i32;
-        let ay = y0 + cell * (r * (8 + gap_y)) as i32;
-        for k in 0..4 {
-            let sub = &atom[k * SUB_FIELD_LEN..(k + 1) * SUB_FIELD_LEN];
-            let sx = ax + cell * (9 * k) as i32;
-            raster(&area, sub, 8, 8, (sx, ay), (side, side), symmetric(sub))?;
+        let ay = y0 + cell * (r * (n + gap_y)) as i32;
+        for sub in SubField::ALL {
+            let values = &atom[p.layout.range(sub)];
+            let sx = ax + cell * ((n + 1) * sub.index()) as i32;
+            raster(
+                &area,
+                values,
+                n,
+                n,
+                (sx, ay),
+                (side, side),
+                symmetric(values),
+            )?;
         }
     }
     let note = "each atom: left t | right t | left t-1 | right t-1 (gray 0, each sub-field scaled to its max |value|)";
