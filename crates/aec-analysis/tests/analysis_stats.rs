@@ -4,9 +4,9 @@
 //! exact call is in the comment above each one (`from scipy import stats`, `np` is NumPy).
 //! The samples are small hand-made data sets with unequal sizes and spreads.
 
-use aec_experiment::analysis::stats::{
-    Quartiles, StatsError, brown_forsythe, cohens_d, histogram, mean, median, pearson, quantile,
-    quartiles, std_dev, student_t_test, welch_t_test,
+use aec_analysis::stats::{
+    StatsError, brown_forsythe, cohens_d, histogram, mean, median, pearson, quantile, std_dev,
+    student_t_test, welch_t_test,
 };
 
 const A: [f64; 10] = [19.8, 20.4, 19.6, 17.8, 18.5, 18.9, 18.3, 18.9, 19.5, 22.0];
@@ -111,9 +111,6 @@ fn quantiles_match_numpy_linear() {
         assert!((quantile(&q, *p).unwrap() - w).abs() < 1e-12, "q({p})");
     }
     assert_eq!(median(&q).unwrap(), 3.5);
-    let Quartiles { q1, median, q3 } = quartiles(&q).unwrap();
-    assert_eq!((q1, median, q3), (1.75, 3.5, 5.25));
-    assert_eq!(quartiles(&q).unwrap().iqr(), 3.5);
     assert_eq!(quantile(&[7.0], 0.3).unwrap(), 7.0);
 }
 

@@ -1,7 +1,8 @@
-//! 2-D Gabor model (eqs. 3-6) and its least-squares fit to one 8 x 8 sub-field.
+//! 2-D Gabor model (eqs. 3-6) and its least-squares fit to one square sub-field (`side x side`,
+//! row-major: 8 x 8 in the paper, [`aec_whiten::BinocularLayout::patch`] in general).
 //!
 //! # Coordinates
-//! Pixel (column `c`, row `r`) of a row-major 8 x 8 sub-field sits at `(x, y) = (c + 1, r + 1)`:
+//! Pixel (column `c`, row `r`) of a row-major sub-field sits at `(x, y) = (c + 1, r + 1)`:
 //! the patch's 1-based pixel coordinates in which DESIGN.md reads the paper's centre range
 //! `[8/3, 8]` px. Row 0 is at the top, so `y` grows downwards and `theta` turns from `+x` towards
 //! `+y` (clockwise on screen). `theta = 0` is a carrier varying along `x`: vertical stripes.
@@ -12,8 +13,8 @@
 //! unit-norm over all four sub-fields, not Gabors of unit peak.
 //!
 //! # Fit
-//! A small bounded Levenberg-Marquardt on plain `f64` arrays (8 parameters, 64 residuals,
-//! analytic Jacobian), started from several seeds: the peak of a zero-padded DFT of the sub-field
+//! A small bounded Levenberg-Marquardt on plain `f64` arrays (8 parameters, one residual per
+//! pixel, analytic Jacobian), started from several seeds: the peak of a zero-padded DFT of the sub-field
 //! gives an orientation and a wavelength, a grid of orientations and wavelengths around it gives
 //! the other seeds, and for every seed the amplitude and phase are solved exactly (the model is
 //! linear in `a cos psi` and `a sin psi`). The best seeds get a short refinement each; the best
@@ -23,12 +24,8 @@ use std::f64::consts::PI;
 
 use serde::{Deserialize, Serialize};
 
-use super::AnalysisError;
+use crate::AnalysisError;
 
-/// Side of a sub-field in pixels.
-pub const SUB_FIELD_SIDE: usize = 8;
-/// Number of pixels of a sub-field.
-pub const SUB_FIELD_LEN: usize = SUB_FIELD_SIDE * SUB_FIELD_SIDE;
 const N_PARAMS: usize = 8;
 /// Levenberg-Marquardt iterations each start gets before the best one is refined further.
 const SCOUT_ITERATIONS: usize = 20;
@@ -101,14 +98,14 @@ impl GaborParams {
         self.amplitude * env * (2.0 * PI * xp / self.lambda + self.psi).cos()
     }
 
-    /// Renders the model on the 8 x 8 grid, row-major (pixel `(c, r)` at `(c + 1, r + 1)`).
-    pub fn render(&self) -> [f64; SUB_FIELD_LEN] {
-        let mut out = [0.0; SUB_FIELD_LEN];
-        for (i, o) in out.iter_mut().enumerate() {
-            *o = self.eval(
-                (i % SUB_FIELD_SIDE + 1) as f64,
-                (i / SUB_FIELD_SIDE + 1) as f64,
-            );
+    /// Renders the model on the `side x side` grid, row-major (pixel `(c, r)` at
+    /// `(c + 1, r + 1)`; `side = 8` for the paper's sub-fields).
+    pub fn render(&self, side: usize) -> Vec<f64> {
+        let mut out = Vec::with_capacity(side * side);
+        for r in 0..side {
+            for c in 0..side {
+                out.push(self.eval((c + 1) as f64, (r + 1) as f64));
+            }
         }
         out
     }
@@ -274,14 +271,35 @@ fn to_params(v: &Vector) -> GaborParams {
     }
 }
 
+/// A `side x side` row-major sub-field as `f64`.
+struct Grid<'a> {
+    values: &'a [f64],
+    side: usize,
+}
+
+impl Grid<'_> {
+    /// `(index, x, y, value)` of every pixel in row-major order, `(x, y)` 1-based.
+    fn pixels(&self) -> impl Iterator<Item = (usize, f64, f64, f64)> + '_ {
+        self.values.iter().enumerate().map(|(i, &t)| {
+            let (r, c) = (i / self.side, i % self.side);
+            (i, (c + 1) as f64, (r + 1) as f64, t)
+        })
+    }
+}
+
 /// Sum of squared residuals of parameter vector `v` against sub-field `s`.
-fn cost(v: &Vector, s: &[f64; SUB_FIELD_LEN]) -> f64 {
-    let g = to_params(v).render();
-    g.iter().zip(s).map(|(g, s)| (g - s) * (g - s)).sum()
+fn cost(v: &Vector, s: &Grid) -> f64 {
+    let p = to_params(v);
+    s.pixels()
+        .map(|(_, x, y, t)| {
+            let g = p.eval(x, y);
+            (g - t) * (g - t)
+        })
+        .sum()
 }
 
 /// Normal equations `J^T J` (upper and lower filled) and gradient `J^T r` at `v`.
-fn normal_equations(v: &Vector, s: &[f64; SUB_FIELD_LEN]) -> ([f64; 64], Vector) {
+fn normal_equations(v: &Vector, s: &Grid) -> ([f64; 64], Vector) {
     let p = to_params(v);
     let (sn, cs) = p.theta.sin_cos();
     let inv_s2 = 1.0 / (p.sigma * p.sigma);
@@ -289,9 +307,9 @@ fn normal_equations(v: &Vector, s: &[f64; SUB_FIELD_LEN]) -> ([f64; 64], Vector)
     let k = 2.0 * PI / p.lambda;
     let mut jtj = [0.0; 64];
     let mut jtr = [0.0; N_PARAMS];
-    for (i, &target) in s.iter().enumerate() {
-        let dx = (i % SUB_FIELD_SIDE + 1) as f64 - p.x_c;
-        let dy = (i / SUB_FIELD_SIDE + 1) as f64 - p.y_c;
+    for (_, x, y, target) in s.pixels() {
+        let dx = x - p.x_c;
+        let dy = y - p.y_c;
         let xp = dx * cs + dy * sn;
         let yp = -dx * sn + dy * cs;
         let q = (xp * xp + b2 * yp * yp) * inv_s2;
@@ -373,7 +391,7 @@ fn cholesky_solve(m: &[f64; 64], rhs: &Vector) -> Option<Vector> {
 /// vector and its cost.
 fn levenberg_marquardt(
     mut v: Vector,
-    s: &[f64; SUB_FIELD_LEN],
+    s: &Grid,
     bounds: &Bounds,
     opts: &GaborFitParams,
     iterations: usize,
@@ -381,7 +399,8 @@ fn levenberg_marquardt(
     bounds.clamp(&mut v);
     let mut c = cost(&v, s);
     let mut mu = 1e-3;
-    let floor = 1e-12 * s.iter().map(|x| x * x).sum::<f64>().max(f64::MIN_POSITIVE);
+    let energy: f64 = s.values.iter().map(|x| x * x).sum();
+    let floor = 1e-12 * energy.max(f64::MIN_POSITIVE);
     for _ in 0..iterations {
         if c <= floor {
             break;
@@ -425,19 +444,13 @@ fn levenberg_marquardt(
 
 /// Seed vector for a given orientation, wavelength and centre: the amplitude and phase are the
 /// exact least-squares solution for these (the model is linear in `a cos psi`, `a sin psi`).
-fn seed(
-    theta: f64,
-    lambda: f64,
-    centre: (f64, f64),
-    sigma: f64,
-    s: &[f64; SUB_FIELD_LEN],
-) -> (Vector, f64) {
+fn seed(theta: f64, lambda: f64, centre: (f64, f64), sigma: f64, s: &Grid) -> (Vector, f64) {
     let (sn, cs) = theta.sin_cos();
     let k = 2.0 * PI / lambda;
     let (mut aa, mut ab, mut bb, mut sa, mut sb) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for (i, &t) in s.iter().enumerate() {
-        let dx = (i % SUB_FIELD_SIDE + 1) as f64 - centre.0;
-        let dy = (i / SUB_FIELD_SIDE + 1) as f64 - centre.1;
+    for (_, x, y, t) in s.pixels() {
+        let dx = x - centre.0;
+        let dy = y - centre.1;
         let xp = dx * cs + dy * sn;
         let yp = -dx * sn + dy * cs;
         let env = (-(xp * xp + yp * yp) / (2.0 * sigma * sigma)).exp();
@@ -460,7 +473,7 @@ fn seed(
     };
     let amplitude = a_cos.hypot(b_sin);
     let psi = (-b_sin).atan2(a_cos);
-    let energy: f64 = s.iter().map(|x| x * x).sum();
+    let energy: f64 = s.values.iter().map(|x| x * x).sum();
     // Residual of the linear solve: ||s||^2 - c^T (M) c with the normal equations satisfied.
     let explained = a_cos * sa + b_sin * sb;
     let v = [
@@ -477,38 +490,41 @@ fn seed(
 }
 
 /// Orientation and wavelength of the largest peak of the sub-field's spectrum (zero-padded to
-/// 32 x 32, half plane, DC excluded, wavelengths inside `lambda_range`). Separable DFT with a
-/// table of the 32 roots of unity.
-fn spectral_peak(s: &[f64; SUB_FIELD_LEN], lambda_range: (f64, f64)) -> (f64, f64) {
-    const PAD: usize = 32;
-    const HALF: usize = PAD / 2;
-    let roots: [(f64, f64); PAD] =
-        std::array::from_fn(|k| (-2.0 * PI * k as f64 / PAD as f64).sin_cos());
-    // rows[r][u] = sum_c s[r, c] exp(-2 pi i u c / 32), u = 0..=16.
-    let mut rows = [[(0.0, 0.0); HALF + 1]; SUB_FIELD_SIDE];
+/// `pad x pad`, half plane, DC excluded, wavelengths inside `lambda_range`). Separable DFT with
+/// a table of the `pad` roots of unity. `pad` is 32 for sub-fields up to 8 x 8 (the paper's),
+/// four times the side rounded up to a power of two for larger ones.
+fn spectral_peak(s: &Grid, lambda_range: (f64, f64)) -> (f64, f64) {
+    let side = s.side;
+    let pad = (4 * side).next_power_of_two().max(32);
+    let half = pad / 2;
+    let roots: Vec<(f64, f64)> = (0..pad)
+        .map(|k| (-2.0 * PI * k as f64 / pad as f64).sin_cos())
+        .collect();
+    // rows[r][u] = sum_c s[r, c] exp(-2 pi i u c / pad), u = 0..=pad / 2.
+    let mut rows = vec![vec![(0.0, 0.0); half + 1]; side];
     for (r, row) in rows.iter_mut().enumerate() {
         for (u, acc) in row.iter_mut().enumerate() {
-            for c in 0..SUB_FIELD_SIDE {
-                let (sn, cs) = roots[(u * c) % PAD];
-                let t = s[r * SUB_FIELD_SIDE + c];
+            for c in 0..side {
+                let (sn, cs) = roots[(u * c) % pad];
+                let t = s.values[r * side + c];
                 acc.0 += t * cs;
                 acc.1 += t * sn;
             }
         }
     }
     let mut best = (0.0, 8.0, f64::NEG_INFINITY);
-    for v in -(HALF as i64) + 1..=HALF as i64 {
-        for u in 0..=HALF {
+    for v in -(half as i64) + 1..=half as i64 {
+        for u in 0..=half {
             if u == 0 && v <= 0 {
                 continue;
             }
-            let lambda = PAD as f64 / ((u * u) as f64 + (v * v) as f64).sqrt();
+            let lambda = pad as f64 / ((u * u) as f64 + (v * v) as f64).sqrt();
             if lambda < lambda_range.0 || lambda > lambda_range.1 {
                 continue;
             }
             let (mut re, mut im) = (0.0, 0.0);
             for (r, row) in rows.iter().enumerate() {
-                let (sn, cs) = roots[(v * r as i64).rem_euclid(PAD as i64) as usize];
+                let (sn, cs) = roots[(v * r as i64).rem_euclid(pad as i64) as usize];
                 let (a, b) = row[u];
                 re += a * cs - b * sn;
                 im += a * sn + b * cs;
@@ -522,33 +538,54 @@ fn spectral_peak(s: &[f64; SUB_FIELD_LEN], lambda_range: (f64, f64)) -> (f64, f6
     (best.0, best.1)
 }
 
-/// Fits the model of eqs. 3-6 (plus an amplitude) to one 8 x 8 row-major sub-field, as it is
-/// (no normalisation: the residual is in the units of the atom, see docs/analysis.md).
+/// Fits the model of eqs. 3-6 (plus an amplitude) to one `side x side` row-major sub-field
+/// (`side = 8` in the paper: [`aec_whiten::BinocularLayout::patch`]), as it is (no
+/// normalisation: the residual is in the units of the atom, see docs/analysis.md).
 ///
 /// # Errors
-/// [`AnalysisError::WrongLength`] if `sub_field` does not have 64 values,
-/// [`AnalysisError::NonFinite`] if a value is NaN or infinite.
-pub fn fit_gabor(sub_field: &[f32], opts: &GaborFitValidParams) -> Result<GaborFit, AnalysisError> {
-    if sub_field.len() != SUB_FIELD_LEN {
+/// [`AnalysisError::InvalidCount`] for `side = 0`, [`AnalysisError::WrongLength`] if
+/// `sub_field` does not have `side * side` values, [`AnalysisError::NonFinite`] if a value is
+/// NaN or infinite.
+pub fn fit_gabor(
+    sub_field: &[f32],
+    side: usize,
+    opts: &GaborFitValidParams,
+) -> Result<GaborFit, AnalysisError> {
+    check_side(side)?;
+    if sub_field.len() != side * side {
         return Err(AnalysisError::WrongLength {
-            expected: SUB_FIELD_LEN,
+            expected: side * side,
             got: sub_field.len(),
         });
     }
     if let Some(index) = sub_field.iter().position(|x| !x.is_finite()) {
         return Err(AnalysisError::NonFinite { index });
     }
-    let mut s = [0.0; SUB_FIELD_LEN];
-    for (d, &x) in s.iter_mut().zip(sub_field) {
-        *d = f64::from(x);
-    }
-    Ok(fit_gabor_f64(&s, opts.get()))
+    let values: Vec<f64> = sub_field.iter().map(|&x| f64::from(x)).collect();
+    Ok(fit_gabor_f64(
+        &Grid {
+            values: &values,
+            side,
+        },
+        opts.get(),
+    ))
 }
 
-fn fit_gabor_f64(s: &[f64; SUB_FIELD_LEN], opts: &GaborFitParams) -> GaborFit {
-    let energy: f64 = s.iter().map(|x| x * x).sum();
+/// [`AnalysisError::InvalidCount`] for a sub-field side of 0.
+pub(crate) fn check_side(side: usize) -> Result<(), AnalysisError> {
+    if side == 0 {
+        return Err(AnalysisError::InvalidCount {
+            name: "sub-field side",
+            value: 0,
+        });
+    }
+    Ok(())
+}
+
+fn fit_gabor_f64(s: &Grid, opts: &GaborFitParams) -> GaborFit {
+    let energy: f64 = s.values.iter().map(|x| x * x).sum();
     let bounds = Bounds::new(opts);
-    let centre_mid = (SUB_FIELD_SIDE as f64 + 1.0) / 2.0;
+    let centre_mid = (s.side as f64 + 1.0) / 2.0;
     if energy == 0.0 {
         let params = GaborParams {
             amplitude: 0.0,
@@ -568,9 +605,9 @@ fn fit_gabor_f64(s: &[f64; SUB_FIELD_LEN], opts: &GaborFitParams) -> GaborFit {
     }
     // Energy-weighted centroid of the sub-field.
     let (mut cx, mut cy) = (0.0, 0.0);
-    for (i, &t) in s.iter().enumerate() {
-        cx += t * t * (i % SUB_FIELD_SIDE + 1) as f64;
-        cy += t * t * (i / SUB_FIELD_SIDE + 1) as f64;
+    for (_, x, y, t) in s.pixels() {
+        cx += t * t * x;
+        cy += t * t * y;
     }
     let centroid = (cx / energy, cy / energy);
     let (theta0, lambda0) = spectral_peak(s, opts.lambda_range);
@@ -613,7 +650,7 @@ fn fit_gabor_f64(s: &[f64; SUB_FIELD_LEN], opts: &GaborFitParams) -> GaborFit {
 mod tests {
     use super::*;
 
-    fn sub_field(seed: u64) -> [f64; SUB_FIELD_LEN] {
+    fn sub_field(seed: u64) -> [f64; 64] {
         // Small deterministic pseudo-random field (xorshift), no RNG crate needed.
         let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
         std::array::from_fn(|_| {
@@ -647,7 +684,11 @@ mod tests {
                     }
                 }
             }
-            let (theta, lambda) = spectral_peak(&s, (2.0, 32.0));
+            let grid = Grid {
+                values: &s,
+                side: 8,
+            };
+            let (theta, lambda) = spectral_peak(&grid, (2.0, 32.0));
             assert!(
                 (theta - best.0).abs() < 1e-12 && (lambda - best.1).abs() < 1e-12,
                 "seed {seed}"
@@ -658,6 +699,10 @@ mod tests {
     #[test]
     fn analytic_jacobian_matches_finite_differences() {
         let s = sub_field(3);
+        let s = Grid {
+            values: &s,
+            side: 8,
+        };
         let v: Vector = [
             0.4,
             5.0f64.ln(),

@@ -2,12 +2,16 @@
 
 use std::f64::consts::PI;
 
-use aec_experiment::analysis::{
-    AnalysisError, AtomFit, GaborFitParams, GaborParams, SubField, atom_tuning, disparity_px,
-    fit_atom, fit_dictionary, fit_gabor, orientation_histogram, summarize, velocity_px,
+use aec_analysis::{
+    AnalysisError, AtomFit, BinocularLayout, GaborFitParams, GaborParams, SubField, atom_tuning,
+    disparity_px, fit_atom, fit_dictionary, fit_gabor, orientation_histogram, summarize,
+    velocity_px,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+/// The paper's layout: 8 x 8 sub-fields, 256 values per atom.
+const PAPER: BinocularLayout = BinocularLayout::new(8);
 
 /// A Gabor drawn like the paper's initialisation (section 2.4; DESIGN.md, aec-sparse).
 fn init_gabor(rng: &mut ChaCha8Rng) -> GaborParams {
@@ -26,14 +30,14 @@ fn init_gabor(rng: &mut ChaCha8Rng) -> GaborParams {
 
 /// Four sub-fields rendered from `g`, the atom normalised to unit norm (as a dictionary holds it).
 fn atom_from(g: [GaborParams; 4]) -> Vec<f32> {
-    let mut v: Vec<f64> = g.iter().flat_map(|g| g.render()).collect();
+    let mut v: Vec<f64> = g.iter().flat_map(|g| g.render(8)).collect();
     let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
     v.iter_mut().for_each(|x| *x /= norm);
     v.into_iter().map(|x| x as f32).collect()
 }
 
 fn render_f32(g: &GaborParams) -> Vec<f32> {
-    g.render().iter().map(|&v| v as f32).collect()
+    g.render(8).iter().map(|&v| v as f32).collect()
 }
 
 fn angle_close(a: f64, b: f64, tol: f64) -> bool {
@@ -68,7 +72,7 @@ fn canonical_form_is_the_same_function() {
     };
     let c = g.canonical();
     assert!(c.amplitude > 0.0 && (0.0..PI).contains(&c.theta) && c.psi > -PI && c.psi <= PI);
-    for (a, b) in g.render().iter().zip(c.render()) {
+    for (a, b) in g.render(8).iter().zip(c.render(8)) {
         assert!((a - b).abs() < 1e-12);
     }
 }
@@ -98,7 +102,7 @@ fn recovers_the_parameters_of_well_posed_gabors_from_any_number_of_starts() {
             }
             .check()
             .unwrap();
-            let fit = fit_gabor(&s, &opts).unwrap();
+            let fit = fit_gabor(&s, 8, &opts).unwrap();
             assert!(
                 fit.residual < 1e-9 * fit.energy,
                 "case {case}, {starts} starts: {fit:?}"
@@ -137,7 +141,7 @@ fn equivalent_parameters_give_the_same_fit() {
     };
     let opts = GaborFitParams::default().check().unwrap();
     for h in [g, flipped, negated] {
-        let fit = fit_gabor(&render_f32(&h), &opts).unwrap();
+        let fit = fit_gabor(&render_f32(&h), 8, &opts).unwrap();
         assert_recovers(&g, &fit.params, "equivalent form");
     }
 }
@@ -149,7 +153,7 @@ fn gabor_initialised_atoms_fit_with_residuals_far_below_the_papers_trained_ones(
     let atoms: Vec<f32> = (0..40)
         .flat_map(|_| atom_from([0; 4].map(|_| init_gabor(&mut rng))))
         .collect();
-    let fits = fit_dictionary(&atoms, &Default::default()).unwrap();
+    let fits = fit_dictionary(&atoms, &PAPER, &Default::default()).unwrap();
     let tunings: Vec<_> = fits.iter().map(atom_tuning).collect();
     let summary = summarize(&tunings).unwrap();
     assert!(summary.residual_mean < 0.003, "{summary:?}");
@@ -168,7 +172,7 @@ fn white_noise_atoms_have_residuals_of_the_papers_order() {
         a.iter_mut().for_each(|x| *x /= n);
         atoms.extend(a.into_iter().map(|x| x as f32));
     }
-    let fits = fit_dictionary(&atoms, &Default::default()).unwrap();
+    let fits = fit_dictionary(&atoms, &PAPER, &Default::default()).unwrap();
     let summary = summarize(&fits.iter().map(atom_tuning).collect::<Vec<_>>()).unwrap();
     assert!((0.12..0.24).contains(&summary.residual_mean), "{summary:?}");
 }
@@ -180,14 +184,14 @@ fn fit_dictionary_equals_atom_by_atom_fits_and_checks_its_input() {
         .flat_map(|_| atom_from([0; 4].map(|_| init_gabor(&mut rng))))
         .collect();
     let opts = GaborFitParams::default().check().unwrap();
-    let all = fit_dictionary(&atoms, &opts).unwrap();
+    let all = fit_dictionary(&atoms, &PAPER, &opts).unwrap();
     let one: Vec<AtomFit> = atoms
         .chunks(256)
-        .map(|a| fit_atom(a, &opts).unwrap())
+        .map(|a| fit_atom(a, &PAPER, &opts).unwrap())
         .collect();
     assert_eq!(all, one);
     assert!(matches!(
-        fit_dictionary(&atoms[..300], &opts),
+        fit_dictionary(&atoms[..300], &PAPER, &opts),
         Err(AnalysisError::WrongLength {
             expected: 512,
             got: 300
@@ -196,11 +200,11 @@ fn fit_dictionary_equals_atom_by_atom_fits_and_checks_its_input() {
     let mut bad = atoms.clone();
     bad[700] = f32::NAN;
     assert!(matches!(
-        fit_dictionary(&bad, &opts),
+        fit_dictionary(&bad, &PAPER, &opts),
         Err(AnalysisError::NonFinite { index: 700 })
     ));
     assert!(matches!(
-        fit_gabor(&atoms[..63], &opts),
+        fit_gabor(&atoms[..63], 8, &opts),
         Err(AnalysisError::WrongLength { .. })
     ));
     assert!(matches!(
@@ -223,8 +227,81 @@ fn fit_dictionary_equals_atom_by_atom_fits_and_checks_its_input() {
         })
     ));
     // An all-zero sub-field is a zero-amplitude fit, not NaN.
-    let zero = fit_gabor(&[0.0; 64], &opts).unwrap();
+    let zero = fit_gabor(&[0.0; 64], 8, &opts).unwrap();
     assert_eq!((zero.residual, zero.params.amplitude), (0.0, 0.0));
+    // Sub-fields of side 0 are refused, not divided by.
+    let empty = BinocularLayout::new(0);
+    for result in [
+        fit_dictionary(&[], &empty, &opts).map(|_| ()),
+        fit_atom(&[], &empty, &opts).map(|_| ()),
+        fit_gabor(&[], 0, &opts).map(|_| ()),
+    ] {
+        assert!(matches!(
+            result,
+            Err(AnalysisError::InvalidCount { value: 0, .. })
+        ));
+    }
+}
+
+#[test]
+fn atoms_of_another_patch_size_are_split_by_their_layout() {
+    // 6 x 6 sub-fields (a `patch = 6` scale): 144 values per atom. The fits follow the layout,
+    // and a dictionary of them is not mistaken for one of 256-value atoms.
+    let layout = BinocularLayout::new(6);
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    let truths: Vec<[GaborParams; 4]> = (0..3)
+        .map(|_| {
+            [0; 4].map(|_| {
+                let lambda = rng.random_range(3.0..5.0);
+                GaborParams {
+                    amplitude: rng.random_range(0.2..0.5),
+                    lambda,
+                    theta: rng.random_range(0.0..PI),
+                    psi: rng.random_range(-PI..PI),
+                    sigma: rng.random_range(1.8..2.4),
+                    beta: lambda / 5.0,
+                    x_c: rng.random_range(3.0..4.0),
+                    y_c: rng.random_range(3.0..4.0),
+                }
+            })
+        })
+        .collect();
+    let data: Vec<f32> = truths
+        .iter()
+        .flat_map(|t| t.iter().flat_map(|g| g.render(6)))
+        .map(|v| v as f32)
+        .collect();
+    assert_eq!(data.len(), 3 * layout.dim());
+    let opts = GaborFitParams::default().check().unwrap();
+    let fits = fit_dictionary(&data, &layout, &opts).unwrap();
+    assert_eq!(fits.len(), 3);
+    for (i, (fit, truth)) in fits.iter().zip(&truths).enumerate() {
+        let atom = &data[i * layout.dim()..(i + 1) * layout.dim()];
+        assert_eq!(fit, &fit_atom(atom, &layout, &opts).unwrap());
+        for sub in SubField::ALL {
+            assert!(fit.get(sub).residual < 1e-8, "atom {i} {sub:?}: {fit:?}");
+            let want = truth[sub.index()].canonical();
+            let got = fit.get(sub).params;
+            assert!(
+                (got.lambda / want.lambda - 1.0).abs() < 1e-3,
+                "{want:?} vs {got:?}"
+            );
+        }
+    }
+    assert!(matches!(
+        fit_dictionary(&data, &PAPER, &opts),
+        Err(AnalysisError::WrongLength {
+            expected: 512,
+            got: 432
+        })
+    ));
+    assert!(matches!(
+        fit_atom(&data[..layout.dim()], &PAPER, &opts),
+        Err(AnalysisError::WrongLength {
+            expected: 256,
+            got: 144
+        })
+    ));
 }
 
 fn shifted(g: &GaborParams, dx: f64, dy: f64) -> GaborParams {
@@ -270,7 +347,7 @@ fn disparity_and_velocity_of_shifted_gabors() {
             prev,
             shifted(&right, v * theta.cos(), v * theta.sin()),
         ]);
-        let fit = fit_atom(&atom, &Default::default()).unwrap();
+        let fit = fit_atom(&atom, &PAPER, &Default::default()).unwrap();
         let t = atom_tuning(&fit);
         assert!((t.disparity_t_px - d).abs() < 1e-3, "d {d} vs {t:?}");
         assert!((t.disparity_prev_px - d).abs() < 1e-3, "d {d} vs {t:?}");
@@ -317,7 +394,7 @@ fn disparity_across_the_zero_degree_wrap() {
 
 #[test]
 fn summary_shares_and_orientation_histogram() {
-    let mk = |o: f64, dt: f64, dp: f64, vl: f64, vr: f64| aec_experiment::analysis::AtomTuning {
+    let mk = |o: f64, dt: f64, dp: f64, vl: f64, vr: f64| aec_analysis::AtomTuning {
         orientation_deg: o,
         disparity_t_px: dt,
         disparity_prev_px: dp,
@@ -336,8 +413,7 @@ fn summary_shares_and_orientation_histogram() {
     assert_eq!(s.share_disparity_both_within_1px, 0.25);
     assert_eq!((s.share_vertical, s.share_horizontal), (0.5, 0.25));
     assert!((s.residual_mean - 0.025).abs() < 1e-12);
-    let r = aec_experiment::analysis::stats::pearson(&[0.1, 0.3, 0.5, 0.7], &[0.2, 0.1, 0.6, 0.9])
-        .unwrap();
+    let r = aec_analysis::stats::pearson(&[0.1, 0.3, 0.5, 0.7], &[0.2, 0.1, 0.6, 0.9]).unwrap();
     assert_eq!(s.velocity_correlation, Some(r));
     // 8 bins of 22.5 deg, the first centred on 0 deg: 0 and 179 deg share it.
     let h = orientation_histogram(&t, 8).unwrap();
@@ -370,7 +446,7 @@ fn fit_600_atom_dictionaries() {
             .check()
             .unwrap();
             let t0 = std::time::Instant::now();
-            let fits = fit_dictionary(data, &opts).unwrap();
+            let fits = fit_dictionary(data, &PAPER, &opts).unwrap();
             let dt = t0.elapsed();
             let tunings: Vec<_> = fits.iter().map(atom_tuning).collect();
             let s = summarize(&tunings).unwrap();

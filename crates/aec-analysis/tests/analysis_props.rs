@@ -2,8 +2,8 @@
 
 use std::f64::consts::PI;
 
-use aec_experiment::analysis::stats::{cohens_d, quantile, student_t_test, welch_t_test};
-use aec_experiment::analysis::{GaborParams, disparity_px, velocity_px, wrap_angle};
+use aec_analysis::stats::{cohens_d, quantile, student_t_test, welch_t_test};
+use aec_analysis::{GaborParams, disparity_px, velocity_px, wrap_angle};
 use proptest::prelude::*;
 
 fn gabor() -> impl Strategy<Value = GaborParams> {
@@ -42,7 +42,7 @@ proptest! {
         prop_assert!(c.amplitude >= 0.0);
         prop_assert!((0.0..PI).contains(&c.theta));
         prop_assert!(c.psi > -PI && c.psi <= PI);
-        for (a, b) in g.render().iter().zip(c.render()) {
+        for (a, b) in g.render(8).iter().zip(c.render(8)) {
             prop_assert!((a - b).abs() < 1e-9);
         }
     }

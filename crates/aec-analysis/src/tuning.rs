@@ -6,15 +6,11 @@ use std::f64::consts::PI;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::AnalysisError;
-use super::gabor::{
-    GaborFit, GaborFitValidParams, GaborParams, SUB_FIELD_LEN, fit_gabor, wrap_angle,
-};
-use super::stats::{self, Histogram, StatsError};
-pub use aec_whiten::SubField;
+use aec_whiten::{BinocularLayout, SubField};
 
-/// Values of one atom: four 8 x 8 sub-fields.
-pub const ATOM_LEN: usize = 4 * SUB_FIELD_LEN;
+use crate::AnalysisError;
+use crate::gabor::{GaborFit, GaborFitValidParams, GaborParams, check_side, fit_gabor, wrap_angle};
+use crate::stats::{self, Histogram, StatsError};
 
 /// Degrees of visual angle per pixel of the coarse scale's sub-fields (paper, section 3.1:
 /// `1.125 deg = 1 px`).
@@ -37,47 +33,62 @@ impl AtomFit {
     }
 }
 
-/// Fits the four sub-fields of one atom (256 values, layout `[left_t, right_t, left_t-1,
-/// right_t-1]`).
+/// Fits the four sub-fields of one atom laid out by `layout` (`layout.dim()` values
+/// `[left_t, right_t, left_t-1, right_t-1]`; 256 values of 8 x 8 sub-fields in the paper).
 ///
 /// # Errors
-/// [`AnalysisError::WrongLength`] unless `atom` has 256 values; [`AnalysisError::NonFinite`].
-pub fn fit_atom(atom: &[f32], opts: &GaborFitValidParams) -> Result<AtomFit, AnalysisError> {
-    if atom.len() != ATOM_LEN {
+/// [`AnalysisError::InvalidCount`] for a layout of 0 x 0 sub-fields,
+/// [`AnalysisError::WrongLength`] unless `atom` has `layout.dim()` values;
+/// [`AnalysisError::NonFinite`].
+pub fn fit_atom(
+    atom: &[f32],
+    layout: &BinocularLayout,
+    opts: &GaborFitValidParams,
+) -> Result<AtomFit, AnalysisError> {
+    check_side(layout.patch())?;
+    if atom.len() != layout.dim() {
         return Err(AnalysisError::WrongLength {
-            expected: ATOM_LEN,
+            expected: layout.dim(),
             got: atom.len(),
         });
     }
-    let fit = |k: usize| fit_gabor(&atom[k * SUB_FIELD_LEN..(k + 1) * SUB_FIELD_LEN], opts);
+    let fit = |sub: SubField| fit_gabor(&atom[layout.range(sub)], layout.patch(), opts);
+    let [a, b, c, d] = SubField::ALL;
     Ok(AtomFit {
-        sub_fields: [fit(0)?, fit(1)?, fit(2)?, fit(3)?],
+        sub_fields: [fit(a)?, fit(b)?, fit(c)?, fit(d)?],
     })
 }
 
-/// Fits every sub-field of a dictionary stored column-major (atom `i` is
-/// `data[256 i .. 256 (i + 1)]`), in parallel over sub-fields with rayon. Every fit is
-/// sequential and independent, so the result does not depend on the number of threads.
+/// Fits every sub-field of a dictionary of atoms laid out by `layout`, stored column-major
+/// (atom `i` is `data[dim i .. dim (i + 1)]` with `dim = layout.dim()`, 256 in the paper: what
+/// `aec_sparse::Dictionary::as_slice` returns), in parallel over sub-fields with rayon. Every
+/// fit is sequential and independent, so the result does not depend on the number of threads.
 ///
 /// # Errors
-/// [`AnalysisError::WrongLength`] unless the length is a multiple of 256 (the error names the
-/// next multiple); [`AnalysisError::NonFinite`] with the index into `data`.
+/// [`AnalysisError::InvalidCount`] for a layout of 0 x 0 sub-fields,
+/// [`AnalysisError::WrongLength`] unless the length is a multiple of `layout.dim()` (the
+/// error names the next multiple); [`AnalysisError::NonFinite`] with the index into `data`.
 pub fn fit_dictionary(
     data: &[f32],
+    layout: &BinocularLayout,
     opts: &GaborFitValidParams,
 ) -> Result<Vec<AtomFit>, AnalysisError> {
-    if !data.len().is_multiple_of(ATOM_LEN) {
+    check_side(layout.patch())?;
+    let dim = layout.dim();
+    if !data.len().is_multiple_of(dim) {
         return Err(AnalysisError::WrongLength {
-            expected: data.len().div_ceil(ATOM_LEN) * ATOM_LEN,
+            expected: data.len().div_ceil(dim) * dim,
             got: data.len(),
         });
     }
     if let Some(index) = data.iter().position(|x| !x.is_finite()) {
         return Err(AnalysisError::NonFinite { index });
     }
+    // Sub-fields follow one another in layout order, so consecutive chunks of `sub_len` values
+    // are the sub-fields of the atoms in order.
     let fits: Vec<GaborFit> = data
-        .par_chunks(SUB_FIELD_LEN)
-        .map(|s| fit_gabor(s, opts))
+        .par_chunks(layout.sub_len())
+        .map(|s| fit_gabor(s, layout.patch(), opts))
         .collect::<Result<_, _>>()?;
     Ok(fits
         .chunks_exact(4)

@@ -1,5 +1,8 @@
 //! Statistics used in section 3 of the paper: Student's t-test (and Welch's), Cohen's d, the
-//! Brown-Forsythe test, medians and IQRs, Pearson's correlation, histograms.
+//! Brown-Forsythe test, quantiles and medians, Pearson's correlation, histograms. (The
+//! median-and-quartiles summary of the test errors, `Quartiles`, is part of the test results
+//! that checkpoints hold, so it lives with them in `aec_experiment::summary`; it uses the same
+//! interpolation as [`quantile_sorted`].)
 //!
 //! All functions take `f64` samples, reject NaN and infinite values, and return typed errors
 //! instead of NaN for degenerate input. p-values come from the regularised incomplete beta
@@ -136,39 +139,6 @@ pub fn quantile(x: &[f64], q: f64) -> Result<f64, StatsError> {
 /// As [`quantile`].
 pub fn median(x: &[f64]) -> Result<f64, StatsError> {
     quantile(x, 0.5)
-}
-
-/// Median and quartiles of a sample, the summary of Figure 5A.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Quartiles {
-    /// First quartile (0.25 quantile).
-    pub q1: f64,
-    /// Median.
-    pub median: f64,
-    /// Third quartile (0.75 quantile).
-    pub q3: f64,
-}
-
-impl Quartiles {
-    /// Interquartile range `q3 - q1`.
-    pub fn iqr(&self) -> f64 {
-        self.q3 - self.q1
-    }
-}
-
-/// Median and quartiles (linear interpolation, see [`quantile_sorted`]).
-///
-/// # Errors
-/// As [`quantile`].
-pub fn quartiles(x: &[f64]) -> Result<Quartiles, StatsError> {
-    check("quartiles", x, 1)?;
-    let mut s = x.to_vec();
-    s.sort_by(f64::total_cmp);
-    Ok(Quartiles {
-        q1: quantile_sorted(&s, 0.25)?,
-        median: quantile_sorted(&s, 0.5)?,
-        q3: quantile_sorted(&s, 0.75)?,
-    })
 }
 
 /// Result of a t-test.
