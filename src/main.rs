@@ -435,11 +435,13 @@ fn drive(
     let mut test_started = Instant::now();
     let end = trainer.run(stop, &mut |progress| match progress {
         Progress::Training { iteration, .. } => bar.set_position(iteration),
+        // A checkpoint where this process started (the test point before training) says
+        // nothing new.
         Progress::Checkpoint {
             iteration,
             total,
             window,
-        } if plain => {
+        } if plain && iteration > first => {
             eprintln!(
                 "{}",
                 plain_progress(iteration, total, first, started, window)
