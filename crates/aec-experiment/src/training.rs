@@ -16,7 +16,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use aec_icub::WorldState;
-use aec_nac::NacParams;
+use aec_nac::{NacParams, NacValidParams};
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, AgentPolicy, Mode, Model};
@@ -418,6 +418,8 @@ pub struct Trainer<F: EnvironmentFactory = IcubFactory> {
     textures: TextureSet,
     trials: Vec<TestTrial>,
     agent: Agent,
+    /// The learner's parameters, checked once (annealing scales their rates per iteration).
+    learner: NacValidParams,
     factory: F,
     env: F::Env,
     draw: aec_icub::TrainingDraw,
@@ -451,6 +453,7 @@ struct Parts<F: EnvironmentFactory> {
     textures: TextureSet,
     trials: Vec<TestTrial>,
     agent: Agent,
+    learner: NacValidParams,
     factory: F,
     env: F::Env,
     draw: aec_icub::TrainingDraw,
@@ -475,6 +478,7 @@ impl<F: EnvironmentFactory> Parts<F> {
             textures,
             trials,
             agent,
+            learner: NacParams::check(config.learner)?,
             factory,
             env,
             draw,
@@ -625,6 +629,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
             textures: parts.textures,
             trials: parts.trials,
             agent: parts.agent,
+            learner: parts.learner,
             factory: parts.factory,
             env: parts.env,
             draw: parts.draw,
@@ -845,7 +850,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
             && let AgentPolicy::Nac(nac) = &mut self.agent.model_mut().policy
         {
             let scale = annealing.scale_at(self.state.iteration, self.config.training.iterations);
-            nac.set_params(NacParams::check(self.config.learner)?.with_rates_scaled(scale)?)?;
+            nac.set_params(self.learner.with_rates_scaled(scale)?)?;
         }
         let report = self
             .agent
