@@ -356,3 +356,65 @@ fn a_config_file_larger_than_any_configuration_is_refused_before_parsing() {
     let err = ExperimentConfig::load(&path).expect_err("too large");
     assert!(matches!(err, ConfigError::TooLarge { .. }), "{err}");
 }
+
+/// The field layout of a format-4 checkpoint: the state with the wall time last, as the build
+/// before the run identity wrote it.
+#[derive(serde::Serialize)]
+struct StateV4<'a> {
+    seed: u64,
+    iteration: u64,
+    model: &'a aec_experiment::Model,
+    world: &'a Option<aec_icub::WorldState>,
+    interval_rng: &'a aec_experiment::seed::RunRng,
+    action_rng: &'a aec_experiment::seed::RunRng,
+    window: &'a aec_experiment::training::MetricsWindow,
+    tests: &'a [aec_experiment::testing::TestSummary],
+    wall_seconds: f64,
+}
+
+/// Runs whose checkpoint the previous format (4) wrote still load and resume, and end as an
+/// uninterrupted run of this build; their identity is recorded from then on.
+#[test]
+fn a_format_4_checkpoint_is_read_and_its_run_resumes_exactly() {
+    use aec_experiment::checkpoint;
+    use aec_experiment::training::TrainingState;
+    let straight = fresh_dir("v4-straight");
+    let mut trainer = Trainer::start(&straight, ExperimentConfig::tiny(), 5).expect("start");
+    trainer.run(None, &mut quiet).expect("run");
+    drop(trainer);
+
+    let dir = half_run("v4");
+    let path = dir.join("checkpoint.bin");
+    let state = TrainingState::load(&path).expect("load");
+    let old = StateV4 {
+        seed: state.seed,
+        iteration: state.iteration,
+        model: &state.model,
+        world: &state.world,
+        interval_rng: &state.interval_rng,
+        action_rng: &state.action_rng,
+        window: &state.window,
+        tests: &state.tests,
+        wall_seconds: 12.5,
+    };
+    checkpoint::save(&path, &old).expect("save");
+    let mut file = std::fs::read(&path).expect("read");
+    file[8..12].copy_from_slice(&4u32.to_le_bytes());
+    std::fs::write(&path, file).expect("write");
+
+    let read = TrainingState::load(&path).expect("a format-4 checkpoint is read");
+    assert!(read.identity.is_none());
+    assert_eq!(read.iteration, 80);
+    let mut trainer = Trainer::resume(&dir).expect("resume");
+    assert_eq!(
+        trainer.run(None, &mut quiet).expect("run"),
+        RunEnd::Finished
+    );
+    drop(trainer);
+    for file in ["checkpoint.bin", "metrics.csv", "tests.csv"] {
+        assert!(
+            bytes(&straight, file) == bytes(&dir, file),
+            "{file} differs"
+        );
+    }
+}
