@@ -31,9 +31,10 @@ pub const MAGIC: [u8; 8] = *b"AECCKPT\0";
 /// texture fingerprint) in place of the wall time, so that two identical runs write identical
 /// files (version-4 files are still read, see [`load_versioned`]).
 pub const FORMAT_VERSION: u32 = 5;
-/// Largest payload a checkpoint may have (512 MiB; a paper-sized agent needs about 4 MiB, one
-/// with 4000 atoms per scale about 300 MiB). [`crate::ExperimentConfig::check_memory`] refuses
-/// a configuration whose model would exceed it.
+/// Largest payload a checkpoint may have (512 MiB). By the estimate of
+/// [`crate::ExperimentConfig::memory_need`], a paper-sized agent serialises to about 5 MiB and
+/// one with 4000 atoms per scale to about 130 MiB (dominated by the two K x K Gram matrices).
+/// [`crate::ExperimentConfig::check_memory`] refuses a configuration whose model would exceed it.
 pub const MAX_PAYLOAD: usize = 512 << 20;
 const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 
