@@ -501,9 +501,7 @@ impl Trainer<IcubFactory> {
     /// # Errors
     /// As [`Trainer::resume_with`].
     pub fn resume(root: &std::path::Path) -> Result<Self> {
-        let run = RunDir::open(root)?;
-        let config = ExperimentConfig::load(&run.config())?;
-        Self::resume_with(root, IcubFactory::new(&config)?)
+        Self::resume_with(root, IcubFactory::new)
     }
 }
 
@@ -541,7 +539,8 @@ impl<F: EnvironmentFactory> Trainer<F> {
         Ok(Self::assemble(new.dir, new.lock, config, state, parts, 0.0))
     }
 
-    /// Opens the run in `root` and continues, in the worlds `factory` builds, from its checkpoint (or from the start if it was
+    /// Opens the run in `root` and continues, in the worlds of the factory that `factory` builds
+    /// from the run's stored configuration, from its checkpoint (or from the start if it was
     /// killed before the first checkpoint). Takes the run's lock, removes temporary files a
     /// kill left, drops the rows written after the checkpoint, and refuses a run whose
     /// `config.toml` or textures are no longer those it was started with, or whose
@@ -550,11 +549,15 @@ impl<F: EnvironmentFactory> Trainer<F> {
     /// # Errors
     /// Not a run, a run in use, a changed configuration or texture set, missing rows, a
     /// damaged checkpoint or config, I/O errors.
-    pub fn resume_with(root: &std::path::Path, factory: F) -> Result<Self> {
+    pub fn resume_with(
+        root: &std::path::Path,
+        factory: impl FnOnce(&ExperimentConfig) -> Result<F>,
+    ) -> Result<Self> {
         let run = RunDir::open(root)?;
         let lock = run.lock()?;
         run.remove_stale_temporaries(&lock)?;
         let config = ExperimentConfig::load(&run.config())?;
+        let factory = factory(&config)?;
         config.check_memory()?;
         let seed = run.read_seed()?;
         let textures = TextureSet::load(&config)?;

@@ -212,7 +212,7 @@ fn the_protocols_train_test_and_resume_an_agent_in_another_world() {
     let mut first = Trainer::start_with(&split, config(), 2, factory()).expect("start");
     first.run(Some(80), &mut quiet).expect("first half");
     drop(first);
-    let mut second = Trainer::resume_with(&split, factory()).expect("resume");
+    let mut second = Trainer::resume_with(&split, |_| Ok(factory())).expect("resume");
     assert_eq!(second.iteration(), 80);
     assert_eq!(second.run(None, &mut quiet).expect("run"), RunEnd::Finished);
     drop(second);
