@@ -538,34 +538,49 @@ impl ExperimentConfig {
     /// A relative `textures.folder` is taken relative to the file's directory and made absolute,
     /// so the resolved configuration a run stores works from any working directory.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let read_err = |source| ConfigError::Read {
-            path: path.to_path_buf(),
-            source,
-        };
-        let bytes = std::fs::metadata(path).map_err(read_err)?.len();
-        if bytes > MAX_CONFIG_BYTES {
-            return Err(ConfigError::TooLarge {
-                path: path.to_path_buf(),
-                bytes,
-                limit: MAX_CONFIG_BYTES,
-            });
-        }
-        let text = std::fs::read_to_string(path).map_err(read_err)?;
+        let text = read_config_text(path)?;
         let mut config = Self::from_toml(&text, &path.display().to_string())?;
-        if let Some(folder) = &config.textures.folder
-            && folder.is_relative()
-        {
-            let base = path.parent().unwrap_or(Path::new(""));
-            let joined = base.join(folder);
-            config.textures.folder =
-                Some(
-                    std::path::absolute(&joined).map_err(|source| ConfigError::Read {
-                        path: joined,
-                        source,
-                    })?,
-                );
+        if let Some(folder) = &config.textures.folder {
+            config.textures.folder = Some(absolute_folder(path, folder)?);
         }
         Ok(config)
+    }
+
+    /// Builds a configuration from layers merged with [`merge_layer`] (a study's base, presets
+    /// and overrides); missing keys take the paper's values. `origin` names the layers in errors.
+    ///
+    /// # Errors
+    /// [`ConfigError::Parse`] (a key of the wrong type) or [`ConfigError::Invalid`].
+    pub fn from_table(table: toml::Table, origin: &str) -> Result<Self, ConfigError> {
+        let config: Self =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|source: toml::de::Error| ConfigError::Parse {
+                    origin: origin.to_owned(),
+                    message: source.to_string(),
+                })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The configuration as a TOML table, every value written out (the first layer of an
+    /// evaluation: the trained run's configuration).
+    ///
+    /// # Errors
+    /// [`ConfigError::Serialize`] (not expected for a valid configuration).
+    pub fn to_table(&self) -> Result<toml::Table, ConfigError> {
+        toml::Table::try_from(self).map_err(|source| ConfigError::Serialize {
+            message: source.to_string(),
+        })
+    }
+
+    /// The keys (dotted TOML paths, `scales[1].atoms`) whose values differ between `self` and
+    /// `other`; empty when they are the same.
+    ///
+    /// # Errors
+    /// [`ConfigError::Serialize`] (not expected for valid configurations).
+    pub fn changed_keys(&self, other: &Self) -> Result<Vec<String>, ConfigError> {
+        Ok(table_diff(&self.to_table()?, &other.to_table()?))
     }
 
     /// The configuration as TOML, every value written out (the run's `config.toml`).
@@ -801,5 +816,125 @@ impl ExperimentConfig {
             }
         }
         Ok(())
+    }
+}
+
+fn read_config_text(path: &Path) -> Result<String, ConfigError> {
+    let read_err = |source| ConfigError::Read {
+        path: path.to_path_buf(),
+        source,
+    };
+    let bytes = std::fs::metadata(path).map_err(read_err)?.len();
+    if bytes > MAX_CONFIG_BYTES {
+        return Err(ConfigError::TooLarge {
+            path: path.to_path_buf(),
+            bytes,
+            limit: MAX_CONFIG_BYTES,
+        });
+    }
+    std::fs::read_to_string(path).map_err(read_err)
+}
+
+/// `folder` made absolute against the directory of the file `config` that names it.
+fn absolute_folder(config: &Path, folder: &Path) -> Result<PathBuf, ConfigError> {
+    if folder.is_absolute() {
+        return Ok(folder.to_path_buf());
+    }
+    let joined = config.parent().unwrap_or(Path::new("")).join(folder);
+    std::path::absolute(&joined).map_err(|source| ConfigError::Read {
+        path: joined,
+        source,
+    })
+}
+
+/// Reads a configuration file as a layer: the keys it sets, no defaults filled in. The file is
+/// checked as a configuration of its own (unknown keys and wrong types are errors naming the
+/// file and line), but not validated: a layer may need others to be valid. A relative
+/// `textures.folder` is made absolute against the file's directory.
+///
+/// # Errors
+/// [`ConfigError::Read`], [`ConfigError::TooLarge`] or [`ConfigError::Parse`].
+pub fn read_layer(path: &Path) -> Result<toml::Table, ConfigError> {
+    let text = read_config_text(path)?;
+    let parse_err = |source: toml::de::Error| ConfigError::Parse {
+        origin: path.display().to_string(),
+        message: source.to_string(),
+    };
+    toml::from_str::<ExperimentConfig>(&text).map_err(parse_err)?;
+    let mut table: toml::Table = toml::from_str(&text).map_err(parse_err)?;
+    let folder = table
+        .get("textures")
+        .and_then(|t| t.get("folder"))
+        .and_then(toml::Value::as_str)
+        .map(PathBuf::from);
+    if let Some(folder) = folder
+        && let Some(toml::Value::Table(textures)) = table.get_mut("textures")
+    {
+        let absolute = absolute_folder(path, &folder)?;
+        textures.insert(
+            "folder".into(),
+            toml::Value::String(absolute.to_string_lossy().into_owned()),
+        );
+    }
+    Ok(table)
+}
+
+/// Lays `over` onto `base`: tables merge key by key, any other value replaces (an array too:
+/// a preset's `[[scales]]` replaces all scales), and so does a table with a `kind` key, which
+/// is one variant of a choice (`shape = { kind = "sphere", diameter = 1.5 }` replaces the plane
+/// with its width).
+pub fn merge_layer(base: &mut toml::Table, over: &toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(key), value) {
+            (Some(toml::Value::Table(inner)), toml::Value::Table(over))
+                if !over.contains_key("kind") =>
+            {
+                merge_layer(inner, over);
+            }
+            _ => {
+                base.insert(key.clone(), value.clone());
+            }
+        }
+    }
+}
+
+/// The keys (dotted paths) whose values differ between two tables.
+pub(crate) fn table_diff(a: &toml::Table, b: &toml::Table) -> Vec<String> {
+    let mut keys = Vec::new();
+    diff_tables("", a, b, &mut keys);
+    keys
+}
+
+fn diff_tables(prefix: &str, a: &toml::Table, b: &toml::Table, keys: &mut Vec<String>) {
+    let mut names: Vec<&String> = a.keys().chain(b.keys()).collect();
+    names.sort();
+    names.dedup();
+    for name in names {
+        let key = if prefix.is_empty() {
+            name.clone()
+        } else {
+            format!("{prefix}.{name}")
+        };
+        diff_values(&key, a.get(name), b.get(name), keys);
+    }
+}
+
+fn diff_values(
+    key: &str,
+    a: Option<&toml::Value>,
+    b: Option<&toml::Value>,
+    keys: &mut Vec<String>,
+) {
+    match (a, b) {
+        (Some(toml::Value::Table(a)), Some(toml::Value::Table(b))) => diff_tables(key, a, b, keys),
+        (Some(toml::Value::Array(a)), Some(toml::Value::Array(b)))
+            if a.len() == b.len() && a.iter().all(toml::Value::is_table) =>
+        {
+            for (i, (a, b)) in a.iter().zip(b).enumerate() {
+                diff_values(&format!("{key}[{i}]"), Some(a), Some(b), keys);
+            }
+        }
+        (a, b) if a != b => keys.push(key.to_owned()),
+        _ => {}
     }
 }

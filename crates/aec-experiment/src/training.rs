@@ -197,43 +197,7 @@ impl RunIdentity {
                 origin: "config.toml".into(),
                 message: e.to_string(),
             })?;
-        let mut keys = Vec::new();
-        diff_tables("", &ours, &theirs, &mut keys);
-        Ok(keys)
-    }
-}
-
-fn diff_tables(prefix: &str, a: &toml::Table, b: &toml::Table, keys: &mut Vec<String>) {
-    let mut names: Vec<&String> = a.keys().chain(b.keys()).collect();
-    names.sort();
-    names.dedup();
-    for name in names {
-        let key = if prefix.is_empty() {
-            name.clone()
-        } else {
-            format!("{prefix}.{name}")
-        };
-        diff_values(&key, a.get(name), b.get(name), keys);
-    }
-}
-
-fn diff_values(
-    key: &str,
-    a: Option<&toml::Value>,
-    b: Option<&toml::Value>,
-    keys: &mut Vec<String>,
-) {
-    match (a, b) {
-        (Some(toml::Value::Table(a)), Some(toml::Value::Table(b))) => diff_tables(key, a, b, keys),
-        (Some(toml::Value::Array(a)), Some(toml::Value::Array(b)))
-            if a.len() == b.len() && a.iter().all(toml::Value::is_table) =>
-        {
-            for (i, (a, b)) in a.iter().zip(b).enumerate() {
-                diff_values(&format!("{key}[{i}]"), Some(a), Some(b), keys);
-            }
-        }
-        (a, b) if a != b => keys.push(key.to_owned()),
-        _ => {}
+        Ok(crate::config::table_diff(&ours, &theirs))
     }
 }
 
@@ -265,7 +229,8 @@ pub struct MetricsWindow {
 }
 
 impl MetricsWindow {
-    fn columns(config: &ExperimentConfig) -> Vec<String> {
+    /// The column names of `metrics.csv` for `config`.
+    pub fn columns(config: &ExperimentConfig) -> Vec<String> {
         let mut columns = vec!["iteration".to_owned()];
         columns.extend(
             config
@@ -744,16 +709,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
     /// The iterations at which the testing protocol runs: before training and at
     /// `test_points` evenly spaced interval boundaries up to the end.
     pub fn test_iterations(&self) -> Vec<u64> {
-        let t = &self.config.training;
-        let mut points = vec![0];
-        if t.test_points > 0 && t.iterations > 0 {
-            for i in 1..=t.test_points {
-                let at = (t.iterations * i / t.test_points).div_ceil(t.interval) * t.interval;
-                points.push(at.min(t.iterations));
-            }
-        }
-        points.dedup();
-        points
+        test_iterations(&self.config.training)
     }
 
     /// The interval boundary at which `run(Some(stop))` stops: `stop` rounded up to a whole
@@ -951,6 +907,20 @@ impl<F: EnvironmentFactory> Trainer<F> {
             .map_err(|e| ExperimentError::Mismatch(e.to_string()))?;
         Ok(RunDir::write_atomic(&self.run.summary(), text.as_bytes())?)
     }
+}
+
+/// The iterations at which the testing protocol runs: before training and at `test_points`
+/// evenly spaced interval boundaries up to the end.
+pub fn test_iterations(t: &crate::config::TrainingConfig) -> Vec<u64> {
+    let mut points = vec![0];
+    if t.test_points > 0 && t.iterations > 0 {
+        for i in 1..=t.test_points {
+            let at = (t.iterations * i / t.test_points).div_ceil(t.interval) * t.interval;
+            points.push(at.min(t.iterations));
+        }
+    }
+    points.dedup();
+    points
 }
 
 /// The wall time a run's `summary.json` records (0 when it cannot be read: it is informative
