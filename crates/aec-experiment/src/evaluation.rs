@@ -1,0 +1,212 @@
+//! Testing a trained agent under other conditions (`aec evaluate`, a study's test-only member):
+//! the testing protocol of section 3 with a trained run's model, fixed, in a world changed by
+//! overrides (the sphere of section 3.1, other stimulus widths, photographs), written into a
+//! directory of its own.
+//!
+//! An evaluation directory is a run directory (`config.toml`, `seed`, `tests.csv`, a
+//! header-only `metrics.csv`), so `aec figures --compare` reads it like a run, plus
+//! `evaluation.json` naming the trained run. `evaluation.json` is written last: a directory
+//! without it is an evaluation that did not finish, and running it again redoes the trials.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::agent::Agent;
+use crate::config::{ExperimentConfig, merge_layer};
+use crate::environment::IcubFactory;
+use crate::error::{ConfigError, ExperimentError, Result};
+use crate::run_dir::{RunDir, RunLock};
+use crate::testing::{self, TestSummary};
+use crate::textures::TextureSet;
+use crate::training::{MetricsWindow, RunIdentity, TrainingState};
+
+/// The record of a finished evaluation (`evaluation.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvaluationRecord {
+    /// The trained run whose model was tested.
+    pub source: PathBuf,
+    /// The training iteration of the model (the `iteration` column of `tests.csv`).
+    pub source_iteration: u64,
+    /// The trained run's identity fingerprint.
+    pub source_fingerprint: String,
+    /// The evaluation's own fingerprint (its configuration and textures).
+    pub fingerprint: String,
+    /// Trials run.
+    pub trials: usize,
+    /// Medians and quartiles of the errors.
+    pub summary: TestSummary,
+    /// Wall time of the trials (s).
+    pub wall_seconds: f64,
+}
+
+/// How [`evaluate`] ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EvaluationEnd {
+    /// The trials are done and written.
+    Finished(EvaluationRecord),
+    /// The interrupt flag was set: nothing was kept, running it again redoes the trials.
+    Interrupted,
+}
+
+/// The top-level keys an evaluation may change: what the world shows and how it is tested. The
+/// rig, the scales, the coders, the learner and the actions are the trained model's.
+pub const EVALUATION_KEYS: [&str; 5] = [
+    "world.stimulus",
+    "world.background",
+    "textures",
+    "testing",
+    "draw",
+];
+
+/// The file that marks a finished evaluation.
+pub fn record_path(dir: &Path) -> PathBuf {
+    dir.join("evaluation.json")
+}
+
+/// Reads `evaluation.json` of a finished evaluation; `None` if there is none.
+///
+/// # Errors
+/// [`ExperimentError::Mismatch`] for a file that is not an evaluation record.
+pub fn read_record(dir: &Path) -> Result<Option<EvaluationRecord>> {
+    let path = record_path(dir);
+    match std::fs::read_to_string(&path) {
+        Ok(text) => serde_json::from_str(&text)
+            .map(Some)
+            .map_err(|e| ExperimentError::Mismatch(format!("{}: {e}", path.display()))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(source) => Err(crate::run_dir::RunDirError::Io { path, source }.into()),
+    }
+}
+
+/// The configuration of an evaluation: the trained run's configuration with `overrides` laid
+/// on it.
+///
+/// # Errors
+/// [`ConfigError::Invalid`] naming the first changed key outside [`EVALUATION_KEYS`], or an
+/// invalid result.
+pub fn evaluation_config(
+    trained: &ExperimentConfig,
+    overrides: &toml::Table,
+    origin: &str,
+) -> Result<ExperimentConfig> {
+    let mut table = trained.to_table()?;
+    merge_layer(&mut table, overrides);
+    let config = ExperimentConfig::from_table(table, origin)?;
+    let changed = trained.changed_keys(&config)?;
+    if let Some(key) = changed.iter().find(|key| {
+        !EVALUATION_KEYS
+            .iter()
+            .any(|allowed| key.as_str() == *allowed || key.starts_with(&format!("{allowed}.")))
+    }) {
+        return Err(ConfigError::Invalid {
+            key: key.clone(),
+            message: format!(
+                "an evaluation tests the trained model as it is: {origin} may change {} only",
+                EVALUATION_KEYS.join(", ")
+            ),
+        }
+        .into());
+    }
+    Ok(config)
+}
+
+/// Tests the model of the trained run in `source` (its latest checkpoint) with `config` (from
+/// [`evaluation_config`]) and writes the results into `out`. A directory that holds an
+/// unfinished evaluation of the same configuration is taken over; one with another
+/// configuration is refused.
+///
+/// # Errors
+/// The source is not a run or its checkpoint does not fit `config`, `out` holds another run or
+/// is in use, textures that cannot be loaded, I/O errors.
+pub fn evaluate(
+    source: &Path,
+    config: ExperimentConfig,
+    out: &Path,
+    interrupt: &AtomicBool,
+) -> Result<EvaluationEnd> {
+    config.validate()?;
+    let trained = RunDir::open(source)?;
+    let seed = trained.read_seed()?;
+    let state = TrainingState::load(&trained.checkpoint())?;
+    state.model.check_fits(&config)?;
+    config.check_memory()?;
+    let textures = TextureSet::load(&config)?;
+    let identity = RunIdentity::of(&config, &textures)?;
+    let factory = IcubFactory::new(&config)?;
+    let agent = Agent::with_model(&config, state.model.clone())?;
+    let (dir, _lock) = claim(out, &config, seed)?;
+    if let Some(record) = read_record(dir.root())? {
+        return Ok(EvaluationEnd::Finished(record));
+    }
+    let trials = testing::test_trials(&config, textures.test.len());
+    let started = Instant::now();
+    let Some(results) = testing::run_trials(
+        &factory,
+        &config,
+        &agent,
+        &trials,
+        &textures.test,
+        &textures.background,
+        interrupt,
+    )?
+    else {
+        return Ok(EvaluationEnd::Interrupted);
+    };
+    let it = state.iteration;
+    let mut tests = testing::CSV_COLUMNS.join(",");
+    tests.push('\n');
+    for r in &results {
+        tests.push_str(&testing::csv_row(it, r));
+        tests.push('\n');
+    }
+    RunDir::write_atomic(&dir.tests(), tests.as_bytes())?;
+    let metrics = format!("{}\n", MetricsWindow::columns(&config).join(","));
+    RunDir::write_atomic(&dir.metrics(), metrics.as_bytes())?;
+    let record = EvaluationRecord {
+        source: std::path::absolute(source).unwrap_or_else(|_| source.to_path_buf()),
+        source_iteration: it,
+        source_fingerprint: state
+            .identity
+            .as_ref()
+            .map_or_else(String::new, RunIdentity::fingerprint),
+        fingerprint: identity.fingerprint(),
+        trials: results.len(),
+        summary: testing::summarize(it, &results)?,
+        wall_seconds: started.elapsed().as_secs_f64(),
+    };
+    let json = serde_json::to_string_pretty(&record)
+        .map_err(|e| ExperimentError::Mismatch(e.to_string()))?;
+    RunDir::write_atomic(&record_path(dir.root()), json.as_bytes())?;
+    Ok(EvaluationEnd::Finished(record))
+}
+
+/// Creates the evaluation directory `out`, or takes over an unfinished evaluation of the same
+/// configuration there.
+fn claim(out: &Path, config: &ExperimentConfig, seed: u64) -> Result<(RunDir, RunLock)> {
+    if out.join("config.toml").exists() {
+        let dir = RunDir::open(out)?;
+        let lock = dir.lock()?;
+        dir.remove_stale_temporaries(&lock)?;
+        let stored = ExperimentConfig::load(&dir.config())?;
+        let keys = stored.changed_keys(config)?;
+        if !keys.is_empty() {
+            return Err(ExperimentError::ConfigChanged {
+                path: dir.config(),
+                keys,
+            });
+        }
+        return Ok((dir, lock));
+    }
+    let new = RunDir::create(out)?;
+    let toml = config.to_toml()?;
+    let written = RunDir::write_atomic(&new.dir.seed(), format!("{seed}\n").as_bytes())
+        .and_then(|()| RunDir::write_atomic(&new.dir.config(), toml.as_bytes()));
+    if let Err(e) = written {
+        new.abandon();
+        return Err(e.into());
+    }
+    Ok((new.dir, new.lock))
+}

@@ -1,0 +1,354 @@
+//! Studies: the repository's study files load and resolve as the paper's experiments, bad study
+//! files name the file, the condition and the key, members run idempotently, and a test-only
+//! member of an unchanged world reproduces its trained member's last test point.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use aec_experiment::evaluation::{self, EvaluationEnd};
+use aec_experiment::run_data::RunResults;
+use aec_experiment::study::{MemberEnd, MemberKind, MemberState, Study, StudyError, StudyOptions};
+
+fn studies() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../studies")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aec-study-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+/// Writes a study file into `dir` (presets resolve against the repository's `configs/`).
+fn study_file(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &path,
+        text.replace("CONFIGS", configs.to_str().expect("utf-8")),
+    )
+    .expect("write");
+    path
+}
+
+#[test]
+fn every_study_of_the_repository_loads_with_checked_members() {
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(studies()).expect("studies/") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let study = Study::load(&path, &StudyOptions::default())
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert!(!study.members.is_empty(), "{}", path.display());
+            names.push(study.name);
+        }
+    }
+    names.sort();
+    for expected in [
+        "paper-all",
+        "paper-figure3a",
+        "paper-figure5a",
+        "paper-figure5b",
+        "paper-figure8",
+        "paper-noise-init",
+        "paper-slant-tilt",
+        "paper-sphere",
+        "paper-widths",
+        "smoke",
+    ] {
+        assert!(
+            names.iter().any(|n| n == expected),
+            "no studies/{expected}.toml"
+        );
+    }
+}
+
+#[test]
+fn paper_all_is_the_union_of_the_paper_studies_without_duplicates() {
+    let all = Study::load(&studies().join("paper-all.toml"), &StudyOptions::default())
+        .expect("paper-all");
+    let mut ids: Vec<String> = all.members.iter().map(|m| m.id()).collect();
+    let n = ids.len();
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), n, "a member twice");
+    // STD: 10 seeds (Figure 5A and the slant/tilt comparison), shared by every section.
+    assert_eq!(all.condition_members("STD").len(), 10);
+    let mut expected = 0;
+    for part in std::fs::read_dir(studies()).expect("studies/") {
+        let path = part.expect("entry").path();
+        let stem = path
+            .file_stem()
+            .expect("stem")
+            .to_string_lossy()
+            .into_owned();
+        if !stem.starts_with("paper-") || stem == "paper-all" {
+            continue;
+        }
+        let study = Study::load(&path, &StudyOptions::default()).expect("load");
+        for m in &study.members {
+            let twin = all
+                .member(&m.id())
+                .unwrap_or_else(|| panic!("{} missing", m.id()));
+            assert_eq!(twin, m, "{} differs in paper-all", m.id());
+        }
+        expected += study.sections.len();
+    }
+    assert_eq!(all.sections.len(), expected);
+    // Figure 5B's K = 600 is the standard agent itself; the ablations change what they say.
+    let std = &all.condition_members("STD")[0].config;
+    assert_eq!(std.scales[0].atoms, 600);
+    let nfs = &all.condition_members("NFS")[0].config;
+    assert_eq!(nfs.scales.len(), 1);
+    assert_eq!(std.changed_keys(nfs).expect("diff"), vec!["scales"]);
+    let sphere = all.condition_members("sphere")[0];
+    assert_eq!(
+        sphere.kind,
+        MemberKind::Evaluate {
+            source: "STD".into()
+        }
+    );
+    assert_eq!(
+        std.changed_keys(&sphere.config).expect("diff"),
+        vec![
+            "world.stimulus.shape.diameter",
+            "world.stimulus.shape.kind",
+            "world.stimulus.shape.width"
+        ]
+    );
+}
+
+#[test]
+fn the_short_form_sets_length_seeds_and_keys_of_every_member() {
+    let mut options = StudyOptions {
+        length: Some(100_000),
+        seeds: Some(2),
+        ..StudyOptions::default()
+    };
+    options.set_key("textures.test=10").expect("set");
+    options.set_key("training.test_points = 2").expect("set");
+    let study = Study::load(&studies().join("paper-widths.toml"), &options).expect("load");
+    assert_eq!(study.members.len(), 4 * 2);
+    for m in &study.members {
+        assert!(m.seed <= 2);
+        assert_eq!(m.config.textures.test, 10, "{}", m.id());
+        assert_eq!(m.config.training.iterations, 100_000);
+        assert_eq!(m.config.training.test_points, 2);
+    }
+    for bad in ["textures.test", "=3", "a..b=1"] {
+        let err = StudyOptions::default().set_key(bad).unwrap_err();
+        assert!(matches!(err, StudyError::Option { .. }), "{bad}: {err}");
+    }
+    // A length that is no whole number of intervals names the condition and the key.
+    let options = StudyOptions {
+        length: Some(1001),
+        ..StudyOptions::default()
+    };
+    let err = Study::load(&studies().join("paper-figure8.toml"), &options).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("condition `STD`") && text.contains("training.iterations"),
+        "{text}"
+    );
+}
+
+#[test]
+fn bad_study_files_name_the_file_the_condition_and_the_key() {
+    let dir = scratch("bad");
+    let cases: [(&str, &str, &[&str]); 8] = [
+        (
+            "unknown",
+            "seeds = 2\nbogus = 1\n[[conditions]]\nname = \"A\"\n",
+            &["unknown.toml", "bogus"],
+        ),
+        ("empty", "seeds = 2\n", &["empty.toml", "no [[conditions]]"]),
+        (
+            "preset",
+            "[[conditions]]\nname = \"A\"\npresets = [\"CONFIGS/nope.toml\"]\n",
+            &["condition `A`", "nope.toml"],
+        ),
+        (
+            "key",
+            "[[conditions]]\nname = \"A\"\nconfig = { learner = { discount = 7.0 } }\n",
+            &["condition `A`", "learner"],
+        ),
+        (
+            "evaluate_scales",
+            "[[conditions]]\nname = \"A\"\n[[conditions]]\nname = \"B\"\nevaluate = \"A\"\npresets = [\"CONFIGS/nfs.toml\"]\n",
+            &["condition `B`", "scales", "may change"],
+        ),
+        (
+            "evaluate_source",
+            "[[conditions]]\nname = \"B\"\nevaluate = \"A\"\n",
+            &["condition `B`", "names no trained condition"],
+        ),
+        (
+            "name",
+            "[[conditions]]\nname = \"../up\"\n",
+            &["condition `../up`", "directory name"],
+        ),
+        (
+            "twice",
+            "[[conditions]]\nname = \"A\"\n[[conditions]]\nname = \"A\"\n",
+            &["condition `A`", "twice"],
+        ),
+    ];
+    for (name, text, needles) in cases {
+        let path = study_file(&dir, name, text);
+        let err = Study::load(&path, &StudyOptions::default()).unwrap_err();
+        let message = err.to_string();
+        for needle in needles {
+            assert!(
+                message.contains(needle),
+                "{name}: {message:?} lacks {needle:?}"
+            );
+        }
+    }
+    // An include cycle, and one condition name for two experiments.
+    study_file(&dir, "loop_a", "include = [\"loop_b.toml\"]\n");
+    study_file(&dir, "loop_b", "include = [\"loop_a.toml\"]\n");
+    let err = Study::load(&dir.join("loop_a.toml"), &StudyOptions::default()).unwrap_err();
+    assert!(err.to_string().contains("cycle"), "{err}");
+    study_file(&dir, "one", "[[conditions]]\nname = \"X\"\n");
+    study_file(
+        &dir,
+        "two",
+        "[[conditions]]\nname = \"X\"\npresets = [\"CONFIGS/cas.toml\"]\n",
+    );
+    let both = study_file(&dir, "both", "include = [\"one.toml\", \"two.toml\"]\n");
+    let err = Study::load(&both, &StudyOptions::default()).unwrap_err();
+    let message = err.to_string();
+    assert!(
+        message.contains("defined differently") && message.contains("actions"),
+        "{message}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn members_run_once_and_a_changed_study_is_refused() {
+    let dir = scratch("run");
+    let root = dir.join("out");
+    let study = Study::load(&studies().join("smoke.toml"), &StudyOptions::default())
+        .expect("smoke")
+        .store(&root)
+        .expect("store");
+    assert_eq!(Study::open(&root).expect("open"), study);
+    let flag = Arc::new(AtomicBool::new(false));
+    let sphere = study.member("sphere/seed-1").expect("sphere");
+    assert_eq!(study.status(&root, sphere).state, MemberState::Blocked);
+    assert!(matches!(
+        study.run_member(&root, sphere, &flag, &mut |_| {}),
+        Err(StudyError::SourceNotFinished { .. })
+    ));
+    let std1 = study.member("STD/seed-1").expect("STD");
+    assert_eq!(study.status(&root, std1).state, MemberState::Waiting);
+    let mut tests = 0;
+    let end = study
+        .run_member(&root, std1, &flag, &mut |p| {
+            tests += usize::from(matches!(p, aec_experiment::training::Progress::TestDone(_)));
+        })
+        .expect("run");
+    assert_eq!((end, tests), (MemberEnd::Finished, 2));
+    assert_eq!(study.status(&root, std1).state, MemberState::Finished);
+    let checkpoint = std::fs::read(std1.dir(&root).join("checkpoint.bin")).expect("checkpoint");
+    assert_eq!(
+        study
+            .run_member(&root, std1, &flag, &mut |_| {})
+            .expect("again"),
+        MemberEnd::AlreadyFinished
+    );
+    assert_eq!(
+        std::fs::read(std1.dir(&root).join("checkpoint.bin")).expect("read"),
+        checkpoint
+    );
+    assert_eq!(
+        study
+            .run_member(&root, sphere, &flag, &mut |_| {})
+            .expect("sphere"),
+        MemberEnd::Finished
+    );
+    assert_eq!(study.status(&root, sphere).state, MemberState::Finished);
+
+    // The same study with another length cannot be run into the same directory.
+    let options = StudyOptions {
+        length: Some(200),
+        ..StudyOptions::default()
+    };
+    let changed = Study::load(&studies().join("smoke.toml"), &options).expect("load");
+    match changed.store(&root) {
+        Err(StudyError::MemberChanged { member, keys, .. }) => {
+            assert_eq!(member, "STD/seed-1");
+            assert_eq!(keys, vec!["training.iterations"]);
+        }
+        other => panic!("expected MemberChanged, got {other:?}"),
+    }
+    // More seeds join the stored study.
+    let more = StudyOptions {
+        seeds: Some(3),
+        ..StudyOptions::default()
+    };
+    let joined = Study::load(&studies().join("smoke.toml"), &more)
+        .expect("load")
+        .store(&root)
+        .expect("join");
+    assert_eq!(joined.members.len(), 9);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn an_evaluation_of_the_unchanged_world_repeats_the_last_test_point() {
+    let dir = scratch("evaluate");
+    let root = dir.join("out");
+    let study = Study::load(&studies().join("smoke.toml"), &StudyOptions::default())
+        .expect("smoke")
+        .store(&root)
+        .expect("store");
+    let flag = Arc::new(AtomicBool::new(false));
+    let trained = study.member("CAS/seed-2").expect("CAS");
+    study
+        .run_member(&root, trained, &flag, &mut |_| {})
+        .expect("train");
+    let out = dir.join("same-world");
+    let config =
+        evaluation::evaluation_config(&trained.config, &toml::Table::new(), "no overrides")
+            .expect("config");
+    let EvaluationEnd::Finished(record) =
+        evaluation::evaluate(&trained.dir(&root), config.clone(), &out, &flag).expect("evaluate")
+    else {
+        panic!("interrupted");
+    };
+    let run = RunResults::open(&trained.dir(&root)).expect("run");
+    let evaluated = RunResults::open(&out).expect("evaluation reads as a run");
+    let last = run.tests.last();
+    assert_eq!(record.source_iteration, 160);
+    assert_eq!(record.trials, last.len());
+    assert_eq!(
+        evaluated.tests.at(160),
+        last,
+        "same model, world and trials"
+    );
+    // Finished: a second call changes nothing; another configuration is refused.
+    let before = std::fs::read(out.join("tests.csv")).expect("tests");
+    assert!(matches!(
+        evaluation::evaluate(&trained.dir(&root), config.clone(), &out, &flag),
+        Ok(EvaluationEnd::Finished(_))
+    ));
+    assert_eq!(std::fs::read(out.join("tests.csv")).expect("tests"), before);
+    let mut sphere = config;
+    sphere.world.stimulus.shape =
+        toml::from_str::<toml::Table>("shape = { kind = \"sphere\", diameter = 1.5 }")
+            .ok()
+            .and_then(|t| t.get("shape").cloned())
+            .and_then(|v| v.try_into().ok())
+            .expect("shape");
+    let err = evaluation::evaluate(&trained.dir(&root), sphere, &out, &flag).unwrap_err();
+    assert!(err.to_string().contains("world.stimulus.shape"), "{err}");
+    // Overrides outside the testing conditions are refused, naming the key.
+    let overrides: toml::Table = toml::from_str("[sparse]\nlearning_rate = 0.1\n").expect("toml");
+    let err = evaluation::evaluation_config(&trained.config, &overrides, "o.toml").unwrap_err();
+    assert!(err.to_string().contains("sparse.learning_rate"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
