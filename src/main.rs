@@ -21,6 +21,9 @@ use aec::figures::{
 };
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+
+#[path = "cli/study.rs"]
+mod study;
 use indicatif::{ProgressBar, ProgressState, ProgressStyle};
 
 #[derive(Parser)]
@@ -97,6 +100,28 @@ enum Command {
         /// Levenberg-Marquardt starts per Gabor fit (more: slower, slightly lower residuals).
         #[arg(long, default_value_t = 4)]
         fit_starts: usize,
+    },
+    /// Test a trained run's model under other conditions (a sphere, another stimulus width,
+    /// photographs): the testing protocol with the overrides, into a directory of its own.
+    Evaluate {
+        /// The trained run.
+        run: PathBuf,
+        /// A configuration file of overrides (like a preset); it may change world.stimulus,
+        /// world.background, textures, testing and draw.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// A folder of PNG/JPEG images to test on (sets `textures.folder`).
+        #[arg(long)]
+        textures: Option<PathBuf>,
+        /// The evaluation's directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Studies: the paper's experiments as conditions x seeds (`studies/*.toml`), run here N at
+    /// a time or as SLURM job arrays, with one report.
+    Study {
+        #[command(subcommand)]
+        command: study::StudyCommand,
     },
     /// Write a run's dictionaries (initial and final), test table and metrics as NumPy .npy
     /// files, with a manifest.json naming shapes and columns.
@@ -251,6 +276,20 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
             cli.quiet,
         )
         .map(|()| ExitCode::SUCCESS),
+        Command::Study { command } => study::run(command, cli.quiet, signals),
+        Command::Evaluate {
+            run,
+            config,
+            textures,
+            out,
+        } => evaluate(
+            &run,
+            config.as_deref(),
+            textures.as_deref(),
+            &out,
+            cli.quiet,
+            signals,
+        ),
         Command::Export { run, out } => {
             let data = RunData::open(&run)?;
             let out = out.unwrap_or_else(|| run.join("export"));
@@ -278,6 +317,57 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
             let trials = testing::test_trials(&config, config.textures.test).len();
             print_table(&state.tests, trials);
             Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+fn evaluate(
+    run: &Path,
+    overrides: Option<&Path>,
+    textures: Option<&Path>,
+    out: &Path,
+    quiet: bool,
+    signals: &Signals,
+) -> anyhow::Result<ExitCode> {
+    use aec::experiment::evaluation::{self, EvaluationEnd};
+    let trained = ExperimentConfig::load(&RunDir::open(run)?.config())?;
+    let mut layer = match overrides {
+        Some(path) => aec::experiment::config::read_layer(path)?,
+        None => toml::Table::new(),
+    };
+    if let Some(folder) = textures {
+        let folder = std::path::absolute(folder)
+            .with_context(|| format!("--textures {}", folder.display()))?;
+        let mut t = toml::Table::new();
+        t.insert(
+            "folder".into(),
+            toml::Value::String(folder.to_string_lossy().into_owned()),
+        );
+        let mut over = toml::Table::new();
+        over.insert("textures".into(), toml::Value::Table(t));
+        aec::experiment::config::merge_layer(&mut layer, &over);
+    }
+    let origin = overrides.map_or_else(|| "--textures".to_owned(), |p| p.display().to_string());
+    let config = evaluation::evaluation_config(&trained, &layer, &origin)?;
+    let trials = testing::test_trials(&config, config.textures.test).len();
+    if !quiet {
+        eprintln!(
+            "aec evaluate: the model of {} tested with {origin}: {trials} trials -> {}",
+            run.display(),
+            out.display()
+        );
+    }
+    match evaluation::evaluate(run, config, out, &signals.raised)? {
+        EvaluationEnd::Finished(record) => {
+            if !quiet {
+                print_table(&[record.summary], record.trials);
+            }
+            println!("{}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        EvaluationEnd::Interrupted => {
+            eprintln!("interrupted: nothing kept; run the same command again");
+            Ok(signals.exit_code())
         }
     }
 }
@@ -535,7 +625,7 @@ fn plain_progress(
 }
 
 /// `3725.0` s as `1h 02m 05s`.
-fn format_duration(seconds: f64) -> String {
+pub(crate) fn format_duration(seconds: f64) -> String {
     let s = seconds.max(0.0).round() as u64;
     match (s / 3600, s / 60 % 60, s % 60) {
         (0, 0, sec) => format!("{sec}s"),

@@ -1,0 +1,287 @@
+//! `aec study` as a user meets it: a study stopped by a signal, or killed with its members,
+//! and run again ends with every member's files byte for byte those of an uninterrupted study;
+//! `status` tells finished from unfinished; `slurm` writes job arrays; `evaluate` tests a run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use aec::experiment::training::TrainingState;
+
+const AEC: &str = env!("CARGO_BIN_EXE_aec");
+
+fn smoke() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/smoke.toml")
+}
+
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aec-cli-study-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+/// `aec study run` of the smoke study, 600 iterations a member (a few seconds each).
+fn study_run(out: &Path) -> Command {
+    let mut command = Command::new(AEC);
+    command
+        .args(["study", "run", path(&smoke()), "--out", path(out)])
+        .args(["--jobs", "2", "--length", "600"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    command
+}
+
+fn output(args: &[&str]) -> Output {
+    Command::new(AEC)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("spawn aec")
+}
+
+const MEMBERS: [&str; 6] = [
+    "STD/seed-1",
+    "STD/seed-2",
+    "CAS/seed-1",
+    "CAS/seed-2",
+    "sphere/seed-1",
+    "sphere/seed-2",
+];
+
+/// Waits until some trained member has a checkpoint past iteration 200.
+fn wait_for_progress(child: &mut Child, out: &Path) {
+    let deadline = Instant::now() + Duration::from_secs(300);
+    loop {
+        let progressed = MEMBERS[..4].iter().any(|m| {
+            TrainingState::load(&out.join(m).join("checkpoint.bin"))
+                .is_ok_and(|s| s.iteration > 200)
+        });
+        if progressed {
+            return;
+        }
+        assert!(Instant::now() < deadline, "no member progressed in 300 s");
+        assert!(
+            child.try_wait().expect("wait").is_none(),
+            "the study ended first"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn assert_same_members(reference: &Path, other: &Path) {
+    for member in MEMBERS {
+        let files: &[&str] = if member.starts_with("sphere") {
+            &["tests.csv", "config.toml", "evaluation.json"]
+        } else {
+            &["metrics.csv", "tests.csv", "checkpoint.bin", "config.toml"]
+        };
+        for file in files {
+            let a = std::fs::read(reference.join(member).join(file)).expect("reference file");
+            let b = std::fs::read(other.join(member).join(file)).expect("file");
+            if *file == "evaluation.json" {
+                // Holds its wall time and where the trained run was: compare the results.
+                let strip = |bytes: &[u8]| {
+                    let mut v: serde_json::Value = serde_json::from_slice(bytes).expect("json");
+                    let object = v.as_object_mut().expect("object");
+                    object.remove("wall_seconds");
+                    object.remove("source");
+                    v
+                };
+                assert_eq!(strip(&a), strip(&b), "{member}/{file}");
+            } else {
+                assert!(
+                    a == b,
+                    "{member}/{file} differs from the uninterrupted study"
+                );
+            }
+        }
+    }
+}
+
+/// The PIDs whose parent is `parent` (Linux: /proc/PID/stat).
+fn children_of(parent: u32) -> Vec<u32> {
+    let mut pids = Vec::new();
+    for entry in std::fs::read_dir("/proc").expect("/proc").flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(entry.path().join("stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid ...: comm may hold spaces, so read after the last ')'.
+        let after = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
+        if after.split_whitespace().nth(1).and_then(|p| p.parse().ok()) == Some(parent) {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+fn signal(pid: u32, name: &str) {
+    let status = Command::new("kill")
+        .args([&format!("-{name}"), &pid.to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+}
+
+#[test]
+fn a_stopped_or_killed_study_run_again_equals_an_uninterrupted_one() {
+    let reference = fresh_dir("reference");
+    let run = study_run(&reference).output().expect("study");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let status = output(&["study", "status", path(&reference)]);
+    assert!(status.status.success());
+    assert!(String::from_utf8_lossy(&status.stdout).contains("6 finished"));
+
+    // SIGTERM: every member checkpoints, the study exits 143 and says how to go on.
+    let stopped = fresh_dir("stopped");
+    let mut child = study_run(&stopped).spawn().expect("study");
+    wait_for_progress(&mut child, &stopped);
+    signal(child.id(), "TERM");
+    let out = child.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(143), "{stderr}");
+    assert!(stderr.contains("stopped with a checkpoint"), "{stderr}");
+    let status = output(&["study", "status", path(&stopped)]);
+    assert_eq!(status.status.code(), Some(3), "an unfinished study");
+    let again = study_run(&stopped).output().expect("again");
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert_same_members(&reference, &stopped);
+
+    // SIGKILL of the study and of every member process it runs.
+    let killed = fresh_dir("killed");
+    let mut child = study_run(&killed).spawn().expect("study");
+    wait_for_progress(&mut child, &killed);
+    let members = children_of(child.id());
+    assert!(!members.is_empty(), "no member processes");
+    signal(child.id(), "KILL");
+    for pid in members {
+        signal(pid, "KILL");
+    }
+    child.wait().expect("wait");
+    let again = study_run(&killed).output().expect("again");
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert_same_members(&reference, &killed);
+    for dir in [reference, stopped, killed] {
+        std::fs::remove_dir_all(dir).ok();
+    }
+}
+
+#[test]
+fn slurm_writes_two_arrays_and_a_submit_script() {
+    let out = fresh_dir("slurm");
+    let written = output(&[
+        "study",
+        "slurm",
+        path(&smoke()),
+        "--out",
+        path(&out),
+        "--partition",
+        "debug",
+        "--time",
+        "0:10:00",
+    ]);
+    assert!(
+        written.status.success(),
+        "{}",
+        String::from_utf8_lossy(&written.stderr)
+    );
+    let train = std::fs::read_to_string(out.join("slurm/train.sbatch")).expect("train.sbatch");
+    assert!(train.contains("#SBATCH --array=0-3"), "{train}");
+    assert!(train.contains("#SBATCH --partition=debug"));
+    assert!(train.contains("study member") && train.contains("--train \"$SLURM_ARRAY_TASK_ID\""));
+    let evaluate = std::fs::read_to_string(out.join("slurm/evaluate.sbatch")).expect("evaluate");
+    assert!(evaluate.contains("#SBATCH --array=0-1"), "{evaluate}");
+    let submit = std::fs::read_to_string(out.join("slurm/submit.sh")).expect("submit.sh");
+    assert!(submit.contains("--dependency=afterany:$train"), "{submit}");
+    // A task runs its member like `study run` does.
+    let task = output(&["study", "member", path(&out), "--train", "1"]);
+    assert!(
+        task.status.success(),
+        "{}",
+        String::from_utf8_lossy(&task.stderr)
+    );
+    assert!(out.join("STD/seed-2/checkpoint.bin").exists());
+    let missing = output(&["study", "member", path(&out), "--train", "4"]);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("has no member --train 4"));
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn evaluate_tests_a_trained_run_under_overrides() {
+    let dir = fresh_dir("evaluate");
+    let study = dir.join("study");
+    let task = output(&[
+        "study",
+        "run",
+        path(&smoke()),
+        "--out",
+        path(&study),
+        "--seeds",
+        "1",
+    ]);
+    assert!(
+        task.status.success(),
+        "{}",
+        String::from_utf8_lossy(&task.stderr)
+    );
+    let overrides = dir.join("narrow.toml");
+    std::fs::write(
+        &overrides,
+        "[world.stimulus]\nshape = { kind = \"plane\", width = 0.3 }\n",
+    )
+    .expect("write");
+    let out = dir.join("narrow");
+    let run = path(&study.join("STD/seed-1")).to_owned();
+    let evaluated = output(&[
+        "evaluate",
+        &run,
+        "--config",
+        path(&overrides),
+        "--out",
+        path(&out),
+    ]);
+    assert!(
+        evaluated.status.success(),
+        "{}",
+        String::from_utf8_lossy(&evaluated.stderr)
+    );
+    assert!(String::from_utf8_lossy(&evaluated.stdout).contains("|vergence| deg"));
+    assert!(out.join("evaluation.json").exists());
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[learner]\ndiscount = 0.5\n").expect("write");
+    let refused = output(&[
+        "evaluate",
+        &run,
+        "--config",
+        path(&bad),
+        "--out",
+        path(&dir.join("x")),
+    ]);
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        stderr.contains("learner.discount") && stderr.contains("may change"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
