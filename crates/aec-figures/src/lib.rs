@@ -11,7 +11,8 @@
 //! - [`probe`]: the measurements that run a trained agent in its world: policy probes
 //!   (Figure 6), trajectories (Figure 7) and reconstructions of a fixated stimulus (Figure 4);
 //! - [`paper`]: every figure of the paper from a run ([`draw_run_figures`], `aec figures RUN`)
-//!   and the comparison of groups of runs ([`draw_comparison`], `aec figures --compare`).
+//!   and the comparison of groups of runs ([`draw_comparison`], `aec figures --compare`);
+//! - [`report`]: the report of a study (`aec study report`), built from the figures above.
 //!
 //! Reading a run back (`aec_experiment::run_data`) and the `.npy` export
 //! (`aec_experiment::export`) need no plotting and are part of the core.
@@ -20,6 +21,7 @@
 pub mod paper;
 pub mod plot;
 pub mod probe;
+pub mod report;
 
 pub use paper::{
     FigureError, FigureOptions, FigureProgress, Result, RunGroup, ScaleTuning, draw_comparison,

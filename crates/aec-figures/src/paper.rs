@@ -126,7 +126,7 @@ pub struct FigureOptions {
 }
 
 /// Tunings of one scale's atoms at initialisation and trained.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ScaleTuning {
     /// Scale name.
     pub scale: String,
@@ -180,7 +180,7 @@ fn joint_label(joint: Joint) -> &'static str {
 }
 
 /// Patches per scale, from the configuration (to turn `E_S` into a mean per patch).
-fn patch_count(config: &ExperimentConfig, scale: usize) -> f64 {
+pub(crate) fn patch_count(config: &ExperimentConfig, scale: usize) -> f64 {
     let s = &config.scales[scale];
     let side = (s.window >> s.reductions).saturating_sub(s.patch) / s.stride.max(1) + 1;
     (side * side) as f64
@@ -362,60 +362,76 @@ fn joint_errors(rows: &[TestRow], joint: Joint, iteration_s: f64) -> Vec<f64> {
         .collect()
 }
 
-fn error_unit(joint: Joint) -> &'static str {
-    match joint {
-        Joint::Pan | Joint::Tilt => "deg/s",
-        Joint::Vergence => "deg",
-    }
-}
-
 /// Figure 5A: per joint, the median absolute error at the last iteration of the test trials
 /// (line) and its IQR (band) at every test point.
 ///
 /// # Errors
 /// [`FigureError::NoData`] for an empty `tests.csv`; [`FigureError::Stats`].
 pub fn figure_5a(run: &RunData) -> Result<Figure> {
-    let its = run.tests.iterations();
-    if its.is_empty() {
-        return Err(FigureError::NoData {
-            run: run.name.clone(),
-            what: "tests.csv has no test point".into(),
-        });
-    }
-    let dt = run.config.world.rig.iteration_s;
+    let group = RunGroup {
+        label: "median, IQR shaded".into(),
+        runs: vec![&run.results],
+    };
+    let trials = run
+        .tests
+        .iterations()
+        .first()
+        .map_or(0, |&it| run.tests.at(it).len());
+    figure_5a_groups(
+        &[group],
+        format!(
+            "Test errors at the last of {} iterations per trial ({}, {trials} trials per test point)",
+            run.config.testing.iterations, run.name,
+        ),
+    )
+}
+
+/// Figure 5A of groups of runs: per joint and group, the median absolute error of the trials
+/// of the group's runs pooled at every test point (line) and its IQR (band).
+///
+/// # Errors
+/// [`FigureError::NoData`] for a group without test points; [`FigureError::Stats`].
+pub fn figure_5a_groups(groups: &[RunGroup<'_>], title: String) -> Result<Figure> {
     let mut panels = Vec::new();
     for (i, joint) in Joint::ALL.into_iter().enumerate() {
-        let mut points = Vec::new();
-        let mut band = Vec::new();
-        for &it in &its {
-            let q = summary::quartiles(&joint_errors(&run.tests.at(it), joint, dt))?;
-            points.push((it as f64, q.median));
-            band.push((it as f64, q.q1, q.q3));
+        let mut series = Vec::new();
+        for (g, group) in groups.iter().enumerate() {
+            let Some(first) = group.runs.first() else {
+                continue;
+            };
+            let its = first.tests.iterations();
+            if its.is_empty() {
+                return Err(FigureError::NoData {
+                    run: first.name.clone(),
+                    what: "tests.csv has no test point".into(),
+                });
+            }
+            let dt = first.config.world.rig.iteration_s;
+            let mut points = Vec::new();
+            let mut band = Vec::new();
+            for &it in &its {
+                let rows: Vec<TestRow> = group.runs.iter().flat_map(|r| r.tests.at(it)).collect();
+                let q = summary::quartiles(&joint_errors(&rows, joint, dt))?;
+                points.push((it as f64, q.median));
+                band.push((it as f64, q.q1, q.q3));
+            }
+            let color = if groups.len() == 1 { i } else { g };
+            series.push(Series {
+                label: group.label.clone(),
+                points,
+                band: Some(band),
+                color: Some(PALETTE[color % PALETTE.len()]),
+                dashed: false,
+            });
         }
         panels.push(Panel::Line(LinePlot {
             title: format!("{} error", joint_label(joint)),
             x_label: "training iteration".into(),
             y_label: format!("|{} error| ({})", joint.name(), error_unit(joint)),
-            series: vec![Series {
-                label: "median, IQR shaded".into(),
-                points,
-                band: Some(band),
-                color: Some(PALETTE[i]),
-                dashed: false,
-            }],
+            series,
         }));
     }
-    Ok(row_figure(
-        panels,
-        550,
-        520,
-        format!(
-            "Test errors at the last of {} iterations per trial ({}, {} trials per test point)",
-            run.config.testing.iterations,
-            run.name,
-            run.tests.at(its[0]).len()
-        ),
-    ))
+    Ok(row_figure(panels, 550, 520, title))
 }
 
 fn short(v: f64) -> String {
@@ -1142,61 +1158,114 @@ fn final_rows(group: &RunGroup<'_>) -> Result<(u64, Vec<TestRow>)> {
     Ok((it, rows))
 }
 
-/// Figures 5B and 8 from groups of runs: per joint, the median and IQR of the absolute errors at
-/// the last test point, the trials of a group's runs pooled; writes `comparison.png` and
-/// `comparison.csv` (with Student's t-test and Cohen's d of every group against the first) into
-/// `out`.
+/// One box of a comparison: a group's errors of one joint at its last test point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComparisonRow {
+    /// Index of the group.
+    pub group: usize,
+    /// The joint.
+    pub joint: Joint,
+    /// The last test point's iteration.
+    pub iteration: u64,
+    /// Trials pooled.
+    pub trials: usize,
+    /// Median and quartiles of the absolute errors (the unit of [`error_unit`]).
+    pub quartiles: Quartiles,
+    /// Student's t-test and Cohen's d against the first group (none for the first group itself
+    /// or for degenerate samples, e.g. all errors zero).
+    pub against_first: Option<(stats::TTest, f64)>,
+}
+
+/// The unit of a joint's error in comparisons and Figure 5.
+pub fn error_unit(joint: Joint) -> &'static str {
+    match joint {
+        Joint::Vergence => "deg",
+        Joint::Pan | Joint::Tilt => "deg/s",
+    }
+}
+
+/// Per joint (in the order of [`Joint::ALL`]) and group, the absolute errors at the last test
+/// point, the trials of a group's runs pooled, with the t-test and Cohen's d against the first
+/// group: the numbers of Figures 5B and 8.
 ///
 /// # Errors
 /// [`FigureError::NoData`] for no groups, an empty group, a run without tests or runs of one
-/// group whose last test points differ; [`FigureError::Stats`] for samples too small for a test.
-pub fn draw_comparison(groups: &[RunGroup<'_>], out: &Path) -> Result<Vec<PathBuf>> {
-    let Some(first) = groups.first() else {
+/// group whose last test points differ; [`FigureError::Stats`] for an empty sample.
+pub fn compare_groups(groups: &[RunGroup<'_>]) -> Result<Vec<ComparisonRow>> {
+    if groups.is_empty() {
         return Err(FigureError::NoData {
             run: String::new(),
             what: "no run to compare".into(),
         });
-    };
-    fs::create_dir_all(out).map_err(|source| FigureError::Io {
-        path: out.to_path_buf(),
-        source,
-    })?;
+    }
     let finals: Vec<(u64, Vec<TestRow>)> = groups.iter().map(final_rows).collect::<Result<_>>()?;
-    let mut csv = String::from(
-        "group,runs,seeds,config,iteration,joint,unit,trials,median,q1,q3,t_vs_first,df,p_vs_first,cohens_d_vs_first\n",
-    );
-    let mut panels = Vec::new();
+    let mut rows = Vec::new();
     for joint in Joint::ALL {
         let samples: Vec<Vec<f64>> = groups
             .iter()
             .zip(&finals)
             .map(|(g, (_, rows))| joint_errors(rows, joint, g.runs[0].config.world.rig.iteration_s))
             .collect();
-        let mut boxes = Vec::new();
-        for (i, ((group, (it, _)), x)) in groups.iter().zip(&finals).zip(&samples).enumerate() {
-            let q: Quartiles = summary::quartiles(x)?;
-            // Against the first group; none for the first itself or for degenerate samples
-            // (e.g. all errors zero), which leave the cells empty.
-            let test = (i > 0)
+        for (i, ((it, _), x)) in finals.iter().zip(&samples).enumerate() {
+            let against_first = (i > 0)
                 .then(|| {
                     let t = stats::student_t_test(x, &samples[0]).ok()?;
                     let d = stats::cohens_d(x, &samples[0]).ok()?;
-                    Some(format!("{},{},{:e},{d}", t.statistic, t.df, t.p_value))
+                    Some((t, d))
                 })
-                .flatten()
-                .unwrap_or_else(|| ",,,".to_owned());
+                .flatten();
+            rows.push(ComparisonRow {
+                group: i,
+                joint,
+                iteration: *it,
+                trials: x.len(),
+                quartiles: summary::quartiles(x)?,
+                against_first,
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// Figures 5B and 8 from groups of runs: per joint, the median and IQR of the absolute errors at
+/// the last test point, the trials of a group's runs pooled ([`compare_groups`]); writes
+/// `comparison.png` and `comparison.csv` (with Student's t-test and Cohen's d of every group
+/// against the first) into `out`.
+///
+/// # Errors
+/// As [`compare_groups`], and [`FigureError::Io`] / [`FigureError::Plot`] for the files.
+pub fn draw_comparison(groups: &[RunGroup<'_>], out: &Path) -> Result<Vec<PathBuf>> {
+    let rows = compare_groups(groups)?;
+    fs::create_dir_all(out).map_err(|source| FigureError::Io {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let mut csv = String::from(
+        "group,runs,seeds,config,iteration,joint,unit,trials,median,q1,q3,t_vs_first,df,p_vs_first,cohens_d_vs_first\n",
+    );
+    let mut panels = Vec::new();
+    for joint in Joint::ALL {
+        let mut boxes = Vec::new();
+        for row in rows.iter().filter(|r| r.joint == joint) {
+            let group = &groups[row.group];
+            let q = row.quartiles;
+            let test = row.against_first.map_or_else(
+                || ",,,".to_owned(),
+                |(t, d)| format!("{},{},{:e},{d}", t.statistic, t.df, t.p_value),
+            );
             let names: Vec<&str> = group.runs.iter().map(|r| r.name.as_str()).collect();
             let seeds: Vec<String> = group.runs.iter().map(|r| r.seed.to_string()).collect();
             let _ = writeln!(
                 csv,
-                "\"{}\",\"{}\",{},\"{}\",{it},{},{},{},{},{},{},{test}",
+                "\"{}\",\"{}\",{},\"{}\",{},{},{},{},{},{},{},{test}",
                 group.label,
                 names.join(" "),
                 seeds.join(" "),
                 describe(&group.runs[0].config),
+                row.iteration,
                 joint.name(),
                 error_unit(joint),
-                x.len(),
+                row.trials,
                 q.median,
                 q.q1,
                 q.q3
@@ -1226,7 +1295,7 @@ pub fn draw_comparison(groups: &[RunGroup<'_>], out: &Path) -> Result<Vec<PathBu
             columns: 3,
             title: format!(
                 "Final test errors (median, IQR box); t-test and Cohen's d vs {} in comparison.csv",
-                first.label
+                groups[0].label
             ),
             panels,
         },

@@ -1,0 +1,543 @@
+//! The report of a study (`aec study report DIR`): per section (one study file) the pooled test
+//! errors over training (Figure 5A) and the final errors per condition with Student's t-test and
+//! Cohen's d against the first condition (Figures 5B, 8); for every trained condition the
+//! reconstruction error at the end of training (Figure 3A) and the section 3.1 numbers of its
+//! dictionaries (mean +- SD over seeds, Brown-Forsythe of the disparity distributions against the
+//! first trained condition), each next to the paper's value where the paper gives one.
+//!
+//! Built from [`compare_groups`], [`figure_5a_groups`], [`figure_3a`] and [`tune_scales`]: the
+//! report draws nothing of its own. Members that have not finished are left out and counted.
+
+use std::fmt::Write as _;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use aec_analysis::stats;
+use aec_analysis::{GaborFitValidParams, TuningSummary};
+use aec_experiment::agent::Model;
+use aec_experiment::config::{Joint, PolicyKind};
+use aec_experiment::run_data::{RunData, RunResults};
+use aec_experiment::study::{Member, MemberState, Study};
+
+use crate::paper::{
+    FigureError, FigureProgress, Result, RunGroup, ScaleTuning, compare_groups, figure_3a,
+    figure_5a_groups, tune_scales,
+};
+use crate::plot::save_png;
+
+/// What the report computes.
+#[derive(Debug, Clone)]
+pub struct ReportOptions {
+    /// The Gabor fits of the dictionaries.
+    pub fit: GaborFitValidParams,
+}
+
+/// Progress of [`write_study_report`].
+#[derive(Debug, Clone)]
+pub enum ReportProgress {
+    /// Reading the members.
+    Reading,
+    /// Fitting the dictionaries of a member.
+    Fitting {
+        /// The member.
+        member: String,
+        /// Atoms fitted of the member.
+        done: usize,
+        /// Atoms of the member.
+        total: usize,
+    },
+    /// Drawing a section.
+    Section(String),
+}
+
+/// The section 3.1 numbers of the paper, per scale (`coarse`, `fine`).
+fn paper_tuning(scale: &str) -> Option<[f64; 5]> {
+    // residual, share within 1 px at t and t-1, velocity correlation, vertical, horizontal
+    match scale {
+        "coarse" => Some([0.038, 0.455, 0.215, 0.42, 0.22]),
+        "fine" => Some([0.011, 0.40, 0.289, 0.42, 0.22]),
+        _ => None,
+    }
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> FigureError + '_ {
+    move |source| FigureError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The tunings of a finished trained member, from `figures/tuning-scales.json` when it holds
+/// the fits of the same checkpoint with the same fit options, else fitted (and cached).
+fn member_tuning(
+    run: &RunData,
+    fit: &GaborFitValidParams,
+    progress: &mut dyn FnMut(FigureProgress),
+) -> Result<Vec<ScaleTuning>> {
+    let cache = run.dir.figures().join("tuning-scales.json");
+    let key = format!("{}:{:?}", run.state.iteration, fit);
+    if let Ok(text) = fs::read_to_string(&cache)
+        && let Ok((stored, scales)) = serde_json::from_str::<(String, Vec<ScaleTuning>)>(&text)
+        && stored == key
+    {
+        return Ok(scales);
+    }
+    let initial = Model::new(&run.config, run.seed)?;
+    let scales = tune_scales(run, &initial, fit, progress)?;
+    fs::create_dir_all(run.dir.figures()).map_err(io_err(&cache))?;
+    let text = serde_json::to_string(&(key, &scales)).map_err(|e| FigureError::NoData {
+        run: run.name.clone(),
+        what: format!("tuning cache: {e}"),
+    })?;
+    fs::write(&cache, text).map_err(io_err(&cache))?;
+    Ok(scales)
+}
+
+/// A condition's finished members, read back.
+struct ConditionRuns {
+    name: String,
+    label: String,
+    finished: Vec<RunResults>,
+    members: usize,
+}
+
+fn pm(values: &[f64], digits: usize) -> String {
+    match (stats::mean(values), stats::std_dev(values)) {
+        (Ok(m), Ok(sd)) => format!("{m:.digits$} ± {sd:.digits$}"),
+        (Ok(m), Err(_)) => format!("{m:.digits$}"),
+        _ => "-".to_owned(),
+    }
+}
+
+fn p_value(p: f64) -> String {
+    if p < 1e-300 {
+        "< 1e-300".to_owned()
+    } else if p < 1e-3 {
+        format!("{p:.1e}")
+    } else {
+        format!("{p:.3}")
+    }
+}
+
+/// Writes the report of the study in `root` as `out/<file>` with its images in
+/// `out/<file stem>/<section>/`; returns the files written.
+///
+/// # Errors
+/// [`FigureError`], naming the run or the file at fault.
+pub fn write_study_report(
+    root: &Path,
+    study: &Study,
+    out: &Path,
+    file: &str,
+    opts: &ReportOptions,
+    progress: &mut dyn FnMut(ReportProgress),
+) -> Result<Vec<PathBuf>> {
+    progress(ReportProgress::Reading);
+    let images = Path::new(file).file_stem().map_or_else(
+        || "report".to_owned(),
+        |s| s.to_string_lossy().to_lowercase(),
+    );
+    let image_dir = out.join(&images);
+    fs::create_dir_all(&image_dir).map_err(io_err(&image_dir))?;
+    let mut files = Vec::new();
+    let finished = |m: &Member| study.status(root, m).state == MemberState::Finished;
+    let mut md = String::new();
+    let done = study.members.iter().filter(|m| finished(m)).count();
+    let wall: f64 = study
+        .members
+        .iter()
+        .filter(|m| finished(m))
+        .filter_map(|m| member_wall_seconds(&m.dir(root)))
+        .sum();
+    let _ = writeln!(md, "# Study report: {}\n", study.name);
+    let _ = writeln!(
+        md,
+        "Generated by `aec study report {}` from {done} of {} members finished. The members' \
+         wall times sum to {:.1} h (two members run side by side on this machine). Errors are \
+         the median [IQR] of the absolute error at the last iteration of every test trial, the \
+         trials of a condition's seeds pooled: vergence in deg, pan and tilt in deg/s (1 deg/s = \
+         0.1 deg/iteration).\n",
+        root.display(),
+        study.members.len(),
+        wall / 3600.0
+    );
+    let unfinished: Vec<String> = study
+        .members
+        .iter()
+        .filter(|m| !finished(m))
+        .map(Member::id)
+        .collect();
+    if !unfinished.is_empty() {
+        let _ = writeln!(
+            md,
+            "**Not finished, left out ({}):** {}.\n",
+            unfinished.len(),
+            unfinished.join(", ")
+        );
+    }
+    for section in &study.sections {
+        progress(ReportProgress::Section(section.study.clone()));
+        let conditions: Vec<ConditionRuns> = section
+            .conditions
+            .iter()
+            .map(|c| {
+                let members = study.condition_members(&c.name);
+                let finished = members
+                    .iter()
+                    .filter(|m| c.seeds.contains(&m.seed) && finished(m))
+                    .map(|m| RunResults::open(&m.dir(root)))
+                    .collect::<std::result::Result<Vec<_>, _>>()?;
+                Ok(ConditionRuns {
+                    name: c.name.clone(),
+                    label: c.label.clone(),
+                    finished,
+                    members: c.seeds.len(),
+                })
+            })
+            .collect::<Result<_>>()?;
+        let _ = writeln!(md, "## {}\n", section.study);
+        if let Some(d) = &section.description {
+            let _ = writeln!(md, "{d}.\n");
+        }
+        if let Some(p) = &section.paper {
+            let _ = writeln!(md, "*The paper:* {p}\n");
+        }
+        let groups: Vec<RunGroup<'_>> = conditions
+            .iter()
+            .filter(|c| !c.finished.is_empty())
+            .map(|c| RunGroup {
+                label: c.label.clone(),
+                runs: c.finished.iter().collect(),
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "| condition | seeds finished | trials | vergence (deg) | pan (deg/s) | tilt (deg/s) |\n| --- | --- | --- | --- | --- | --- |"
+        );
+        if groups.is_empty() {
+            let _ = writeln!(md, "\nNo member of this section has finished.\n");
+            continue;
+        }
+        let rows = compare_groups(&groups)?;
+        let mut g = 0;
+        for c in &conditions {
+            if c.finished.is_empty() {
+                let _ = writeln!(md, "| {} | 0 of {} | | | | |", c.label, c.members);
+                continue;
+            }
+            let cell = |joint: Joint| {
+                rows.iter()
+                    .find(|r| r.group == g && r.joint == joint)
+                    .map_or_else(String::new, |r| {
+                        let q = r.quartiles;
+                        format!("{:.3} [{:.3}, {:.3}]", q.median, q.q1, q.q3)
+                    })
+            };
+            let trials = rows.iter().find(|r| r.group == g).map_or(0, |r| r.trials);
+            let seeds: Vec<String> = c.finished.iter().map(|r| r.seed.to_string()).collect();
+            let _ = writeln!(
+                md,
+                "| {} | {} of {} ({}) | {trials} | {} | {} | {} |",
+                c.label,
+                c.finished.len(),
+                c.members,
+                seeds.join(", "),
+                cell(Joint::Vergence),
+                cell(Joint::Pan),
+                cell(Joint::Tilt)
+            );
+            g += 1;
+        }
+        if groups.len() > 1 {
+            let _ = writeln!(
+                md,
+                "\nAgainst {} (Student's t-test on the pooled trials: p, Cohen's d):\n\n| condition | vergence | pan | tilt |\n| --- | --- | --- | --- |",
+                groups[0].label
+            );
+            for (i, group) in groups.iter().enumerate().skip(1) {
+                let cell = |joint: Joint| {
+                    rows.iter()
+                        .find(|r| r.group == i && r.joint == joint)
+                        .and_then(|r| r.against_first)
+                        .map_or_else(
+                            || "-".to_owned(),
+                            |(t, d)| format!("p {}, d {d:+.3}", p_value(t.p_value)),
+                        )
+                };
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | {} | {} |",
+                    group.label,
+                    cell(Joint::Vergence),
+                    cell(Joint::Pan),
+                    cell(Joint::Tilt)
+                );
+            }
+        }
+        let dir = image_dir.join(&section.study);
+        fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+        let curves = dir.join("errors.png");
+        let trained: Vec<RunGroup<'_>> = groups
+            .iter()
+            .filter(|g| g.runs.iter().all(|r| r.tests.iterations().len() > 1))
+            .cloned()
+            .collect();
+        if !trained.is_empty() {
+            let figure = figure_5a_groups(
+                &trained,
+                format!(
+                    "{}: test errors over training (seeds pooled)",
+                    section.study
+                ),
+            )?;
+            save_png(&curves, &figure).map_err(|source| FigureError::Plot {
+                path: curves.clone(),
+                source,
+            })?;
+            let _ = writeln!(
+                md,
+                "\n![{}: test errors over training]({images}/{}/errors.png)",
+                section.study, section.study
+            );
+            files.push(curves);
+        }
+        if groups.len() > 1 {
+            let boxes = crate::paper::draw_comparison(&groups, &dir)?;
+            let _ = writeln!(
+                md,
+                "\n![{}: final test errors]({images}/{}/comparison.png)",
+                section.study, section.study
+            );
+            files.extend(boxes);
+        }
+        // Figure 3A of the first seed of the first condition against a random-policy
+        // condition of the section.
+        let random = conditions.iter().find(|c| {
+            c.finished
+                .first()
+                .is_some_and(|r| r.config.agent.policy == PolicyKind::Random)
+        });
+        if let (Some(random), Some(first)) = (random, conditions.first())
+            && let (Some(r), Some(f)) = (random.finished.first(), first.finished.first())
+            && first.name != random.name
+        {
+            let run = RunData::open(f.dir.root())?;
+            let control = RunData::open(r.dir.root())?;
+            let figure = figure_3a(&run, Some(&control))?;
+            let path = dir.join("reconstruction.png");
+            save_png(&path, &figure).map_err(|source| FigureError::Plot {
+                path: path.clone(),
+                source,
+            })?;
+            let _ = writeln!(
+                md,
+                "\n![{}: reconstruction error, {} dashed]({images}/{}/reconstruction.png)",
+                section.study, random.label, section.study
+            );
+            files.push(path);
+        }
+        md.push('\n');
+    }
+    sensory_part(root, study, &finished, opts, progress, &mut md)?;
+    let path = out.join(file);
+    fs::write(&path, md).map_err(io_err(&path))?;
+    files.push(path);
+    Ok(files)
+}
+
+/// The reconstruction error at the end of training and the section 3.1 numbers of every trained
+/// condition.
+fn sensory_part(
+    root: &Path,
+    study: &Study,
+    finished: &dyn Fn(&Member) -> bool,
+    opts: &ReportOptions,
+    progress: &mut dyn FnMut(ReportProgress),
+    md: &mut String,
+) -> Result<()> {
+    let mut tunings: Vec<(String, Vec<Vec<ScaleTuning>>)> = Vec::new();
+    let mut reconstruction = String::new();
+    for name in study.condition_names() {
+        let members: Vec<&Member> = study
+            .condition_members(&name)
+            .into_iter()
+            .filter(|m| m.trains() && finished(m))
+            .collect();
+        if members.is_empty() {
+            continue;
+        }
+        let mut per_seed = Vec::new();
+        let mut last_windows: Vec<Vec<f64>> = Vec::new();
+        for m in &members {
+            let run = RunData::open(&m.dir(root))?;
+            let id = m.id();
+            per_seed.push(member_tuning(&run, &opts.fit, &mut |p| {
+                if let FigureProgress::Fitting { done, total } = p {
+                    progress(ReportProgress::Fitting {
+                        member: id.clone(),
+                        done,
+                        total,
+                    });
+                }
+            })?);
+            let mut row = Vec::new();
+            for (k, scale) in run.config.scales.iter().enumerate() {
+                let column = run
+                    .metrics
+                    .column(&format!("reconstruction_{}", scale.name))
+                    .unwrap_or_default();
+                let patches = crate::paper::patch_count(&run.config, k);
+                let tail = &column[column.len().saturating_sub(10)..];
+                row.push(stats::mean(tail).map_or(f64::NAN, |m| m / patches));
+            }
+            last_windows.push(row);
+        }
+        let scales: Vec<String> = per_seed[0].iter().map(|s| s.scale.clone()).collect();
+        let cells: Vec<String> = (0..scales.len())
+            .map(|k| {
+                let v: Vec<f64> = last_windows
+                    .iter()
+                    .filter_map(|r| r.get(k).copied())
+                    .collect();
+                format!("{}: {}", scales[k], pm(&v, 3))
+            })
+            .collect();
+        let _ = writeln!(
+            reconstruction,
+            "| {name} | {} | {} |",
+            members.len(),
+            cells.join("; ")
+        );
+        tunings.push((name, per_seed));
+    }
+    if tunings.is_empty() {
+        return Ok(());
+    }
+    let _ = writeln!(
+        md,
+        "## Reconstruction error at the end of training (Figure 3A)\n\nE_S / P (eq. 2, per \
+         patch), the mean of the last 10 metrics windows, mean ± SD over seeds.\n\n| condition \
+         | seeds | per scale |\n| --- | --- | --- |\n{reconstruction}"
+    );
+    let _ = writeln!(
+        md,
+        "## The dictionaries (section 3.1)\n\nGabor fits of the trained atoms (eqs. 3-6, 16-17), \
+         mean ± SD over seeds of each seed's statistic. *t: 1 px*: share of atoms with \
+         |disparity| <= 1 px at t; *t, t-1: 1 px*: at t and t-1 (the reading of the paper's \
+         45.5 % / 40 %, docs/analysis.md); *rho*: correlation of the left and right velocity \
+         preferences; *vertical / horizontal*: orientation within 11.25 deg.\n\n| condition | \
+         scale | seeds | residual | t: 1 px | t, t-1: 1 px | rho | vertical | horizontal |\n| \
+         --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    );
+    for scale in ["coarse", "fine"] {
+        if let Some(p) = paper_tuning(scale) {
+            let _ = writeln!(
+                md,
+                "| **paper** | {scale} | | {} | | {:.1} % | {} | ~{:.0} % | ~{:.0} % |",
+                p[0],
+                100.0 * p[1],
+                p[2],
+                100.0 * p[3],
+                100.0 * p[4]
+            );
+        }
+    }
+    let _ = writeln!(
+        md,
+        "| **paper**, initial | both | | 0.003 ± 0.006 | | | | | |\n| **paper**, white-noise \
+         initialisation | both | | 0.188 ± 0.022 | | | | | |"
+    );
+    for (name, per_seed) in &tunings {
+        let stages: [(&str, SummaryOf); 2] = [
+            ("initial", |s| &s.initial_summary),
+            ("trained", |s| &s.trained_summary),
+        ];
+        for (k, scale) in per_seed[0].iter().enumerate() {
+            for (stage, pick) in stages {
+                let summaries: Vec<&TuningSummary> =
+                    per_seed.iter().filter_map(|s| s.get(k)).map(pick).collect();
+                let col = |f: fn(&TuningSummary) -> Option<f64>, scale100: bool, digits| {
+                    let v: Vec<f64> = summaries
+                        .iter()
+                        .filter_map(|s| f(s))
+                        .map(|x| if scale100 { 100.0 * x } else { x })
+                        .collect();
+                    let text = pm(&v, digits);
+                    if scale100 { format!("{text} %") } else { text }
+                };
+                let label = if stage == "initial" {
+                    format!("{name} (initial)")
+                } else {
+                    name.clone()
+                };
+                let _ = writeln!(
+                    md,
+                    "| {label} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                    scale.scale,
+                    summaries.len(),
+                    col(|s| Some(s.residual_mean), false, 3),
+                    col(|s| Some(s.share_disparity_t_within_1px), true, 1),
+                    col(|s| Some(s.share_disparity_both_within_1px), true, 1),
+                    col(|s| s.velocity_correlation, false, 2),
+                    col(|s| Some(s.share_vertical), true, 1),
+                    col(|s| Some(s.share_horizontal), true, 1),
+                );
+            }
+        }
+    }
+    // Brown-Forsythe of the disparity preferences at t (deg, the seeds' atoms pooled) of every
+    // trained condition against the first.
+    let Some((first_name, first)) = tunings.first() else {
+        return Ok(());
+    };
+    let disparities = |per_seed: &[Vec<ScaleTuning>], scale: &str| -> Vec<f64> {
+        per_seed
+            .iter()
+            .flat_map(|s| s.iter().filter(|t| t.scale == scale))
+            .flat_map(|t| t.trained.iter().map(|a| a.disparity_t_px * t.deg_per_px))
+            .filter(|d| d.is_finite())
+            .collect()
+    };
+    let _ = writeln!(
+        md,
+        "\nVariance of the preferred disparities at t (deg; the atoms of all seeds pooled) \
+         against {first_name}, Brown-Forsythe test (the paper: slanted/tilted training widens \
+         it, p = 1.39e-3 coarse, 2.81e-2 fine):\n\n| condition | scale | SD | SD of \
+         {first_name} | F | p |\n| --- | --- | --- | --- | --- | --- |"
+    );
+    for (name, per_seed) in tunings.iter().skip(1) {
+        for scale in ["coarse", "fine"] {
+            let a = disparities(per_seed, scale);
+            let b = disparities(first, scale);
+            if a.len() < 2 || b.len() < 2 {
+                continue;
+            }
+            let Ok(test) = stats::brown_forsythe(&[&a, &b]) else {
+                continue;
+            };
+            let _ = writeln!(
+                md,
+                "| {name} | {scale} | {:.3} | {:.3} | {:.2} | {} |",
+                stats::std_dev(&a).unwrap_or(f64::NAN),
+                stats::std_dev(&b).unwrap_or(f64::NAN),
+                test.statistic,
+                p_value(test.p_value)
+            );
+        }
+    }
+    md.push('\n');
+    Ok(())
+}
+
+/// Picks the initial or the trained summary of a scale's tunings.
+type SummaryOf = fn(&ScaleTuning) -> &TuningSummary;
+
+/// The wall time a member's files record (training: `summary.json`, test-only:
+/// `evaluation.json`).
+fn member_wall_seconds(dir: &Path) -> Option<f64> {
+    ["summary.json", "evaluation.json"].iter().find_map(|f| {
+        let text = fs::read_to_string(dir.join(f)).ok()?;
+        let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+        v.get("wall_seconds")?.as_f64()
+    })
+}
