@@ -140,7 +140,14 @@ pub fn write_study_report(
     let image_dir = out.join(&images);
     fs::create_dir_all(&image_dir).map_err(io_err(&image_dir))?;
     let mut files = Vec::new();
-    let finished = |m: &Member| study.status(root, m).state == MemberState::Finished;
+    // One reading of the members' states for the whole report (members may finish meanwhile).
+    let done_ids: Vec<String> = study
+        .members
+        .iter()
+        .filter(|m| study.status(root, m).state == MemberState::Finished)
+        .map(Member::id)
+        .collect();
+    let finished = |m: &Member| done_ids.contains(&m.id());
     let mut md = String::new();
     let done = study.members.iter().filter(|m| finished(m)).count();
     let wall: f64 = study
@@ -500,11 +507,20 @@ fn sensory_part(
     };
     let _ = writeln!(
         md,
-        "\nVariance of the preferred disparities at t (deg; the atoms of all seeds pooled) \
+        "\nSpread of the preferred disparities at t (deg; the atoms of all seeds pooled) \
          against {first_name}, Brown-Forsythe test (the paper: slanted/tilted training widens \
-         it, p = 1.39e-3 coarse, 2.81e-2 fine):\n\n| condition | scale | SD | SD of \
-         {first_name} | F | p |\n| --- | --- | --- | --- | --- | --- |"
+         it, p = 1.39e-3 coarse, 2.81e-2 fine). The spread is the median absolute deviation \
+         from the median, what the test compares; a few badly fitted atoms have disparities of \
+         tens of degrees, which make the SD meaningless.\n\n| condition | scale | spread | \
+         spread of {first_name} | F | p |\n| --- | --- | --- | --- | --- | --- |"
     );
+    let spread = |x: &[f64]| -> f64 {
+        let Ok(m) = stats::median(x) else {
+            return f64::NAN;
+        };
+        let deviations: Vec<f64> = x.iter().map(|v| (v - m).abs()).collect();
+        stats::median(&deviations).unwrap_or(f64::NAN)
+    };
     for (name, per_seed) in tunings.iter().skip(1) {
         for scale in ["coarse", "fine"] {
             let a = disparities(per_seed, scale);
@@ -518,8 +534,8 @@ fn sensory_part(
             let _ = writeln!(
                 md,
                 "| {name} | {scale} | {:.3} | {:.3} | {:.2} | {} |",
-                stats::std_dev(&a).unwrap_or(f64::NAN),
-                stats::std_dev(&b).unwrap_or(f64::NAN),
+                spread(&a),
+                spread(&b),
                 test.statistic,
                 p_value(test.p_value)
             );
