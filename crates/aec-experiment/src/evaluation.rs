@@ -200,13 +200,6 @@ fn claim(out: &Path, config: &ExperimentConfig, seed: u64) -> Result<(RunDir, Ru
         }
         return Ok((dir, lock));
     }
-    let new = RunDir::create(out)?;
-    let toml = config.to_toml()?;
-    let written = RunDir::write_atomic(&new.dir.seed(), format!("{seed}\n").as_bytes())
-        .and_then(|()| RunDir::write_atomic(&new.dir.config(), toml.as_bytes()));
-    if let Err(e) = written {
-        new.abandon();
-        return Err(e.into());
-    }
+    let new = RunDir::start(out, seed, &config.to_toml()?)?;
     Ok((new.dir, new.lock))
 }

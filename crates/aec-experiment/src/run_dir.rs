@@ -155,6 +155,25 @@ impl RunDir {
         })
     }
 
+    /// Creates a new run directory ([`RunDir::create`]) and writes its `seed`, then its
+    /// `config.toml`: the config is what marks a run, so a start killed between the two leaves a
+    /// dead claim that the next start takes over. A failed write removes what was written.
+    ///
+    /// # Errors
+    /// Those of [`RunDir::create`] and of the writes.
+    pub fn start(root: &Path, seed: u64, config_toml: &str) -> Result<NewRun, RunDirError> {
+        let new = Self::create(root)?;
+        let written = Self::write_atomic(&new.dir.seed(), format!("{seed}\n").as_bytes())
+            .and_then(|()| Self::write_atomic(&new.dir.config(), config_toml.as_bytes()));
+        match written {
+            Ok(()) => Ok(new),
+            Err(e) => {
+                new.abandon();
+                Err(e)
+            }
+        }
+    }
+
     /// Checks, without changing anything, that a new run could be created in `root`: it is no
     /// file and holds no run yet ([`RunDir::create`] checks again, atomically).
     ///

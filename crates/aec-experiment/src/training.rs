@@ -491,16 +491,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
         let textures = TextureSet::load(&config)?;
         let state = TrainingState::fresh(&config, seed, RunIdentity::of(&config, &textures)?)?;
         let parts = Parts::build(&config, &state, textures, factory)?;
-        let new = RunDir::create(root)?;
-        // The seed first: `config.toml` is what marks a run, so a start killed between the two
-        // leaves a dead claim that the next start takes over.
-        let toml = config.to_toml()?;
-        let written = RunDir::write_atomic(&new.dir.seed(), format!("{seed}\n").as_bytes())
-            .and_then(|()| RunDir::write_atomic(&new.dir.config(), toml.as_bytes()));
-        if let Err(e) = written {
-            new.abandon();
-            return Err(e.into());
-        }
+        let new = RunDir::start(root, seed, &config.to_toml()?)?;
         Ok(Self::assemble(new.dir, new.lock, config, state, parts, 0.0))
     }
 
