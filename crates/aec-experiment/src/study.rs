@@ -195,17 +195,15 @@ impl StudyOptions {
             .ok()
             .and_then(|mut t| t.remove("v"))
             .unwrap_or_else(|| toml::Value::String(value.to_owned()));
-        let mut layer = toml::Table::new();
         let mut parts: Vec<&str> = key.split('.').collect();
         let last = parts.pop().unwrap_or(key);
-        let mut leaf = toml::Table::new();
-        leaf.insert(last.to_owned(), value);
+        let mut layer = toml::Table::new();
+        layer.insert(last.to_owned(), value);
         for part in parts.into_iter().rev() {
             let mut outer = toml::Table::new();
-            outer.insert(part.to_owned(), toml::Value::Table(leaf));
-            leaf = outer;
+            outer.insert(part.to_owned(), toml::Value::Table(layer));
+            layer = outer;
         }
-        layer.extend(leaf);
         merge_layer(&mut self.set, &layer);
         Ok(())
     }
@@ -520,12 +518,8 @@ impl Loader<'_> {
                     "evaluate = \"{source}\" names no trained condition of this study"
                 )));
             };
-            let c = file
-                .conditions
-                .iter()
-                .find(|c| c.name == name)
-                .ok_or_else(|| fail("lost its definition".into()))?;
-            let layers = self.layers(path, &dir, c, false)?;
+            // Conditions were resolved in the file's order.
+            let layers = self.layers(path, &dir, &file.conditions[i - first])?;
             let config = evaluation::evaluation_config(&trained.config, &layers, &name).map_err(
                 |source| StudyError::Config {
                     path: path.to_path_buf(),
@@ -551,14 +545,15 @@ impl Loader<'_> {
         Ok(())
     }
 
-    /// The layers a condition lays on its base: its presets, its `config`, and (for a trained
-    /// condition) the options' keys and length.
+    /// The layers a condition lays on its base (a trained condition) or on its trained
+    /// condition's configuration (a test-only one): its presets, its `config` and the options'
+    /// keys. A test-only condition's source holds the options' keys already, so those of the
+    /// model change nothing there.
     fn layers(
         &self,
         path: &Path,
         dir: &Path,
         c: &ConditionFile,
-        trained: bool,
     ) -> Result<toml::Table, StudyError> {
         let mut table = toml::Table::new();
         for preset in &c.presets {
@@ -570,20 +565,7 @@ impl Loader<'_> {
             merge_layer(&mut table, &layer);
         }
         merge_layer(&mut table, &c.config);
-        if trained {
-            merge_layer(&mut table, &self.options.set);
-        } else {
-            // Keys of the options that an evaluation may change (the testing protocol, say)
-            // reach test-only members through their source; the rest stays the model's.
-            let allowed: toml::Table = self
-                .options
-                .set
-                .iter()
-                .filter(|(k, _)| ["testing", "textures", "draw"].contains(&k.as_str()))
-                .map(|(k, v)| (k.clone(), v.clone()))
-                .collect();
-            merge_layer(&mut table, &allowed);
-        }
+        merge_layer(&mut table, &self.options.set);
         Ok(table)
     }
 
@@ -642,7 +624,7 @@ impl Loader<'_> {
             });
         }
         let mut table = base.clone();
-        merge_layer(&mut table, &self.layers(path, dir, c, true)?);
+        merge_layer(&mut table, &self.layers(path, dir, c)?);
         if let Some(length) = self.options.length.or(file.length) {
             let training = table
                 .entry("training")
