@@ -472,13 +472,14 @@ impl Cost {
     }
 }
 
-enum Event {
-    Line(usize, String),
-}
+/// A line a member printed on stdout: (member index, line).
+type Event = (usize, String);
 
 struct Running {
     index: usize,
     child: Child,
+    /// The thread that forwards the member's stdout; it ends when the member does.
+    reader: Option<std::thread::JoinHandle<()>>,
     started: Instant,
     bar: ProgressBar,
     said: Said,
@@ -579,7 +580,11 @@ impl Runner {
         self.pending.remove(position)
     }
 
-    fn spawn(&self, index: usize, tx: &mpsc::Sender<Event>) -> anyhow::Result<Child> {
+    fn spawn(
+        &self,
+        index: usize,
+        tx: &mpsc::Sender<Event>,
+    ) -> anyhow::Result<(Child, Option<std::thread::JoinHandle<()>>)> {
         let m = &self.study.members[index];
         let log = std::fs::OpenOptions::new()
             .create(true)
@@ -604,17 +609,17 @@ impl Runner {
         let mut child = command
             .spawn()
             .with_context(|| format!("starting {} for {}", self.exe.display(), m.id()))?;
-        if let Some(stdout) = child.stdout.take() {
+        let reader = child.stdout.take().map(|stdout| {
             let tx = tx.clone();
             std::thread::spawn(move || {
                 for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                    if tx.send(Event::Line(index, line)).is_err() {
+                    if tx.send((index, line)).is_err() {
                         break;
                     }
                 }
-            });
-        }
-        Ok(child)
+            })
+        });
+        Ok((child, reader))
     }
 
     fn run(mut self, signals: &Signals) -> anyhow::Result<ExitCode> {
@@ -668,7 +673,7 @@ impl Runner {
                 let Some(index) = self.next_ready() else {
                     break;
                 };
-                let child = self.spawn(index, &tx)?;
+                let (child, reader) = self.spawn(index, &tx)?;
                 let m = &self.study.members[index];
                 let bar = multi.add(ProgressBar::new(m.config.training.iterations.max(1)));
                 bar.set_style(member_style.clone());
@@ -690,6 +695,7 @@ impl Runner {
                 running.push(Running {
                     index,
                     child,
+                    reader,
                     started: Instant::now(),
                     bar,
                     said,
@@ -698,15 +704,17 @@ impl Runner {
             if running.is_empty() {
                 break;
             }
-            while let Ok(Event::Line(index, line)) = rx.recv_timeout(Duration::from_millis(200)) {
+            // Wait up to 200 ms for a line, then take every line that is there.
+            let first = rx.recv_timeout(Duration::from_millis(200)).ok();
+            for (index, line) in first
+                .into_iter()
+                .chain(std::iter::from_fn(|| rx.try_recv().ok()))
+            {
                 if let Some(r) = running.iter_mut().find(|r| r.index == index) {
                     apply(&mut r.said, &line);
                     update_bar(&r.bar, &r.said);
                     let done = self.cost[index].done(r.said.iteration, r.said.tests_done);
                     self.progress[index] = self.progress[index].max(done);
-                }
-                if rx.try_recv().is_err() {
-                    break;
                 }
             }
             let mut k = 0;
@@ -720,10 +728,15 @@ impl Runner {
                     continue;
                 };
                 let mut r = running.swap_remove(k);
-                // The reader thread may hold the last lines.
-                while let Ok(Event::Line(index, line)) = rx.try_recv() {
+                // The member's last lines: its reader ends at the end of its stdout.
+                if let Some(reader) = r.reader.take() {
+                    let _ = reader.join();
+                }
+                while let Ok((index, line)) = rx.try_recv() {
                     if index == r.index {
                         apply(&mut r.said, &line);
+                    } else if let Some(other) = running.iter_mut().find(|o| o.index == index) {
+                        apply(&mut other.said, &line);
                     }
                 }
                 r.bar.finish_and_clear();
