@@ -729,6 +729,11 @@ differ=()
 for f in checkpoint.bin metrics.csv tests.csv config.toml seed; do
     cmp -s "$REFERENCE/$f" "$RUN/$f" || differ+=("$f")
 done
+snapshots=("$REFERENCE"/dictionaries/*.npy)
+((${#snapshots[@]})) || differ+=("the reference run wrote no dictionaries/*.npy")
+for f in "${snapshots[@]}"; do
+    cmp -s "$f" "$RUN/dictionaries/${f##*/}" || differ+=("dictionaries/${f##*/}")
+done
 summary=$(python3 - "$REFERENCE/summary.json" "$RUN/summary.json" <<'EOF' || echo "summary.json unreadable"
 import json, sys
 try:
@@ -750,7 +755,7 @@ EOF
 )
 [[ -z $summary ]] || differ+=("$summary")
 left=()
-for f in "$RUN"/*.tmp; do left+=("${f##*/}"); done
+for f in "$RUN"/*.tmp "$RUN"/dictionaries/*.tmp; do left+=("${f#"$RUN"/}"); done
 ((${#left[@]} == 0)) || differ+=("temporary files left: ${left[*]}")
 if ((${#differ[@]})); then
     fail "every kill was resumed, but the files differ from the reference run: ${differ[*]}"

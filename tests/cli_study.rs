@@ -78,7 +78,14 @@ fn assert_same_members(reference: &Path, other: &Path) {
         let files: &[&str] = if member.starts_with("sphere") {
             &["tests.csv", "config.toml", "evaluation.json"]
         } else {
-            &["metrics.csv", "tests.csv", "checkpoint.bin", "config.toml"]
+            &[
+                "metrics.csv",
+                "tests.csv",
+                "checkpoint.bin",
+                "config.toml",
+                "dictionaries/coarse_000000000000.npy",
+                "dictionaries/fine_000000000600.npy",
+            ]
         };
         for file in files {
             let a = std::fs::read(reference.join(member).join(file)).expect("reference file");

@@ -47,8 +47,9 @@ pub use gabor::{
 };
 pub use stats::StatsError;
 pub use tuning::{
-    AtomFit, AtomTuning, COARSE_DEG_PER_PX, FINE_DEG_PER_PX, TuningSummary, atom_tuning,
-    disparity_px, fit_atom, fit_dictionary, orientation_histogram, summarize, velocity_px,
+    AtomFit, AtomTuning, COARSE_DEG_PER_PX, FINE_DEG_PER_PX, ORIENTATION_BINS, TuningSummary,
+    atom_tuning, disparity_px, fit_atom, fit_dictionary, orientation_histogram, summarize,
+    velocity_px,
 };
 
 /// Errors of the receptive-field analysis.

@@ -223,7 +223,20 @@ pub struct TuningSummary {
     pub share_vertical: f64,
     /// Share of atoms with orientation within 11.25 deg of horizontal (90 deg; paper ~22 %).
     pub share_horizontal: f64,
+    /// Share of atoms per orientation bin: [`ORIENTATION_BINS`] bins of 22.5 deg centred on 0,
+    /// 22.5, ..., 157.5 deg (Figure 9A; the first is `share_vertical`, the fifth
+    /// `share_horizontal`).
+    #[serde(default)]
+    pub orientation_shares: Vec<f64>,
+    /// The 5 % and 95 % quantiles of the finite disparities at t (px): the range of the
+    /// disparities the scale covers (paper, Figure 9B: about +-2 deg fine, +-8 deg coarse).
+    /// `None` without finite disparities.
+    #[serde(default)]
+    pub disparity_t_range_px: Option<[f64; 2]>,
 }
+
+/// The number of orientation bins of [`TuningSummary::orientation_shares`].
+pub const ORIENTATION_BINS: usize = 8;
 
 /// Summary of a dictionary's tunings.
 ///
@@ -259,6 +272,25 @@ pub fn summarize(tunings: &[AtomTuning]) -> Result<TuningSummary, AnalysisError>
         }),
         share_vertical: share(&|t| near(t.orientation_deg, 0.0)),
         share_horizontal: share(&|t| near(t.orientation_deg, 90.0)),
+        orientation_shares: orientation_histogram(tunings, ORIENTATION_BINS)?
+            .counts
+            .iter()
+            .map(|&c| c as f64 / n)
+            .collect(),
+        disparity_t_range_px: {
+            let finite: Vec<f64> = tunings
+                .iter()
+                .map(|t| t.disparity_t_px)
+                .filter(|d| d.is_finite())
+                .collect();
+            match (
+                stats::quantile(&finite, 0.05),
+                stats::quantile(&finite, 0.95),
+            ) {
+                (Ok(low), Ok(high)) => Some([low, high]),
+                _ => None,
+            }
+        },
     })
 }
 

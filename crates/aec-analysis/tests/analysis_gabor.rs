@@ -418,6 +418,109 @@ fn summary_shares_and_orientation_histogram() {
     // 8 bins of 22.5 deg, the first centred on 0 deg: 0 and 179 deg share it.
     let h = orientation_histogram(&t, 8).unwrap();
     assert_eq!(h.counts, vec![2, 0, 1, 0, 1, 0, 0, 0]);
+    assert_eq!(
+        s.orientation_shares,
+        vec![0.5, 0.0, 0.25, 0.0, 0.25, 0.0, 0.0, 0.0]
+    );
+    // The infinite disparity is left out of the range: 5 % and 95 % of [-0.9, 0.5, 3].
+    let [low, high] = s.disparity_t_range_px.unwrap();
+    assert!((low - (-0.9 + 0.1 * 1.4)).abs() < 1e-12, "{low}");
+    assert!((high - (0.5 + 0.9 * 2.5)).abs() < 1e-12, "{high}");
+}
+
+#[test]
+fn a_dictionary_of_known_disparities_and_velocities_is_measured_as_built() {
+    // 96 atoms with chosen shifts: a known share within 1 px (never near the 1 px edge), and
+    // left/right speeds equal for half the atoms and independent for the other half. The
+    // summary of the fitted dictionary must give the numbers of the generating values.
+    let mut rng = ChaCha8Rng::seed_from_u64(20);
+    let mut atoms = Vec::new();
+    let (mut d_true, mut vl_true, mut vr_true) = (Vec::new(), Vec::new(), Vec::new());
+    let mut d_prev_true = Vec::new();
+    for i in 0..96 {
+        let lambda = rng.random_range(5.0..8.0);
+        let theta = rng.random_range(-PI / 4.0..PI / 4.0);
+        let g = GaborParams {
+            amplitude: 0.25,
+            lambda,
+            theta,
+            psi: rng.random_range(-PI..PI),
+            sigma: 2.5,
+            beta: 1.0,
+            x_c: rng.random_range(4.0..5.0),
+            y_c: rng.random_range(4.0..5.0),
+        };
+        let near = i % 3 != 0;
+        let magnitude = if near {
+            rng.random_range(0.0..0.8)
+        } else {
+            rng.random_range(1.3..0.45 * lambda * theta.cos())
+        };
+        let d = if rng.random_bool(0.5) {
+            magnitude
+        } else {
+            -magnitude
+        };
+        let vl = rng.random_range(0.0..0.4) * lambda;
+        let vr = if i % 2 == 0 {
+            vl
+        } else {
+            rng.random_range(0.0..0.4) * lambda
+        };
+        let step = |v: f64| (v * theta.cos(), v * theta.sin());
+        let right = shifted(&g, d, 0.0);
+        let (lx, ly) = step(vl);
+        let (rx, ry) = step(vr);
+        atoms.extend(atom_from([
+            g,
+            right,
+            shifted(&g, lx, ly),
+            shifted(&right, rx, ry),
+        ]));
+        // Unequal speeds change the disparity: at t-1 the right sub-field is shifted by
+        // (vr - vl) more along the carrier's normal, i.e. (vr - vl) / cos theta px more in x
+        // (eq. 16 wraps it into one period, lambda / cos theta).
+        let period = lambda / theta.cos();
+        let d_prev = d + (vr - vl) / theta.cos();
+        d_prev_true.push(d_prev - period * (d_prev / period).round());
+        d_true.push(d);
+        vl_true.push(vl);
+        vr_true.push(vr);
+    }
+    let fits = aec_analysis::fit_dictionary(&atoms, &PAPER, &Default::default()).unwrap();
+    let tunings: Vec<_> = fits.iter().map(atom_tuning).collect();
+    for (k, t) in tunings.iter().enumerate() {
+        assert!(
+            (t.disparity_t_px - d_true[k]).abs() < 1e-3,
+            "atom {k}: {t:?}"
+        );
+        assert!(
+            (t.disparity_prev_px - d_prev_true[k]).abs() < 1e-3,
+            "atom {k}: {t:?}"
+        );
+        assert!(
+            (t.velocity_left_px - vl_true[k]).abs() < 1e-3,
+            "atom {k}: {t:?}"
+        );
+        assert!(
+            (t.velocity_right_px - vr_true[k]).abs() < 1e-3,
+            "atom {k}: {t:?}"
+        );
+    }
+    let s = summarize(&tunings).unwrap();
+    assert_eq!(s.share_disparity_t_within_1px, 64.0 / 96.0);
+    let both = (0..96)
+        .filter(|&k| d_true[k].abs() <= 1.0 && d_prev_true[k].abs() <= 1.0)
+        .count();
+    assert!(both > 10 && both < 64, "{both}");
+    assert_eq!(s.share_disparity_both_within_1px, both as f64 / 96.0);
+    let rho = aec_analysis::stats::pearson(&vl_true, &vr_true).unwrap();
+    let measured = s.velocity_correlation.unwrap();
+    assert!((measured - rho).abs() < 1e-3, "rho {measured} vs {rho}");
+    assert!(
+        rho > 0.3 && rho < 0.8,
+        "the sample mixes equal and independent speeds: {rho}"
+    );
 }
 
 /// Timing and the summary numbers of 600-atom dictionaries (Gabor and white-noise

@@ -88,6 +88,9 @@ pub enum ExperimentError {
     /// From the run directory.
     #[error(transparent)]
     RunDir(#[from] crate::run_dir::RunDirError),
+    /// A dictionary snapshot could not be encoded.
+    #[error(transparent)]
+    Npy(#[from] crate::npy::NpyError),
     /// The run's `config.toml` was edited after the run started.
     #[error(
         "{path} is not the configuration this run was started with: {} changed (a run must \

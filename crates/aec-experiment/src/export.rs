@@ -11,17 +11,15 @@
 //! | `metrics.npy` | `<f8` | `(M, C)` | `metrics.csv` (columns in `manifest.json`) |
 //! | `manifest.json` | | | every file with its shape, dtype and column names |
 //!
-//! The writer is [`write_npy`]: format version 1.0, a header dict with `descr`,
-//! `fortran_order` and `shape`, padded with spaces to a multiple of 64 bytes and ended by a
-//! newline, as the NumPy format specification (`numpy.lib.format`) requires.
+//! The files are written by [`crate::npy`].
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
 use crate::agent::Model;
+pub use crate::npy::{NpyData, npy_header, write_npy};
 use crate::run_data::RunData;
 use crate::testing::CSV_COLUMNS;
 
@@ -37,108 +35,12 @@ pub enum ExportError {
         /// The underlying error.
         source: std::io::Error,
     },
-    /// The shape does not match the number of values.
-    #[error("{path}: shape {shape:?} holds {expected} values, got {got}")]
-    Shape {
-        /// The file.
-        path: PathBuf,
-        /// The shape asked for.
-        shape: Vec<usize>,
-        /// Values the shape holds.
-        expected: usize,
-        /// Values given.
-        got: usize,
-    },
+    /// An `.npy` file could not be written.
+    #[error(transparent)]
+    Npy(#[from] crate::npy::NpyError),
     /// The initial model could not be rebuilt from the configuration.
     #[error("rebuilding the initial dictionaries: {0}")]
     Model(#[from] crate::error::ExperimentError),
-}
-
-/// The values of an array to write.
-#[derive(Debug, Clone, Copy)]
-pub enum NpyData<'a> {
-    /// 32-bit floats (`<f4`).
-    F32(&'a [f32]),
-    /// 64-bit floats (`<f8`).
-    F64(&'a [f64]),
-}
-
-impl NpyData<'_> {
-    fn len(&self) -> usize {
-        match self {
-            NpyData::F32(v) => v.len(),
-            NpyData::F64(v) => v.len(),
-        }
-    }
-
-    /// The NumPy type string.
-    pub fn descr(&self) -> &'static str {
-        match self {
-            NpyData::F32(_) => "<f4",
-            NpyData::F64(_) => "<f8",
-        }
-    }
-}
-
-/// The header of an `.npy` v1.0 file for `descr` and `shape`: magic, version, header length
-/// and the dict, padded with spaces so that the data start at a multiple of 64 bytes.
-pub fn npy_header(descr: &str, shape: &[usize]) -> Vec<u8> {
-    let shape_text = match shape {
-        [n] => format!("({n},)"),
-        _ => format!(
-            "({})",
-            shape
-                .iter()
-                .map(usize::to_string)
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    };
-    let mut dict =
-        format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape_text}, }}");
-    // magic (6) + version (2) + header length (2) + dict + '\n', a multiple of 64.
-    let unpadded = 10 + dict.len() + 1;
-    dict.push_str(&" ".repeat(unpadded.next_multiple_of(64) - unpadded));
-    dict.push('\n');
-    let mut out = Vec::with_capacity(10 + dict.len());
-    out.extend_from_slice(b"\x93NUMPY");
-    out.extend_from_slice(&[1, 0]);
-    // The dict is short (a few dozen bytes plus padding), far below the v1.0 limit of 65535.
-    out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
-    out.extend_from_slice(dict.as_bytes());
-    out
-}
-
-/// Writes `data` with `shape` (C order) as an `.npy` v1.0 file.
-///
-/// # Errors
-/// [`ExportError::Shape`] if the shape's product is not the number of values;
-/// [`ExportError::Io`].
-pub fn write_npy(path: &Path, shape: &[usize], data: NpyData<'_>) -> Result<(), ExportError> {
-    let expected: usize = shape.iter().product();
-    if expected != data.len() {
-        return Err(ExportError::Shape {
-            path: path.to_path_buf(),
-            shape: shape.to_vec(),
-            expected,
-            got: data.len(),
-        });
-    }
-    let mut bytes = npy_header(data.descr(), shape);
-    match data {
-        NpyData::F32(v) => v
-            .iter()
-            .for_each(|x| bytes.extend_from_slice(&x.to_le_bytes())),
-        NpyData::F64(v) => v
-            .iter()
-            .for_each(|x| bytes.extend_from_slice(&x.to_le_bytes())),
-    }
-    let io = |source| ExportError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let mut file = fs::File::create(path).map_err(io)?;
-    file.write_all(&bytes).map_err(io)
 }
 
 /// One exported file, as listed in `manifest.json`.
@@ -236,26 +138,4 @@ pub fn export_run(run: &RunData, out: &Path) -> Result<Vec<ExportedArray>, Expor
         source,
     })?;
     Ok(arrays)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn header_is_padded_to_64_bytes_and_ends_with_a_newline() {
-        for shape in [
-            vec![3],
-            vec![600, 256],
-            vec![1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12],
-        ] {
-            let h = npy_header("<f4", &shape);
-            assert_eq!(h.len() % 64, 0, "{shape:?}");
-            assert_eq!(&h[..8], b"\x93NUMPY\x01\x00");
-            assert_eq!(usize::from(u16::from_le_bytes([h[8], h[9]])), h.len() - 10);
-            assert_eq!(h.last(), Some(&b'\n'));
-        }
-        let h = String::from_utf8(npy_header("<f8", &[5])[10..].to_vec()).expect("ascii");
-        assert!(h.starts_with("{'descr': '<f8', 'fortran_order': False, 'shape': (5,), }"));
-    }
 }

@@ -18,6 +18,7 @@ pub mod error;
 pub mod evaluation;
 pub mod export;
 pub mod memory;
+pub mod npy;
 pub mod run_data;
 pub mod run_dir;
 pub mod seed;

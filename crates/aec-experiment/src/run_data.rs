@@ -64,6 +64,9 @@ pub enum RunDataError {
         /// What differs.
         reason: String,
     },
+    /// A dictionary snapshot cannot be read.
+    #[error(transparent)]
+    Npy(#[from] crate::npy::NpyError),
     /// The checkpoint belongs to another seed than the run's `seed` file.
     #[error("{path} holds seed {found}, the run's seed file says {expected}")]
     SeedMismatch {
@@ -380,6 +383,64 @@ impl RunData {
             });
         }
         Ok(Self { results, state })
+    }
+}
+
+/// Every scale's dictionary at one test point, as [`RunData::dictionary_snapshots`] reads it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DictionarySnapshot {
+    /// The training iteration of the test point.
+    pub iteration: u64,
+    /// Per scale (in the configuration's order), the atoms column-major as
+    /// `aec_sparse::Dictionary::as_slice` holds them (atom `i` is `[dim i .. dim (i + 1)]`).
+    pub dictionaries: Vec<Vec<f32>>,
+}
+
+impl RunData {
+    /// The dictionary snapshots of the test points up to the checkpoint, oldest first; a test
+    /// point whose snapshot is missing (a run of a version before snapshots) is left out.
+    ///
+    /// # Errors
+    /// [`RunDataError::Npy`] for a file that is not a float32 `.npy`;
+    /// [`RunDataError::ModelMismatch`] for a snapshot whose shape is not the scale's.
+    pub fn dictionary_snapshots(&self) -> Result<Vec<DictionarySnapshot>, RunDataError> {
+        let mut snapshots = Vec::new();
+        for iteration in crate::training::test_iterations(&self.config.training) {
+            if iteration > self.state.iteration {
+                break;
+            }
+            let paths: Vec<PathBuf> = self
+                .config
+                .scales
+                .iter()
+                .map(|scale| self.dir.dictionary_snapshot(&scale.name, iteration))
+                .collect();
+            if !paths.iter().all(|p| p.exists()) {
+                continue;
+            }
+            let mut dictionaries = Vec::with_capacity(paths.len());
+            for (path, coder) in paths.iter().zip(&self.state.model.coders) {
+                let array = crate::npy::read_npy_f32(path)?;
+                let d = coder.dictionary();
+                if array.shape != [d.n_atoms(), d.dim()] {
+                    return Err(RunDataError::ModelMismatch {
+                        path: path.clone(),
+                        reason: format!(
+                            "shape {:?}, the scale's dictionary is {} x {}",
+                            array.shape,
+                            d.n_atoms(),
+                            d.dim()
+                        ),
+                    });
+                }
+                dictionaries.push(array.data);
+            }
+            snapshots.push(DictionarySnapshot {
+                iteration,
+                dictionaries,
+            });
+        }
+        Ok(snapshots)
     }
 }
 

@@ -9,6 +9,7 @@
 //!   tests.csv          one row per test trial, for every test point
 //!   checkpoint.bin     the latest checkpoint (atomically replaced)
 //!   summary.json       medians and IQRs of every test point, wall times
+//!   dictionaries/      each scale's dictionary at every test point, `<scale>_<iteration>.npy`
 //! ```
 //!
 //! Every command that writes a run holds [`RunLock`], an OS file lock on `.aec-run` that a killed
@@ -210,8 +211,8 @@ impl RunDir {
         RunLock::acquire(file, self)
     }
 
-    /// Removes the temporary files (`*.tmp`) that a write interrupted by a kill or a full disk
-    /// left behind. Call it holding the run's lock.
+    /// Removes the temporary files (`*.tmp`, in the run and in `dictionaries/`) that a write
+    /// interrupted by a kill or a full disk left behind. Call it holding the run's lock.
     ///
     /// # Errors
     /// [`RunDirError::Io`].
@@ -221,11 +222,16 @@ impl RunDir {
             move |source| RunDirError::Io { path, source }
         };
         let mut removed = Vec::new();
-        for entry in fs::read_dir(&self.root).map_err(io_err(&self.root))? {
-            let path = entry.map_err(io_err(&self.root))?.path();
-            if path.is_file() && path.extension().is_some_and(|e| e == "tmp") {
-                fs::remove_file(&path).map_err(io_err(&path))?;
-                removed.push(path);
+        for folder in [self.root.clone(), self.dictionaries()] {
+            if folder != self.root && !folder.is_dir() {
+                continue;
+            }
+            for entry in fs::read_dir(&folder).map_err(io_err(&folder))? {
+                let path = entry.map_err(io_err(&folder))?.path();
+                if path.is_file() && path.extension().is_some_and(|e| e == "tmp") {
+                    fs::remove_file(&path).map_err(io_err(&path))?;
+                    removed.push(path);
+                }
             }
         }
         Ok(removed)
@@ -295,6 +301,16 @@ impl RunDir {
     /// Summary of the run.
     pub fn summary(&self) -> PathBuf {
         self.root.join("summary.json")
+    }
+    /// The dictionary snapshots: each scale's atoms at every test point.
+    pub fn dictionaries(&self) -> PathBuf {
+        self.root.join("dictionaries")
+    }
+    /// The snapshot of `scale`'s dictionary at `iteration` (`<scale>_<iteration>.npy`, the
+    /// iteration zero-padded to 12 digits so that the names sort by iteration).
+    pub fn dictionary_snapshot(&self, scale: &str, iteration: u64) -> PathBuf {
+        self.dictionaries()
+            .join(format!("{scale}_{iteration:012}.npy"))
     }
     /// Default folder for figures.
     pub fn figures(&self) -> PathBuf {
@@ -603,6 +619,14 @@ mod tests {
         let removed = new.dir.remove_stale_temporaries(&new.lock).expect("clean");
         assert_eq!(removed, vec![root.join("checkpoint.bin.tmp")]);
         assert!(root.join(".aec-run").exists());
+        let snapshot = new.dir.dictionary_snapshot("fine", 40);
+        fs::create_dir_all(new.dir.dictionaries()).expect("dir");
+        fs::write(&snapshot, "whole").expect("write");
+        let half = root.join("dictionaries/fine_000000000080.npy.tmp");
+        fs::write(&half, "half").expect("write");
+        let removed = new.dir.remove_stale_temporaries(&new.lock).expect("clean");
+        assert_eq!(removed, vec![half]);
+        assert!(snapshot.exists());
     }
 
     #[test]

@@ -24,6 +24,7 @@ use crate::checkpoint;
 use crate::config::ExperimentConfig;
 use crate::environment::{EnvironmentFactory, IcubFactory, ProtocolEnvironment};
 use crate::error::{ExperimentError, Result};
+use crate::npy::{NpyData, npy_bytes};
 use crate::run_dir::{CsvLog, RunDir, RunDirError, RunLock};
 use crate::seed::{RunRng, stream};
 use crate::testing::{self, TestSummary, TestTrial};
@@ -840,6 +841,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
     /// it is kept, a resumed run repeats it).
     fn test_point(&mut self, observer: &mut dyn FnMut(Progress)) -> Result<bool> {
         let it = self.state.iteration;
+        self.write_dictionary_snapshots()?;
         observer(Progress::TestStarted {
             iteration: it,
             trials: self.trials.len(),
@@ -862,6 +864,25 @@ impl<F: EnvironmentFactory> Trainer<F> {
         self.state.tests.push(summary);
         observer(Progress::TestDone(summary));
         Ok(true)
+    }
+
+    /// Writes every scale's dictionary as it is now into `dictionaries/` (a test point's
+    /// snapshot, for the analysis of the dictionaries over training; a repeated test point
+    /// writes the same bytes again).
+    fn write_dictionary_snapshots(&self) -> Result<()> {
+        let it = self.state.iteration;
+        let folder = self.run.dictionaries();
+        std::fs::create_dir_all(&folder).map_err(|source| RunDirError::Io {
+            path: folder.clone(),
+            source,
+        })?;
+        for (scale, coder) in self.config.scales.iter().zip(&self.agent.model().coders) {
+            let d = coder.dictionary();
+            let path = self.run.dictionary_snapshot(&scale.name, it);
+            let bytes = npy_bytes(&path, &[d.n_atoms(), d.dim()], NpyData::F32(d.as_slice()))?;
+            RunDir::write_atomic(&path, &bytes)?;
+        }
+        Ok(())
     }
 
     /// Flushes the rows, then writes the checkpoint and the summary.

@@ -1,6 +1,6 @@
 //! A run is a pure function of its config and seed, and a resumed run equals an uninterrupted one.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use aec_experiment::ExperimentConfig;
 use aec_experiment::config::LearnerAnnealing;
@@ -12,7 +12,7 @@ fn fresh_dir(name: &str) -> PathBuf {
     dir
 }
 
-fn read(dir: &std::path::Path, file: &str) -> String {
+fn read(dir: &Path, file: &str) -> String {
     std::fs::read_to_string(dir.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"))
 }
 
@@ -72,6 +72,26 @@ fn check_resume_is_exact(config: &ExperimentConfig, name: &str) -> Vec<u8> {
             "{file} differs after resume"
         );
     }
+    let snapshots = |dir: &Path| -> Vec<(std::ffi::OsString, Vec<u8>)> {
+        let mut files: Vec<_> = std::fs::read_dir(dir.join("dictionaries"))
+            .expect("dictionaries/")
+            .map(|e| {
+                let path = e.expect("entry").path();
+                (
+                    path.file_name().expect("name").to_owned(),
+                    std::fs::read(&path).expect("read"),
+                )
+            })
+            .collect();
+        files.sort();
+        files
+    };
+    let straight_snapshots = snapshots(&straight);
+    assert_eq!(straight_snapshots.len(), 2 * 2, "2 scales at 2 test points");
+    assert!(
+        straight_snapshots == snapshots(&split),
+        "dictionary snapshots differ after resume"
+    );
     let metrics = read(&straight, "metrics.csv");
     assert_eq!(
         metrics.lines().count(),
@@ -114,4 +134,49 @@ fn a_new_run_refuses_an_existing_run_directory() {
     Trainer::start(&dir, config.clone(), 1).expect("start");
     let err = Trainer::start(&dir, config, 1).expect_err("second start must fail");
     assert!(err.to_string().contains("already holds a run"), "{err}");
+}
+
+#[test]
+fn every_test_point_keeps_a_snapshot_of_the_dictionaries() {
+    let dir = fresh_dir("snapshots");
+    let config = ExperimentConfig::tiny();
+    let mut quiet = |_: Progress| {};
+    let mut trainer = Trainer::start(&dir, config.clone(), 5).expect("start");
+    trainer.run(None, &mut quiet).expect("run");
+    let tested = trainer.test_iterations();
+    drop(trainer);
+
+    let run = aec_experiment::run_data::RunData::open(&dir).expect("open");
+    let snapshots = run.dictionary_snapshots().expect("snapshots");
+    let iterations: Vec<u64> = snapshots.iter().map(|s| s.iteration).collect();
+    assert_eq!(iterations, tested);
+    let dictionaries = |model: &aec_experiment::Model| -> Vec<Vec<f32>> {
+        model
+            .coders
+            .iter()
+            .map(|c| c.dictionary().as_slice().to_vec())
+            .collect()
+    };
+    let initial = aec_experiment::Model::new(&config, 5).expect("model");
+    assert_eq!(snapshots[0].dictionaries, dictionaries(&initial));
+    let last = snapshots.last().expect("a snapshot");
+    assert_eq!(last.dictionaries, dictionaries(&run.state.model));
+    assert_ne!(
+        snapshots[0].dictionaries, last.dictionaries,
+        "the coders learned"
+    );
+
+    // A damaged snapshot is an error naming the file; a missing one leaves its test point out.
+    let first = run.dir.dictionary_snapshot(&config.scales[0].name, 0);
+    std::fs::write(&first, b"not npy").expect("write");
+    let err = run.dictionary_snapshots().unwrap_err().to_string();
+    assert!(err.contains(&first.display().to_string()), "{err}");
+    std::fs::remove_file(&first).expect("remove");
+    let left: Vec<u64> = run
+        .dictionary_snapshots()
+        .expect("snapshots")
+        .iter()
+        .map(|s| s.iteration)
+        .collect();
+    assert_eq!(left, tested[1..]);
 }

@@ -12,12 +12,15 @@
 //!   (Figure 6), trajectories (Figure 7) and reconstructions of a fixated stimulus (Figure 4);
 //! - [`paper`]: every figure of the paper from a run ([`draw_run_figures`], `aec figures RUN`)
 //!   and the comparison of groups of runs ([`draw_comparison`], `aec figures --compare`);
+//! - [`development`]: the section 3.1 numbers over training, from the dictionary snapshots a
+//!   run keeps at its test points;
 //! - [`report`]: the report of a study (`aec study report`), built from the figures above.
 //!
 //! Reading a run back (`aec_experiment::run_data`) and the `.npy` export
 //! (`aec_experiment::export`) need no plotting and are part of the core.
 #![warn(missing_docs)]
 
+pub mod development;
 pub mod paper;
 pub mod plot;
 pub mod probe;

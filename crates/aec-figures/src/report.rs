@@ -3,10 +3,11 @@
 //! Cohen's d against the first condition (Figures 5B, 8); for every trained condition the
 //! reconstruction error at the end of training (Figure 3A) and the section 3.1 numbers of its
 //! dictionaries (mean +- SD over seeds, Brown-Forsythe of the disparity distributions against the
-//! first trained condition), each next to the paper's value where the paper gives one.
+//! first trained condition), each next to the paper's value where the paper gives one; and the
+//! section 3.1 numbers over training, from the members' dictionary snapshots.
 //!
-//! Built from [`compare_groups`], [`figure_5a_groups`], [`figure_3a`] and [`tune_scales`]: the
-//! report draws nothing of its own. Members that have not finished are left out and counted.
+//! Built from [`compare_groups`], [`figure_5a_groups`], [`figure_3a`], [`tune_scales`] and
+//! [`crate::development`]: the report draws nothing of its own. Members that have not finished are left out and counted.
 
 use std::fmt::Write as _;
 use std::fs;
@@ -19,6 +20,9 @@ use aec_experiment::config::{Joint, PolicyKind};
 use aec_experiment::run_data::{RunData, RunResults};
 use aec_experiment::study::{Member, MemberState, Study};
 
+use crate::development::{
+    DevelopmentGroup, development_csv, figure_development, paper_tuning, tune_snapshots,
+};
 use crate::paper::{
     FigureError, FigureProgress, Result, RunGroup, ScaleTuning, compare_groups, figure_3a,
     figure_5a_groups, tune_scales,
@@ -48,16 +52,6 @@ pub enum ReportProgress {
     },
     /// Drawing a section.
     Section(String),
-}
-
-/// The section 3.1 numbers of the paper, per scale (`coarse`, `fine`).
-fn paper_tuning(scale: &str) -> Option<[f64; 5]> {
-    // residual, share within 1 px at t and t-1, velocity correlation, vertical, horizontal
-    match scale {
-        "coarse" => Some([0.038, 0.455, 0.215, 0.42, 0.22]),
-        "fine" => Some([0.011, 0.40, 0.289, 0.42, 0.22]),
-        _ => None,
-    }
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> FigureError + '_ {
@@ -346,6 +340,13 @@ pub fn write_study_report(
         md.push('\n');
     }
     sensory_part(root, study, &finished, opts, progress, &mut md)?;
+    let images = ReportImages {
+        dir: image_dir,
+        link: images,
+    };
+    files.extend(development_part(
+        root, study, &finished, opts, progress, &mut md, &images,
+    )?);
     let path = out.join(file);
     fs::write(&path, md).map_err(io_err(&path))?;
     files.push(path);
@@ -543,6 +544,123 @@ fn sensory_part(
     }
     md.push('\n');
     Ok(())
+}
+
+/// Where a report's images go, and how the report links them.
+struct ReportImages {
+    dir: PathBuf,
+    link: String,
+}
+
+/// The section 3.1 numbers over training, for every trained condition whose members kept
+/// dictionary snapshots at two test points or more (issue #20).
+fn development_part(
+    root: &Path,
+    study: &Study,
+    finished: &dyn Fn(&Member) -> bool,
+    opts: &ReportOptions,
+    progress: &mut dyn FnMut(ReportProgress),
+    md: &mut String,
+    images: &ReportImages,
+) -> Result<Vec<PathBuf>> {
+    let mut groups = Vec::new();
+    for name in study.condition_names() {
+        let mut seeds = Vec::new();
+        for m in study
+            .condition_members(&name)
+            .into_iter()
+            .filter(|m| m.trains() && finished(m))
+        {
+            let run = RunData::open(&m.dir(root))?;
+            let id = m.id();
+            let tunings = tune_snapshots(&run, &opts.fit, &mut |p| {
+                if let FigureProgress::Fitting { done, total } = p {
+                    progress(ReportProgress::Fitting {
+                        member: format!("{id} snapshots"),
+                        done,
+                        total,
+                    });
+                }
+            })?;
+            if tunings.len() >= 2 {
+                seeds.push(tunings);
+            }
+        }
+        if !seeds.is_empty() {
+            groups.push(DevelopmentGroup { label: name, seeds });
+        }
+    }
+    if groups.is_empty() {
+        return Ok(Vec::new());
+    }
+    let dir = images.dir.join("development");
+    fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+    let figure_path = dir.join("development.png");
+    let figure = figure_development(
+        &groups,
+        "The dictionaries over training (mean over seeds; the paper's values after 5 x 10^5 dashed)"
+            .into(),
+    );
+    save_png(&figure_path, &figure).map_err(|source| FigureError::Plot {
+        path: figure_path.clone(),
+        source,
+    })?;
+    let csv_path = dir.join("development.csv");
+    fs::write(&csv_path, development_csv(&groups)).map_err(io_err(&csv_path))?;
+    let _ = writeln!(
+        md,
+        "## The dictionaries over training\n\nThe section 3.1 numbers of the dictionary \
+         snapshots every member keeps at its test points (mean ± SD over seeds), at the first \
+         test point after the start and at the end; every test point is in the figure and in \
+         [development.csv]({link}/development/development.csv).\n\n![The dictionaries over \
+         training]({link}/development/development.png)\n\n| condition | scale | iteration | \
+         seeds | residual | t, t-1: 1 px | rho | vertical | disparity 5-95 % (px) |\n| --- | \
+         --- | --- | --- | --- | --- | --- | --- | --- |",
+        link = images.link
+    );
+    for group in &groups {
+        let first = &group.seeds[0];
+        let picks: Vec<u64> = [first.get(1), first.last()]
+            .into_iter()
+            .flatten()
+            .map(|p| p.iteration)
+            .collect();
+        for (k, scale) in first[0].scales.iter().enumerate() {
+            for &iteration in picks.iter().collect::<std::collections::BTreeSet<_>>() {
+                let summaries: Vec<&TuningSummary> = group
+                    .seeds
+                    .iter()
+                    .filter_map(|seed| seed.iter().find(|p| p.iteration == iteration))
+                    .filter_map(|p| p.scales.get(k))
+                    .map(|s| &s.summary)
+                    .collect();
+                let col = |f: fn(&TuningSummary) -> Option<f64>, percent: bool, digits| {
+                    let v: Vec<f64> = summaries
+                        .iter()
+                        .filter_map(|s| f(s))
+                        .map(|x| if percent { 100.0 * x } else { x })
+                        .collect();
+                    let text = pm(&v, digits);
+                    if percent { format!("{text} %") } else { text }
+                };
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | {iteration} | {} | {} | {} | {} | {} | {} to {} |",
+                    group.label,
+                    scale.scale,
+                    summaries.len(),
+                    col(|s| Some(s.residual_mean), false, 3),
+                    col(|s| Some(s.share_disparity_both_within_1px), true, 1),
+                    col(|s| s.velocity_correlation, false, 2),
+                    col(|s| Some(s.share_vertical), true, 1),
+                    col(|s| s.disparity_t_range_px.map(|r| r[0]), false, 2),
+                    col(|s| s.disparity_t_range_px.map(|r| r[1]), false, 2),
+                );
+            }
+        }
+    }
+    md.push('\n');
+    Ok(vec![figure_path, csv_path])
 }
 
 /// Picks the initial or the trained summary of a scale's tunings.

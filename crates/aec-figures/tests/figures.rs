@@ -103,6 +103,7 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
         ("figure7.png", 1860, 520),
         ("figure9.png", 1749, 540),
         ("figure10.png", 1750, 1120),
+        ("development.png", 1720, 800),
     ];
     for (name, w, h) in expected {
         let path = out.join(name);
@@ -135,6 +136,28 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
         .expect("residual_mean");
     // Gabor-initialised atoms are fitted almost exactly even with one start.
     assert!(residual < 0.01, "initial residual mean {residual}");
+    // The snapshots of the two test points are the initial and the trained dictionaries: their
+    // summaries over training are those of tuning.json.
+    let training = std::fs::read_to_string(out.join("tuning-training.csv")).expect("csv");
+    let rows: Vec<Vec<&str>> = training
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2 * 2, "{training}");
+    for (row, (iteration, scale, stage)) in rows.iter().zip([
+        ("0", 0, "initial"),
+        ("0", 1, "initial"),
+        ("80", 0, "trained"),
+        ("80", 1, "trained"),
+    ]) {
+        assert_eq!(row[2], iteration);
+        let want = json["scales"][scale][stage]["residual_mean"]
+            .as_f64()
+            .expect("residual_mean");
+        let got: f64 = row[4].parse().expect("residual");
+        assert_eq!(got, want, "{stage} {scale}");
+    }
     let probes: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("probes.json")).expect("json"))
             .expect("parse");
