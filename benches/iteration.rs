@@ -19,10 +19,10 @@ fn iteration(c: &mut Criterion) {
     config.textures.train = 4;
     config.textures.test = 1;
     let textures = TextureSet::load(&config).expect("procedural textures");
-    let draw = config.draw.clone().check().expect("paper draw");
+    let draw = config.draw.check().expect("paper draw");
     let world = || {
         World::new(
-            config.world.clone().check().expect("paper world"),
+            config.world.check().expect("paper world"),
             Arc::clone(&textures.train[0]),
             Arc::clone(&textures.background),
             stream(1, "world/resets"),
@@ -32,7 +32,7 @@ fn iteration(c: &mut Criterion) {
 
     let mut group = c.benchmark_group("agent iteration (paper sizes)");
     for (name, mode) in [("train", Mode::Train), ("test", Mode::Test)] {
-        let mut agent = Agent::new(&config, 1).expect("agent");
+        let mut agent = Agent::new(&config.check().expect("valid"), 1).expect("agent");
         let mut env = IcubEnvironment::new(world(), agent.view());
         let mut intervals = stream(1, "training/intervals");
         let mut actions = stream(1, "training/actions");

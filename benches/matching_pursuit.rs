@@ -36,7 +36,11 @@ fn patches(rng: &mut ChaCha8Rng, p: usize) -> Vec<f32> {
 
 fn coder(rng: &mut ChaCha8Rng, k: usize) -> SparseCoder {
     let dict = Dictionary::white_noise(k, N, rng).expect("valid shape");
-    SparseCoder::new(dict, &SparseCoderParams::default()).expect("valid params")
+    SparseCoder::new(
+        dict,
+        &SparseCoderParams::default().check().expect("valid params"),
+    )
+    .expect("valid params")
 }
 
 fn pool(rng: &mut ChaCha8Rng, p: usize) -> Vec<Vec<f32>> {

@@ -84,7 +84,7 @@ fn main() -> Result<(), SparseError> {
     let mut rng = ChaCha8Rng::seed_from_u64(2019);
     let img = dead_leaves(&mut rng);
     let dictionary = Dictionary::gabor(600, &GaborInit::default(), &mut rng)?;
-    let mut coder = SparseCoder::new(dictionary, &SparseCoderParams::default())?;
+    let mut coder = SparseCoder::new(dictionary, &SparseCoderParams::default().check()?)?;
 
     let mut held_out = Vec::new();
     batch(&mut rng, &img, &mut held_out);

@@ -74,7 +74,7 @@ fn main() -> anyhow::Result<()> {
         textures: &textures.test,
         background: &textures.background,
     };
-    let mut agent = Agent::with_model(config, run.state.model.clone())?;
+    let mut agent = Agent::with_model(&config.check()?, run.state.model.clone())?;
     let view = agent.view();
     let mut probabilities = vec![0.0f32; nac.actions_per_actor().iter().sum()];
     let mut probes = Vec::new();

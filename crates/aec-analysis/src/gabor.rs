@@ -192,7 +192,7 @@ impl GaborFitParams {
     /// [`AnalysisError::InvalidTolerance`] for a tolerance that is not finite and positive,
     /// [`AnalysisError::InvalidRange`] for an empty or non-finite bound (and a non-positive
     /// lower bound of `lambda`, `sigma` or `beta`).
-    pub fn check(self) -> Result<GaborFitValidParams, AnalysisError> {
+    pub fn check(&self) -> Result<GaborFitValidParams, AnalysisError> {
         if self.starts == 0 {
             return Err(AnalysisError::InvalidCount {
                 name: "starts",
@@ -212,7 +212,7 @@ impl GaborFitParams {
         check_range("sigma_range", self.sigma_range, true)?;
         check_range("beta_range", self.beta_range, true)?;
         check_range("centre_range", self.centre_range, false)?;
-        Ok(GaborFitValidParams(self))
+        Ok(GaborFitValidParams(self.clone()))
     }
 }
 

@@ -3,7 +3,7 @@
 //! that moves the eyes.
 
 use aec_icub::{Bounds, EyeCommand};
-use aec_nac::{ActionMode, Learner, NacParams, NaturalActorCritic, Policy, UniformRandomPolicy};
+use aec_nac::{ActionMode, Learner, NaturalActorCritic, Policy, UniformRandomPolicy};
 use aec_sparse::{
     DictionaryInit, DictionaryLearner, DictionaryParams, Encoder, GaborInit, SparseCoder,
 };
@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{
     DictionaryInitKind, ExperimentConfig, GazeResetCredit, Joint, PolicyKind, RewardScale,
+    ValidConfig,
 };
 use crate::environment::Environment;
 use crate::error::{ExperimentError, Result};
@@ -142,8 +143,8 @@ impl Model {
     /// weights from `learner/init` of `seed`.
     ///
     /// # Errors
-    /// Invalid parameters of a dictionary, coder or learner.
-    pub fn new(config: &ExperimentConfig, seed: u64) -> Result<Self> {
+    /// A dictionary that cannot be built, `sparse.atoms_per_patch` above a scale's atoms.
+    pub fn new(config: &ValidConfig, seed: u64) -> Result<Self> {
         let mut coders = Vec::with_capacity(config.scales.len());
         for scale in &config.scales {
             let layout = BinocularLayout::new(scale.patch);
@@ -161,13 +162,13 @@ impl Model {
             };
             let dictionary =
                 params.build(&mut stream(seed, &format!("dictionary/{}", scale.name)))?;
-            coders.push(SparseCoder::new(dictionary, &config.sparse)?);
+            coders.push(SparseCoder::new(dictionary, config.sparse())?);
         }
         let n_features = coders.iter().map(|c| c.n_features()).sum();
         let actions = config.actions_per_actor();
         let policy = match config.agent.policy {
             PolicyKind::Nac => {
-                let params = NacParams::check(config.learner)?;
+                let params = config.learner();
                 let delays: Vec<usize> = config
                     .agent
                     .joints
@@ -309,22 +310,22 @@ impl Agent {
     /// An agent for `config` with a new model (see [`Model::new`]).
     ///
     /// # Errors
-    /// Invalid configuration values.
-    pub fn new(config: &ExperimentConfig, seed: u64) -> Result<Self> {
+    /// As [`Model::new`].
+    pub fn new(config: &ValidConfig, seed: u64) -> Result<Self> {
         Self::with_model(config, Model::new(config, seed)?)
     }
 
-    /// An agent for `config` around an existing model (from a checkpoint).
+    /// An agent for `config` around an existing model (from a checkpoint, or a copy for a test
+    /// thread): nothing of the configuration is checked again.
     ///
     /// # Errors
     /// [`ExperimentError::Mismatch`] if the model does not fit the configuration.
-    pub fn with_model(config: &ExperimentConfig, model: Model) -> Result<Self> {
-        config.validate()?;
+    pub fn with_model(config: &ValidConfig, model: Model) -> Result<Self> {
         model.check_fits(config)?;
         let view = config.agent.view;
         let mut channels = Vec::with_capacity(config.scales.len());
-        for scale_config in &config.scales {
-            let scale = scale_config.params().check(view, view)?;
+        for scale in config.scales() {
+            let scale = scale.clone();
             let layout = scale.layout();
             let patches = || [scale.new_patches(), scale.new_patches()];
             channels.push(Channel {
@@ -339,7 +340,7 @@ impl Agent {
         let centering = config.agent.feature_centering;
         let pixels = view * view;
         let pipeline = Pipeline {
-            whitening: WhiteningFilter::new(config.whitening, view, view)?,
+            whitening: WhiteningFilter::new(config.whitening(), view, view)?,
             white: [vec![0.0; pixels], vec![0.0; pixels]],
             perception: Perception {
                 errors: vec![0.0; channels.len()],

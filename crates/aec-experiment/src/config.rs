@@ -8,13 +8,13 @@
 
 use std::path::{Path, PathBuf};
 
-use aec_icub::{TrainingDrawParams, WorldParams};
-use aec_nac::NacParams;
-use aec_sparse::{GaborInit, SparseCoderParams};
-use aec_whiten::{ScaleParams, WhiteningParams};
+use aec_icub::{TrainingDraw, TrainingDrawParams, WorldParams, WorldValidParams};
+use aec_nac::{NacParams, NacValidParams};
+use aec_sparse::{GaborInit, SparseCoderParams, SparseCoderValidParams};
+use aec_whiten::{Scale, ScaleParams, WhiteningParams};
 use serde::{Deserialize, Serialize};
 
-use crate::error::ConfigError;
+use crate::error::{ConfigError, InvalidValue};
 
 /// Largest `training.iterations` (10^12: about three years of training at 0.1 ms an iteration).
 pub const MAX_ITERATIONS: u64 = 1_000_000_000_000;
@@ -526,7 +526,7 @@ impl ExperimentConfig {
             origin: origin.to_owned(),
             message: source.to_string(),
         })?;
-        config.validate()?;
+        config.check()?;
         Ok(config)
     }
 
@@ -559,7 +559,7 @@ impl ExperimentConfig {
                     origin: origin.to_owned(),
                     message: source.to_string(),
                 })?;
-        config.validate()?;
+        config.check()?;
         Ok(config)
     }
 
@@ -593,15 +593,24 @@ impl ExperimentConfig {
         })
     }
 
-    /// Checks every value, and that the sections fit together.
+    /// Checks every value, and that the sections fit together, and returns the configuration
+    /// with the checked parameters of every crate it configures: what the agent, the worlds and
+    /// the protocols are built from, so that nothing is checked twice.
     ///
     /// # Errors
-    /// [`ConfigError::Invalid`] naming the key.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    /// [`ConfigError::Invalid`] naming the key, with the crate's own error as the reason where
+    /// a section is a crate's parameters.
+    pub fn check(&self) -> Result<ValidConfig, ConfigError> {
         let invalid = |key: &str, message: String| ConfigError::Invalid {
             key: key.to_owned(),
-            message,
+            reason: InvalidValue::Rule(message),
         };
+        fn section(key: &str, reason: impl Into<InvalidValue>) -> ConfigError {
+            ConfigError::Invalid {
+                key: key.to_owned(),
+                reason: reason.into(),
+            }
+        }
         let t = &self.training;
         if t.interval == 0 {
             return Err(invalid("training.interval", "must be at least 1".into()));
@@ -730,18 +739,12 @@ impl ExperimentConfig {
                 ),
             ));
         }
-        let world = self
-            .world
-            .clone()
+        let world = self.world.check().map_err(|e| section("world", e))?;
+        let draw = self.draw.check().map_err(|e| section("draw", e))?;
+        let whitening = self
+            .whitening
             .check()
-            .map_err(|e| invalid("world", e.to_string()))?;
-        self.draw
-            .clone()
-            .check()
-            .map_err(|e| invalid("draw", e.to_string()))?;
-        self.whitening
-            .check()
-            .map_err(|e| invalid("whitening", e.to_string()))?;
+            .map_err(|e| section("whitening", e))?;
         let rig = world.rig();
         if self.agent.view == 0 || self.agent.view > rig.width() || self.agent.view > rig.height() {
             return Err(invalid(
@@ -766,12 +769,15 @@ impl ExperimentConfig {
                 format!("at most {MAX_SCALES} scales, got {}", self.scales.len()),
             ));
         }
+        let mut scales = Vec::with_capacity(self.scales.len());
         for (i, scale) in self.scales.iter().enumerate() {
             let key = format!("scales[{i}] ({})", scale.name);
-            scale
-                .params()
-                .check(self.agent.view, self.agent.view)
-                .map_err(|e| invalid(&key, e.to_string()))?;
+            scales.push(
+                scale
+                    .params()
+                    .check(self.agent.view, self.agent.view)
+                    .map_err(|e| section(&key, e))?,
+            );
             if scale.atoms == 0 {
                 return Err(invalid(
                     &format!("{key}.atoms"),
@@ -788,12 +794,8 @@ impl ExperimentConfig {
                 ));
             }
         }
-        self.sparse
-            .check()
-            .map_err(|e| invalid("sparse", e.to_string()))?;
-        self.learner
-            .check()
-            .map_err(|e| invalid("learner", e.to_string()))?;
+        let sparse = self.sparse.check().map_err(|e| section("sparse", e))?;
+        let learner = self.learner.check().map_err(|e| section("learner", e))?;
         if self.agent.joints.is_empty() {
             return Err(invalid("agent.joints", "need at least one joint".into()));
         }
@@ -815,7 +817,72 @@ impl ExperimentConfig {
                 return Err(invalid(&key, format!("actions must be finite, got {a}")));
             }
         }
-        Ok(())
+        Ok(ValidConfig {
+            config: self.clone(),
+            world,
+            draw,
+            whitening,
+            scales,
+            sparse,
+            learner,
+        })
+    }
+}
+
+/// A configuration whose every value has been checked ([`ExperimentConfig::check`]), with the
+/// checked parameters of the crates it configures. The agent, the worlds and the protocols are
+/// built from it; it dereferences to the [`ExperimentConfig`] it was checked from.
+#[derive(Debug, Clone)]
+pub struct ValidConfig {
+    config: ExperimentConfig,
+    world: WorldValidParams,
+    draw: TrainingDraw,
+    whitening: WhiteningParams,
+    scales: Vec<Scale>,
+    sparse: SparseCoderValidParams,
+    learner: NacValidParams,
+}
+
+impl std::ops::Deref for ValidConfig {
+    type Target = ExperimentConfig;
+
+    fn deref(&self) -> &ExperimentConfig {
+        &self.config
+    }
+}
+
+impl ValidConfig {
+    /// The configuration it was checked from.
+    pub fn config(&self) -> &ExperimentConfig {
+        &self.config
+    }
+    /// The configuration, without the checked parameters.
+    pub fn into_config(self) -> ExperimentConfig {
+        self.config
+    }
+    /// `[world]`, checked.
+    pub fn world(&self) -> &WorldValidParams {
+        &self.world
+    }
+    /// `[draw]`, checked: the draws of the training protocol.
+    pub fn draw(&self) -> &TrainingDraw {
+        &self.draw
+    }
+    /// `[whitening]`, checked.
+    pub fn whitening(&self) -> WhiteningParams {
+        self.whitening
+    }
+    /// The `[[scales]]`, checked against the agent's view.
+    pub fn scales(&self) -> &[Scale] {
+        &self.scales
+    }
+    /// `[sparse]`, checked.
+    pub fn sparse(&self) -> &SparseCoderValidParams {
+        &self.sparse
+    }
+    /// `[learner]`, checked.
+    pub fn learner(&self) -> NacValidParams {
+        self.learner
     }
 }
 

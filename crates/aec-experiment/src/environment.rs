@@ -18,7 +18,7 @@ use aec_render::{Roi, Texture};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::config::ExperimentConfig;
+use crate::config::ValidConfig;
 use crate::error::Result;
 use crate::seed::stream;
 
@@ -117,15 +117,12 @@ pub struct IcubFactory {
 
 impl IcubFactory {
     /// The factory of the iCub world `config` describes.
-    ///
-    /// # Errors
-    /// Invalid `[world]` parameters.
-    pub fn new(config: &ExperimentConfig) -> Result<Self> {
-        Ok(Self {
-            params: config.world.clone().check()?,
+    pub fn new(config: &ValidConfig) -> Self {
+        Self {
+            params: config.world().clone(),
             view: config.agent.view,
             test_seed: config.testing.seed,
-        })
+        }
     }
 }
 

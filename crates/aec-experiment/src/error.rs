@@ -33,12 +33,14 @@ pub enum ConfigError {
         message: String,
     },
     /// A value is out of range or inconsistent with another.
-    #[error("config key `{key}`: {message}")]
+    #[error("config key `{key}`: {reason}")]
     Invalid {
         /// The key, e.g. `learner` or `training.metrics_window`.
         key: String,
-        /// What is wrong.
-        message: String,
+        /// What is wrong: a rule of the configuration, or the error of the crate whose
+        /// parameters the section holds.
+        #[source]
+        reason: InvalidValue,
     },
     /// The configuration could not be written as TOML.
     #[error("cannot write config as TOML: {message}")]
@@ -46,6 +48,30 @@ pub enum ConfigError {
         /// What the serialiser said.
         message: String,
     },
+}
+
+/// Why a configuration value is invalid ([`ConfigError::Invalid`]).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum InvalidValue {
+    /// A rule of the configuration itself (ranges, multiples, the sections fitting together).
+    #[error("{0}")]
+    Rule(String),
+    /// `[world]` or `[draw]`: the iCub crate's parameter error.
+    #[error(transparent)]
+    World(#[from] aec_icub::IcubParamsError),
+    /// `[whitening]`.
+    #[error(transparent)]
+    Whitening(#[from] aec_whiten::WhiteningParamsError),
+    /// A `[[scales]]` entry.
+    #[error(transparent)]
+    Scale(#[from] aec_whiten::ScaleParamsError),
+    /// `[sparse]`.
+    #[error(transparent)]
+    Sparse(#[from] aec_sparse::SparseCoderParamsError),
+    /// `[learner]`.
+    #[error(transparent)]
+    Learner(#[from] aec_nac::NacParamsError),
 }
 
 /// Any error of building or running the agent and the protocols.

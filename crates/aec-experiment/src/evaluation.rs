@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent::Agent;
 use crate::config::{ExperimentConfig, merge_layer};
 use crate::environment::IcubFactory;
-use crate::error::{ConfigError, ExperimentError, Result};
+use crate::error::{ConfigError, ExperimentError, InvalidValue, Result};
 use crate::run_dir::{RunDir, RunLock};
 use crate::testing::{self, TestSummary};
 use crate::textures::TextureSet;
@@ -103,10 +103,10 @@ pub fn evaluation_config(
     }) {
         return Err(ConfigError::Invalid {
             key: key.clone(),
-            message: format!(
+            reason: InvalidValue::Rule(format!(
                 "an evaluation tests the trained model as it is: {origin} may change {} only",
                 EVALUATION_KEYS.join(", ")
-            ),
+            )),
         }
         .into());
     }
@@ -127,7 +127,7 @@ pub fn evaluate(
     out: &Path,
     interrupt: &AtomicBool,
 ) -> Result<EvaluationEnd> {
-    config.validate()?;
+    let config = config.check()?;
     let trained = RunDir::open(source)?;
     let seed = trained.read_seed()?;
     let state = TrainingState::load(&trained.checkpoint())?;
@@ -135,7 +135,7 @@ pub fn evaluate(
     config.check_memory()?;
     let textures = TextureSet::load(&config)?;
     let identity = RunIdentity::of(&config, &textures)?;
-    let factory = IcubFactory::new(&config)?;
+    let factory = IcubFactory::new(&config);
     let agent = Agent::with_model(&config, state.model.clone())?;
     let (dir, _lock) = claim(out, &config, seed)?;
     if let Some(record) = read_record(dir.root())? {

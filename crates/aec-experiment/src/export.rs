@@ -68,7 +68,11 @@ pub fn export_run(run: &RunData, out: &Path) -> Result<Vec<ExportedArray>, Expor
         path: out.to_path_buf(),
         source,
     })?;
-    let initial = Model::new(&run.config, run.seed)?;
+    let config = run
+        .config
+        .check()
+        .map_err(crate::error::ExperimentError::from)?;
+    let initial = Model::new(&config, run.seed)?;
     let mut arrays = Vec::new();
     let mut write = |file: String,
                      shape: Vec<usize>,

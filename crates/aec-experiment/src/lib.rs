@@ -29,8 +29,8 @@ pub mod textures;
 pub mod training;
 
 pub use agent::{Agent, AgentPolicy, Mode, Model};
-pub use config::ExperimentConfig;
+pub use config::{ExperimentConfig, ValidConfig};
 pub use environment::{
     Environment, EnvironmentFactory, IcubEnvironment, IcubFactory, ProtocolEnvironment,
 };
-pub use error::{ConfigError, ExperimentError, Result};
+pub use error::{ConfigError, ExperimentError, InvalidValue, Result};

@@ -9,7 +9,7 @@
 
 use crate::checkpoint::MAX_PAYLOAD;
 use crate::config::ExperimentConfig;
-use crate::error::ConfigError;
+use crate::error::{ConfigError, InvalidValue};
 
 /// The estimated peak memory of a run, by what it holds (bytes).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,12 +112,12 @@ impl ExperimentConfig {
         if need.checkpoint > MAX_PAYLOAD as f64 {
             return Err(ConfigError::Invalid {
                 key: atoms_key(),
-                message: format!(
+                reason: InvalidValue::Rule(format!(
                     "the model would take about {} in a checkpoint, more than the {} a \
                      checkpoint may hold: use fewer atoms",
                     human_bytes(need.checkpoint),
                     human_bytes(MAX_PAYLOAD as f64)
-                ),
+                )),
             });
         }
         let Some(available) = physical_memory() else {
@@ -133,7 +133,7 @@ impl ExperimentConfig {
             };
             return Err(ConfigError::Invalid {
                 key,
-                message: format!(
+                reason: InvalidValue::Rule(format!(
                     "the run would need about {} ({} of textures: {} of {} x {} px with \
                      mip-maps; {} x {} for the models of training and {} test threads), more \
                      than the {} this machine can give it (90 % of its {})",
@@ -147,7 +147,7 @@ impl ExperimentConfig {
                     need.models - 1,
                     human_bytes(bound),
                     human_bytes(available as f64)
-                ),
+                )),
             });
         }
         Ok(())

@@ -752,7 +752,7 @@ impl Study {
             message: e.to_string(),
         })?;
         for member in &study.members {
-            member.config.validate().map_err(|e| StudyError::Stored {
+            member.config.check().map_err(|e| StudyError::Stored {
                 path: path.clone(),
                 message: format!("member {}: {e}", member.id()),
             })?;

@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, Mode};
-use crate::config::ExperimentConfig;
+use crate::config::{ExperimentConfig, ValidConfig};
 use crate::environment::{EnvironmentFactory, ProtocolEnvironment};
 use crate::error::{ExperimentError, Result};
 use crate::seed::stream;
@@ -129,7 +129,7 @@ fn uniform(rng: &mut impl RngExt, range: Bounds) -> f64 {
 /// The first error of any trial (a set-up outside the world's ranges, a rendering error).
 pub fn run_trials<F: EnvironmentFactory>(
     factory: &F,
-    config: &ExperimentConfig,
+    config: &ValidConfig,
     agent: &Agent,
     trials: &[TestTrial],
     textures: &[Arc<Texture>],

@@ -16,12 +16,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use aec_icub::WorldState;
-use aec_nac::{NacParams, NacValidParams};
+use aec_nac::NacValidParams;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{Agent, AgentPolicy, Mode, Model};
 use crate::checkpoint;
-use crate::config::ExperimentConfig;
+use crate::config::{ExperimentConfig, ValidConfig};
 use crate::environment::{EnvironmentFactory, IcubFactory, ProtocolEnvironment};
 use crate::error::{ExperimentError, Result};
 use crate::npy::{NpyData, npy_bytes};
@@ -123,7 +123,7 @@ impl<S> TrainingState<S> {
     ///
     /// # Errors
     /// Invalid dictionary, coder or learner parameters.
-    pub fn fresh(config: &ExperimentConfig, seed: u64, identity: RunIdentity) -> Result<Self> {
+    pub fn fresh(config: &ValidConfig, seed: u64, identity: RunIdentity) -> Result<Self> {
         Ok(Self {
             seed,
             iteration: 0,
@@ -378,7 +378,7 @@ pub enum RunEnd {
 
 /// A training run in a run directory, in the worlds `F` builds (the simulated iCub by default).
 pub struct Trainer<F: EnvironmentFactory = IcubFactory> {
-    config: ExperimentConfig,
+    config: ValidConfig,
     run: RunDir,
     _lock: RunLock,
     textures: TextureSet,
@@ -427,7 +427,7 @@ struct Parts<F: EnvironmentFactory> {
 
 impl<F: EnvironmentFactory> Parts<F> {
     fn build(
-        config: &ExperimentConfig,
+        config: &ValidConfig,
         state: &TrainingState<EnvSnapshot<F>>,
         textures: TextureSet,
         factory: F,
@@ -438,13 +438,13 @@ impl<F: EnvironmentFactory> Parts<F> {
         if let Some(snapshot) = &state.world {
             env.restore(snapshot, first)?;
         }
-        let draw = config.draw.clone().check()?;
+        let draw = config.draw().clone();
         let trials = testing::test_trials(config, textures.test.len());
         Ok(Self {
             textures,
             trials,
             agent,
-            learner: NacParams::check(config.learner)?,
+            learner: config.learner(),
             factory,
             env,
             draw,
@@ -458,7 +458,7 @@ impl Trainer<IcubFactory> {
     /// # Errors
     /// As [`Trainer::start_with`].
     pub fn start(root: &std::path::Path, config: ExperimentConfig, seed: u64) -> Result<Self> {
-        let factory = IcubFactory::new(&config)?;
+        let factory = IcubFactory::new(&config.check()?);
         Self::start_with(root, config, seed, factory)
     }
 
@@ -467,7 +467,7 @@ impl Trainer<IcubFactory> {
     /// # Errors
     /// As [`Trainer::resume_with`].
     pub fn resume(root: &std::path::Path) -> Result<Self> {
-        Self::resume_with(root, IcubFactory::new)
+        Self::resume_with(root, |config| Ok(IcubFactory::new(config)))
     }
 }
 
@@ -486,7 +486,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
         seed: u64,
         factory: F,
     ) -> Result<Self> {
-        config.validate()?;
+        let config = config.check()?;
         RunDir::check_free(root)?;
         config.check_memory()?;
         let textures = TextureSet::load(&config)?;
@@ -508,12 +508,12 @@ impl<F: EnvironmentFactory> Trainer<F> {
     /// damaged checkpoint or config, I/O errors.
     pub fn resume_with(
         root: &std::path::Path,
-        factory: impl FnOnce(&ExperimentConfig) -> Result<F>,
+        factory: impl FnOnce(&ValidConfig) -> Result<F>,
     ) -> Result<Self> {
         let run = RunDir::open(root)?;
         let lock = run.lock()?;
         run.remove_stale_temporaries(&lock)?;
-        let config = ExperimentConfig::load(&run.config())?;
+        let config = ExperimentConfig::load(&run.config())?.check()?;
         let factory = factory(&config)?;
         config.check_memory()?;
         let seed = run.read_seed()?;
@@ -571,7 +571,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
     fn assemble(
         run: RunDir,
         lock: RunLock,
-        config: ExperimentConfig,
+        config: ValidConfig,
         state: TrainingState<EnvSnapshot<F>>,
         parts: Parts<F>,
         wall_before: f64,
@@ -662,7 +662,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
 
     /// The configuration.
     pub fn config(&self) -> &ExperimentConfig {
-        &self.config
+        self.config.config()
     }
 
     /// Iterations done.

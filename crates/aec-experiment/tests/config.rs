@@ -80,6 +80,32 @@ fn out_of_range_values_are_errors_naming_the_key() {
 }
 
 #[test]
+fn a_bad_section_keeps_the_crates_own_error() {
+    use aec_experiment::error::InvalidValue;
+    use std::error::Error as _;
+    let reason = |text: &str| match ExperimentConfig::from_toml(text, "test") {
+        Err(ConfigError::Invalid { key, reason }) => (key, reason),
+        other => panic!("{text}: expected an invalid value, got {other:?}"),
+    };
+    let (key, r) = reason("[sparse]\natoms_per_patch = 0\n");
+    assert_eq!(key, "sparse");
+    assert!(matches!(
+        r,
+        InvalidValue::Sparse(aec_sparse::SparseCoderParamsError::ZeroAtomsPerPatch)
+    ));
+    let (key, r) = reason("[learner]\ndiscount = 1.5\n");
+    assert_eq!(key, "learner");
+    assert!(matches!(r, InvalidValue::Learner(_)), "{r:?}");
+    let (key, r) = reason("[training]\ninterval = 0\n");
+    assert_eq!(key, "training.interval");
+    assert!(matches!(r, InvalidValue::Rule(_)), "{r:?}");
+    // The crate's error is the source: the message says the key, then the reason once.
+    let err = ExperimentConfig::from_toml("[sparse]\natoms_per_patch = 0\n", "t").unwrap_err();
+    let source = err.source().expect("a source").to_string();
+    assert!(err.to_string().ends_with(&source), "{err} / {source}");
+}
+
+#[test]
 fn every_shipped_preset_is_valid() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
     let mut seen = 0;

@@ -31,7 +31,7 @@ impl Environment for NoiseWorld {
 
 /// An agent for `config`, a world that resets after iteration 4, and the action stream.
 fn around_reset(config: &ExperimentConfig) -> (Agent, NoiseWorld, aec_experiment::seed::RunRng) {
-    let mut agent = Agent::new(config, 1).unwrap();
+    let mut agent = Agent::new(&config.check().unwrap(), 1).unwrap();
     agent.begin_episode();
     let world = NoiseWorld {
         rng: stream(1, "noise"),
@@ -89,7 +89,7 @@ fn each_rule_credits_the_reset_as_documented() {
 fn actor_delays_reach_the_learner() {
     let mut config = ExperimentConfig::tiny();
     let delays = |config: &ExperimentConfig| {
-        let agent = Agent::new(config, 1).unwrap();
+        let agent = Agent::new(&config.check().unwrap(), 1).unwrap();
         match &agent.model().policy {
             AgentPolicy::Nac(nac) => nac.actor_delays().to_vec(),
             AgentPolicy::Random(_) => unreachable!("the tiny config uses the NAC"),

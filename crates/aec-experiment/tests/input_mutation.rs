@@ -753,7 +753,8 @@ fn a_checkpoint_of_many_tiny_coders_stays_within_the_bound() {
         learning_rate: 0.5,
         gram_refresh_interval: 1,
     };
-    let coder = aec_sparse::SparseCoder::new(dictionary, &params).expect("coder");
+    let coder =
+        aec_sparse::SparseCoder::new(dictionary, &params.check().expect("params")).expect("coder");
     let one = encode(&coder);
     // `TrainingState` starts with the seed, the iteration and the model's coders; the payload
     // ends after the coders, so without a bound on their number the decoder builds them all

@@ -156,7 +156,7 @@ fn a_relative_texture_folder_is_resolved_against_the_config_file() {
 #[test]
 fn counts_that_are_not_whole_intervals_or_overflow_are_refused() {
     let invalid_key = |text: &str| match ExperimentConfig::from_toml(text, "t.toml") {
-        Err(ConfigError::Invalid { key, message }) => (key, message),
+        Err(ConfigError::Invalid { key, reason }) => (key, reason.to_string()),
         other => panic!("{text}: expected an invalid key, got {other:?}"),
     };
     let (key, message) = invalid_key("[training]\niterations = 250\n");

@@ -157,7 +157,7 @@ fn every_test_point_keeps_a_snapshot_of_the_dictionaries() {
             .map(|c| c.dictionary().as_slice().to_vec())
             .collect()
     };
-    let initial = aec_experiment::Model::new(&config, 5).expect("model");
+    let initial = aec_experiment::Model::new(&config.check().expect("valid"), 5).expect("model");
     assert_eq!(snapshots[0].dictionaries, dictionaries(&initial));
     let last = snapshots.last().expect("a snapshot");
     assert_eq!(last.dictionaries, dictionaries(&run.state.model));

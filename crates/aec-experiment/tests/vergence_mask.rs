@@ -46,7 +46,7 @@ impl Environment for VergenceWorld {
 fn resets(mask: bool, mode: Mode) -> usize {
     let mut config = ExperimentConfig::tiny();
     config.agent.vergence_mask = mask;
-    let mut agent = Agent::new(&config, 1).unwrap();
+    let mut agent = Agent::new(&config.check().unwrap(), 1).unwrap();
     let mut world = VergenceWorld {
         rng: stream(1, "noise"),
         vergence: 2.0,

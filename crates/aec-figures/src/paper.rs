@@ -971,7 +971,10 @@ pub fn draw_run_figures(
         source,
     })?;
     let mut files = Vec::new();
-    let initial = Model::new(&run.config, run.seed)?;
+    let initial = Model::new(
+        &run.config.check().map_err(ExperimentError::from)?,
+        run.seed,
+    )?;
 
     progress(FigureProgress::Stage("training curves (Figures 3A, 5A)"));
     save(

@@ -140,7 +140,7 @@ impl ProbeWorld<'_> {
         name: &str,
     ) -> Result<IcubEnvironment> {
         let world = World::new(
-            self.config.world.clone().check()?,
+            self.config.world.check()?,
             Arc::clone(texture),
             Arc::clone(self.background),
             stream(self.config.testing.seed, name),
@@ -237,7 +237,7 @@ pub fn probe_policy(
     model: &Model,
     params: &ProbeParams,
 ) -> Result<Vec<PolicyProbe>> {
-    let config = world.config;
+    let config = &world.config.check().map_err(ExperimentError::from)?;
     let n = params
         .textures
         .map_or(world.textures.len(), |t| t.min(world.textures.len()));
@@ -394,7 +394,7 @@ pub fn trajectories(
     model: &Model,
     params: &TrajectoryParams,
 ) -> Result<Vec<Trajectory>> {
-    let config = world.config;
+    let config = &world.config.check().map_err(ExperimentError::from)?;
     let range = config.draw.distance_range;
     let distance = params.distance.unwrap_or(0.5 * (range.min + range.max));
     let texture = world.texture(params.texture)?;

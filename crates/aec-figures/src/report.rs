@@ -17,6 +17,7 @@ use aec_analysis::stats;
 use aec_analysis::{GaborFitValidParams, TuningSummary};
 use aec_experiment::agent::Model;
 use aec_experiment::config::{Joint, PolicyKind};
+use aec_experiment::error::ExperimentError;
 use aec_experiment::run_data::{RunData, RunResults};
 use aec_experiment::study::{Member, MemberState, Study};
 
@@ -76,7 +77,10 @@ fn member_tuning(
     {
         return Ok(scales);
     }
-    let initial = Model::new(&run.config, run.seed)?;
+    let initial = Model::new(
+        &run.config.check().map_err(ExperimentError::from)?,
+        run.seed,
+    )?;
     let scales = tune_scales(run, &initial, fit, progress)?;
     fs::create_dir_all(run.dir.figures()).map_err(io_err(&cache))?;
     let text = serde_json::to_string(&(key, &scales)).map_err(|e| FigureError::NoData {

@@ -68,7 +68,7 @@ impl TrainingDrawParams {
     /// [`IcubParamsError`] for an empty or non-finite range, a distance range not strictly
     /// positive, or a slant/tilt range reaching +-90 deg. Whether the ranges fit the rig and
     /// the stimulus is checked when an interval begins ([`crate::World::begin_interval`]).
-    pub fn check(self) -> Result<TrainingDraw, IcubParamsError> {
+    pub fn check(&self) -> Result<TrainingDraw, IcubParamsError> {
         for (name, range) in [
             ("distance_range", self.distance_range),
             ("fixation_range", self.fixation_range),
@@ -104,7 +104,7 @@ impl TrainingDrawParams {
                 }
             }
         }
-        Ok(TrainingDraw(self))
+        Ok(TrainingDraw(self.clone()))
     }
 }
 

@@ -133,7 +133,7 @@ impl EyeRigParams {
     /// (0, 180) deg, a non-positive baseline, gain or iteration time, an empty or non-finite
     /// range, a pan/tilt range without 0, a vergence range outside [0, 180) deg, or a reset
     /// fixation range whose vergences (eq. 15) leave the vergence range.
-    pub fn check(self) -> Result<EyeRigValidParams, IcubParamsError> {
+    pub fn check(&self) -> Result<EyeRigValidParams, IcubParamsError> {
         if self.width == 0 || self.height == 0 {
             return Err(IcubParamsError::ZeroImageSize {
                 width: self.width,
@@ -208,7 +208,7 @@ impl EyeRigParams {
                 vergence_max: vergence.max,
             });
         }
-        Ok(EyeRigValidParams(self))
+        Ok(EyeRigValidParams(self.clone()))
     }
 }
 

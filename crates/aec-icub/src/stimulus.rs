@@ -69,7 +69,7 @@ impl StimulusParams {
     /// # Errors
     /// [`IcubParamsError`] for a non-positive or non-finite size, an empty or non-finite range,
     /// an angle range reaching +-90 deg, or a distance range not strictly positive.
-    pub fn check(self) -> Result<StimulusValidParams, IcubParamsError> {
+    pub fn check(&self) -> Result<StimulusValidParams, IcubParamsError> {
         let size = self.shape.size();
         let name = match self.shape {
             StimulusShape::Plane { .. } => "shape.width",
@@ -104,7 +104,7 @@ impl StimulusParams {
                 value: self.distance_range.min,
             });
         }
-        Ok(StimulusValidParams(self))
+        Ok(StimulusValidParams(self.clone()))
     }
 }
 

@@ -100,10 +100,10 @@ impl WorldParams {
     ///
     /// # Errors
     /// [`IcubParamsError`] naming the bad value.
-    pub fn check(self) -> Result<WorldValidParams, IcubParamsError> {
+    pub fn check(&self) -> Result<WorldValidParams, IcubParamsError> {
         let rig = self.rig.check()?;
         let stimulus = self.stimulus.check()?;
-        let b = self.background;
+        let b = self.background.clone();
         for (name, value) in [
             ("background.distance", b.distance),
             ("background.width", b.width),

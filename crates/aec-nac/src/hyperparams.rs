@@ -190,7 +190,7 @@ impl NacParams {
     /// average-reward rate above 1, a temperature `<= 0`, an actor decay with `eta lambda` outside
     /// `[0, 1)`, a discount outside `[0, 1]`, a delay above
     /// [`MAX_UPDATE_DELAY`], or a negative or non-finite initialisation width.
-    pub fn check(self) -> Result<NacValidParams, NacParamsError> {
+    pub fn check(&self) -> Result<NacValidParams, NacParamsError> {
         let finite = |name: &'static str, value: f64| {
             if value.is_finite() {
                 Ok(value)

@@ -41,7 +41,11 @@ fn patches(rng: &mut ChaCha8Rng, p: usize) -> Vec<f32> {
 
 fn coder(rng: &mut ChaCha8Rng) -> SparseCoder {
     let dict = Dictionary::white_noise(600, N, rng).expect("valid shape");
-    SparseCoder::new(dict, &SparseCoderParams::default()).expect("valid params")
+    SparseCoder::new(
+        dict,
+        &SparseCoderParams::default().check().expect("valid params"),
+    )
+    .expect("valid params")
 }
 
 /// Median and minimum per-step CPU time (microseconds) over blocks of `BLOCK` calls of `f`.

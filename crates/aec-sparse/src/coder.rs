@@ -477,13 +477,13 @@ fn first_non_finite(isa: Isa, x: &[f32]) -> Option<usize> {
 }
 
 impl SparseCoder {
-    /// A coder for `dictionary` (the Gram matrix is computed exactly here).
+    /// A coder for `dictionary` with checked parameters ([`SparseCoderParams::check`]); the Gram
+    /// matrix is computed exactly here.
     ///
     /// # Errors
-    /// [`SparseError::Params`] for bad parameters, [`SparseError::TooManyAtoms`] if
-    /// `atoms_per_patch > K`.
-    pub fn new(dictionary: Dictionary, params: &SparseCoderParams) -> Result<Self> {
-        let params = params.check()?;
+    /// [`SparseError::TooManyAtoms`] if `atoms_per_patch > K`.
+    pub fn new(dictionary: Dictionary, params: &SparseCoderValidParams) -> Result<Self> {
+        let params = params.clone();
         let k = dictionary.n_atoms();
         if params.atoms_per_patch() > k {
             return Err(SparseError::TooManyAtoms {
@@ -885,7 +885,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(0x5eed ^ (n * 1000 + k) as u64);
         let dictionary = Dictionary::white_noise(k, n, &mut rng).unwrap();
         let params = SparseCoderParams::new().gram_refresh_interval(refresh);
-        let mut coder = SparseCoder::new(dictionary, &params).unwrap();
+        let mut coder = SparseCoder::new(dictionary, &params.check().unwrap()).unwrap();
         coder.force_isa(isa);
         (0..steps)
             .map(|_| {

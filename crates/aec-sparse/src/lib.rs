@@ -74,7 +74,7 @@
 //! let gabor = GaborInit { subfields: 1, side: 8, ..GaborInit::default() };
 //! let dictionary = Dictionary::gabor(100, &gabor, &mut rng)?;
 //! let params = SparseCoderParams::new().atoms_per_patch(3).learning_rate(0.5);
-//! let mut coder = SparseCoder::new(dictionary, &params)?;
+//! let mut coder = SparseCoder::new(dictionary, &params.check()?)?;
 //!
 //! let test = sample(&mut rng, 200);
 //! let before = coder.encode(&test, 200)?.reconstruction_error / 200.0;

@@ -39,7 +39,7 @@ fn encode_and_learn_allocate_nothing_after_warm_up() {
     let (n, k) = (256, 600);
     let dictionary = common::random_dictionary(&mut rng, n, k);
     let params = SparseCoderParams::new().gram_refresh_interval(4);
-    let mut coder = SparseCoder::new(dictionary, &params).unwrap();
+    let mut coder = SparseCoder::new(dictionary, &params.check().unwrap()).unwrap();
     let batches: Vec<(usize, Vec<f32>)> = [225, 49, 1, 13, 49, 225, 2, 49, 100, 49]
         .into_iter()
         .map(|p| (p, common::random_patches(&mut rng, n, p)))

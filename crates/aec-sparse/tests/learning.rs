@@ -37,7 +37,7 @@ fn drift_run(k: usize, n: usize, p: usize, steps: usize, every: usize, interval:
     let mut r = rng(21);
     let dict = random_dictionary(&mut r, n, k);
     let params = SparseCoderParams::new().gram_refresh_interval(interval);
-    let mut coder = SparseCoder::new(dict, &params).unwrap();
+    let mut coder = SparseCoder::new(dict, &params.check().unwrap()).unwrap();
     let mut worst = 0.0f64;
     for step in 1..=steps {
         let x = random_patches(&mut r, n, p);
@@ -65,7 +65,8 @@ fn incremental_gram_step_is_exact() {
     for &(k, n, p, eta) in &cases {
         let mut r = rng(k as u64 + p as u64);
         let params = SparseCoderParams::new().learning_rate(eta);
-        let mut coder = SparseCoder::new(random_dictionary(&mut r, n, k), &params).unwrap();
+        let mut coder =
+            SparseCoder::new(random_dictionary(&mut r, n, k), &params.check().unwrap()).unwrap();
         let x = random_patches(&mut r, n, p);
         coder.encode(&x, p).unwrap();
         let info = coder.learn().unwrap();
@@ -126,7 +127,7 @@ fn learning_reduces_reconstruction_error() {
         .atoms_per_patch(3)
         .learning_rate(0.5)
         .gram_refresh_interval(100);
-    let mut coder = SparseCoder::new(start, &params).unwrap();
+    let mut coder = SparseCoder::new(start, &params.check().unwrap()).unwrap();
     let test = structured_patches(&mut r, &truth, 300);
     let before = coder.encode(&test, 300).unwrap().reconstruction_error;
     for _ in 0..1500 {
@@ -145,7 +146,7 @@ proptest! {
     fn atoms_stay_unit_norm(seed in any::<u64>(), n in 2usize..40, k in 4usize..60, p in 1usize..30, steps in 1usize..8, eta in 0.01f32..5.0) {
         let mut r = rng(seed);
         let params = SparseCoderParams::new().atoms_per_patch(k.min(4)).learning_rate(eta);
-        let mut coder = SparseCoder::new(random_dictionary(&mut r, n, k), &params).unwrap();
+        let mut coder = SparseCoder::new(random_dictionary(&mut r, n, k), &params.check().unwrap()).unwrap();
         for _ in 0..steps {
             let x = random_patches(&mut r, n, p);
             coder.encode_and_learn(&x, p).unwrap();
@@ -171,7 +172,7 @@ fn checkpoint_resume_is_bit_identical() {
     let dict = random_dictionary(&mut r, n, k);
     let batches: Vec<Vec<f32>> = (0..30).map(|_| random_patches(&mut r, n, p)).collect();
 
-    let mut straight = SparseCoder::new(dict.clone(), &params).unwrap();
+    let mut straight = SparseCoder::new(dict.clone(), &params.check().unwrap()).unwrap();
     let mut errors_a = Vec::new();
     for b in &batches {
         errors_a.push(
@@ -183,7 +184,7 @@ fn checkpoint_resume_is_bit_identical() {
         );
     }
 
-    let mut first = SparseCoder::new(dict, &params).unwrap();
+    let mut first = SparseCoder::new(dict, &params.check().unwrap()).unwrap();
     let mut errors_b = Vec::new();
     for b in &batches[..15] {
         errors_b.push(
@@ -223,12 +224,12 @@ fn inconsistent_checkpoint_is_rejected() {
     let mut r = rng(2);
     let coder = SparseCoder::new(
         random_dictionary(&mut r, 8, 6),
-        &SparseCoderParams::new().atoms_per_patch(2),
+        &SparseCoderParams::new().atoms_per_patch(2).check().unwrap(),
     )
     .unwrap();
     let other = SparseCoder::new(
         random_dictionary(&mut r, 8, 5),
-        &SparseCoderParams::new().atoms_per_patch(2),
+        &SparseCoderParams::new().atoms_per_patch(2).check().unwrap(),
     )
     .unwrap();
     let mut v: serde_json_like::Value = serde_json_like::to_value(&coder);

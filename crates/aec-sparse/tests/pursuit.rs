@@ -24,8 +24,11 @@ fn fast_pursuit_matches_naive_mp() {
     ] {
         let dict = random_dictionary(&mut rng, n, k);
         let x = random_patches(&mut rng, n, p);
-        let mut coder =
-            SparseCoder::new(dict.clone(), &SparseCoderParams::new().atoms_per_patch(l)).unwrap();
+        let mut coder = SparseCoder::new(
+            dict.clone(),
+            &SparseCoderParams::new().atoms_per_patch(l).check().unwrap(),
+        )
+        .unwrap();
         let info = coder.encode(&x, p).unwrap();
         let mut naive_err = 0.0f64;
         for j in 0..p {
@@ -77,7 +80,11 @@ fn info_features_and_reconstruction_are_consistent() {
     let dict = random_dictionary(&mut rng, n, k);
     let mut x = random_patches(&mut rng, n, p);
     x[5 * n..6 * n].fill(0.0); // a zero patch contributes 0, not NaN
-    let mut coder = SparseCoder::new(dict, &SparseCoderParams::new().atoms_per_patch(6)).unwrap();
+    let mut coder = SparseCoder::new(
+        dict,
+        &SparseCoderParams::new().atoms_per_patch(6).check().unwrap(),
+    )
+    .unwrap();
     let info = coder.encode(&x, p).unwrap();
     let mut recon = vec![0.0; n * p];
     coder
@@ -141,7 +148,7 @@ proptest! {
         let max_l = k.min(12);
         let mut prev = vec![f32::INFINITY; p];
         for l in 1..=max_l {
-            let mut coder = SparseCoder::new(dict.clone(), &SparseCoderParams::new().atoms_per_patch(l)).unwrap();
+            let mut coder = SparseCoder::new(dict.clone(), &SparseCoderParams::new().atoms_per_patch(l).check().unwrap()).unwrap();
             coder.encode(&x, p).unwrap();
             for (j, (r, last)) in coder.residual().chunks_exact(n).zip(prev.iter_mut()).enumerate() {
                 let e: f32 = r.iter().map(|v| v * v).sum();
@@ -157,11 +164,18 @@ fn typed_errors() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let dict = random_dictionary(&mut rng, 16, 8);
     assert_eq!(
-        SparseCoder::new(dict.clone(), &SparseCoderParams::new().atoms_per_patch(0)).unwrap_err(),
-        SparseError::Params(SparseCoderParamsError::ZeroAtomsPerPatch)
+        SparseCoderParams::new()
+            .atoms_per_patch(0)
+            .check()
+            .unwrap_err(),
+        SparseCoderParamsError::ZeroAtomsPerPatch
     );
     assert_eq!(
-        SparseCoder::new(dict.clone(), &SparseCoderParams::new().atoms_per_patch(9)).unwrap_err(),
+        SparseCoder::new(
+            dict.clone(),
+            &SparseCoderParams::new().atoms_per_patch(9).check().unwrap()
+        )
+        .unwrap_err(),
         SparseError::TooManyAtoms {
             atoms_per_patch: 9,
             n_atoms: 8
@@ -186,7 +200,11 @@ fn typed_errors() {
         SparseCoderParamsError::ZeroGramRefreshInterval
     );
 
-    let mut coder = SparseCoder::new(dict, &SparseCoderParams::new().atoms_per_patch(3)).unwrap();
+    let mut coder = SparseCoder::new(
+        dict,
+        &SparseCoderParams::new().atoms_per_patch(3).check().unwrap(),
+    )
+    .unwrap();
     assert_eq!(
         coder.encode(&[0.0; 16 * 3], 2).unwrap_err(),
         SparseError::PatchLengthMismatch {

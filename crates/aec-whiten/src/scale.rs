@@ -55,13 +55,13 @@ impl ScaleParams {
     /// A [`ScaleParamsError`] naming the value: zero window/patch/stride, a window that does not
     /// fit or cannot be centred in the image, a window not divisible by `2^reductions`, a patch
     /// larger than the reduced window, or a stride that does not tile the reduced window.
-    pub fn check(self, width: usize, height: usize) -> Result<Scale, ScaleParamsError> {
+    pub fn check(&self, width: usize, height: usize) -> Result<Scale, ScaleParamsError> {
         let Self {
             window,
             reductions,
             patch,
             stride,
-        } = self;
+        } = *self;
         if window == 0 {
             return Err(ScaleParamsError::ZeroWindow);
         }
@@ -109,7 +109,7 @@ impl ScaleParams {
             .map(|r| vec![0.0; (window >> r) * (window >> r)])
             .collect();
         Ok(Scale {
-            params: self,
+            params: *self,
             width,
             height,
             reduced_window,

@@ -73,7 +73,7 @@ impl WhiteningParams {
     /// # Errors
     /// [`WhiteningParamsError::Cutoff`], [`WhiteningParamsError::CutoffAboveNyquist`] or
     /// [`WhiteningParamsError::Steepness`] naming the bad value.
-    pub fn check(self) -> Result<Self, WhiteningParamsError> {
+    pub fn check(&self) -> Result<Self, WhiteningParamsError> {
         if !(self.cutoff.is_finite() && self.cutoff > 0.0) {
             return Err(WhiteningParamsError::Cutoff(self.cutoff));
         }
@@ -83,7 +83,7 @@ impl WhiteningParams {
         if !(self.steepness.is_finite() && self.steepness > 0.0) {
             return Err(WhiteningParamsError::Steepness(self.steepness));
         }
-        Ok(self)
+        Ok(*self)
     }
 
     /// The frequency response `R(f) = f exp(-(f/f0)^n)` at radial frequency `f`
