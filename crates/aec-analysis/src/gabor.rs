@@ -144,6 +144,9 @@ pub struct GaborFitParams {
     /// Bounds of `x_c` and of `y_c`, px (1-based). Default `[-2, 11]`: up to 3 px outside the
     /// patch.
     pub centre_range: (f64, f64),
+    /// Also fit the four pairs of sub-fields jointly (one shape, two phases: the lab's reading
+    /// of disparity and velocity, [`crate::pair`]). Default `true`; about triples the time.
+    pub joint: bool,
 }
 
 impl Default for GaborFitParams {
@@ -156,6 +159,7 @@ impl Default for GaborFitParams {
             sigma_range: (0.5, 16.0),
             beta_range: (0.1, 10.0),
             centre_range: (-2.0, 11.0),
+            joint: true,
         }
     }
 }
@@ -298,136 +302,181 @@ fn cost(v: &Vector, s: &Grid) -> f64 {
         .sum()
 }
 
-/// Normal equations `J^T J` (upper and lower filled) and gradient `J^T r` at `v`.
-fn normal_equations(v: &Vector, s: &Grid) -> ([f64; 64], Vector) {
-    let p = to_params(v);
+/// The model's value at pixel `(x, y)` and its derivatives with respect to the parameter
+/// vector (`[a, ln lambda, theta, psi, ln sigma, ln beta, x_c, y_c]`).
+pub(crate) fn pixel_jacobian(p: &GaborParams, x: f64, y: f64) -> (f64, Vector) {
     let (sn, cs) = p.theta.sin_cos();
     let inv_s2 = 1.0 / (p.sigma * p.sigma);
     let b2 = p.beta * p.beta;
     let k = 2.0 * PI / p.lambda;
-    let mut jtj = [0.0; 64];
+    let dx = x - p.x_c;
+    let dy = y - p.y_c;
+    let xp = dx * cs + dy * sn;
+    let yp = -dx * sn + dy * cs;
+    let q = (xp * xp + b2 * yp * yp) * inv_s2;
+    let env = (-0.5 * q).exp();
+    let (ss, cc) = (k * xp + p.psi).sin_cos();
+    let ae = p.amplitude * env;
+    let g = ae * cc;
+    // Derivatives of g with respect to x' and y'.
+    let g_xp = ae * (-cc * xp * inv_s2 - ss * k);
+    let g_yp = -g * b2 * yp * inv_s2;
+    let j: Vector = [
+        env * cc,
+        ae * ss * k * xp,
+        g_xp * yp - g_yp * xp,
+        -ae * ss,
+        g * q,
+        -g * b2 * yp * yp * inv_s2,
+        -cs * g_xp + sn * g_yp,
+        -sn * g_xp - cs * g_yp,
+    ];
+    (g, j)
+}
+
+/// Normal equations `J^T J` (upper and lower filled) and gradient `J^T r` at `v`.
+fn normal_equations(v: &Vector, s: &Grid) -> ([[f64; N_PARAMS]; N_PARAMS], Vector) {
+    let p = to_params(v);
+    let mut jtj = [[0.0; N_PARAMS]; N_PARAMS];
     let mut jtr = [0.0; N_PARAMS];
     for (_, x, y, target) in s.pixels() {
-        let dx = x - p.x_c;
-        let dy = y - p.y_c;
-        let xp = dx * cs + dy * sn;
-        let yp = -dx * sn + dy * cs;
-        let q = (xp * xp + b2 * yp * yp) * inv_s2;
-        let env = (-0.5 * q).exp();
-        let (ss, cc) = (k * xp + p.psi).sin_cos();
-        let ae = p.amplitude * env;
-        let g = ae * cc;
+        let (g, j) = pixel_jacobian(&p, x, y);
         let r = g - target;
-        // Derivatives of g with respect to x' and y'.
-        let g_xp = ae * (-cc * xp * inv_s2 - ss * k);
-        let g_yp = -g * b2 * yp * inv_s2;
-        let j: Vector = [
-            env * cc,
-            ae * ss * k * xp,
-            g_xp * yp - g_yp * xp,
-            -ae * ss,
-            g * q,
-            -g * b2 * yp * yp * inv_s2,
-            -cs * g_xp + sn * g_yp,
-            -sn * g_xp - cs * g_yp,
-        ];
         for a in 0..N_PARAMS {
             jtr[a] += j[a] * r;
             for b in 0..=a {
-                jtj[a * N_PARAMS + b] += j[a] * j[b];
+                jtj[a][b] += j[a] * j[b];
             }
         }
     }
-    for a in 0..N_PARAMS {
-        for b in 0..a {
-            jtj[b * N_PARAMS + a] = jtj[a * N_PARAMS + b];
-        }
-    }
+    mirror(&mut jtj);
     (jtj, jtr)
 }
 
-/// Solves `m x = rhs` for a symmetric positive definite 8 x 8 `m` by Cholesky; `None` if `m` is
-/// not numerically positive definite.
-fn cholesky_solve(m: &[f64; 64], rhs: &Vector) -> Option<Vector> {
-    let n = N_PARAMS;
-    let mut l = [0.0; 64];
-    for i in 0..n {
+/// Fills the upper triangle of `m` from its lower one.
+#[allow(clippy::needless_range_loop)] // matrix indices read as the maths
+pub(crate) fn mirror<const N: usize>(m: &mut [[f64; N]; N]) {
+    for a in 0..N {
+        for b in 0..a {
+            m[b][a] = m[a][b];
+        }
+    }
+}
+
+/// Solves `m x = rhs` for a symmetric positive definite `N x N` `m` by Cholesky; `None` if `m`
+/// is not numerically positive definite.
+#[allow(clippy::needless_range_loop)] // matrix indices read as the maths
+fn cholesky_solve<const N: usize>(m: &[[f64; N]; N], rhs: &[f64; N]) -> Option<[f64; N]> {
+    let mut l = [[0.0; N]; N];
+    for i in 0..N {
         for j in 0..=i {
-            let mut sum = m[i * n + j];
+            let mut sum = m[i][j];
             for k in 0..j {
-                sum -= l[i * n + k] * l[j * n + k];
+                sum -= l[i][k] * l[j][k];
             }
             if i == j {
                 if sum <= 0.0 || !sum.is_finite() {
                     return None;
                 }
-                l[i * n + i] = sum.sqrt();
+                l[i][i] = sum.sqrt();
             } else {
-                l[i * n + j] = sum / l[j * n + j];
+                l[i][j] = sum / l[j][j];
             }
         }
     }
-    let mut y = [0.0; N_PARAMS];
-    for i in 0..n {
+    let mut y = [0.0; N];
+    for i in 0..N {
         let mut sum = rhs[i];
         for k in 0..i {
-            sum -= l[i * n + k] * y[k];
+            sum -= l[i][k] * y[k];
         }
-        y[i] = sum / l[i * n + i];
+        y[i] = sum / l[i][i];
     }
-    let mut x = [0.0; N_PARAMS];
-    for i in (0..n).rev() {
+    let mut x = [0.0; N];
+    for i in (0..N).rev() {
         let mut sum = y[i];
-        for k in i + 1..n {
-            sum -= l[k * n + i] * x[k];
+        for k in i + 1..N {
+            sum -= l[k][i] * x[k];
         }
-        x[i] = sum / l[i * n + i];
+        x[i] = sum / l[i][i];
     }
     Some(x)
 }
 
+/// A bounded least-squares problem in `N` parameters for [`levenberg_marquardt`].
+pub(crate) trait LeastSquares<const N: usize> {
+    /// Sum of squared residuals at `v`.
+    fn cost(&self, v: &[f64; N]) -> f64;
+    /// `J^T J` (both triangles) and `J^T r` at `v`.
+    fn normal_equations(&self, v: &[f64; N]) -> ([[f64; N]; N], [f64; N]);
+    /// Projects `v` onto the bounds.
+    fn clamp(&self, v: &mut [f64; N]);
+    /// Squared norm of the data (the cost of a zero model).
+    fn energy(&self) -> f64;
+}
+
+/// One sub-field's fit as a [`LeastSquares`] problem.
+struct SubFieldProblem<'a> {
+    grid: &'a Grid<'a>,
+    bounds: &'a Bounds,
+}
+
+impl LeastSquares<N_PARAMS> for SubFieldProblem<'_> {
+    fn cost(&self, v: &Vector) -> f64 {
+        cost(v, self.grid)
+    }
+    fn normal_equations(&self, v: &Vector) -> ([[f64; N_PARAMS]; N_PARAMS], Vector) {
+        normal_equations(v, self.grid)
+    }
+    fn clamp(&self, v: &mut Vector) {
+        self.bounds.clamp(v);
+    }
+    fn energy(&self) -> f64 {
+        self.grid.values.iter().map(|x| x * x).sum()
+    }
+}
+
 /// Bounded Levenberg-Marquardt from `v` (projected onto the bounds after every step, with
-/// Marquardt's diagonal scaling), for at most `iterations` iterations. Returns the final
-/// vector and its cost.
-fn levenberg_marquardt(
-    mut v: Vector,
-    s: &Grid,
-    bounds: &Bounds,
-    opts: &GaborFitParams,
+/// Marquardt's diagonal scaling), for at most `iterations` iterations; stops when an accepted
+/// step lowers the cost by less than `tolerance` (relative). Returns the final vector and its
+/// cost.
+pub(crate) fn levenberg_marquardt<const N: usize>(
+    problem: &impl LeastSquares<N>,
+    mut v: [f64; N],
+    tolerance: f64,
     iterations: usize,
-) -> (Vector, f64) {
-    bounds.clamp(&mut v);
-    let mut c = cost(&v, s);
+) -> ([f64; N], f64) {
+    problem.clamp(&mut v);
+    let mut c = problem.cost(&v);
     let mut mu = 1e-3;
-    let energy: f64 = s.values.iter().map(|x| x * x).sum();
-    let floor = 1e-12 * energy.max(f64::MIN_POSITIVE);
+    let floor = 1e-12 * problem.energy().max(f64::MIN_POSITIVE);
     for _ in 0..iterations {
         if c <= floor {
             break;
         }
-        let (jtj, jtr) = normal_equations(&v, s);
+        let (jtj, jtr) = problem.normal_equations(&v);
         let mut accepted = false;
         // Raise the damping until a step lowers the cost (bounded number of tries).
         for _ in 0..30 {
             let mut m = jtj;
-            for a in 0..N_PARAMS {
-                m[a * N_PARAMS + a] += mu * jtj[a * N_PARAMS + a].max(1e-12);
+            for a in 0..N {
+                m[a][a] += mu * jtj[a][a].max(1e-12);
             }
-            let neg: Vector = jtr.map(|g| -g);
+            let neg: [f64; N] = jtr.map(|g| -g);
             if let Some(step) = cholesky_solve(&m, &neg) {
                 let mut trial = v;
                 for (t, d) in trial.iter_mut().zip(&step) {
                     *t += d;
                 }
-                bounds.clamp(&mut trial);
-                let ct = cost(&trial, s);
+                problem.clamp(&mut trial);
+                let ct = problem.cost(&trial);
                 if ct < c {
                     let rel = (c - ct) / c;
                     v = trial;
                     c = ct;
                     mu = (mu / 3.0).max(1e-12);
                     accepted = true;
-                    if rel < opts.tolerance {
+                    if rel < tolerance {
                         return (v, c);
                     }
                     break;
@@ -626,9 +675,13 @@ fn fit_gabor_f64(s: &Grid, opts: &GaborFitParams) -> GaborFit {
     seeds.sort_by(|a, b| a.1.total_cmp(&b.1));
     // Every start gets a short run; only the best one is refined to convergence.
     let scout = opts.max_iterations.min(SCOUT_ITERATIONS);
+    let problem = SubFieldProblem {
+        grid: s,
+        bounds: &bounds,
+    };
     let mut best: Option<(Vector, f64)> = None;
     for (v, _) in seeds.iter().take(opts.starts) {
-        let (v, c) = levenberg_marquardt(*v, s, &bounds, opts, scout);
+        let (v, c) = levenberg_marquardt(&problem, *v, opts.tolerance, scout);
         if best.is_none_or(|b| c < b.1) {
             best = Some((v, c));
         }
@@ -637,7 +690,7 @@ fn fit_gabor_f64(s: &Grid, opts: &GaborFitParams) -> GaborFit {
     // zero-amplitude residual (the sub-field's energy) rather than panic.
     let (mut v, mut c) = best.unwrap_or((seeds[0].0, energy));
     if opts.max_iterations > scout {
-        (v, c) = levenberg_marquardt(v, s, &bounds, opts, opts.max_iterations - scout);
+        (v, c) = levenberg_marquardt(&problem, v, opts.tolerance, opts.max_iterations - scout);
     }
     GaborFit {
         params: to_params(&v).canonical(),
@@ -647,6 +700,7 @@ fn fit_gabor_f64(s: &Grid, opts: &GaborFitParams) -> GaborFit {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // matrix indices read as the maths
 mod tests {
     use super::*;
 
@@ -729,19 +783,19 @@ mod tests {
         }
         // J^T J is symmetric positive semi-definite.
         for a in 0..N_PARAMS {
-            assert!(jtj[a * N_PARAMS + a] >= 0.0);
+            assert!(jtj[a][a] >= 0.0);
             for b in 0..N_PARAMS {
-                assert_eq!(jtj[a * N_PARAMS + b], jtj[b * N_PARAMS + a]);
+                assert_eq!(jtj[a][b], jtj[b][a]);
             }
         }
     }
 
     #[test]
     fn cholesky_solves_and_rejects_indefinite_matrices() {
-        let mut m = [0.0; 64];
+        let mut m = [[0.0; 8]; 8];
         for a in 0..8 {
             for b in 0..8 {
-                m[a * 8 + b] = if a == b {
+                m[a][b] = if a == b {
                     4.0
                 } else {
                     1.0 / (1.0 + (a + b) as f64)
@@ -749,12 +803,12 @@ mod tests {
             }
         }
         let x: Vector = std::array::from_fn(|i| i as f64 - 3.0);
-        let rhs: Vector = std::array::from_fn(|a| (0..8).map(|b| m[a * 8 + b] * x[b]).sum());
+        let rhs: Vector = std::array::from_fn(|a| (0..8).map(|b| m[a][b] * x[b]).sum());
         let got = cholesky_solve(&m, &rhs).unwrap();
         for (g, w) in got.iter().zip(&x) {
             assert!((g - w).abs() < 1e-12);
         }
-        m[0] = -1.0;
+        m[0][0] = -1.0;
         assert!(cholesky_solve(&m, &rhs).is_none());
     }
 

@@ -38,6 +38,7 @@
 #![warn(missing_docs)]
 
 pub mod gabor;
+pub mod pair;
 pub mod stats;
 pub mod tuning;
 
@@ -45,11 +46,12 @@ pub use aec_whiten::{BinocularLayout, SubField};
 pub use gabor::{
     GaborFit, GaborFitParams, GaborFitValidParams, GaborParams, fit_gabor, wrap_angle,
 };
+pub use pair::PairFit;
 pub use stats::StatsError;
 pub use tuning::{
-    AtomFit, AtomTuning, COARSE_DEG_PER_PX, FINE_DEG_PER_PX, ORIENTATION_BINS, TuningSummary,
-    atom_tuning, disparity_px, fit_atom, fit_dictionary, orientation_histogram, summarize,
-    velocity_px,
+    AtomFit, AtomTuning, COARSE_DEG_PER_PX, FINE_DEG_PER_PX, JointSummary, JointTuning,
+    MAX_UNEXPLAINED, ORIENTATION_BINS, PAIRS, TuningSummary, atom_tuning, disparity_px, fit_atom,
+    fit_dictionary, orientation_histogram, summarize, velocity_px,
 };
 
 /// Errors of the receptive-field analysis.

@@ -10,6 +10,7 @@ use aec_whiten::{BinocularLayout, SubField};
 
 use crate::AnalysisError;
 use crate::gabor::{GaborFit, GaborFitValidParams, GaborParams, check_side, fit_gabor, wrap_angle};
+use crate::pair::{PairFit, fit_pair};
 use crate::stats::{self, Histogram, StatsError};
 
 /// Degrees of visual angle per pixel of the coarse scale's sub-fields (paper, section 3.1:
@@ -24,6 +25,37 @@ pub const FINE_DEG_PER_PX: f64 = COARSE_DEG_PER_PX / 4.0;
 pub struct AtomFit {
     /// Fits in layout order (index with [`SubField::index`], aec-whiten's layout type).
     pub sub_fields: [GaborFit; 4],
+    /// Joint fits of the pairs [`PAIRS`] (`None` unless [`crate::GaborFitParams::joint`]).
+    pub pairs: Option<[PairFit; 4]>,
+}
+
+/// The pairs of sub-fields fitted jointly: (left, right) at t and at t-1 (disparities), (t,
+/// t-1) of the left and of the right eye (velocities).
+pub const PAIRS: [(SubField, SubField); 4] = [
+    (SubField::LeftCurrent, SubField::RightCurrent),
+    (SubField::LeftPrevious, SubField::RightPrevious),
+    (SubField::LeftCurrent, SubField::LeftPrevious),
+    (SubField::RightCurrent, SubField::RightPrevious),
+];
+
+/// The joint fits of `atom`'s [`PAIRS`] from its independent fits.
+fn fit_pairs(
+    atom: &[f32],
+    layout: &BinocularLayout,
+    fits: &[GaborFit; 4],
+    opts: &GaborFitValidParams,
+) -> [PairFit; 4] {
+    let values: Vec<f64> = atom.iter().map(|&x| f64::from(x)).collect();
+    PAIRS.map(|(a, b)| {
+        fit_pair(
+            &values[layout.range(a)],
+            &values[layout.range(b)],
+            layout.patch(),
+            &fits[a.index()],
+            &fits[b.index()],
+            opts.get(),
+        )
+    })
 }
 
 impl AtomFit {
@@ -54,8 +86,13 @@ pub fn fit_atom(
     }
     let fit = |sub: SubField| fit_gabor(&atom[layout.range(sub)], layout.patch(), opts);
     let [a, b, c, d] = SubField::ALL;
+    let sub_fields = [fit(a)?, fit(b)?, fit(c)?, fit(d)?];
     Ok(AtomFit {
-        sub_fields: [fit(a)?, fit(b)?, fit(c)?, fit(d)?],
+        sub_fields,
+        pairs: opts
+            .get()
+            .joint
+            .then(|| fit_pairs(atom, layout, &sub_fields, opts)),
     })
 }
 
@@ -91,9 +128,17 @@ pub fn fit_dictionary(
         .map(|s| fit_gabor(s, layout.patch(), opts))
         .collect::<Result<_, _>>()?;
     Ok(fits
-        .chunks_exact(4)
-        .map(|c| AtomFit {
-            sub_fields: [c[0], c[1], c[2], c[3]],
+        .par_chunks_exact(4)
+        .zip(data.par_chunks_exact(dim))
+        .map(|(c, atom)| {
+            let sub_fields = [c[0], c[1], c[2], c[3]];
+            AtomFit {
+                sub_fields,
+                pairs: opts
+                    .get()
+                    .joint
+                    .then(|| fit_pairs(atom, layout, &sub_fields, opts)),
+            }
         })
         .collect())
 }
@@ -170,6 +215,28 @@ pub struct AtomTuning {
     pub velocity_right_px: f64,
     /// Squared residual norms of the four fits, layout order.
     pub residuals: [f64; 4],
+    /// The same preferences read from the joint fits of the pairs (the lab's reading); `None`
+    /// without joint fits.
+    #[serde(default)]
+    pub joint: Option<JointTuning>,
+}
+
+/// An atom's preferences from the joint fits of its [`PAIRS`] ([`crate::pair`]): the phase
+/// differences alone, with the pair's shared wavelength and orientation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JointTuning {
+    /// Orientation of the (left, right) fit at t, deg in `[0, 180)`.
+    pub orientation_deg: f64,
+    /// Disparity at t, px.
+    pub disparity_t_px: f64,
+    /// Disparity at t-1, px.
+    pub disparity_prev_px: f64,
+    /// Left eye's speed, px per iteration.
+    pub velocity_left_px: f64,
+    /// Right eye's speed, px per iteration.
+    pub velocity_right_px: f64,
+    /// Share of each pair's energy its joint fit leaves unexplained, [`PAIRS`] order.
+    pub unexplained: [f64; 4],
 }
 
 impl AtomTuning {
@@ -198,6 +265,14 @@ pub fn atom_tuning(fit: &AtomFit) -> AtomTuning {
         velocity_left_px: velocity_px(lt, lp),
         velocity_right_px: velocity_px(rt, rp),
         residuals: fit.sub_fields.map(|f| f.residual),
+        joint: fit.pairs.map(|[t, prev, left, right]| JointTuning {
+            orientation_deg: t.params.theta.to_degrees().rem_euclid(180.0),
+            disparity_t_px: t.disparity_px(),
+            disparity_prev_px: prev.disparity_px(),
+            velocity_left_px: left.velocity_px(),
+            velocity_right_px: right.velocity_px(),
+            unexplained: [t, prev, left, right].map(|p| p.unexplained()),
+        }),
     }
 }
 
@@ -233,6 +308,75 @@ pub struct TuningSummary {
     /// `None` without finite disparities.
     #[serde(default)]
     pub disparity_t_range_px: Option<[f64; 2]>,
+    /// The same numbers read as the lab's analysis read them (`None` without joint fits).
+    #[serde(default)]
+    pub joint: Option<JointSummary>,
+}
+
+/// The joint fits' share of a pair's energy above which an atom is left out of a
+/// [`JointSummary`] (the lab's analysis: a joint residual of 0.2 on unit-energy binocular atoms).
+pub const MAX_UNEXPLAINED: f64 = 0.2;
+
+/// The section 3.1 numbers from the joint fits, over the atoms whose pairs the joint model
+/// explains (unexplained share below [`MAX_UNEXPLAINED`]), with the lab's orientation bins of
+/// 15 deg (vertical: within 7.5 deg of 0 deg).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointSummary {
+    /// Atoms whose (left, right) pair at t is explained: the disparity-tuned ones.
+    pub atoms_binocular: usize,
+    /// Of those, the share with `|d_t| <= 1 px`.
+    pub share_disparity_t_within_1px: f64,
+    /// Of the atoms with both disparity pairs explained, the share with `|d_t|, |d_t-1| <= 1`
+    /// px.
+    pub share_disparity_both_within_1px: f64,
+    /// Atoms whose two velocity pairs are both explained.
+    pub atoms_motion: usize,
+    /// Pearson correlation of the left and right speeds of those atoms.
+    pub velocity_correlation: Option<f64>,
+    /// Of the binocular atoms, the share within 7.5 deg of vertical.
+    pub share_vertical: f64,
+    /// Of the binocular atoms, the share within 7.5 deg of horizontal.
+    pub share_horizontal: f64,
+}
+
+fn joint_summary(tunings: &[AtomTuning]) -> Option<JointSummary> {
+    let joint: Vec<&JointTuning> = tunings.iter().filter_map(|t| t.joint.as_ref()).collect();
+    if joint.is_empty() {
+        return None;
+    }
+    let kept = |j: &JointTuning, pairs: &[usize]| {
+        pairs.iter().all(|&p| j.unexplained[p] < MAX_UNEXPLAINED)
+    };
+    let select = |pairs: &[usize]| -> Vec<&JointTuning> {
+        joint.iter().copied().filter(|j| kept(j, pairs)).collect()
+    };
+    let share = |set: &[&JointTuning], f: &dyn Fn(&JointTuning) -> bool| {
+        if set.is_empty() {
+            0.0
+        } else {
+            set.iter().filter(|j| f(j)).count() as f64 / set.len() as f64
+        }
+    };
+    let binocular = select(&[0]);
+    let both = select(&[0, 1]);
+    let motion = select(&[2, 3]);
+    let left: Vec<f64> = motion.iter().map(|j| j.velocity_left_px).collect();
+    let right: Vec<f64> = motion.iter().map(|j| j.velocity_right_px).collect();
+    let near = |deg: f64, centre: f64| {
+        let d = (deg - centre).rem_euclid(180.0);
+        d.min(180.0 - d) < 7.5
+    };
+    Some(JointSummary {
+        atoms_binocular: binocular.len(),
+        share_disparity_t_within_1px: share(&binocular, &|j| j.disparity_t_px.abs() <= 1.0),
+        share_disparity_both_within_1px: share(&both, &|j| {
+            j.disparity_t_px.abs() <= 1.0 && j.disparity_prev_px.abs() <= 1.0
+        }),
+        atoms_motion: motion.len(),
+        velocity_correlation: stats::pearson(&left, &right).ok(),
+        share_vertical: share(&binocular, &|j| near(j.orientation_deg, 0.0)),
+        share_horizontal: share(&binocular, &|j| near(j.orientation_deg, 90.0)),
+    })
 }
 
 /// The number of orientation bins of [`TuningSummary::orientation_shares`].
@@ -291,6 +435,7 @@ pub fn summarize(tunings: &[AtomTuning]) -> Result<TuningSummary, AnalysisError>
                 _ => None,
             }
         },
+        joint: joint_summary(tunings),
     })
 }
 

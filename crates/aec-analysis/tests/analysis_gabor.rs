@@ -401,6 +401,7 @@ fn summary_shares_and_orientation_histogram() {
         velocity_left_px: vl,
         velocity_right_px: vr,
         residuals: [0.01, 0.02, 0.03, 0.04],
+        joint: None,
     };
     let t = [
         mk(0.0, 0.5, 0.5, 0.1, 0.2),
@@ -426,6 +427,62 @@ fn summary_shares_and_orientation_histogram() {
     let [low, high] = s.disparity_t_range_px.unwrap();
     assert!((low - (-0.9 + 0.1 * 1.4)).abs() < 1e-12, "{low}");
     assert!((high - (0.5 + 0.9 * 2.5)).abs() < 1e-12, "{high}");
+}
+
+#[test]
+fn joint_fits_read_phase_disparities_and_speeds_and_leave_out_unrelated_pairs() {
+    // Pairs of one shape with two phases: the joint fit explains them (nothing unexplained) and
+    // gives d = lambda dpsi / (2 pi cos theta) and v = lambda |dpsi| / (2 pi).
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    for _ in 0..20 {
+        let lambda = rng.random_range(4.0..8.0);
+        let theta = rng.random_range(-PI / 4.0..PI / 4.0);
+        let g = GaborParams {
+            amplitude: 0.25,
+            lambda,
+            theta,
+            psi: rng.random_range(-PI..PI),
+            sigma: 2.5,
+            beta: 1.0,
+            x_c: rng.random_range(4.0..5.0),
+            y_c: rng.random_range(4.0..5.0),
+        };
+        // Phase shifts small enough that dd + dr - dl (the disparity at t-1) stays within
+        // (-pi, pi].
+        let (dd, dl, dr) = (
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        let with = |dpsi: f64| GaborParams {
+            psi: g.psi - dpsi,
+            ..g
+        };
+        // left_t = g; right_t phase-shifted by dd; left_t-1 by dl; right_t-1 by dd + dr.
+        let atom = atom_from([g, with(dd), with(dl), with(dd + dr)]);
+        let fit = fit_atom(&atom, &PAPER, &Default::default()).unwrap();
+        let j = atom_tuning(&fit).joint.expect("joint fits by default");
+        let d = lambda * dd / (2.0 * PI * theta.cos());
+        assert!((j.disparity_t_px - d).abs() < 1e-3, "d {d} vs {j:?}");
+        let d_prev = lambda * (dd + dr - dl) / (2.0 * PI * theta.cos());
+        assert!(
+            (j.disparity_prev_px - d_prev).abs() < 1e-3,
+            "{d_prev} vs {j:?}"
+        );
+        assert!((j.velocity_left_px - lambda * dl.abs() / (2.0 * PI)).abs() < 1e-3);
+        assert!((j.velocity_right_px - lambda * dr.abs() / (2.0 * PI)).abs() < 1e-3);
+        assert!(j.unexplained.iter().all(|&u| u < 1e-6), "{j:?}");
+    }
+    // Independent random sub-fields (the Gabor initialisation) are no binocular shape: most
+    // atoms' (left, right) pairs are left out. (Not all: where one sub-field holds most of the
+    // pair's energy, fitting it alone leaves less than 20 % unexplained; 10 of these 40.)
+    let atoms: Vec<f32> = (0..40)
+        .flat_map(|_| atom_from(std::array::from_fn(|_| init_gabor(&mut rng))))
+        .collect();
+    let fits = aec_analysis::fit_dictionary(&atoms, &PAPER, &Default::default()).unwrap();
+    let tunings: Vec<_> = fits.iter().map(atom_tuning).collect();
+    let joint = summarize(&tunings).unwrap().joint.expect("joint summary");
+    assert!(joint.atoms_binocular < 40 / 2, "{joint:?}");
 }
 
 #[test]

@@ -229,7 +229,7 @@ pub fn figure_development(groups: &[DevelopmentGroup], title: String) -> Figure 
 /// The numbers behind [`figure_development`], one row per group, seed, test point and scale.
 pub fn development_csv(groups: &[DevelopmentGroup]) -> String {
     let mut out = String::from(
-        "group,seed_index,iteration,scale,residual_mean,residual_sd,velocity_correlation,share_disparity_t_within_1px,share_disparity_both_within_1px,share_vertical,share_horizontal,disparity_t_p05_px,disparity_t_p95_px\n",
+        "group,seed_index,iteration,scale,residual_mean,residual_sd,velocity_correlation,share_disparity_t_within_1px,share_disparity_both_within_1px,share_vertical,share_horizontal,disparity_t_p05_px,disparity_t_p95_px,joint_binocular,joint_share_disparity_t_within_1px,joint_share_disparity_both_within_1px,joint_motion,joint_velocity_correlation\n",
     );
     for group in groups {
         for (i, seed) in group.seeds.iter().enumerate() {
@@ -238,9 +238,10 @@ pub fn development_csv(groups: &[DevelopmentGroup]) -> String {
                     let v = &s.summary;
                     let opt = |x: Option<f64>| x.map_or_else(String::new, |x| x.to_string());
                     let range = v.disparity_t_range_px;
+                    let joint = v.joint.as_ref();
                     let _ = writeln!(
                         out,
-                        "{},{i},{},{},{},{},{},{},{},{},{},{},{}",
+                        "{},{i},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                         group.label,
                         point.iteration,
                         s.scale,
@@ -253,6 +254,11 @@ pub fn development_csv(groups: &[DevelopmentGroup]) -> String {
                         v.share_horizontal,
                         opt(range.map(|r| r[0])),
                         opt(range.map(|r| r[1])),
+                        opt(joint.map(|j| j.atoms_binocular as f64)),
+                        opt(joint.map(|j| j.share_disparity_t_within_1px)),
+                        opt(joint.map(|j| j.share_disparity_both_within_1px)),
+                        opt(joint.map(|j| j.atoms_motion as f64)),
+                        opt(joint.and_then(|j| j.velocity_correlation)),
                     );
                 }
             }

@@ -14,7 +14,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use aec_analysis::stats;
-use aec_analysis::{GaborFitValidParams, TuningSummary};
+use aec_analysis::{GaborFitValidParams, JointSummary, TuningSummary};
 use aec_experiment::agent::Model;
 use aec_experiment::config::{Joint, PolicyKind};
 use aec_experiment::error::ExperimentError;
@@ -497,6 +497,7 @@ fn sensory_part(
             }
         }
     }
+    joint_table(&tunings, md);
     // Brown-Forsythe of the disparity preferences at t (deg, the seeds' atoms pooled) of every
     // trained condition against the first.
     let Some((first_name, first)) = tunings.first() else {
@@ -548,6 +549,71 @@ fn sensory_part(
     }
     md.push('\n');
     Ok(())
+}
+
+/// The section 3.1 numbers read from the joint fits, as the lab's analysis read them
+/// (`aec_analysis::pair`): only atoms whose pairs one shape with two phases explains (at most
+/// 20 % of their energy left), orientation bins of 15 deg.
+fn joint_table(tunings: &[(String, Vec<Vec<ScaleTuning>>)], md: &mut String) {
+    let _ = writeln!(
+        md,
+        "\nThe same dictionaries read as the lab's MATLAB analysis read them (docs/analysis.md, \
+         *joint fits*): each pair of sub-fields fitted by one Gabor with a phase of its own per \
+         sub-field, disparity and speed from the phase difference alone, and only the atoms \
+         whose pair the joint model explains (at most 20 % of its energy unexplained) counted. \
+         *binocular*: share of atoms whose (left, right) pair at t is explained; *motion*: \
+         whose two (t, t-1) pairs are; vertical and horizontal within 7.5 deg.\n\n| condition \
+         | scale | seeds | binocular | t: 1 px | t, t-1: 1 px | motion | rho | vertical | \
+         horizontal |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    );
+    for (name, per_seed) in tunings {
+        for (k, scale) in per_seed[0].iter().enumerate() {
+            for initial in [true, false] {
+                let joints: Vec<(usize, &JointSummary)> = per_seed
+                    .iter()
+                    .filter_map(|s| s.get(k))
+                    .filter_map(|s| {
+                        let summary = if initial {
+                            &s.initial_summary
+                        } else {
+                            &s.trained_summary
+                        };
+                        summary.joint.as_ref().map(|j| (summary.atoms, j))
+                    })
+                    .collect();
+                if joints.is_empty() {
+                    continue;
+                }
+                let col = |f: fn(usize, &JointSummary) -> Option<f64>, percent: bool, digits| {
+                    let v: Vec<f64> = joints
+                        .iter()
+                        .filter_map(|(n, j)| f(*n, j))
+                        .map(|x| if percent { 100.0 * x } else { x })
+                        .collect();
+                    let text = pm(&v, digits);
+                    if percent { format!("{text} %") } else { text }
+                };
+                let label = if initial {
+                    format!("{name} (initial)")
+                } else {
+                    name.clone()
+                };
+                let _ = writeln!(
+                    md,
+                    "| {label} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                    scale.scale,
+                    joints.len(),
+                    col(|n, j| Some(j.atoms_binocular as f64 / n as f64), true, 1),
+                    col(|_, j| Some(j.share_disparity_t_within_1px), true, 1),
+                    col(|_, j| Some(j.share_disparity_both_within_1px), true, 1),
+                    col(|n, j| Some(j.atoms_motion as f64 / n as f64), true, 1),
+                    col(|_, j| j.velocity_correlation, false, 2),
+                    col(|_, j| Some(j.share_vertical), true, 1),
+                    col(|_, j| Some(j.share_horizontal), true, 1),
+                );
+            }
+        }
+    }
 }
 
 /// Where a report's images go, and how the report links them.
