@@ -115,25 +115,66 @@ pub struct DevelopmentGroup {
     pub seeds: Vec<Vec<SnapshotTuning>>,
 }
 
-type Measure = (&'static str, fn(&TuningSummary) -> Option<f64>, usize);
+type Measure = (
+    &'static str,
+    fn(&TuningSummary) -> Option<f64>,
+    Option<usize>,
+);
+
+/// Which reading of the fits a figure draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reading {
+    /// Independent fits of the sub-fields (section 3.1 as printed).
+    Independent,
+    /// Joint fits of the pairs, well-explained atoms only (the lab's analysis).
+    Joint,
+}
 
 /// What the figure draws: title, value, index into [`paper_tuning`].
 const MEASURES: [Measure; 4] = [
-    ("Gabor fit residual", |s| Some(s.residual_mean), 0),
+    ("Gabor fit residual", |s| Some(s.residual_mean), Some(0)),
     (
         "share |d| <= 1 px at t and t-1",
         |s| Some(s.share_disparity_both_within_1px),
-        1,
+        Some(1),
     ),
     (
         "left/right velocity correlation",
         |s| s.velocity_correlation,
-        2,
+        Some(2),
     ),
     (
         "share vertical (+-11.25 deg)",
         |s| Some(s.share_vertical),
-        3,
+        Some(3),
+    ),
+];
+
+/// The same from the joint fits.
+const JOINT_MEASURES: [Measure; 4] = [
+    (
+        "joint: binocular atoms (share)",
+        |s| {
+            s.joint
+                .as_ref()
+                .map(|j| j.atoms_binocular as f64 / s.atoms.max(1) as f64)
+        },
+        None,
+    ),
+    (
+        "joint: |d| <= 1 px at t and t-1",
+        |s| s.joint.as_ref().map(|j| j.share_disparity_both_within_1px),
+        Some(1),
+    ),
+    (
+        "joint: velocity correlation",
+        |s| s.joint.as_ref().and_then(|j| j.velocity_correlation),
+        Some(2),
+    ),
+    (
+        "joint: vertical (+-7.5 deg)",
+        |s| s.joint.as_ref().map(|j| j.share_vertical),
+        Some(3),
     ),
 ];
 
@@ -164,7 +205,11 @@ fn seed_means(group: &DevelopmentGroup, k: usize, measure: &Measure) -> Vec<(f64
 /// The section 3.1 numbers over training: a row per scale, a column per number (residual,
 /// share within 1 px, velocity correlation, vertical share), a line per group (the mean over
 /// its seeds), the paper's value after 5 x 10^5 iterations dashed in black.
-pub fn figure_development(groups: &[DevelopmentGroup], title: String) -> Figure {
+pub fn figure_development(groups: &[DevelopmentGroup], reading: Reading, title: String) -> Figure {
+    let measures = match reading {
+        Reading::Independent => &MEASURES,
+        Reading::Joint => &JOINT_MEASURES,
+    };
     let scales: Vec<String> = groups
         .iter()
         .flat_map(|g| g.seeds.first())
@@ -174,7 +219,7 @@ pub fn figure_development(groups: &[DevelopmentGroup], title: String) -> Figure 
         .unwrap_or_default();
     let mut panels = Vec::new();
     for (k, scale) in scales.iter().enumerate() {
-        for measure in &MEASURES {
+        for measure in measures {
             // The legend once, in the first panel.
             let first = panels.is_empty();
             let mut series: Vec<Series> = groups
@@ -198,13 +243,13 @@ pub fn figure_development(groups: &[DevelopmentGroup], title: String) -> Figure 
                 .flat_map(|s| s.points.last())
                 .map(|p| p.0)
                 .fold(0.0, f64::max);
-            if let Some(paper) = paper_tuning(scale) {
+            if let (Some(paper), Some(index)) = (paper_tuning(scale), measure.2) {
                 series.push(Series {
                     color: Some(Rgb(0, 0, 0)),
                     dashed: true,
                     ..Series::new(
                         if first { "paper, after 5 x 10^5" } else { "" },
-                        vec![(0.0, paper[measure.2]), (end.max(1.0), paper[measure.2])],
+                        vec![(0.0, paper[index]), (end.max(1.0), paper[index])],
                     )
                 });
             }
@@ -217,10 +262,10 @@ pub fn figure_development(groups: &[DevelopmentGroup], title: String) -> Figure 
         }
     }
     Figure {
-        width: 430 * MEASURES.len() as u32,
+        width: 430 * measures.len() as u32,
         height: 380 * scales.len().max(1) as u32 + 40,
         rows: scales.len().max(1),
-        columns: MEASURES.len(),
+        columns: measures.len(),
         title,
         panels,
     }

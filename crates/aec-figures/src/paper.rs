@@ -16,7 +16,7 @@
 //! | `tuning.json`, `tuning.csv` | the section 3.1 numbers per scale, at initialisation and trained |
 //! | `atoms_<scale>_<stage>.csv` | every atom's tuning (orientation, disparities, velocities, residuals) |
 //! | `probes.json`, `trajectories.json` | the data of Figures 6 and 7 |
-//! | `development.png`, `tuning-training.csv` | the section 3.1 numbers at every test point, from the run's dictionary snapshots (when it has two or more) |
+//! | `development.png`, `development-joint.png`, `tuning-training.csv` | the section 3.1 numbers at every test point, from the run's dictionary snapshots (when it has two or more) |
 //!
 //! [`draw_comparison`] reads groups of runs ([`pool_by_config`]: the seeds of each
 //! configuration; [`each_run`]: one run each) and writes `comparison.png` (Figures 5B and 8: the
@@ -1053,14 +1053,28 @@ pub fn draw_run_figures(
             label: run.name.clone(),
             seeds: vec![snapshots],
         }];
-        save(
-            out.join("development.png"),
-            &crate::development::figure_development(
-                &groups,
-                format!("The dictionaries of {} over training", run.name),
+        for (file, reading, what) in [
+            (
+                "development.png",
+                crate::development::Reading::Independent,
+                "independent fits",
             ),
-            &mut files,
-        )?;
+            (
+                "development-joint.png",
+                crate::development::Reading::Joint,
+                "joint fits",
+            ),
+        ] {
+            save(
+                out.join(file),
+                &crate::development::figure_development(
+                    &groups,
+                    reading,
+                    format!("The dictionaries of {} over training, {what}", run.name),
+                ),
+                &mut files,
+            )?;
+        }
         let path = out.join("tuning-training.csv");
         write_file(&path, &crate::development::development_csv(&groups))?;
         files.push(path);

@@ -22,7 +22,7 @@ use aec_experiment::run_data::{RunData, RunResults};
 use aec_experiment::study::{Member, MemberState, Study};
 
 use crate::development::{
-    DevelopmentGroup, development_csv, figure_development, paper_tuning, tune_snapshots,
+    DevelopmentGroup, Reading, development_csv, figure_development, paper_tuning, tune_snapshots,
 };
 use crate::paper::{
     FigureError, FigureProgress, Result, RunGroup, ScaleTuning, compare_groups, figure_3a,
@@ -666,15 +666,24 @@ fn development_part(
     let dir = images.dir.join("development");
     fs::create_dir_all(&dir).map_err(io_err(&dir))?;
     let figure_path = dir.join("development.png");
-    let figure = figure_development(
-        &groups,
-        "The dictionaries over training (mean over seeds; the paper's values after 5 x 10^5 dashed)"
-            .into(),
-    );
-    save_png(&figure_path, &figure).map_err(|source| FigureError::Plot {
-        path: figure_path.clone(),
-        source,
-    })?;
+    let joint_path = dir.join("development-joint.png");
+    for (path, reading, what) in [
+        (&figure_path, Reading::Independent, "independent fits"),
+        (&joint_path, Reading::Joint, "joint fits, the lab's reading"),
+    ] {
+        let figure = figure_development(
+            &groups,
+            reading,
+            format!(
+                "The dictionaries over training, {what} (mean over seeds; the paper's values \
+                 after 5 x 10^5 dashed)"
+            ),
+        );
+        save_png(path, &figure).map_err(|source| FigureError::Plot {
+            path: path.clone(),
+            source,
+        })?;
+    }
     let csv_path = dir.join("development.csv");
     fs::write(&csv_path, development_csv(&groups)).map_err(io_err(&csv_path))?;
     let _ = writeln!(
@@ -683,7 +692,7 @@ fn development_part(
          snapshots every member keeps at its test points (mean ± SD over seeds), at the first \
          test point after the start and at the end; every test point is in the figure and in \
          [development.csv]({link}/development/development.csv).\n\n![The dictionaries over \
-         training]({link}/development/development.png)\n\n| condition | scale | iteration | \
+         training]({link}/development/development.png)\n\n![The same, joint fits]({link}/development/development-joint.png)\n\n| condition | scale | iteration | \
          seeds | residual | t, t-1: 1 px | rho | vertical | disparity 5-95 % (px) |\n| --- | \
          --- | --- | --- | --- | --- | --- | --- | --- |",
         link = images.link
@@ -730,7 +739,7 @@ fn development_part(
         }
     }
     md.push('\n');
-    Ok(vec![figure_path, csv_path])
+    Ok(vec![figure_path, joint_path, csv_path])
 }
 
 /// Picks the initial or the trained summary of a scale's tunings.

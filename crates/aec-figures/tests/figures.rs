@@ -104,6 +104,7 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
         ("figure9.png", 1749, 540),
         ("figure10.png", 1750, 1120),
         ("development.png", 1720, 800),
+        ("development-joint.png", 1720, 800),
     ];
     for (name, w, h) in expected {
         let path = out.join(name);
