@@ -145,7 +145,7 @@ pub struct GaborFitParams {
     /// patch.
     pub centre_range: (f64, f64),
     /// Also fit the four pairs of sub-fields jointly (one shape, two phases: the lab's reading
-    /// of disparity and velocity, [`crate::pair`]). Default `true`; about triples the time.
+    /// of disparity and velocity, [`crate::pair`]). Default `true`; about four times the time.
     pub joint: bool,
 }
 

@@ -146,8 +146,9 @@ impl LeastSquares<9> for PairProblem<'_> {
 
 /// Fits one Gabor with two phases to the sub-fields `a` and `b` (`side x side` row-major each),
 /// started from their independent fits `fit_a`, `fit_b` (as [`crate::fit_gabor`] returns them):
-/// each one's shape with both phases its own, and `a`'s shape with `b`'s phase shifted by 0,
-/// `+-pi/2` and `pi`. Bounds and iteration budget are those of `opts`.
+/// `a`'s shape and `b`'s shape, each with both fits' phases, and `a`'s shape with one phase;
+/// 10 iterations each, the best refined for the rest of `opts.max_iterations`. Bounds are those
+/// of `opts`.
 pub(crate) fn fit_pair(
     a: &[f64],
     b: &[f64],
@@ -204,15 +205,17 @@ pub(crate) fn fit_pair(
     } else {
         gb.psi
     };
-    let mut seeds = vec![
+    let ga_psi = if (gb.theta - ga.theta).abs() > PI / 2.0 {
+        -ga.psi
+    } else {
+        ga.psi
+    };
+    let seeds = [
         vector(&ga, ga.psi, gb_psi),
-        vector(&gb, gb.psi, gb.psi),
+        vector(&gb, ga_psi, gb.psi),
         vector(&ga, ga.psi, ga.psi),
     ];
-    for shift in [PI / 2.0, -PI / 2.0, PI] {
-        seeds.push(vector(&ga, ga.psi, ga.psi + shift));
-    }
-    let scout = opts.max_iterations.min(20);
+    let scout = opts.max_iterations.min(10);
     let mut best: Option<(PairVector, f64)> = None;
     for seed in seeds {
         let (v, c) = levenberg_marquardt(&problem, seed, opts.tolerance, scout);

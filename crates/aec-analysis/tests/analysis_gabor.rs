@@ -13,28 +13,9 @@ use rand_chacha::ChaCha8Rng;
 /// The paper's layout: 8 x 8 sub-fields, 256 values per atom.
 const PAPER: BinocularLayout = BinocularLayout::new(8);
 
-/// A Gabor drawn like the paper's initialisation (section 2.4; DESIGN.md, aec-sparse).
-fn init_gabor(rng: &mut ChaCha8Rng) -> GaborParams {
-    let lambda = rng.random_range(8.0 / 3.0..16.0);
-    GaborParams {
-        amplitude: 1.0,
-        lambda,
-        theta: rng.random_range(0.0..PI),
-        psi: rng.random_range(0.0..2.0 * PI),
-        sigma: 2.5,
-        beta: lambda / (0.8 * 8.0),
-        x_c: rng.random_range(8.0 / 3.0..8.0),
-        y_c: rng.random_range(8.0 / 3.0..8.0),
-    }
-}
-
-/// Four sub-fields rendered from `g`, the atom normalised to unit norm (as a dictionary holds it).
-fn atom_from(g: [GaborParams; 4]) -> Vec<f32> {
-    let mut v: Vec<f64> = g.iter().flat_map(|g| g.render(8)).collect();
-    let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    v.iter_mut().for_each(|x| *x /= norm);
-    v.into_iter().map(|x| x as f32).collect()
-}
+#[path = "common/atoms.rs"]
+mod atoms;
+use atoms::{atom_from, init_gabor};
 
 fn render_f32(g: &GaborParams) -> Vec<f32> {
     g.render(8).iter().map(|&v| v as f32).collect()
@@ -578,48 +559,4 @@ fn a_dictionary_of_known_disparities_and_velocities_is_measured_as_built() {
         rho > 0.3 && rho < 0.8,
         "the sample mixes equal and independent speeds: {rho}"
     );
-}
-
-/// Timing and the summary numbers of 600-atom dictionaries (Gabor and white-noise
-/// initialised): `cargo test --release -p aec-experiment --test analysis_gabor -- --ignored
-/// --nocapture`.
-#[test]
-#[ignore = "timing run, prints numbers for docs/analysis.md"]
-fn fit_600_atom_dictionaries() {
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let gabor: Vec<f32> = (0..600)
-        .flat_map(|_| atom_from([0; 4].map(|_| init_gabor(&mut rng))))
-        .collect();
-    let mut noise = Vec::new();
-    for _ in 0..600 {
-        let mut a: Vec<f64> = (0..256).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let n = a.iter().map(|x| x * x).sum::<f64>().sqrt();
-        a.iter_mut().for_each(|x| *x /= n);
-        noise.extend(a.into_iter().map(|x| x as f32));
-    }
-    for (name, data) in [("gabor init", &gabor), ("white noise", &noise)] {
-        for starts in [1, 4, 8] {
-            let opts = GaborFitParams {
-                starts,
-                ..Default::default()
-            }
-            .check()
-            .unwrap();
-            let t0 = std::time::Instant::now();
-            let fits = fit_dictionary(data, &PAPER, &opts).unwrap();
-            let dt = t0.elapsed();
-            let tunings: Vec<_> = fits.iter().map(atom_tuning).collect();
-            let s = summarize(&tunings).unwrap();
-            println!(
-                "{name}, {starts} starts, {} threads: {:.3} s; residual {:.5} +- {:.5}; rho {:?}; |d|<=1 {:.3} / both {:.3}",
-                rayon::current_num_threads(),
-                dt.as_secs_f64(),
-                s.residual_mean,
-                s.residual_sd,
-                s.velocity_correlation,
-                s.share_disparity_t_within_1px,
-                s.share_disparity_both_within_1px
-            );
-        }
-    }
 }
