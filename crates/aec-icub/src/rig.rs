@@ -378,6 +378,23 @@ impl EyePose {
 ///
 /// Pan and tilt are velocity-controlled, vergence is position-controlled; see [`EyeRig::step`]
 /// for one iteration.
+///
+/// ```
+/// use aec_icub::{Eye, EyeRig, EyeRigParams, fixation_vergence_deg};
+/// use glam::DVec3;
+///
+/// // The paper's rig (d_E = 0.068 m), fixating 1 m straight ahead.
+/// let mut rig = EyeRig::new(EyeRigParams::default().check()?, 1.0)?;
+/// assert!((rig.state().vergence - fixation_vergence_deg(0.068, 1.0)).abs() < 1e-12);
+///
+/// // Aim both eyes at a point 2 m ahead, 0.3 m to the right: pan turns right, and each eye's
+/// // azimuth is pan +- vergence / 2.
+/// rig.aim_at(DVec3::new(0.3, 0.0, 2.0))?;
+/// let s = rig.state();
+/// assert!(s.pan > 0.0);
+/// assert!((rig.eye_azimuth_deg(Eye::Left) - (s.pan + s.vergence / 2.0)).abs() < 1e-12);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct EyeRig {
     params: EyeRigValidParams,

@@ -345,6 +345,25 @@ impl NaturalActorCritic {
     ///
     /// Returns the chosen action index of each actor.
     ///
+    /// ```
+    /// use aec_nac::{ActionMode, NacParams, NaturalActorCritic};
+    /// use rand::SeedableRng;
+    ///
+    /// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    /// // 4 features, one actor with 3 actions; the paper's rates and update delay (2).
+    /// let mut nac = NaturalActorCritic::new(NacParams::default().check()?, 4, &[3], &mut rng)?;
+    /// let mut state = [1.0f32, 0.0, 0.0, 0.0];
+    /// for t in 0..50 {
+    ///     // The reward of the action chosen two steps ago arrives with this state.
+    ///     let reward = if t % 2 == 0 { -1.0 } else { -0.2 };
+    ///     let actions = nac.step(&state, reward, ActionMode::Sample, &mut rng)?;
+    ///     assert!(actions[0] < 3);
+    ///     state.rotate_left(1);
+    /// }
+    /// assert!(nac.td_error().is_some(), "the critic learned from the delayed decisions");
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
     /// # Errors
     /// [`NacError::FeatureLength`], [`NacError::NonFiniteFeature`], [`NacError::NonFiniteReward`].
     pub fn step<R: Rng + ?Sized>(

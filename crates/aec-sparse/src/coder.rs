@@ -232,6 +232,30 @@ pub trait Encoder {
 
     /// Encodes `n_patches` patches (column-major, `patch_dim() * n_patches` values).
     ///
+    /// ```
+    /// use aec_sparse::{Dictionary, Encoder, SparseCoder, SparseCoderParams};
+    /// use rand::SeedableRng;
+    ///
+    /// let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    /// // 32 white-noise atoms of 16 values; 2 atoms per patch.
+    /// let dictionary = Dictionary::white_noise(32, 16, &mut rng)?;
+    /// let mut coder = SparseCoder::new(dictionary, &SparseCoderParams::new().atoms_per_patch(2).check()?)?;
+    /// // Two patches: atom 5 itself, and 0.5 atom 3 - 2 atom 9.
+    /// let d = coder.dictionary();
+    /// let mut patches: Vec<f32> = d.atom(5).to_vec();
+    /// patches.extend(d.atom(3).iter().zip(d.atom(9)).map(|(a, b)| 0.5 * a - 2.0 * b));
+    /// let info = coder.encode(&patches, 2)?;
+    /// assert_eq!(info.n_patches, 2);
+    /// // The first patch is atom 5 exactly; the second is mostly -2 x atom 9.
+    /// let (atoms, coefs) = coder.code().patch(0);
+    /// assert_eq!(atoms[0], 5);
+    /// assert!((coefs[0] - 1.0).abs() < 1e-5);
+    /// let (atoms, coefs) = coder.code().patch(1);
+    /// assert_eq!(atoms[0], 9);
+    /// assert!(coefs[0] < -1.0);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    ///
     /// # Errors
     /// Mismatched lengths, an empty batch, non-finite input.
     fn encode(&mut self, patches: &[f32], n_patches: usize) -> Result<EncodeInfo>;
