@@ -1,32 +1,14 @@
 //! `NaturalActorCritic::step` (and `step_ending_episode`, `act`, a restricted decision)
 //! allocate nothing after a warm-up (a counting global allocator).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use aec_testkit::{CountingAllocator, allocations};
 
 use aec_nac::{ActionMode, NacParams, NaturalActorCritic};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: delegates to the system allocator unchanged; only counts calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 /// An AEC-sized learner (1200 features: two scales of 600 atoms; three actors of 11 actions,
 /// credited 1, 2 and 2 calls back) through every kind of call of a training loop: sampled,
@@ -55,7 +37,7 @@ fn stepping_allocates_nothing_after_warm_up() {
         .unwrap();
     nac.step(&steps[1].0, steps[1].1, ActionMode::Sample, &mut rng)
         .unwrap();
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = allocations();
     let updates = nac.updates();
     for (i, (features, reward)) in steps.iter().enumerate() {
         if i % 7 == 3 {
@@ -73,6 +55,6 @@ fn stepping_allocates_nothing_after_warm_up() {
             nac.act(features, ActionMode::Greedy, &mut rng).unwrap();
         }
     }
-    assert_eq!(ALLOCATIONS.load(Ordering::Relaxed), before);
+    assert_eq!(allocations(), before);
     assert!(nac.updates() > updates, "the loop learns");
 }

@@ -3,32 +3,14 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use aec_testkit::{CountingAllocator, allocations};
 
 use aec_sparse::{DictionaryLearner, Encoder, SparseCoder, SparseCoderParams};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: delegates to the system allocator unchanged; only counts calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 /// AEC's shape (256 x 600, 10 atoms per patch) on the kernels this CPU detects, with batches of
 /// several sizes (the largest first, as the warm-up), the incremental Gram update and the exact
@@ -50,7 +32,7 @@ fn encode_and_learn_allocate_nothing_after_warm_up() {
     // by-atom code was sized by the encode, the first learn allocated it).
     let (p, x) = &batches[0];
     coder.encode(x, *p).unwrap();
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = allocations();
     let (mut refreshed, mut incremental) = (0, 0);
     for (p, x) in &batches {
         let info = coder.encode(x, *p).unwrap();
@@ -63,6 +45,6 @@ fn encode_and_learn_allocate_nothing_after_warm_up() {
             incremental += 1;
         }
     }
-    assert_eq!(ALLOCATIONS.load(Ordering::Relaxed), before);
+    assert_eq!(allocations(), before);
     assert!(refreshed > 0 && incremental > 0, "both Gram paths run");
 }
