@@ -21,7 +21,7 @@
 use std::path::Path;
 
 use aec::experiment::config::Joint;
-use aec::experiment::run_data::RunData;
+use aec::experiment::run_data::TrainedRun;
 use aec::experiment::textures::TextureSet;
 use aec::experiment::{Agent, AgentPolicy};
 use aec::figures::probe::{ProbeWorld, fixate_centred_stimulus, perceive_two_frames};
@@ -53,7 +53,7 @@ fn main() -> anyhow::Result<()> {
         Some("tilt") => Joint::Tilt,
         Some(other) => anyhow::bail!("the joint must be pan or tilt, got {other:?}"),
     };
-    let run = RunData::open(Path::new(&run_dir))?;
+    let run = TrainedRun::open(Path::new(&run_dir))?;
     let config = &run.config;
     let actor = config
         .agent

@@ -10,7 +10,7 @@ use std::time::Instant;
 use aec::analysis::GaborFitParams;
 use aec::experiment::ExperimentConfig;
 use aec::experiment::export::export_run;
-use aec::experiment::run_data::{RunData, RunResults};
+use aec::experiment::run_data::{RunResults, TrainedRun};
 use aec::experiment::run_dir::RunDir;
 use aec::experiment::summary::Quartiles;
 use aec::experiment::testing::{self, TestSummary};
@@ -291,7 +291,7 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
             signals,
         ),
         Command::Export { run, out } => {
-            let data = RunData::open(&run)?;
+            let data = TrainedRun::open(&run)?;
             let out = out.unwrap_or_else(|| run.join("export"));
             let arrays = export_run(&data, &out)?;
             if !cli.quiet {
@@ -435,8 +435,8 @@ fn figures(
             runs.len()
         );
     };
-    let data = RunData::open(run)?;
-    let control = control.map(|c| RunData::open(&c)).transpose()?;
+    let data = TrainedRun::open(run)?;
+    let control = control.map(|c| TrainedRun::open(&c)).transpose()?;
     let out = out.unwrap_or_else(|| run.join("figures"));
     let options = FigureOptions {
         fit: GaborFitParams {

@@ -16,7 +16,7 @@
 
 use aec::experiment::ExperimentConfig;
 use aec::experiment::config::Joint;
-use aec::experiment::run_data::RunData;
+use aec::experiment::run_data::TrainedRun;
 use aec::experiment::training::{Progress, Trainer};
 
 #[test]
@@ -33,7 +33,7 @@ fn pan_and_tilt_actors_learn_to_track() {
     let mut trainer = Trainer::start(&run, config, 1).expect("start");
     trainer.run(None, &mut |_: Progress| {}).expect("train");
 
-    let data = RunData::open(&run).expect("run data");
+    let data = TrainedRun::open(&run).expect("run data");
     let (before, after) = (
         &data.state.tests[0],
         data.state.tests.last().expect("tests"),

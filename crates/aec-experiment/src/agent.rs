@@ -238,18 +238,18 @@ pub struct Agent {
     joints: Vec<Joint>,
     action_values: Vec<Vec<f64>>,
     view: usize,
-    gaze_reset: GazeResetCredit,
-    /// A gaze reset happened after the last decision and `gaze_reset` is `EndEpisode`: the next
+    reset_credit: GazeResetCredit,
+    /// A gaze reset happened after the last decision and `agent.gaze_reset` is `EndEpisode`: the next
     /// training decision ends the episode. Cleared by every decision and episode start (so it
     /// never needs a checkpoint: checkpoints are taken at interval starts).
-    reset_pending: bool,
+    end_episode_at_next_decision: bool,
     learn_reset_frames: bool,
     vergence_mask: bool,
     /// Which actions the next decision may take (`agent.vergence_mask`), all actors' actions.
     allowed: Vec<bool>,
     /// The environment reset the gaze after the last command: the next frame's `t-1` half is
     /// the view before the reset. Set by every command, cleared at an episode start.
-    after_reset: bool,
+    frame_spans_reset: bool,
     feature_centering: f32,
     /// The state the learner sees: the features, centred if `agent.feature_centering > 0`.
     state: Vec<f32>,
@@ -266,7 +266,7 @@ struct Pipeline {
     channels: Vec<Channel>,
     features: Vec<f32>,
     perception: Perception,
-    has_previous: bool,
+    has_previous_frame: bool,
     reward: RewardScale,
 }
 
@@ -281,7 +281,7 @@ impl Pipeline {
                 channel
                     .scale
                     .extract(&self.white[eye], &mut channel.current[eye])?;
-                if !self.has_previous {
+                if !self.has_previous_frame {
                     channel.previous[eye].clone_from(&channel.current[eye]);
                 }
             }
@@ -348,7 +348,7 @@ impl Agent {
             },
             features: vec![0.0; n_features],
             channels,
-            has_previous: false,
+            has_previous_frame: false,
             reward: config.agent.reward,
         };
         Ok(Self {
@@ -363,12 +363,12 @@ impl Agent {
             pipeline,
             model,
             view,
-            gaze_reset: config.agent.gaze_reset,
-            reset_pending: false,
+            reset_credit: config.agent.gaze_reset,
+            end_episode_at_next_decision: false,
             learn_reset_frames: config.agent.learn_reset_frames,
             vergence_mask: config.agent.vergence_mask,
             allowed: vec![true; config.actions_per_actor().iter().sum()],
-            after_reset: false,
+            frame_spans_reset: false,
             feature_centering: centering as f32,
             state: vec![0.0; n_features],
         })
@@ -414,9 +414,9 @@ impl Agent {
     /// after a gaze reset): the next frame is its own `t-1`, and no policy update credits a
     /// decision taken before the reset.
     pub fn begin_episode(&mut self) {
-        self.pipeline.has_previous = false;
-        self.reset_pending = false;
-        self.after_reset = false;
+        self.pipeline.has_previous_frame = false;
+        self.end_episode_at_next_decision = false;
+        self.frame_spans_reset = false;
         self.model.policy.learner().begin_episode();
     }
 
@@ -466,13 +466,13 @@ impl Agent {
         let learner = self.model.policy.learner();
         let actions = match (mode, random) {
             (_, true) => learner.act(features, ActionMode::Uniform, rng)?,
-            (Mode::Train, false) if self.reset_pending => {
+            (Mode::Train, false) if self.end_episode_at_next_decision => {
                 learner.step_ending_episode(features, reward, ActionMode::Sample, rng)?
             }
             (Mode::Train, false) => learner.step(features, reward, ActionMode::Sample, rng)?,
             (Mode::Test, false) => learner.act(features, ActionMode::Greedy, rng)?,
         };
-        self.reset_pending = false;
+        self.end_episode_at_next_decision = false;
         let mut command = EyeCommand::default();
         for ((joint, values), &action) in self.joints.iter().zip(&self.action_values).zip(actions) {
             let value = values[action];
@@ -527,7 +527,7 @@ impl Agent {
         for channel in &mut self.pipeline.channels {
             std::mem::swap(&mut channel.current, &mut channel.previous);
         }
-        self.pipeline.has_previous = true;
+        self.pipeline.has_previous_frame = true;
     }
 
     /// One full iteration in `env`: observe, perceive, decide (and learn in [`Mode::Train`]),
@@ -550,15 +550,15 @@ impl Agent {
         self.pipeline
             .perceive(&mut self.model.coders, &self.raw[0], &self.raw[1])?;
         let command = self.decide(env, mode, rng)?;
-        if mode == Mode::Train && (self.learn_reset_frames || !self.after_reset) {
+        if mode == Mode::Train && (self.learn_reset_frames || !self.frame_spans_reset) {
             self.learn_dictionaries()?;
         }
         self.end_iteration();
         let gaze_reset = env.act(command)?;
-        self.after_reset = gaze_reset;
+        self.frame_spans_reset = gaze_reset;
         if gaze_reset {
-            match self.gaze_reset {
-                GazeResetCredit::EndEpisode => self.reset_pending = true,
+            match self.reset_credit {
+                GazeResetCredit::EndEpisode => self.end_episode_at_next_decision = true,
                 GazeResetCredit::Continue => {}
                 GazeResetCredit::NewEpisode => self.begin_episode(),
             }

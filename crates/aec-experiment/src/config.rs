@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use aec_icub::{TrainingDraw, TrainingDrawParams, WorldParams, WorldValidParams};
+use aec_icub::{TrainingDrawParams, TrainingDrawValidParams, WorldParams, WorldValidParams};
 use aec_nac::{NacParams, NacValidParams};
 use aec_sparse::{GaborInit, SparseCoderParams, SparseCoderValidParams};
 use aec_whiten::{Scale, ScaleParams, WhiteningParams};
@@ -836,7 +836,7 @@ impl ExperimentConfig {
 pub struct ValidConfig {
     config: ExperimentConfig,
     world: WorldValidParams,
-    draw: TrainingDraw,
+    draw: TrainingDrawValidParams,
     whitening: WhiteningParams,
     scales: Vec<Scale>,
     sparse: SparseCoderValidParams,
@@ -865,7 +865,7 @@ impl ValidConfig {
         &self.world
     }
     /// `[draw]`, checked: the draws of the training protocol.
-    pub fn draw(&self) -> &TrainingDraw {
+    pub fn draw(&self) -> &TrainingDrawValidParams {
         &self.draw
     }
     /// `[whitening]`, checked.

@@ -20,7 +20,7 @@ use serde::Serialize;
 
 use crate::agent::Model;
 pub use crate::npy::{NpyData, npy_header, write_npy};
-use crate::run_data::RunData;
+use crate::run_data::TrainedRun;
 use crate::testing::CSV_COLUMNS;
 
 /// Why an export failed.
@@ -63,7 +63,7 @@ pub struct ExportedArray {
 ///
 /// # Errors
 /// [`ExportError`].
-pub fn export_run(run: &RunData, out: &Path) -> Result<Vec<ExportedArray>, ExportError> {
+pub fn export_run(run: &TrainedRun, out: &Path) -> Result<Vec<ExportedArray>, ExportError> {
     fs::create_dir_all(out).map_err(|source| ExportError::Io {
         path: out.to_path_buf(),
         source,

@@ -288,14 +288,14 @@ pub struct RunResults {
 /// A run read back for analysis: its results and its latest checkpoint. Dereferences to its
 /// [`RunResults`] (`run.config`, `run.tests`, ...).
 #[derive(Debug, Clone)]
-pub struct RunData {
+pub struct TrainedRun {
     /// Configuration, seed, metrics and test results.
     pub results: RunResults,
     /// The latest checkpoint (the trained model is `state.model`).
     pub state: TrainingState,
 }
 
-impl std::ops::Deref for RunData {
+impl std::ops::Deref for TrainedRun {
     type Target = RunResults;
 
     fn deref(&self) -> &RunResults {
@@ -351,7 +351,7 @@ impl RunResults {
     }
 }
 
-impl RunData {
+impl TrainedRun {
     /// Reads the run in `root`: its [`RunResults`] and `checkpoint.bin`.
     ///
     /// # Errors
@@ -386,7 +386,7 @@ impl RunData {
     }
 }
 
-/// Every scale's dictionary at one test point, as [`RunData::dictionary_snapshots`] reads it.
+/// Every scale's dictionary at one test point, as [`TrainedRun::dictionary_snapshots`] reads it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DictionarySnapshot {
     /// The training iteration of the test point.
@@ -396,7 +396,7 @@ pub struct DictionarySnapshot {
     pub dictionaries: Vec<Vec<f32>>,
 }
 
-impl RunData {
+impl TrainedRun {
     /// The dictionary snapshots of the test points up to the checkpoint, oldest first; a test
     /// point whose snapshot is missing (a run of a version before snapshots) is left out.
     ///

@@ -388,7 +388,7 @@ pub struct Trainer<F: EnvironmentFactory = IcubFactory> {
     learner: NacValidParams,
     factory: F,
     env: F::Env,
-    draw: aec_icub::TrainingDraw,
+    draw: aec_icub::TrainingDrawValidParams,
     state: TrainingState<EnvSnapshot<F>>,
     metrics: CsvLog,
     tests: CsvLog,
@@ -422,7 +422,7 @@ struct Parts<F: EnvironmentFactory> {
     learner: NacValidParams,
     factory: F,
     env: F::Env,
-    draw: aec_icub::TrainingDraw,
+    draw: aec_icub::TrainingDrawValidParams,
 }
 
 impl<F: EnvironmentFactory> Parts<F> {

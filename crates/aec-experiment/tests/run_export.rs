@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use aec_experiment::export::export_run;
-use aec_experiment::run_data::{RunData, RunDataError};
+use aec_experiment::run_data::{RunDataError, TrainedRun};
 use aec_experiment::run_dir::RunDirError;
 use aec_experiment::training::Trainer;
 use aec_experiment::{ExperimentConfig, Model};
@@ -68,7 +68,7 @@ fn parse_npy_header(bytes: &[u8]) -> (String, bool, Vec<usize>, usize) {
 
 #[test]
 fn export_writes_npy_files_that_hold_the_run_exactly() {
-    let run = RunData::open(tiny_run()).expect("open");
+    let run = TrainedRun::open(tiny_run()).expect("open");
     let out = temp("export");
     let arrays = export_run(&run, &out).expect("export");
     assert_eq!(arrays.len(), 2 * 2 + 2, "4 dictionaries, tests, metrics");
@@ -135,13 +135,13 @@ fn damaged_run_directories_give_errors_naming_the_file() {
     let empty = temp("empty");
     std::fs::create_dir_all(&empty).expect("dir");
     assert!(matches!(
-        RunData::open(&empty),
+        TrainedRun::open(&empty),
         Err(RunDataError::RunDir(RunDirError::NotARun { .. }))
     ));
 
     let dir = copy_run("no-tests");
     std::fs::remove_file(dir.join("tests.csv")).expect("rm");
-    let err = RunData::open(&dir).unwrap_err();
+    let err = TrainedRun::open(&dir).unwrap_err();
     assert!(
         matches!(&err, RunDataError::Missing { path } if path.ends_with("tests.csv")),
         "{err}"
@@ -150,7 +150,7 @@ fn damaged_run_directories_give_errors_naming_the_file() {
     let dir = copy_run("bad-metrics");
     let metrics = std::fs::read_to_string(dir.join("metrics.csv")).expect("read");
     std::fs::write(dir.join("metrics.csv"), format!("{metrics}100,oops\n")).expect("write");
-    let err = RunData::open(&dir).unwrap_err();
+    let err = TrainedRun::open(&dir).unwrap_err();
     assert!(
         matches!(&err, RunDataError::Malformed { path, line: 6, .. } if path.ends_with("metrics.csv")),
         "{err}"
@@ -159,13 +159,13 @@ fn damaged_run_directories_give_errors_naming_the_file() {
     let dir = copy_run("bad-checkpoint");
     let bytes = std::fs::read(dir.join("checkpoint.bin")).expect("read");
     std::fs::write(dir.join("checkpoint.bin"), &bytes[..bytes.len() / 2]).expect("write");
-    let err = RunData::open(&dir).unwrap_err();
+    let err = TrainedRun::open(&dir).unwrap_err();
     assert!(matches!(err, RunDataError::Checkpoint(_)), "{err}");
     assert!(err.to_string().contains("checkpoint.bin"), "{err}");
 
     let dir = copy_run("bad-config");
     std::fs::write(dir.join("config.toml"), "[training]\ninterval = 0\n").expect("write");
-    let err = RunData::open(&dir).unwrap_err();
+    let err = TrainedRun::open(&dir).unwrap_err();
     assert!(
         matches!(&err, RunDataError::Config { path, .. } if path.ends_with("config.toml")),
         "{err}"

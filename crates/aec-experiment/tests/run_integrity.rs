@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 
 use aec_experiment::error::ExperimentError;
-use aec_experiment::run_data::{RunData, RunDataError};
+use aec_experiment::run_data::{RunDataError, TrainedRun};
 use aec_experiment::run_dir::RunDirError;
 use aec_experiment::training::{Progress, RunEnd, Trainer};
 use aec_experiment::{ConfigError, ExperimentConfig};
@@ -264,7 +264,7 @@ fn a_checkpoint_that_does_not_fit_its_config_is_a_typed_error_for_the_analysis()
     let mut config = ExperimentConfig::load(&path).expect("load");
     config.scales.truncate(1);
     std::fs::write(&path, config.to_toml().expect("toml")).expect("write");
-    let err = RunData::open(&dir).expect_err("a misfit must be refused");
+    let err = TrainedRun::open(&dir).expect_err("a misfit must be refused");
     assert!(matches!(err, RunDataError::ModelMismatch { .. }), "{err}");
     assert!(
         err.to_string().contains("2 sparse coders for 1 scales"),

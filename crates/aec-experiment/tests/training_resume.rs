@@ -146,7 +146,7 @@ fn every_test_point_keeps_a_snapshot_of_the_dictionaries() {
     let tested = trainer.test_iterations();
     drop(trainer);
 
-    let run = aec_experiment::run_data::RunData::open(&dir).expect("open");
+    let run = aec_experiment::run_data::TrainedRun::open(&dir).expect("open");
     let snapshots = run.dictionary_snapshots().expect("snapshots");
     let iterations: Vec<u64> = snapshots.iter().map(|s| s.iteration).collect();
     assert_eq!(iterations, tested);

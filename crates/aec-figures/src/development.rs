@@ -14,7 +14,7 @@ use aec_analysis::{
     BinocularLayout, GaborFitValidParams, TuningSummary, atom_tuning, fit_dictionary, stats,
     summarize,
 };
-use aec_experiment::run_data::RunData;
+use aec_experiment::run_data::TrainedRun;
 
 use crate::paper::{FigureError, FigureProgress, Result};
 use crate::plot::{Figure, LinePlot, PALETTE, Panel, Rgb, Series};
@@ -52,9 +52,9 @@ pub(crate) fn paper_tuning(scale: &str) -> Option<[f64; 5]> {
 /// snapshots and the fit options are the same.
 ///
 /// # Errors
-/// [`FigureError::RunData`] for an unreadable snapshot, [`FigureError::Analysis`].
+/// [`FigureError::TrainedRun`] for an unreadable snapshot, [`FigureError::Analysis`].
 pub fn tune_snapshots(
-    run: &RunData,
+    run: &TrainedRun,
     fit: &GaborFitValidParams,
     progress: &mut dyn FnMut(FigureProgress),
 ) -> Result<Vec<SnapshotTuning>> {

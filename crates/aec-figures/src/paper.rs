@@ -1,7 +1,7 @@
 //! The paper's figures and the numbers of section 3.1, drawn from run directories
 //! (`aec figures RUN`, `aec figures --compare RUN...`).
 //!
-//! [`draw_run_figures`] reads one run ([`RunData`]) and writes into the output folder:
+//! [`draw_run_figures`] reads one run ([`TrainedRun`]) and writes into the output folder:
 //!
 //! | file | content |
 //! |---|---|
@@ -37,7 +37,7 @@ use aec_analysis::{
 use aec_experiment::agent::Model;
 use aec_experiment::config::{ExperimentConfig, Joint};
 use aec_experiment::error::ExperimentError;
-use aec_experiment::run_data::{RunData, RunDataError, RunResults, TestRow};
+use aec_experiment::run_data::{RunDataError, RunResults, TestRow, TrainedRun};
 use aec_experiment::summary::{self, Quartiles, QuartilesError};
 use aec_experiment::textures::TextureSet;
 
@@ -57,7 +57,7 @@ use crate::probe::{
 pub enum FigureError {
     /// A run could not be read (the error names the file).
     #[error(transparent)]
-    RunData(#[from] RunDataError),
+    TrainedRun(#[from] RunDataError),
     /// A figure could not be drawn or written.
     #[error("{path}: {source}")]
     Plot {
@@ -204,7 +204,7 @@ fn row_figure(panels: Vec<Panel>, panel_width: u32, height: u32, title: String) 
 ///
 /// # Errors
 /// [`FigureError::NoData`] when `metrics.csv` has no rows or no reconstruction column.
-pub fn figure_3a(run: &RunData, control: Option<&RunData>) -> Result<Figure> {
+pub fn figure_3a(run: &TrainedRun, control: Option<&TrainedRun>) -> Result<Figure> {
     let mut series = Vec::new();
     for (k, scale) in run.config.scales.iter().enumerate() {
         for (r, dashed) in std::iter::once((run, false)).chain(control.map(|c| (c, true))) {
@@ -259,7 +259,7 @@ pub fn figure_3a(run: &RunData, control: Option<&RunData>) -> Result<Figure> {
 /// `metrics.csv` (`entropy_<joint>`), with the entropy of a uniform choice dashed. An actor near
 /// 0 chooses one action with probability ~1 and has stopped learning (docs/learner.md).
 /// `None` for a run without a learner (the random control writes no entropies).
-pub fn policy_entropy(run: &RunData) -> Option<Figure> {
+pub fn policy_entropy(run: &TrainedRun) -> Option<Figure> {
     let x = run.metrics.column("iteration")?;
     let mut series = Vec::new();
     let mut last = 0.0f64;
@@ -317,7 +317,7 @@ fn spread(k: usize, n: usize) -> Vec<usize> {
 
 /// Figure 3B: six atoms of every scale at initialisation and in the checkpoint (the same atoms,
 /// evenly spread over the dictionary), each as its four sub-fields.
-pub fn figure_3b(run: &RunData, initial: &Model) -> Figure {
+pub fn figure_3b(run: &TrainedRun, initial: &Model) -> Figure {
     let mut panels = Vec::new();
     for (k, scale) in run.config.scales.iter().enumerate() {
         for (stage, model) in [
@@ -368,7 +368,7 @@ fn joint_errors(rows: &[TestRow], joint: Joint, iteration_s: f64) -> Vec<f64> {
 ///
 /// # Errors
 /// [`FigureError::NoData`] for an empty `tests.csv`; [`FigureError::Stats`].
-pub fn figure_5a(run: &RunData) -> Result<Figure> {
+pub fn figure_5a(run: &TrainedRun) -> Result<Figure> {
     let group = RunGroup {
         label: "median, IQR shaded".into(),
         runs: vec![&run.results],
@@ -645,7 +645,7 @@ pub fn figure_4(rec: &Reconstructions, config: &ExperimentConfig, iteration: u64
 /// # Errors
 /// [`FigureError::Analysis`].
 pub fn tune_scales(
-    run: &RunData,
+    run: &TrainedRun,
     initial: &Model,
     fit: &GaborFitValidParams,
     progress: &mut dyn FnMut(FigureProgress),
@@ -908,7 +908,7 @@ fn atoms_csv(tunings: &[AtomTuning]) -> String {
 ///
 /// # Errors
 /// [`FigureError::Io`].
-pub fn write_tuning(scales: &[ScaleTuning], run: &RunData, out: &Path) -> Result<Vec<PathBuf>> {
+pub fn write_tuning(scales: &[ScaleTuning], run: &TrainedRun, out: &Path) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     let mut csv = String::from(
         "scale,stage,atoms,residual_mean,residual_sd,velocity_correlation,share_disparity_t_within_1px,share_disparity_both_within_1px,share_vertical,share_horizontal\n",
@@ -960,8 +960,8 @@ fn save(path: PathBuf, figure: &Figure, files: &mut Vec<PathBuf>) -> Result<()> 
 /// # Errors
 /// [`FigureError`], naming the file or the run at fault.
 pub fn draw_run_figures(
-    run: &RunData,
-    control: Option<&RunData>,
+    run: &TrainedRun,
+    control: Option<&TrainedRun>,
     out: &Path,
     opts: &FigureOptions,
     progress: &mut dyn FnMut(FigureProgress),

@@ -18,7 +18,7 @@ use aec_analysis::{GaborFitValidParams, JointSummary, TuningSummary};
 use aec_experiment::agent::Model;
 use aec_experiment::config::{Joint, PolicyKind};
 use aec_experiment::error::ExperimentError;
-use aec_experiment::run_data::{RunData, RunResults};
+use aec_experiment::run_data::{RunResults, TrainedRun};
 use aec_experiment::study::{Member, MemberState, Study};
 
 use crate::development::{
@@ -65,7 +65,7 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> FigureError + '_ {
 /// The tunings of a finished trained member, from `figures/tuning-scales.json` when it holds
 /// the fits of the same checkpoint with the same fit options, else fitted (and cached).
 fn member_tuning(
-    run: &RunData,
+    run: &TrainedRun,
     fit: &GaborFitValidParams,
     progress: &mut dyn FnMut(FigureProgress),
 ) -> Result<Vec<ScaleTuning>> {
@@ -326,8 +326,8 @@ pub fn write_study_report(
             && let (Some(r), Some(f)) = (random.finished.first(), first.finished.first())
             && first.name != random.name
         {
-            let run = RunData::open(f.dir.root())?;
-            let control = RunData::open(r.dir.root())?;
+            let run = TrainedRun::open(f.dir.root())?;
+            let control = TrainedRun::open(r.dir.root())?;
             let figure = figure_3a(&run, Some(&control))?;
             let path = dir.join("reconstruction.png");
             save_png(&path, &figure).map_err(|source| FigureError::Plot {
@@ -381,7 +381,7 @@ fn sensory_part(
         let mut per_seed = Vec::new();
         let mut last_windows: Vec<Vec<f64>> = Vec::new();
         for m in &members {
-            let run = RunData::open(&m.dir(root))?;
+            let run = TrainedRun::open(&m.dir(root))?;
             let id = m.id();
             per_seed.push(member_tuning(&run, &opts.fit, &mut |p| {
                 if let FigureProgress::Fitting { done, total } = p {
@@ -641,7 +641,7 @@ fn development_part(
             .into_iter()
             .filter(|m| m.trains() && finished(m))
         {
-            let run = RunData::open(&m.dir(root))?;
+            let run = TrainedRun::open(&m.dir(root))?;
             let id = m.id();
             let tunings = tune_snapshots(&run, &opts.fit, &mut |p| {
                 if let FigureProgress::Fitting { done, total } = p {

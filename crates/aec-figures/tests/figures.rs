@@ -9,7 +9,7 @@ use std::sync::OnceLock;
 use aec_analysis::GaborFitParams;
 use aec_analysis::stats::quantile;
 use aec_experiment::ExperimentConfig;
-use aec_experiment::run_data::{RunData, RunDataError, RunResults};
+use aec_experiment::run_data::{RunDataError, RunResults, TrainedRun};
 use aec_experiment::summary::quartiles;
 use aec_experiment::training::Trainer;
 use aec_figures::probe::{ProbeParams, TrajectoryParams};
@@ -84,7 +84,7 @@ fn quick_options() -> FigureOptions {
 
 #[test]
 fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
-    let run = RunData::open(tiny_run()).expect("open");
+    let run = TrainedRun::open(tiny_run()).expect("open");
     assert_eq!(run.tests.iterations(), vec![0, 80]);
     let out = temp("out");
     let mut stages = Vec::new();
@@ -275,7 +275,7 @@ fn runs_with_a_checkpoint_of_another_version_can_still_be_compared() {
     bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
     std::fs::write(&checkpoint, bytes).expect("write");
     assert!(matches!(
-        RunData::open(&dir),
+        TrainedRun::open(&dir),
         Err(RunDataError::Checkpoint(_))
     ));
     let runs = [

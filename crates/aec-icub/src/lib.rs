@@ -16,7 +16,7 @@
 //! - [`World`]: all of the above in one `aec-render` scene; [`World::step`] is one 0.1 s
 //!   iteration, [`World::render_roi`] renders both eyes (allocation-free),
 //!   [`World::ground_truth`] gives the evaluation errors ([`GroundTruth`]).
-//! - [`TrainingDraw`]: the seeded draw of one training interval ([`IntervalSetup`]);
+//! - [`TrainingDrawValidParams`]: the seeded draw of one training interval ([`IntervalSetup`]);
 //!   [`World::begin_interval`] applies it. Test trials build an [`IntervalSetup`] directly.
 //!
 //! # Conventions
@@ -67,7 +67,7 @@
 //!
 //! ```
 //! use std::sync::Arc;
-//! use aec_icub::{EyeCommand, TrainingDraw, World, WorldParams};
+//! use aec_icub::{EyeCommand, TrainingDrawValidParams, World, WorldParams};
 //! use aec_render::Texture;
 //! use rand::SeedableRng;
 //! use rand_chacha::ChaCha8Rng;
@@ -86,7 +86,7 @@
 //! )?;
 //!
 //! let mut draws = ChaCha8Rng::seed_from_u64(2);
-//! let setup = TrainingDraw::default().draw(textures.len(), &mut draws)?;
+//! let setup = TrainingDrawValidParams::default().draw(textures.len(), &mut draws)?;
 //! world.begin_interval(&setup, Arc::clone(&textures[setup.texture]))?;
 //!
 //! let roi = world.centred_roi(160, 160);
@@ -116,7 +116,7 @@ mod world;
 pub use bounds::Bounds;
 pub use error::{IcubError, IcubParamsError, Result};
 pub use ground_truth::GroundTruth;
-pub use protocol::{IntervalSetup, TrainingDraw, TrainingDrawParams};
+pub use protocol::{IntervalSetup, TrainingDrawParams, TrainingDrawValidParams};
 pub use rig::{
     Eye, EyeCommand, EyePose, EyeRig, EyeRigParams, EyeRigValidParams, JointsOutOfRange, RigState,
     RigStepOutcome, VergenceLimit, azimuth_elevation_deg, direction, fixation_vergence_deg,

@@ -11,7 +11,7 @@ use crate::stimulus::StimulusState;
 
 /// Everything that defines the start of one interval (or one test trial).
 ///
-/// [`TrainingDraw::draw`] produces it for training; the testing protocol builds it directly
+/// [`TrainingDrawValidParams::draw`] produces it for training; the testing protocol builds it directly
 /// (with explicit velocities). [`crate::World::begin_interval`] applies it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct IntervalSetup {
@@ -25,7 +25,7 @@ pub struct IntervalSetup {
 }
 
 /// Ranges of the training draw, unchecked (defaults: the paper, section 2.6).
-/// [`TrainingDrawParams::check`] turns them into a [`TrainingDraw`].
+/// [`TrainingDrawParams::check`] turns them into a [`TrainingDrawValidParams`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainingDrawParams {
@@ -68,7 +68,7 @@ impl TrainingDrawParams {
     /// [`IcubParamsError`] for an empty or non-finite range, a distance range not strictly
     /// positive, or a slant/tilt range reaching +-90 deg. Whether the ranges fit the rig and
     /// the stimulus is checked when an interval begins ([`crate::World::begin_interval`]).
-    pub fn check(&self) -> Result<TrainingDraw, IcubParamsError> {
+    pub fn check(&self) -> Result<TrainingDrawValidParams, IcubParamsError> {
         for (name, range) in [
             ("distance_range", self.distance_range),
             ("fixation_range", self.fixation_range),
@@ -104,15 +104,15 @@ impl TrainingDrawParams {
                 }
             }
         }
-        Ok(TrainingDraw(self.clone()))
+        Ok(TrainingDrawValidParams(self.clone()))
     }
 }
 
 /// The checked training draw (from [`TrainingDrawParams::check`]).
 #[derive(Debug, Clone, PartialEq)]
-pub struct TrainingDraw(TrainingDrawParams);
+pub struct TrainingDrawValidParams(TrainingDrawParams);
 
-impl Default for TrainingDraw {
+impl Default for TrainingDrawValidParams {
     /// The paper's protocol (the defaults of [`TrainingDrawParams`]).
     fn default() -> Self {
         Self(TrainingDrawParams::default())
@@ -124,7 +124,7 @@ fn uniform<R: Rng + ?Sized>(rng: &mut R, range: Bounds) -> f64 {
     rng.random_range(range.min..=range.max)
 }
 
-impl TrainingDraw {
+impl TrainingDrawValidParams {
     /// The checked ranges.
     pub fn params(&self) -> &TrainingDrawParams {
         &self.0

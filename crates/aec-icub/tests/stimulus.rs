@@ -3,7 +3,7 @@
 
 use aec_icub::{
     Bounds, EyeRig, EyeRigParams, GroundTruth, IcubError, IcubParamsError, RigState, Stimulus,
-    StimulusParams, StimulusShape, StimulusState, TrainingDraw, TrainingDrawParams,
+    StimulusParams, StimulusShape, StimulusState, TrainingDrawParams, TrainingDrawValidParams,
     fixation_vergence_deg,
 };
 use glam::DVec3;
@@ -163,7 +163,7 @@ fn stimulus_states_and_params_outside_their_ranges_are_errors() {
 
 #[test]
 fn the_training_draw_is_seeded_centred_and_within_the_paper_ranges() {
-    let draw = TrainingDraw::default();
+    let draw = TrainingDrawValidParams::default();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut seen = [false; 5];
     let mut sum_velocity = 0.0;
