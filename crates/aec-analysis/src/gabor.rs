@@ -223,13 +223,13 @@ impl GaborFitParams {
 /// Internal parameter vector: `[a, ln lambda, theta, psi, ln sigma, ln beta, x_c, y_c]`.
 type Vector = [f64; N_PARAMS];
 
-struct Bounds {
-    low: Vector,
-    high: Vector,
+pub(crate) struct Bounds {
+    pub(crate) low: Vector,
+    pub(crate) high: Vector,
 }
 
 impl Bounds {
-    fn new(p: &GaborFitParams) -> Self {
+    pub(crate) fn new(p: &GaborFitParams) -> Self {
         let inf = f64::INFINITY;
         Self {
             low: [

@@ -14,7 +14,7 @@ use std::f64::consts::PI;
 use serde::{Deserialize, Serialize};
 
 use crate::gabor::{
-    GaborFit, GaborFitParams, GaborParams, LeastSquares, levenberg_marquardt, mirror,
+    Bounds, GaborFit, GaborFitParams, GaborParams, LeastSquares, levenberg_marquardt, mirror,
     pixel_jacobian, wrap_angle,
 };
 
@@ -157,33 +157,15 @@ pub(crate) fn fit_pair(
     fit_b: &GaborFit,
     opts: &GaborFitParams,
 ) -> PairFit {
-    let inf = f64::INFINITY;
+    // The single fit's bounds, with the phase's (none) for both phases.
+    let bounds = Bounds::new(opts);
+    let widen = |v: [f64; 8]| [v[0], v[1], v[2], v[3], v[3], v[4], v[5], v[6], v[7]];
     let problem = PairProblem {
         a,
         b,
         side,
-        low: [
-            -inf,
-            opts.lambda_range.0.ln(),
-            -inf,
-            -inf,
-            -inf,
-            opts.sigma_range.0.ln(),
-            opts.beta_range.0.ln(),
-            opts.centre_range.0,
-            opts.centre_range.0,
-        ],
-        high: [
-            inf,
-            opts.lambda_range.1.ln(),
-            inf,
-            inf,
-            inf,
-            opts.sigma_range.1.ln(),
-            opts.beta_range.1.ln(),
-            opts.centre_range.1,
-            opts.centre_range.1,
-        ],
+        low: widen(bounds.low),
+        high: widen(bounds.high),
     };
     let vector = |g: &GaborParams, psi_a: f64, psi_b: f64| -> PairVector {
         [

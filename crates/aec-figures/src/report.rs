@@ -107,6 +107,17 @@ fn pm(values: &[f64], digits: usize) -> String {
     }
 }
 
+/// "mean ± SD" of `f` over `items` (in percent, with a `%`, if `percent`).
+fn cell<T>(items: &[T], f: impl Fn(&T) -> Option<f64>, percent: bool, digits: usize) -> String {
+    let v: Vec<f64> = items
+        .iter()
+        .filter_map(f)
+        .map(|x| if percent { 100.0 * x } else { x })
+        .collect();
+    let text = pm(&v, digits);
+    if percent { format!("{text} %") } else { text }
+}
+
 fn p_value(p: f64) -> String {
     if p < 1e-300 {
         "< 1e-300".to_owned()
@@ -468,14 +479,8 @@ fn sensory_part(
             for (stage, pick) in stages {
                 let summaries: Vec<&TuningSummary> =
                     per_seed.iter().filter_map(|s| s.get(k)).map(pick).collect();
-                let col = |f: fn(&TuningSummary) -> Option<f64>, scale100: bool, digits| {
-                    let v: Vec<f64> = summaries
-                        .iter()
-                        .filter_map(|s| f(s))
-                        .map(|x| if scale100 { 100.0 * x } else { x })
-                        .collect();
-                    let text = pm(&v, digits);
-                    if scale100 { format!("{text} %") } else { text }
+                let col = |f: fn(&TuningSummary) -> Option<f64>, percent: bool, digits| {
+                    cell(&summaries, |s| f(s), percent, digits)
                 };
                 let label = if stage == "initial" {
                     format!("{name} (initial)")
@@ -585,13 +590,7 @@ fn joint_table(tunings: &[(String, Vec<Vec<ScaleTuning>>)], md: &mut String) {
                     continue;
                 }
                 let col = |f: fn(usize, &JointSummary) -> Option<f64>, percent: bool, digits| {
-                    let v: Vec<f64> = joints
-                        .iter()
-                        .filter_map(|(n, j)| f(*n, j))
-                        .map(|x| if percent { 100.0 * x } else { x })
-                        .collect();
-                    let text = pm(&v, digits);
-                    if percent { format!("{text} %") } else { text }
+                    cell(&joints, |(n, j)| f(*n, j), percent, digits)
                 };
                 let label = if initial {
                     format!("{name} (initial)")
@@ -714,13 +713,7 @@ fn development_part(
                     .map(|s| &s.summary)
                     .collect();
                 let col = |f: fn(&TuningSummary) -> Option<f64>, percent: bool, digits| {
-                    let v: Vec<f64> = summaries
-                        .iter()
-                        .filter_map(|s| f(s))
-                        .map(|x| if percent { 100.0 * x } else { x })
-                        .collect();
-                    let text = pm(&v, digits);
-                    if percent { format!("{text} %") } else { text }
+                    cell(&summaries, |s| f(s), percent, digits)
                 };
                 let _ = writeln!(
                     md,
