@@ -7,7 +7,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
-use aec::analysis::GaborFitParams;
 use aec::experiment::ExperimentConfig;
 use aec::experiment::export::export_run;
 use aec::experiment::run_data::{RunResults, TrainedRun};
@@ -100,6 +99,10 @@ enum Command {
         /// Levenberg-Marquardt starts per Gabor fit (more: slower, slightly lower residuals).
         #[arg(long, default_value_t = 4)]
         fit_starts: usize,
+        /// Skip the joint fits of pairs of sub-fields (the lab's reading of section 3.1; they
+        /// take about four times the independent fits' time).
+        #[arg(long)]
+        no_joint_fits: bool,
     },
     /// Test a trained run's model under other conditions (a sphere, another stimulus width,
     /// photographs): the testing protocol with the overrides, into a directory of its own.
@@ -262,6 +265,7 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
             separate,
             probe_textures,
             fit_starts,
+            no_joint_fits,
         } => figures(
             runs,
             out,
@@ -272,7 +276,11 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
                 Grouping::PoolSeeds
             }),
             probe_textures,
-            fit_starts,
+            aec::analysis::GaborFitParams {
+                starts: fit_starts,
+                joint: !no_joint_fits,
+                ..Default::default()
+            },
             cli.quiet,
         )
         .map(|()| ExitCode::SUCCESS),
@@ -412,7 +420,7 @@ fn figures(
     control: Option<PathBuf>,
     compare: Option<Grouping>,
     probe_textures: Option<usize>,
-    fit_starts: usize,
+    fit: aec::analysis::GaborFitParams,
     quiet: bool,
 ) -> anyhow::Result<()> {
     if let Some(grouping) = compare {
@@ -439,11 +447,7 @@ fn figures(
     let control = control.map(|c| TrainedRun::open(&c)).transpose()?;
     let out = out.unwrap_or_else(|| run.join("figures"));
     let options = FigureOptions {
-        fit: GaborFitParams {
-            starts: fit_starts,
-            ..GaborFitParams::default()
-        }
-        .check()?,
+        fit: fit.check()?,
         probe: ProbeParams {
             textures: probe_textures,
             ..ProbeParams::default()

@@ -124,6 +124,10 @@ pub enum StudyCommand {
         /// Levenberg-Marquardt starts per Gabor fit (the fits are cached per member).
         #[arg(long, default_value_t = 4)]
         fit_starts: usize,
+        /// Skip the joint fits of pairs of sub-fields (the lab's reading of section 3.1; they
+        /// take about four times the independent fits' time).
+        #[arg(long)]
+        no_joint_fits: bool,
     },
     /// Write SLURM job arrays for a study (one task per member) and print how to submit them.
     Slurm {
@@ -183,7 +187,18 @@ pub fn run(command: StudyCommand, quiet: bool, signals: &Signals) -> anyhow::Res
             out,
             file,
             fit_starts,
-        } => report(&dir, out, &file, fit_starts, quiet),
+            no_joint_fits,
+        } => report(
+            &dir,
+            out,
+            &file,
+            aec::analysis::GaborFitParams {
+                starts: fit_starts,
+                joint: !no_joint_fits,
+                ..Default::default()
+            },
+            quiet,
+        ),
         StudyCommand::Member {
             dir,
             id,
@@ -224,20 +239,13 @@ fn report(
     dir: &Path,
     out: Option<PathBuf>,
     file: &str,
-    fit_starts: usize,
+    fit: aec::analysis::GaborFitParams,
     quiet: bool,
 ) -> anyhow::Result<ExitCode> {
-    use aec::analysis::GaborFitParams;
     use aec::figures::report::{ReportOptions, ReportProgress, write_study_report};
     let study = Study::open(dir)?;
     let out = out.unwrap_or_else(|| dir.to_path_buf());
-    let options = ReportOptions {
-        fit: GaborFitParams {
-            starts: fit_starts,
-            ..GaborFitParams::default()
-        }
-        .check()?,
-    };
+    let options = ReportOptions { fit: fit.check()? };
     let bar = if quiet || !std::io::stderr().is_terminal() {
         ProgressBar::hidden()
     } else {
