@@ -128,6 +128,10 @@ pub enum StudyCommand {
         /// take about four times the independent fits' time).
         #[arg(long)]
         no_joint_fits: bool,
+        /// A Markdown file written by hand (the reading of the results), placed after the
+        /// report's opening paragraphs.
+        #[arg(long)]
+        preamble: Option<PathBuf>,
     },
     /// Write SLURM job arrays for a study (one task per member) and print how to submit them.
     Slurm {
@@ -188,6 +192,7 @@ pub fn run(command: StudyCommand, quiet: bool, signals: &Signals) -> anyhow::Res
             file,
             fit_starts,
             no_joint_fits,
+            preamble,
         } => report(
             &dir,
             out,
@@ -197,6 +202,7 @@ pub fn run(command: StudyCommand, quiet: bool, signals: &Signals) -> anyhow::Res
                 joint: !no_joint_fits,
                 ..Default::default()
             },
+            preamble.as_deref(),
             quiet,
         ),
         StudyCommand::Member {
@@ -240,12 +246,22 @@ fn report(
     out: Option<PathBuf>,
     file: &str,
     fit: aec::analysis::GaborFitParams,
+    preamble: Option<&Path>,
     quiet: bool,
 ) -> anyhow::Result<ExitCode> {
     use aec::figures::report::{ReportOptions, ReportProgress, write_study_report};
     let study = Study::open(dir)?;
     let out = out.unwrap_or_else(|| dir.to_path_buf());
-    let options = ReportOptions { fit: fit.check()? };
+    let preamble = preamble
+        .map(|p| {
+            std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("cannot read the preamble {}: {e}", p.display()))
+        })
+        .transpose()?;
+    let options = ReportOptions {
+        fit: fit.check()?,
+        preamble,
+    };
     let bar = if quiet || !std::io::stderr().is_terminal() {
         ProgressBar::hidden()
     } else {

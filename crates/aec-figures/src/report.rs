@@ -35,6 +35,9 @@ use crate::plot::save_png;
 pub struct ReportOptions {
     /// The Gabor fits of the dictionaries.
     pub fit: GaborFitValidParams,
+    /// Markdown written by hand (the reading of the results), placed after the report's
+    /// opening paragraphs, so that a regenerated report keeps it.
+    pub preamble: Option<String>,
 }
 
 /// Progress of [`write_study_report`].
@@ -190,6 +193,9 @@ pub fn write_study_report(
             unfinished.len(),
             unfinished.join(", ")
         );
+    }
+    if let Some(preamble) = &opts.preamble {
+        let _ = writeln!(md, "{}\n", preamble.trim_end());
     }
     for section in &study.sections {
         progress(ReportProgress::Section(section.study.clone()));
