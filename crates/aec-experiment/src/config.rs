@@ -169,7 +169,9 @@ impl Default for TestingConfig {
 #[serde(default, deny_unknown_fields)]
 pub struct TextureConfig {
     /// `None`: the embedded procedural "man-made" dead-leaves textures (nothing to download).
-    /// A folder of PNG/JPEG images otherwise, split into disjoint training and test sets.
+    /// A folder of PNG/JPEG images otherwise, split into disjoint training and test sets. An
+    /// empty path (`folder = ""`) is read as `None`, so that a layer (an evaluation's overrides,
+    /// a study condition) can switch a folder back to the procedural textures.
     pub folder: Option<PathBuf>,
     /// Training textures. Paper: 100.
     pub train: usize,
@@ -180,6 +182,19 @@ pub struct TextureConfig {
     /// Seed of the procedural textures and of the folder split. It is not the run seed, so
     /// runs with different seeds train and test on the same images.
     pub seed: u64,
+}
+
+impl TextureConfig {
+    /// `folder = ""` is no folder: the procedural textures.
+    fn drop_empty_folder(&mut self) {
+        if self
+            .folder
+            .as_ref()
+            .is_some_and(|f| f.as_os_str().is_empty())
+        {
+            self.folder = None;
+        }
+    }
 }
 
 impl Default for TextureConfig {
@@ -522,10 +537,11 @@ impl ExperimentConfig {
     /// [`ConfigError::Parse`] (syntax, unknown key, wrong type; the message names the key and
     /// line) or [`ConfigError::Invalid`] (a value out of range, naming the key).
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let config: Self = toml::from_str(text).map_err(|source| ConfigError::Parse {
+        let mut config: Self = toml::from_str(text).map_err(|source| ConfigError::Parse {
             origin: origin.to_owned(),
             message: source.to_string(),
         })?;
+        config.textures.drop_empty_folder();
         config.check()?;
         Ok(config)
     }
@@ -552,13 +568,14 @@ impl ExperimentConfig {
     /// # Errors
     /// [`ConfigError::Parse`] (a key of the wrong type) or [`ConfigError::Invalid`].
     pub fn from_table(table: toml::Table, origin: &str) -> Result<Self, ConfigError> {
-        let config: Self =
+        let mut config: Self =
             toml::Value::Table(table)
                 .try_into()
                 .map_err(|source: toml::de::Error| ConfigError::Parse {
                     origin: origin.to_owned(),
                     message: source.to_string(),
                 })?;
+        config.textures.drop_empty_folder();
         config.check()?;
         Ok(config)
     }
@@ -934,7 +951,7 @@ pub fn read_layer(path: &Path) -> Result<toml::Table, ConfigError> {
         .and_then(|t| t.get("folder"))
         .and_then(toml::Value::as_str)
         .map(PathBuf::from);
-    if let Some(folder) = folder
+    if let Some(folder) = folder.filter(|f| !f.as_os_str().is_empty())
         && let Some(toml::Value::Table(textures)) = table.get_mut("textures")
     {
         let absolute = absolute_folder(path, &folder)?;

@@ -135,3 +135,18 @@ fn learner_annealing_is_linear_after_its_start() {
         );
     }
 }
+
+#[test]
+fn an_empty_texture_folder_is_the_procedural_textures() {
+    // A layer can switch an image folder back to the procedural textures (e.g. an evaluation
+    // of a photograph-trained agent on the procedural test textures).
+    let mut base = ExperimentConfig::default();
+    base.textures.folder = Some("/some/images".into());
+    let mut table = base.to_table().expect("table");
+    let over: toml::Table = toml::from_str("[textures]\nfolder = \"\"\n").expect("toml");
+    aec_experiment::config::merge_layer(&mut table, &over);
+    let config = ExperimentConfig::from_table(table, "layers").expect("valid");
+    assert_eq!(config.textures.folder, None);
+    let direct = ExperimentConfig::from_toml("[textures]\nfolder = \"\"\n", "t").expect("valid");
+    assert_eq!(direct, ExperimentConfig::default());
+}
