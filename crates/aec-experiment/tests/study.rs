@@ -84,7 +84,8 @@ fn paper_all_is_the_union_of_the_paper_studies_without_duplicates() {
             .expect("stem")
             .to_string_lossy()
             .into_owned();
-        if !stem.starts_with("paper-") || stem == "paper-all" {
+        let is_study = path.extension().is_some_and(|e| e == "toml");
+        if !is_study || !stem.starts_with("paper-") || stem == "paper-all" {
             continue;
         }
         let study = Study::load(&path, &StudyOptions::default()).expect("load");
