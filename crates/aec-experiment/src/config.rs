@@ -537,13 +537,18 @@ impl ExperimentConfig {
     /// [`ConfigError::Parse`] (syntax, unknown key, wrong type; the message names the key and
     /// line) or [`ConfigError::Invalid`] (a value out of range, naming the key).
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let mut config: Self = toml::from_str(text).map_err(|source| ConfigError::Parse {
+        let config: Self = toml::from_str(text).map_err(|source| ConfigError::Parse {
             origin: origin.to_owned(),
             message: source.to_string(),
         })?;
-        config.textures.drop_empty_folder();
-        config.check()?;
-        Ok(config)
+        config.normalised_and_checked()
+    }
+
+    /// `folder = ""` read as no folder, then every value checked: the end of every parse.
+    fn normalised_and_checked(mut self) -> Result<Self, ConfigError> {
+        self.textures.drop_empty_folder();
+        self.check()?;
+        Ok(self)
     }
 
     /// Reads and validates a configuration file.
@@ -568,16 +573,14 @@ impl ExperimentConfig {
     /// # Errors
     /// [`ConfigError::Parse`] (a key of the wrong type) or [`ConfigError::Invalid`].
     pub fn from_table(table: toml::Table, origin: &str) -> Result<Self, ConfigError> {
-        let mut config: Self =
+        let config: Self =
             toml::Value::Table(table)
                 .try_into()
                 .map_err(|source: toml::de::Error| ConfigError::Parse {
                     origin: origin.to_owned(),
                     message: source.to_string(),
                 })?;
-        config.textures.drop_empty_folder();
-        config.check()?;
-        Ok(config)
+        config.normalised_and_checked()
     }
 
     /// The configuration as a TOML table, every value written out (the first layer of an

@@ -71,7 +71,7 @@ pub fn tune_snapshots(
     let total: usize = snapshots
         .iter()
         .flat_map(|s| s.dictionaries.iter().zip(&run.config.scales))
-        .map(|(d, scale)| d.len() / (4 * scale.patch * scale.patch).max(1))
+        .map(|(d, scale)| d.len() / BinocularLayout::new(scale.patch).dim().max(1))
         .sum();
     let mut done = 0;
     let mut out = Vec::with_capacity(snapshots.len());
@@ -79,7 +79,7 @@ pub fn tune_snapshots(
         let mut scales = Vec::new();
         for (atoms, scale) in snapshot.dictionaries.iter().zip(&run.config.scales) {
             let layout = BinocularLayout::new(scale.patch);
-            let dim = 4 * scale.patch * scale.patch;
+            let dim = layout.dim();
             let mut tunings = Vec::with_capacity(atoms.len() / dim.max(1));
             for chunk in atoms.chunks(64 * dim) {
                 tunings.extend(fit_dictionary(chunk, &layout, fit)?.iter().map(atom_tuning));
