@@ -410,6 +410,22 @@ impl Agent {
         &self.pipeline.perception
     }
 
+    /// The whitened left and right views of the last perception (`view x view` row-major).
+    pub fn whitened_views(&self) -> [&[f32]; 2] {
+        let [left, right] = &self.pipeline.white;
+        [left, right]
+    }
+
+    /// The patch batch scale `scale` encoded in the last perception: `dim x P` column-major
+    /// (patch `j` is `[dim j .. dim (j + 1)]`, laid out `[left_t, right_t, left_t-1,
+    /// right_t-1]`); `None` for a scale the configuration does not have.
+    pub fn patches(&self, scale: usize) -> Option<&[f32]> {
+        self.pipeline
+            .channels
+            .get(scale)
+            .map(|c| c.batch.as_slice())
+    }
+
     /// Forgets the previous frame and the learner's pending decisions (at an interval start and
     /// after a gaze reset): the next frame is its own `t-1`, and no policy update credits a
     /// decision taken before the reset.

@@ -128,18 +128,15 @@ fn config() -> impl bincode::config::Config {
     bincode::config::standard().with_limit::<MAX_PAYLOAD>()
 }
 
-/// Writes `state` to `path` atomically (temporary file, sync, rename).
+/// `state` as the bytes of a checkpoint file (header and payload), for a file or a Python
+/// pickle; `origin` names it in errors.
 ///
 /// # Errors
-/// [`CheckpointError::Io`] or [`CheckpointError::Encode`].
-pub fn save<T: Serialize>(path: &Path, state: &T) -> Result<(), CheckpointError> {
-    let io_err = |source| CheckpointError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+/// [`CheckpointError::Encode`].
+pub fn to_bytes<T: Serialize>(state: &T, origin: &Path) -> Result<Vec<u8>, CheckpointError> {
     let payload = bincode::serde::encode_to_vec(state, config()).map_err(|source| {
         CheckpointError::Encode {
-            path: path.to_path_buf(),
+            path: origin.to_path_buf(),
             source,
         }
     })?;
@@ -149,6 +146,39 @@ pub fn save<T: Serialize>(path: &Path, state: &T) -> Result<(), CheckpointError>
     bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
     bytes.extend_from_slice(&payload);
+    Ok(bytes)
+}
+
+/// Verifies and decodes the bytes of a checkpoint file ([`to_bytes`]); `origin` names them in
+/// errors.
+///
+/// # Errors
+/// As [`load`].
+pub fn from_bytes<T: DeserializeOwned>(bytes: &[u8], origin: &Path) -> Result<T, CheckpointError> {
+    let Some((header, payload)) = bytes.split_first_chunk::<HEADER_LEN>() else {
+        return Err(CheckpointError::BadMagic {
+            path: origin.to_path_buf(),
+        });
+    };
+    let checksum = check_header(origin, header, &[FORMAT_VERSION], payload.len() as u64)?.1;
+    if crc32fast::hash(payload) != checksum {
+        return Err(CheckpointError::Checksum {
+            path: origin.to_path_buf(),
+        });
+    }
+    decode(origin, payload)
+}
+
+/// Writes `state` to `path` atomically (temporary file, sync, rename).
+///
+/// # Errors
+/// [`CheckpointError::Io`] or [`CheckpointError::Encode`].
+pub fn save<T: Serialize>(path: &Path, state: &T) -> Result<(), CheckpointError> {
+    let io_err = |source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let bytes = to_bytes(state, path)?;
 
     let tmp = temporary_path(path);
     let mut file = fs::File::create(&tmp).map_err(io_err)?;
@@ -211,6 +241,38 @@ fn decode<T: DeserializeOwned>(path: &Path, payload: &[u8]) -> Result<T, Checkpo
     Ok(state)
 }
 
+/// Checks a header against the payload bytes present (`actual`): the magic, a version among
+/// `versions`, the stated length. Returns the version and the payload's checksum.
+fn check_header(
+    path: &Path,
+    header: &[u8; HEADER_LEN],
+    versions: &[u32],
+    actual: u64,
+) -> Result<(u32, u32), CheckpointError> {
+    let p = || path.to_path_buf();
+    if header[..8] != MAGIC {
+        return Err(CheckpointError::BadMagic { path: p() });
+    }
+    let version = u32::from_le_bytes(header[8..12].try_into().expect("4-byte slice"));
+    if !versions.contains(&version) {
+        return Err(CheckpointError::Version {
+            path: p(),
+            found: version,
+            expected: FORMAT_VERSION,
+        });
+    }
+    let stated = u64::from_le_bytes(header[12..20].try_into().expect("8-byte slice"));
+    let checksum = u32::from_le_bytes(header[20..24].try_into().expect("4-byte slice"));
+    if stated != actual || stated > MAX_PAYLOAD as u64 {
+        return Err(CheckpointError::Length {
+            path: p(),
+            stated,
+            actual,
+        });
+    }
+    Ok((version, checksum))
+}
+
 /// The verified payload of the file and its format version (one of `versions`).
 fn read_payload(path: &Path, versions: &[u32]) -> Result<(u32, Vec<u8>), CheckpointError> {
     let p = || path.to_path_buf();
@@ -226,27 +288,8 @@ fn read_payload(path: &Path, versions: &[u32]) -> Result<(u32, Vec<u8>), Checkpo
     }
     file.read_exact(&mut header)
         .map_err(|source| CheckpointError::Io { path: p(), source })?;
-    if header[..8] != MAGIC {
-        return Err(CheckpointError::BadMagic { path: p() });
-    }
-    let version = u32::from_le_bytes(header[8..12].try_into().expect("4-byte slice"));
-    if !versions.contains(&version) {
-        return Err(CheckpointError::Version {
-            path: p(),
-            found: version,
-            expected: FORMAT_VERSION,
-        });
-    }
-    let stated = u64::from_le_bytes(header[12..20].try_into().expect("8-byte slice"));
-    let checksum = u32::from_le_bytes(header[20..24].try_into().expect("4-byte slice"));
-    let actual = file_len - HEADER_LEN as u64;
-    if stated != actual || stated > MAX_PAYLOAD as u64 {
-        return Err(CheckpointError::Length {
-            path: p(),
-            stated,
-            actual,
-        });
-    }
+    let (version, checksum) = check_header(path, &header, versions, file_len - HEADER_LEN as u64)?;
+    let stated = file_len - HEADER_LEN as u64;
     // `stated` is bounded by MAX_PAYLOAD and equals the bytes on disk.
     let mut payload = vec![0u8; stated as usize];
     file.read_exact(&mut payload)
@@ -285,6 +328,30 @@ mod tests {
             step: 42,
             weights: (0..1000).map(|i| i as f32 * 0.5).collect(),
         }
+    }
+
+    #[test]
+    fn bytes_round_trip_and_a_flipped_bit_is_caught() {
+        let origin = Path::new("pickle");
+        let mut bytes = to_bytes(&state(), origin).expect("encode");
+        assert_eq!(
+            from_bytes::<State>(&bytes, origin).expect("decode"),
+            state()
+        );
+        let last = bytes.len() - 1;
+        bytes[last] ^= 1;
+        assert!(matches!(
+            from_bytes::<State>(&bytes, origin),
+            Err(CheckpointError::Checksum { .. })
+        ));
+        assert!(matches!(
+            from_bytes::<State>(&bytes[..10], origin),
+            Err(CheckpointError::BadMagic { .. })
+        ));
+        assert!(matches!(
+            from_bytes::<State>(&bytes[..bytes.len() - 3], origin),
+            Err(CheckpointError::Length { .. })
+        ));
     }
 
     #[test]

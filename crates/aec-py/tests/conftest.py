@@ -1,0 +1,71 @@
+"""Shared fixtures: the repository, the Rust reference of the sparse coder, a tiny trained run."""
+
+import pathlib
+import subprocess
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[3]
+
+# A model that trains in seconds (studies/smoke.toml's): 128 px textures, 40 atoms per scale.
+TINY_CONFIG = """
+[training]
+iterations = 160
+interval = 20
+metrics_window = 20
+checkpoint_every = 40
+test_points = 2
+
+[testing]
+velocity_fractions = [1.0]
+iterations = 3
+
+[textures]
+train = 3
+test = 1
+size = 128
+
+[[scales]]
+name = "coarse"
+window = 128
+reductions = 2
+patch = 8
+stride = 4
+atoms = 40
+
+[[scales]]
+name = "fine"
+window = 64
+reductions = 0
+patch = 8
+stride = 4
+atoms = 40
+"""
+
+
+def cargo(*args):
+    """Runs `cargo run --release -q ARGS` in the repository (release: what maturin built)."""
+    subprocess.run(["cargo", "run", "--release", "-q", *args], cwd=REPO, check=True)
+
+
+@pytest.fixture(scope="session")
+def reference_steps(tmp_path_factory):
+    """The Rust coder's first three steps at seed 3 (aec-sparse's example `reference_steps`)."""
+    out = tmp_path_factory.mktemp("reference")
+    cargo("-p", "aec-sparse", "--example", "reference_steps", "--", str(out), "3")
+    return out
+
+
+@pytest.fixture(scope="session")
+def tiny_config(tmp_path_factory):
+    path = tmp_path_factory.mktemp("config") / "tiny.toml"
+    path.write_text(TINY_CONFIG)
+    return path
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory, tiny_config):
+    """A run trained by the `aec` binary on the tiny configuration (seed 1, 160 iterations)."""
+    out = tmp_path_factory.mktemp("runs") / "tiny"
+    cargo("--bin", "aec", "--", "train", "--quiet", "--config", str(tiny_config), "--seed", "1", "--out", str(out))
+    return out
