@@ -14,7 +14,7 @@ use pyo3::types::{PyBytes, PyDict};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::arrays::{copy_column_major, float32_matrix};
+use crate::arrays::{AlignedBuffer, float32_matrix};
 use crate::error::value_error;
 
 /// A sparse coder: matching pursuit with `atoms_per_patch` atoms per patch over a dictionary of
@@ -28,7 +28,7 @@ pub struct PySparseCoder {
     coder: SparseCoder,
     /// The last input in column-major order, when it had to be copied (reused: no allocation
     /// after the first batch of the largest size).
-    input: Vec<f32>,
+    input: AlignedBuffer,
 }
 
 fn gabor_layout(patch_dim: usize, side: usize) -> PyResult<GaborInit> {
@@ -70,8 +70,8 @@ impl PySparseCoder {
             let data = readonly.as_slice().map_err(value_error)?;
             self.coder.encode(data, n_patches)
         } else {
-            copy_column_major(&readonly.as_array(), &mut self.input);
-            self.coder.encode(&self.input, n_patches)
+            self.input.copy_column_major(&readonly.as_array());
+            self.coder.encode(self.input.as_slice(), n_patches)
         };
         info.map_err(value_error)
     }
@@ -89,16 +89,17 @@ impl PySparseCoder {
             }
         }
         let dim = self.coder.patch_dim();
-        let residual = ArrayView2::from_shape((p, dim), self.coder.residual())
-            .map_err(value_error)?
-            .reversed_axes();
+        // The residual is column-major dim x P: a (P, dim) C array, handed out transposed.
+        let residual = PyArray1::from_slice(py, self.coder.residual())
+            .reshape([p, dim])?
+            .getattr("T")?;
         let out = PyDict::new(py);
         out.set_item("indices", PyArray1::from_vec(py, indices).reshape([p, l])?)?;
         out.set_item(
             "coefficients",
             PyArray1::from_vec(py, coefficients).reshape([p, l])?,
         )?;
-        out.set_item("residual", PyArray2::from_array(py, &residual))?;
+        out.set_item("residual", residual)?;
         out.set_item("error", info.reconstruction_error)?;
         out.set_item("residual_energy", info.residual_energy)?;
         out.set_item("input_energy", info.input_energy)?;
@@ -157,9 +158,9 @@ impl PySparseCoder {
                         shape[0], shape[1]
                     )));
                 }
-                let mut data = Vec::new();
-                copy_column_major(&array.readonly().as_array(), &mut data);
-                Dictionary::from_column_major(patch_dim, n_atoms, data)
+                let mut data = AlignedBuffer::default();
+                data.copy_column_major(&array.readonly().as_array());
+                Dictionary::from_column_major(patch_dim, n_atoms, data.as_slice().to_vec())
             }
             (None, None) => unreachable!("no init is 'gabor'"),
         }
@@ -167,7 +168,7 @@ impl PySparseCoder {
         let coder = SparseCoder::new(dictionary, &params).map_err(value_error)?;
         Ok(Self {
             coder,
-            input: Vec::new(),
+            input: AlignedBuffer::default(),
         })
     }
 
@@ -271,7 +272,7 @@ impl PySparseCoder {
         let coder = checkpoint::load(&path).map_err(value_error)?;
         Ok(Self {
             coder,
-            input: Vec::new(),
+            input: AlignedBuffer::default(),
         })
     }
 
@@ -289,7 +290,7 @@ impl PySparseCoder {
             checkpoint::from_bytes(data, "SparseCoder bytes".as_ref()).map_err(value_error)?;
         Ok(Self {
             coder,
-            input: Vec::new(),
+            input: AlignedBuffer::default(),
         })
     }
 

@@ -551,7 +551,9 @@ impl PyBinocularWorlds {
     /// `truncated` (the interval is over), `gaze_reset` (a joint left its range and the gaze
     /// was reset), and the ground truth: `vergence_error` (deg, eq. 15), `pan_error` and
     /// `tilt_error` (deg/iteration), `object_distance` (m), `azimuth_error` and
-    /// `elevation_error` (deg), `vergence` (deg) and `step` (iterations into the interval).
+    /// `elevation_error` (deg), `vergence` (deg), `vergence_headroom` (`(n, 2)`: the vergence
+    /// changes that keep the vergence within its joint range, deg) and `step` (iterations into
+    /// the interval).
     fn status<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let out = PyDict::new(py);
         let column =
@@ -605,6 +607,19 @@ impl PyBinocularWorlds {
         out.set_item(
             "vergence",
             PyArray1::from_vec(py, column(&|w| w.env.world().rig().state().vergence)),
+        )?;
+        let headroom: Vec<f64> = self
+            .worlds
+            .iter()
+            .flat_map(|w| {
+                w.env
+                    .vergence_headroom()
+                    .map_or([f64::NEG_INFINITY, f64::INFINITY], |b| [b.min, b.max])
+            })
+            .collect();
+        out.set_item(
+            "vergence_headroom",
+            PyArray1::from_vec(py, headroom).reshape([self.worlds.len(), 2])?,
         )?;
         out.set_item(
             "step",

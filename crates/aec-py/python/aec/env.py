@@ -160,6 +160,7 @@ def _info(status: dict, i: int) -> dict:
     )
     info = {key: status[key][i].item() for key in keys}
     info["reconstruction_errors"] = status["reconstruction_errors"][i].copy()
+    info["vergence_headroom"] = status["vergence_headroom"][i].copy()
     info["aec_reward"] = status["reward"][i].item()
     return info
 
@@ -290,7 +291,7 @@ class BinocularVectorEnv(VectorEnv):
             for key in (
                 "vergence_error", "pan_error", "tilt_error", "object_distance",
                 "azimuth_error", "elevation_error", "vergence", "gaze_reset", "step",
-                "reconstruction_errors",
+                "reconstruction_errors", "vergence_headroom",
             )
         }
         infos["aec_reward"] = status["reward"]
