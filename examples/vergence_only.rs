@@ -11,6 +11,15 @@
 //! cargo run --release --example vergence_only -- 40000          # iterations
 //! cargo run --release --example vergence_only -- 40000 my.toml  # another configuration
 //! ```
+//!
+//! The last line is the summary: the test median and the share of probes whose greedy action is
+//! the ideal one (so a regression of the policy shows even when the median does not). Seen on
+//! seed 1 (2026-12-18, 30 000 iterations): 0.144 deg and 54 %. The policy is not the paper's
+//! diagonal (Figure 6): next to the lower vergence limit (xi* - xi = +3 deg, i.e. the eyes
+//! within about 1 deg of the limit for the nearest stimuli) the actor diverges by 4 deg, which
+//! leaves the joint range, and the gaze reset re-draws the fixation: a lottery that pays. With
+//! the vergence mask (`studies/vergence-only/mask.toml`, the full model's rule) there is no
+//! lottery, and the actor keeps still almost everywhere: 0.743 deg, 21 % (issue #20).
 
 use aec::experiment::config::Joint;
 use aec::experiment::textures::TextureSet;
@@ -95,18 +104,25 @@ fn main() -> anyhow::Result<()> {
         );
     }
 
-    print_policy(&config, trainer.agent(), trainer.textures())?;
-    println!("\nrun directory: {}", trainer.run_dir().root().display());
+    let ideal = print_policy(&config, trainer.agent(), trainer.textures())?;
+    println!(
+        "\nsummary: test median {:.3} deg, greedy action = ideal action in {:.0}% of the probes \
+         (the full model reaches ~78%; the paper's Figure 6 is a diagonal)",
+        after.vergence.median,
+        100.0 * ideal
+    );
+    println!("run directory: {}", trainer.run_dir().root().display());
     Ok(())
 }
 
 /// The greedy vergence action for static stimuli seen with several vergence errors, over the
 /// test textures (the probe of Figure 6, `aec figures` draws it as a heat map).
+/// Prints the greedy policy table; returns the share of probes whose greedy action is the ideal.
 fn print_policy(
     config: &ExperimentConfig,
     trained: &Agent,
     textures: &TextureSet,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<f64> {
     let world = ProbeWorld {
         config,
         textures: &textures.test,
@@ -141,9 +157,5 @@ fn print_policy(
             100.0 * probe.probability(best, e)
         );
     }
-    println!(
-        "greedy action = ideal action in {:.0}% of the probes",
-        100.0 * probe.ideal_share()
-    );
-    Ok(())
+    Ok(probe.ideal_share())
 }
