@@ -21,5 +21,6 @@ fn _aec(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<world::PyBinocularWorlds>()?;
     m.add_function(wrap_pyfunction!(run::load_run_native, m)?)?;
     m.add_function(wrap_pyfunction!(world::resolve_config, m)?)?;
+    m.add_function(wrap_pyfunction!(world::load_textures, m)?)?;
     Ok(())
 }

@@ -67,6 +67,33 @@ fn config_of(
     ExperimentConfig::from_table(table, "the environment's overrides").map_err(value_error)
 }
 
+/// The textures of the configuration `config_toml` (from `resolve_config`): a dict with
+/// `train` and `test` (lists of float32 `(height, width)` arrays in [0, 1]), `train_names`,
+/// `test_names` and `background`: what a run of it trains and tests on.
+#[pyfunction]
+pub fn load_textures<'py>(py: Python<'py>, config_toml: &str) -> PyResult<Bound<'py, PyDict>> {
+    let config =
+        ExperimentConfig::from_toml(config_toml, "the configuration").map_err(value_error)?;
+    let set = py
+        .detach(|| TextureSet::load(&config))
+        .map_err(value_error)?;
+    let image = |t: &aec_render::Texture| -> PyResult<Bound<'py, PyAny>> {
+        Ok(PyArray1::from_slice(py, t.pixels())
+            .reshape([t.height(), t.width()])?
+            .into_any())
+    };
+    let out = PyDict::new(py);
+    let list = |textures: &[Arc<aec_render::Texture>]| -> PyResult<Vec<Bound<'py, PyAny>>> {
+        textures.iter().map(|t| image(t)).collect()
+    };
+    out.set_item("train", list(&set.train)?)?;
+    out.set_item("test", list(&set.test)?)?;
+    out.set_item("background", image(&set.background)?)?;
+    out.set_item("train_names", set.train_names)?;
+    out.set_item("test_names", set.test_names)?;
+    Ok(out)
+}
+
 /// One world: the iCub environment, the agent whose coders see it, and the interval draws.
 struct World {
     config: Arc<ValidConfig>,

@@ -137,3 +137,16 @@ def test_the_vector_env_autoresets_on_the_next_step():
     assert truncations.all()
     _, rewards, _, truncations, infos = vector.step(vector.action_space.sample())
     assert not truncations.any() and np.all(rewards == 0.0) and np.all(infos["step"] == 0)
+
+
+def test_load_textures_gives_the_runs_textures():
+    textures = aec.load_textures(overrides={"textures.train": 3, "textures.test": 2, "textures.size": 128})
+    assert len(textures["train"]) == 3 and len(textures["test"]) == 2
+    assert len(textures["train_names"]) == 3
+    for image in textures["train"] + textures["test"]:
+        assert image.shape == (128, 128) and image.dtype == np.float32
+        assert 0.0 <= image.min() and image.max() <= 1.0
+    again = aec.load_textures(overrides={"textures.train": 3, "textures.test": 2, "textures.size": 128})
+    assert np.array_equal(textures["train"][0], again["train"][0])
+    with pytest.raises(ValueError, match="/no/such/folder"):
+        aec.load_textures(textures="/no/such/folder")

@@ -12,7 +12,7 @@ The Rust crates do the work; this package is a thin binding (crates/aec-py).
 import gymnasium as _gym
 
 from ._aec import NaturalActorCritic, SparseCoder
-from .env import BinocularEnv, BinocularVectorEnv, config_toml
+from .env import BinocularEnv, BinocularVectorEnv, config_toml, load_textures
 from .run import load_run
 
 __all__ = [
@@ -21,6 +21,7 @@ __all__ = [
     "NaturalActorCritic",
     "SparseCoder",
     "config_toml",
+    "load_textures",
     "load_run",
 ]
 

@@ -22,7 +22,7 @@ from gymnasium.vector.utils import batch_space
 
 from . import _aec
 
-__all__ = ["BinocularEnv", "BinocularVectorEnv", "config_toml"]
+__all__ = ["BinocularEnv", "BinocularVectorEnv", "config_toml", "load_textures"]
 
 _REWARDS = ("aec", "ground_truth")
 _ACTION_TYPES = ("discrete", "continuous")
@@ -64,6 +64,15 @@ def config_toml(
         assignments,
         None if run is None else os.fspath(run),
     )
+
+
+def load_textures(config=None, overrides=None, run=None, textures=None) -> dict:
+    """The textures a run of this configuration trains and tests on (arguments as `config_toml`).
+
+    A dict with ``train`` and ``test`` (lists of float32 ``(height, width)`` arrays in [0, 1]),
+    ``train_names``, ``test_names`` and ``background``.
+    """
+    return _aec.load_textures(config_toml(config, overrides, run, textures))
 
 
 class _Worlds:
