@@ -108,6 +108,10 @@ def test_bad_actions_are_value_errors(env):
         env.step(np.array([13, 0, 0]))
     with pytest.raises(ValueError, match="integers"):
         env.step(np.array([0.5, 0.0, 0.0]))
+    with pytest.raises(ValueError, match=r"expected 1 x 3 actions"):
+        env.step(np.array([1, 2]))
+    with pytest.raises(ValueError, match="fixation|vergence"):
+        env.reset(options={"fixation_distance": -1.0})
 
 
 def test_the_vector_env_steps_the_same_worlds_as_single_envs():

@@ -131,7 +131,12 @@ class _Worlds:
 
     def commands(self, actions: np.ndarray, n: int) -> np.ndarray:
         """`(n, joints)` joint changes (deg, deg/s^2) from actions of the action space."""
-        actions = np.asarray(actions).reshape(n, len(self.joints))
+        actions = np.asarray(actions)
+        if actions.size != n * len(self.joints):
+            raise ValueError(
+                f"expected {n} x {len(self.joints)} actions (joints {self.joints}), got shape {actions.shape}"
+            )
+        actions = actions.reshape(n, len(self.joints))
         if self.action_type == "discrete":
             if not np.issubdtype(actions.dtype, np.integer):
                 raise ValueError(f"discrete actions must be integers, got dtype {actions.dtype}")
