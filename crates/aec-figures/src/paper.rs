@@ -1053,7 +1053,7 @@ pub fn draw_run_figures(
             label: run.name.clone(),
             seeds: vec![snapshots],
         }];
-        for (file, reading, what) in [
+        let readings = [
             (
                 "development.png",
                 crate::development::Reading::Independent,
@@ -1064,7 +1064,10 @@ pub fn draw_run_figures(
                 crate::development::Reading::Joint,
                 "joint fits",
             ),
-        ] {
+        ];
+        // Without the joint fits (`--no-joint-fits`) there is no joint figure to draw.
+        let count = if opts.fit.get().joint { 2 } else { 1 };
+        for (file, reading, what) in readings.into_iter().take(count) {
             save(
                 out.join(file),
                 &crate::development::figure_development(

@@ -672,10 +672,13 @@ fn development_part(
     fs::create_dir_all(&dir).map_err(io_err(&dir))?;
     let figure_path = dir.join("development.png");
     let joint_path = dir.join("development-joint.png");
-    for (path, reading, what) in [
+    let joint = opts.fit.get().joint;
+    let readings = [
         (&figure_path, Reading::Independent, "independent fits"),
         (&joint_path, Reading::Joint, "joint fits, the lab's reading"),
-    ] {
+    ];
+    // Without the joint fits (`--no-joint-fits`) there is no joint figure to draw.
+    for (path, reading, what) in readings.into_iter().take(if joint { 2 } else { 1 }) {
         let figure = figure_development(
             &groups,
             reading,
@@ -697,10 +700,18 @@ fn development_part(
          snapshots every member keeps at its test points (mean ± SD over seeds), at the first \
          test point after the start and at the end; every test point is in the figure and in \
          [development.csv]({link}/development/development.csv).\n\n![The dictionaries over \
-         training]({link}/development/development.png)\n\n![The same, joint fits]({link}/development/development-joint.png)\n\n| condition | scale | iteration | \
+         training]({link}/development/development.png)\n\n{joint_figure}| condition | scale | iteration | \
          seeds | residual | t, t-1: 1 px | rho | vertical | disparity 5-95 % (px) |\n| --- | \
          --- | --- | --- | --- | --- | --- | --- | --- |",
-        link = images.link
+        link = images.link,
+        joint_figure = if joint {
+            format!(
+                "![The same, joint fits]({}/development/development-joint.png)\n\n",
+                images.link
+            )
+        } else {
+            String::new()
+        }
     );
     for group in &groups {
         let first = &group.seeds[0];

@@ -178,6 +178,25 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
     }
 }
 
+/// Regression: `--no-joint-fits` drew the joint development figure from no values and failed.
+#[test]
+fn without_the_joint_fits_there_is_no_joint_figure_and_no_error() {
+    let run = TrainedRun::open(tiny_run()).expect("open");
+    let out = temp("out-no-joint");
+    let mut options = quick_options();
+    options.fit = GaborFitParams {
+        starts: 1,
+        max_iterations: 30,
+        joint: false,
+        ..GaborFitParams::default()
+    }
+    .check()
+    .expect("fit options");
+    let files = draw_run_figures(&run, Some(&run), &out, &options, &mut |_| {}).expect("figures");
+    assert!(files.contains(&out.join("development.png")));
+    assert!(!out.join("development-joint.png").exists());
+}
+
 #[test]
 fn comparison_of_a_run_with_itself_finds_no_difference() {
     let run = RunResults::open(tiny_run()).expect("open");
