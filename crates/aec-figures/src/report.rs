@@ -566,6 +566,14 @@ fn sensory_part(
 /// (`aec_analysis::pair`): only atoms whose pairs one shape with two phases explains (at most
 /// 20 % of their energy left), orientation bins of 15 deg.
 fn joint_table(tunings: &[(String, Vec<Vec<ScaleTuning>>)], md: &mut String) {
+    let any_joint = tunings
+        .iter()
+        .flat_map(|(_, seeds)| seeds.iter().flatten())
+        .any(|s| s.trained_summary.joint.is_some());
+    if !any_joint {
+        // Fitted without the joint fits (`--no-joint-fits`): no table of nothing.
+        return;
+    }
     let _ = writeln!(
         md,
         "\nThe same dictionaries read as the lab's MATLAB analysis read them (docs/analysis.md, \
