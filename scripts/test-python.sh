@@ -11,8 +11,8 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
   "maturin>=1.7,<2" "numpy>=1.21" "gymnasium>=1.0" pytest
-# Release: the environment renders and encodes at full speed, and the tests' `cargo run
-# --release` (the Rust reference, the aec binary) reuse the same build.
+# The dev profile (optimised, debug assertions on; Cargo.toml): after `cargo test --workspace`
+# the dependencies, the aec binary and the Rust reference example the tests run are built.
 (cd crates/aec-py && VIRTUAL_ENV="$PWD/../../$venv" PATH="$PWD/../../$venv/bin:$PATH" \
-  maturin develop --release --quiet)
+  maturin develop --quiet)
 "$venv/bin/python" -m pytest crates/aec-py/tests -q

@@ -44,8 +44,9 @@ atoms = 40
 
 
 def cargo(*args):
-    """Runs `cargo run --release -q ARGS` in the repository (release: what maturin built)."""
-    subprocess.run(["cargo", "run", "--release", "-q", *args], cwd=REPO, check=True)
+    """Runs `cargo run -q ARGS` in the repository (the dev profile, optimised: after `cargo test
+    --workspace` the binaries are already built)."""
+    subprocess.run(["cargo", "run", "-q", *args], cwd=REPO, check=True)
 
 
 @pytest.fixture(scope="session")
