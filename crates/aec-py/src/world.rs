@@ -3,7 +3,7 @@
 //! The Gymnasium environments of `python/aec/env.py` wrap it (N = 1 for `BinocularEnv`).
 
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, Weak};
 
 use aec_experiment::agent::Model;
 use aec_experiment::config::Joint;
@@ -92,6 +92,33 @@ pub fn load_textures<'py>(py: Python<'py>, config_toml: &str) -> PyResult<Bound<
     out.set_item("train_names", set.train_names)?;
     out.set_item("test_names", set.test_names)?;
     Ok(out)
+}
+
+/// The procedural texture sets of the environments alive in this process, by their `[textures]`
+/// table: a second environment of the same configuration shares the first one's textures
+/// instead of generating them again (~2.5 s for the paper's 150). Folders of images are read
+/// every time (their files may change).
+static PROCEDURAL: Mutex<Vec<(String, Weak<TextureSet>)>> = Mutex::new(Vec::new());
+
+fn shared_textures(config: &ExperimentConfig) -> aec_experiment::Result<Arc<TextureSet>> {
+    if config.textures.folder.is_some() {
+        return TextureSet::load(config).map(Arc::new);
+    }
+    let key = format!("{:?}", config.textures);
+    let mut cache = PROCEDURAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    cache.retain(|(_, set)| set.strong_count() > 0);
+    if let Some(set) = cache
+        .iter()
+        .find(|(k, _)| *k == key)
+        .and_then(|(_, s)| s.upgrade())
+    {
+        return Ok(set);
+    }
+    let set = Arc::new(TextureSet::load(config)?);
+    cache.push((key, Arc::downgrade(&set)));
+    Ok(set)
 }
 
 /// One world: the iCub environment, the agent whose coders see it, and the interval draws.
@@ -373,7 +400,7 @@ impl PyBinocularWorlds {
             None => None,
         };
         let valid = Arc::new(config.check().map_err(value_error)?);
-        let textures = Arc::new(TextureSet::load(&valid).map_err(value_error)?);
+        let textures = py.detach(|| shared_textures(&valid)).map_err(value_error)?;
         let worlds = py.detach(|| {
             (0..n)
                 .into_par_iter()

@@ -1,5 +1,6 @@
 """Shared fixtures: the repository, the Rust reference of the sparse coder, a tiny trained run."""
 
+import os
 import pathlib
 import subprocess
 
@@ -43,17 +44,20 @@ atoms = 40
 """
 
 
-def cargo(*args):
-    """Runs `cargo run -q ARGS` in the repository (the dev profile, optimised: after `cargo test
-    --workspace` the binaries are already built)."""
-    subprocess.run(["cargo", "run", "-q", *args], cwd=REPO, check=True)
+def rust(variable, cargo_args, *args):
+    """Runs a Rust program of the repository: the executable in the environment variable
+    `variable` (scripts/test-python.sh sets it to what `cargo test --workspace` built), else
+    through `cargo run -q CARGO_ARGS --`."""
+    executable = os.environ.get(variable)
+    command = [executable, *args] if executable else ["cargo", "run", "-q", *cargo_args, "--", *args]
+    subprocess.run(command, cwd=REPO, check=True)
 
 
 @pytest.fixture(scope="session")
 def reference_steps(tmp_path_factory):
     """The Rust coder's first three steps at seed 3 (aec-sparse's example `reference_steps`)."""
     out = tmp_path_factory.mktemp("reference")
-    cargo("-p", "aec-sparse", "--example", "reference_steps", "--", str(out), "3")
+    rust("AEC_REFERENCE_STEPS", ["-p", "aec-sparse", "--example", "reference_steps"], str(out), "3")
     return out
 
 
@@ -68,5 +72,5 @@ def tiny_config(tmp_path_factory):
 def tiny_run(tmp_path_factory, tiny_config):
     """A run trained by the `aec` binary on the tiny configuration (seed 1, 160 iterations)."""
     out = tmp_path_factory.mktemp("runs") / "tiny"
-    cargo("--bin", "aec", "--", "train", "--quiet", "--config", str(tiny_config), "--seed", "1", "--out", str(out))
+    rust("AEC_BIN", ["--bin", "aec"], "train", "--quiet", "--config", str(tiny_config), "--seed", "1", "--out", str(out))
     return out
