@@ -320,6 +320,10 @@ impl World {
     }
 }
 
+/// The most worlds one `BinocularWorlds` holds: far more than any machine has cores, and a
+/// typo (`num_envs=10**6`) fails with an error instead of exhausting the memory.
+const MAX_WORLDS: usize = 1024;
+
 /// N worlds (see the module doc). Not used directly: `aec.BinocularEnv` and
 /// `aec.BinocularVectorEnv` are the interface.
 #[pyclass(module = "aec._aec", name = "BinocularWorlds")]
@@ -380,10 +384,11 @@ impl PyBinocularWorlds {
         learn: bool,
         run: Option<PathBuf>,
     ) -> PyResult<Self> {
-        if n == 0 {
-            return Err(PyValueError::new_err(
-                "n (the number of worlds) must be at least 1",
-            ));
+        if n == 0 || n > MAX_WORLDS {
+            return Err(PyValueError::new_err(format!(
+                "n (the number of worlds) is {n}, it must be 1 to {MAX_WORLDS} (each world holds \
+                 its own agent, ~10 MB)"
+            )));
         }
         let config = ExperimentConfig::from_toml(config_toml, "the environment's configuration")
             .map_err(value_error)?;

@@ -131,6 +131,12 @@ def test_the_vector_env_steps_the_same_worlds_as_single_envs():
     assert rewards[1] == reward
 
 
+@pytest.mark.parametrize("num_envs", [0, 10**6])
+def test_an_impossible_number_of_worlds_is_a_value_error(num_envs):
+    with pytest.raises(ValueError, match="number of worlds"):
+        aec.BinocularVectorEnv(num_envs=num_envs)
+
+
 def test_the_vector_env_autoresets_on_the_next_step():
     vector = gym.make_vec("aec/Binocular-v0", num_envs=2, vectorization_mode="vector_entry_point", overrides=SHORT)
     vector.reset(seed=0)
