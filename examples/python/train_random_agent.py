@@ -42,7 +42,7 @@ def main():
         obs, reward, terminated, truncated, info = env.step(action)
         white_obs, *_ = white.step(action)
         rewards.append(reward)
-        if step == env.unwrapped._worlds.native.interval - 2:
+        if step == env.interval - 2:
             frames.append((obs["left"], obs["right"], white_obs["left"], white_obs["right"], info))
         if truncated:
             obs, info = env.reset()

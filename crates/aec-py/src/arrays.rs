@@ -1,6 +1,7 @@
 //! Checked NumPy inputs: the dtype, the number of axes and the layout, each wrong one a
 //! `ValueError` that names the argument.
 
+use aec_sparse::AlignedVec;
 use numpy::ndarray::ArrayView2;
 use numpy::{PyArray1, PyArray2, PyArrayDescrMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -53,58 +54,32 @@ pub fn float32_vector<'a, 'py>(
     Ok(float32_array(x, name, 1)?.cast::<PyArray1<f32>>()?)
 }
 
-/// One cache line of floats.
-#[derive(Clone, Copy, Default)]
-#[repr(C, align(64))]
-struct Line([f32; 16]);
-
-/// A reusable 64-byte-aligned `f32` buffer: the copy of an input the Rust kernels read
-/// (they load whole cache lines; a `Vec<f32>` is only 16-byte aligned, and split loads made the
-/// fine scale's encode ~20 % slower than on NumPy's own aligned buffer).
-#[derive(Default)]
-pub struct AlignedBuffer {
-    lines: Vec<Line>,
-    len: usize,
-}
-
-impl AlignedBuffer {
-    /// The values (as many as the last copy wrote).
-    pub fn as_slice(&self) -> &[f32] {
-        // SAFETY: `lines` holds at least `len` initialised floats (`Line` is `repr(C)`, 16
-        // floats without padding), and the borrow of `self` keeps them alive and unchanged.
-        unsafe { std::slice::from_raw_parts(self.lines.as_ptr().cast::<f32>(), self.len) }
-    }
-
-    fn resized(&mut self, len: usize) -> &mut [f32] {
-        self.lines.resize(len.div_ceil(16), Line::default());
-        self.len = len;
-        // SAFETY: as in `as_slice`, with the unique borrow of `self`.
-        unsafe { std::slice::from_raw_parts_mut(self.lines.as_mut_ptr().cast::<f32>(), len) }
-    }
-
-    /// Writes `view` column by column (column-major), reusing the allocation. A C-contiguous
-    /// view is transposed in 16 x 16 tiles (reads and writes stay within a few cache lines).
-    pub fn copy_column_major(&mut self, view: &ArrayView2<'_, f32>) {
-        const TILE: usize = 16;
-        let (rows, cols) = view.dim();
-        let out = self.resized(rows * cols);
-        if let Some(src) = view.as_slice() {
-            for i0 in (0..rows).step_by(TILE) {
-                for j0 in (0..cols).step_by(TILE) {
-                    for i in i0..(i0 + TILE).min(rows) {
-                        let row = &src[i * cols..(i + 1) * cols];
-                        for j in j0..(j0 + TILE).min(cols) {
-                            out[j * rows + i] = row[j];
-                        }
+/// Writes `view` column by column (column-major) into the first values of `out` (grown if
+/// needed; aligned, so the kernels' loads never split a cache line) and returns them. A
+/// C-contiguous view is transposed in 16 x 16 tiles (reads and writes stay within a few cache
+/// lines).
+pub fn copy_column_major<'a>(view: &ArrayView2<'_, f32>, out: &'a mut AlignedVec) -> &'a [f32] {
+    const TILE: usize = 16;
+    let (rows, cols) = view.dim();
+    out.grow(rows * cols);
+    let out = &mut out[..rows * cols];
+    if let Some(src) = view.as_slice() {
+        for i0 in (0..rows).step_by(TILE) {
+            for j0 in (0..cols).step_by(TILE) {
+                for i in i0..(i0 + TILE).min(rows) {
+                    let row = &src[i * cols..(i + 1) * cols];
+                    for j in j0..(j0 + TILE).min(cols) {
+                        out[j * rows + i] = row[j];
                     }
                 }
             }
-            return;
         }
+    } else {
         for (column, out) in view.columns().into_iter().zip(out.chunks_exact_mut(rows)) {
             for (o, v) in out.iter_mut().zip(column) {
                 *o = *v;
             }
         }
     }
+    out
 }

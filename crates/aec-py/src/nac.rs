@@ -24,6 +24,9 @@ struct Saved {
     rng: ChaCha8Rng,
 }
 
+/// A builder method of one `f64` parameter of [`NacParams`].
+type SetRate = fn(NacParams, f64) -> NacParams;
+
 /// The natural actor-critic of section 2.5: a linear critic and one softmax actor per joint on
 /// a shared feature vector, learning from the reward with a delay of `update_delay` steps.
 #[pyclass(module = "aec._aec", name = "NaturalActorCritic")]
@@ -47,6 +50,26 @@ fn actions_array<'py>(py: Python<'py>, actions: &[usize]) -> Bound<'py, PyArray1
 }
 
 impl PyNaturalActorCritic {
+    /// `step` or, with `ending`, `step_ending_episode`.
+    fn learning_step<'py>(
+        &mut self,
+        py: Python<'py>,
+        features: &Bound<'py, PyAny>,
+        reward: f64,
+        mode: &str,
+        ending: bool,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let mode = action_mode(mode)?;
+        self.run(features, |s, f| {
+            let actions = if ending {
+                s.learner.step_ending_episode(f, reward, mode, &mut s.rng)
+            } else {
+                s.learner.step(f, reward, mode, &mut s.rng)
+            };
+            actions.map(|a| actions_array(py, a))
+        })
+    }
+
     fn run<'py, T>(
         &mut self,
         features: &Bound<'py, PyAny>,
@@ -61,38 +84,48 @@ impl PyNaturalActorCritic {
 #[pymethods]
 impl PyNaturalActorCritic {
     /// A learner for `n_features` features and one actor per entry of `actions_per_actor` (its
-    /// number of actions). The defaults are the paper's (gamma 0.3, xi 0.01, alpha 0.4, beta
-    /// 0.16, eta 0.4, T 1, delay 2) plus our actor weight decay (0.001; 0 is eq. 14).
-    /// `actor_delays` gives each actor its own credit delay (the critic keeps `update_delay`).
-    /// Weights and sampling draw from `ChaCha8Rng::seed_from_u64(seed)`.
+    /// number of actions). A parameter left out keeps `aec_nac::NacParams`' default: the
+    /// paper's (gamma 0.3, xi 0.01, alpha 0.4, beta 0.16, eta 0.4, T 1, delay 2) plus our actor
+    /// weight decay (0.001; 0 is eq. 14). `actor_delays` gives each actor its own credit delay
+    /// (the critic keeps `update_delay`). Weights and sampling draw from
+    /// `ChaCha8Rng::seed_from_u64(seed)`.
     #[new]
-    #[pyo3(signature = (n_features, actions_per_actor, seed=0, discount=0.3, avg_reward_rate=0.01, critic_rate=0.4, natural_rate=0.16, actor_rate=0.4, temperature=1.0, update_delay=2, actor_decay=0.001, actor_delays=None))]
+    #[pyo3(signature = (n_features, actions_per_actor, seed=0, discount=None, avg_reward_rate=None, critic_rate=None, natural_rate=None, actor_rate=None, temperature=None, update_delay=None, actor_decay=None, actor_delays=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         n_features: usize,
         actions_per_actor: Vec<usize>,
         seed: u64,
-        discount: f64,
-        avg_reward_rate: f64,
-        critic_rate: f64,
-        natural_rate: f64,
-        actor_rate: f64,
-        temperature: f64,
-        update_delay: usize,
-        actor_decay: f64,
+        discount: Option<f64>,
+        avg_reward_rate: Option<f64>,
+        critic_rate: Option<f64>,
+        natural_rate: Option<f64>,
+        actor_rate: Option<f64>,
+        temperature: Option<f64>,
+        update_delay: Option<usize>,
+        actor_decay: Option<f64>,
         actor_delays: Option<Vec<usize>>,
     ) -> PyResult<Self> {
-        let params = NacParams::new()
-            .discount(discount)
-            .avg_reward_rate(avg_reward_rate)
-            .critic_rate(critic_rate)
-            .natural_rate(natural_rate)
-            .actor_rate(actor_rate)
-            .temperature(temperature)
-            .update_delay(update_delay)
-            .actor_decay(actor_decay)
-            .check()
-            .map_err(value_error)?;
+        let mut p = NacParams::new();
+        let rates: [(Option<f64>, SetRate); 7] = [
+            (discount, NacParams::discount),
+            (avg_reward_rate, NacParams::avg_reward_rate),
+            (critic_rate, NacParams::critic_rate),
+            (natural_rate, NacParams::natural_rate),
+            (actor_rate, NacParams::actor_rate),
+            (temperature, NacParams::temperature),
+            (actor_decay, NacParams::actor_decay),
+        ];
+        for (value, set) in rates {
+            if let Some(v) = value {
+                p = set(p, v);
+            }
+        }
+        if let Some(d) = update_delay {
+            p = p.update_delay(d);
+        }
+        let params = p.check().map_err(value_error)?;
+        let update_delay = params.update_delay();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let delays = actor_delays.unwrap_or_else(|| vec![update_delay; actions_per_actor.len()]);
         let learner = NaturalActorCritic::with_actor_delays(
@@ -119,12 +152,7 @@ impl PyNaturalActorCritic {
         reward: f64,
         mode: &str,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let mode = action_mode(mode)?;
-        self.run(features, |s, f| {
-            s.learner
-                .step(f, reward, mode, &mut s.rng)
-                .map(|a| actions_array(py, a))
-        })
+        self.learning_step(py, features, reward, mode, false)
     }
 
     /// Like `step`, but `(reward, features)` ends the episode: every pending decision is
@@ -137,12 +165,7 @@ impl PyNaturalActorCritic {
         reward: f64,
         mode: &str,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let mode = action_mode(mode)?;
-        self.run(features, |s, f| {
-            s.learner
-                .step_ending_episode(f, reward, mode, &mut s.rng)
-                .map(|a| actions_array(py, a))
-        })
+        self.learning_step(py, features, reward, mode, true)
     }
 
     /// The actions for `features` without learning (greedy by default, as in testing).

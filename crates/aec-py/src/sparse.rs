@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use aec_experiment::checkpoint;
 use aec_sparse::{
-    Dictionary, DictionaryLearner, EncodeInfo, Encoder, GaborInit, SparseCoder, SparseCoderParams,
+    AlignedVec, Dictionary, DictionaryLearner, EncodeInfo, Encoder, GaborInit, SparseCoder,
+    SparseCoderParams,
 };
 use numpy::ndarray::ArrayView2;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
@@ -14,7 +15,7 @@ use pyo3::types::{PyBytes, PyDict};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::arrays::{AlignedBuffer, float32_matrix};
+use crate::arrays::{copy_column_major, float32_matrix};
 use crate::error::value_error;
 
 /// A sparse coder: matching pursuit with `atoms_per_patch` atoms per patch over a dictionary of
@@ -28,7 +29,7 @@ pub struct PySparseCoder {
     coder: SparseCoder,
     /// The last input in column-major order, when it had to be copied (reused: no allocation
     /// after the first batch of the largest size).
-    input: AlignedBuffer,
+    input: AlignedVec,
 }
 
 fn gabor_layout(patch_dim: usize, side: usize) -> PyResult<GaborInit> {
@@ -70,8 +71,8 @@ impl PySparseCoder {
             let data = readonly.as_slice().map_err(value_error)?;
             self.coder.encode(data, n_patches)
         } else {
-            self.input.copy_column_major(&readonly.as_array());
-            self.coder.encode(self.input.as_slice(), n_patches)
+            let data = copy_column_major(&readonly.as_array(), &mut self.input);
+            self.coder.encode(data, n_patches)
         };
         info.map_err(value_error)
     }
@@ -158,9 +159,9 @@ impl PySparseCoder {
                         shape[0], shape[1]
                     )));
                 }
-                let mut data = AlignedBuffer::default();
-                data.copy_column_major(&array.readonly().as_array());
-                Dictionary::from_column_major(patch_dim, n_atoms, data.as_slice().to_vec())
+                let mut data = AlignedVec::default();
+                let atoms = copy_column_major(&array.readonly().as_array(), &mut data).to_vec();
+                Dictionary::from_column_major(patch_dim, n_atoms, atoms)
             }
             (None, None) => unreachable!("no init is 'gabor'"),
         }
@@ -168,7 +169,7 @@ impl PySparseCoder {
         let coder = SparseCoder::new(dictionary, &params).map_err(value_error)?;
         Ok(Self {
             coder,
-            input: AlignedBuffer::default(),
+            input: AlignedVec::default(),
         })
     }
 
@@ -272,7 +273,7 @@ impl PySparseCoder {
         let coder = checkpoint::load(&path).map_err(value_error)?;
         Ok(Self {
             coder,
-            input: AlignedBuffer::default(),
+            input: AlignedVec::default(),
         })
     }
 
@@ -290,7 +291,7 @@ impl PySparseCoder {
             checkpoint::from_bytes(data, "SparseCoder bytes".as_ref()).map_err(value_error)?;
         Ok(Self {
             coder,
-            input: AlignedBuffer::default(),
+            input: AlignedVec::default(),
         })
     }
 

@@ -357,9 +357,9 @@ impl PyBinocularWorlds {
         &self.config.agent.joints
     }
 
-    fn command(&self, actions: &[f64]) -> EyeCommand {
+    fn command(&self, actions: impl IntoIterator<Item = f64>) -> EyeCommand {
         let mut command = EyeCommand::default();
-        for (joint, &value) in self.joints().iter().zip(actions) {
+        for (joint, value) in self.joints().iter().zip(actions) {
             match joint {
                 Joint::Pan => command.pan = value,
                 Joint::Tilt => command.tilt = value,
@@ -535,7 +535,7 @@ impl PyBinocularWorlds {
         let commands: Vec<EyeCommand> = actions
             .rows()
             .into_iter()
-            .map(|row| self.command(&row.to_vec()))
+            .map(|row| self.command(row.iter().copied()))
             .collect();
         let mask = reset_mask.unwrap_or_else(|| vec![false; n]);
         if mask.len() != n {

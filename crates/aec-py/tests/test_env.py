@@ -53,6 +53,7 @@ def test_the_reward_is_minus_the_coders_error(env):
 
 def test_an_episode_is_one_interval(env):
     env.reset(seed=5)
+    assert env.interval == 5
     flags = [env.step(env.action_space.sample())[3] for _ in range(5)]
     assert flags == [False, False, False, False, True]
 

@@ -60,3 +60,12 @@ def test_pickle_continues_the_same_actions():
         assert np.array_equal(nac.step(s, r), copy.step(s, r))
     assert np.array_equal(nac.actor_weights(1), copy.actor_weights(1))
     assert nac.actor_weights(1).shape == (11, 5)
+
+
+def test_the_defaults_are_the_papers_and_the_decay():
+    paper = dict(discount=0.3, avg_reward_rate=0.01, critic_rate=0.4, natural_rate=0.16,
+                 actor_rate=0.4, temperature=1.0, update_delay=2, actor_decay=0.001)
+    default = aec.NaturalActorCritic(4, [3, 5], seed=7)
+    explicit = aec.NaturalActorCritic(4, [3, 5], seed=7, **paper)
+    assert default.to_bytes() == explicit.to_bytes()
+    assert aec.NaturalActorCritic(4, [3, 5], seed=7, discount=0.5).to_bytes() != default.to_bytes()

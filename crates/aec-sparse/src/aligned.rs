@@ -12,7 +12,7 @@ const LINE: usize = 16;
 /// (`Vec<f32>` from the system allocator is only 16-byte aligned). Dereferences to its `len()`
 /// values; the alignment padding is not visible.
 #[derive(Debug, Default)]
-pub(crate) struct AlignedVec {
+pub struct AlignedVec {
     buf: Vec<f32>,
     off: usize,
     len: usize,
@@ -20,7 +20,7 @@ pub(crate) struct AlignedVec {
 
 impl AlignedVec {
     /// `len` zeros.
-    pub(crate) fn zeros(len: usize) -> Self {
+    pub fn zeros(len: usize) -> Self {
         let buf = vec![0.0f32; len + LINE - 1];
         let off = buf.as_ptr().align_offset(4 * LINE);
         // align_offset on a 4-byte-aligned pointer to a 64-byte boundary is < 16 elements.
@@ -29,7 +29,7 @@ impl AlignedVec {
     }
 
     /// A copy of `data`.
-    pub(crate) fn from_slice(data: &[f32]) -> Self {
+    pub fn from_slice(data: &[f32]) -> Self {
         let mut v = Self::zeros(data.len());
         v.copy_from_slice(data);
         v
@@ -37,7 +37,7 @@ impl AlignedVec {
 
     /// Makes the buffer at least `len` long (new values zero; old ones are not kept when it has
     /// to reallocate: a workspace).
-    pub(crate) fn grow(&mut self, len: usize) {
+    pub fn grow(&mut self, len: usize) {
         if self.len < len {
             *self = Self::zeros(len);
         }

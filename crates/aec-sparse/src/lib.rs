@@ -99,6 +99,9 @@ mod dictionary;
 mod error;
 mod simd;
 
+/// A 64-byte-aligned `f32` buffer: give [`Encoder::encode`] patches in one and its loads never
+/// split a cache line.
+pub use aligned::AlignedVec;
 pub use coder::{
     DictionaryLearner, EncodeInfo, Encoder, LearnInfo, SparseCode, SparseCoder, SparseCoderParams,
     SparseCoderValidParams,

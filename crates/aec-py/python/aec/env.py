@@ -91,7 +91,6 @@ class _Worlds:
         features: bool,
         learn: bool,
         reward: str,
-        seed: int,
     ):
         if action_type not in _ACTION_TYPES:
             raise ValueError(f"action_type {action_type!r} is not one of {_ACTION_TYPES}")
@@ -99,7 +98,8 @@ class _Worlds:
             raise ValueError(f"reward {reward!r} is not one of {_REWARDS}")
         self.toml = config_toml(config, overrides, run, textures)
         self.native = _aec.BinocularWorlds(
-            self.toml, num_envs, seed, learn, None if run is None else os.fspath(run)
+            # Seed 0 until the first seeded reset reseeds the worlds.
+            self.toml, num_envs, 0, learn, None if run is None else os.fspath(run)
         )
         self.options = dict(whitened=whitened, patches=patches, features=features)
         self.reward = reward
@@ -167,14 +167,25 @@ class _Worlds:
         )
 
 
+# What `info` holds: scalars per world, then arrays per world (`aec_reward` is `reward`).
+_INFO_SCALARS = (
+    "vergence_error", "pan_error", "tilt_error", "object_distance", "azimuth_error",
+    "elevation_error", "vergence", "gaze_reset", "step",
+)
+_INFO_ARRAYS = ("reconstruction_errors", "vergence_headroom")
+
+
+def _infos(status: dict) -> dict:
+    """The infos of all worlds (the vector environment's)."""
+    infos = {key: status[key] for key in _INFO_SCALARS + _INFO_ARRAYS}
+    infos["aec_reward"] = status["reward"]
+    return infos
+
+
 def _info(status: dict, i: int) -> dict:
-    keys = (
-        "vergence_error", "pan_error", "tilt_error", "object_distance", "azimuth_error",
-        "elevation_error", "vergence", "gaze_reset", "step",
-    )
-    info = {key: status[key][i].item() for key in keys}
-    info["reconstruction_errors"] = status["reconstruction_errors"][i].copy()
-    info["vergence_headroom"] = status["vergence_headroom"][i].copy()
+    """The info of world `i`, as Python scalars and its own arrays."""
+    info = {key: status[key][i].item() for key in _INFO_SCALARS}
+    info.update({key: status[key][i].copy() for key in _INFO_ARRAYS})
     info["aec_reward"] = status["reward"][i].item()
     return info
 
@@ -224,12 +235,13 @@ class BinocularEnv(gym.Env):
         self.render_mode = render_mode
         self._worlds = _Worlds(
             1, config, overrides, run, textures, action_type, whitened, patches, features,
-            learn, reward, seed=0,
+            learn, reward,
         )
         self.observation_space = self._worlds.observation_space
         self.action_space = self._worlds.action_space
         self.config_toml = self._worlds.toml
         self.joints = self._worlds.joints
+        self.interval = self._worlds.native.interval
         self.action_values = self._worlds.action_values
         self._views = None
 
@@ -289,7 +301,7 @@ class BinocularVectorEnv(VectorEnv):
     ):
         self._worlds = _Worlds(
             num_envs, config, overrides, run, textures, action_type, whitened, patches,
-            features, learn, reward, seed=0,
+            features, learn, reward,
         )
         self.num_envs = num_envs
         self.single_observation_space = self._worlds.observation_space
@@ -298,18 +310,6 @@ class BinocularVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.config_toml = self._worlds.toml
         self._autoreset = np.zeros(num_envs, dtype=bool)
-
-    def _infos(self, status: dict) -> dict:
-        infos = {
-            key: status[key]
-            for key in (
-                "vergence_error", "pan_error", "tilt_error", "object_distance",
-                "azimuth_error", "elevation_error", "vergence", "gaze_reset", "step",
-                "reconstruction_errors", "vergence_headroom",
-            )
-        }
-        infos["aec_reward"] = status["reward"]
-        return infos
 
     def reset(self, *, seed: Optional[int | Sequence[Optional[int]]] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
@@ -322,7 +322,7 @@ class BinocularVectorEnv(VectorEnv):
         self._worlds.native.reset(seeds, None, options)
         self._autoreset[:] = False
         status = self._worlds.native.status()
-        return self._worlds.observations(), self._infos(status)
+        return self._worlds.observations(), _infos(status)
 
     def step(self, actions):
         commands = self._worlds.commands(actions, self.num_envs)
@@ -333,4 +333,4 @@ class BinocularVectorEnv(VectorEnv):
         terminations = np.zeros(self.num_envs, dtype=bool)
         truncations = status["truncated"] & ~reset
         self._autoreset = truncations.copy()
-        return self._worlds.observations(), rewards, terminations, truncations, self._infos(status)
+        return self._worlds.observations(), rewards, terminations, truncations, _infos(status)
