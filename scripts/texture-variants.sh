@@ -19,15 +19,20 @@ for seed in 1 2 3; do
   done
 done
 "$python" - <<'PY'
-import json, pathlib
+import csv, json, pathlib
+import numpy as np
 rows = {}
 for path in sorted(pathlib.Path("runs/texture-variants-eval").glob("STD-*-on-*/evaluation.json")):
     seed, name = path.parent.name.split("-on-")
     s = json.loads(path.read_text())["summary"]
-    rows.setdefault(name, []).append((s["vergence"]["median"], s["pan"]["median"], s["tilt"]["median"]))
-print("| test set | seeds | vergence | pan | tilt |")
-print("| --- | --- | --- | --- | --- |")
+    trials = list(csv.DictReader(open(path.parent / "tests.csv")))
+    mean = lambda k: np.mean([abs(float(r[k])) for r in trials])
+    rows.setdefault(name, []).append((s["vergence"]["median"], s["pan"]["median"], s["tilt"]["median"],
+                                      mean("pan_error"), mean("tilt_error")))
+print("| test set | seeds | vergence median | pan median | tilt median | mean |pan| | mean |tilt| |")
+print("| --- | --- | --- | --- | --- | --- | --- |")
 for name, values in rows.items():
     cells = [" / ".join(f"{v[k]:.3f}" for v in values) for k in range(3)]
-    print(f"| {name} | {len(values)} | " + " | ".join(cells) + " |")
+    means = [f"{np.mean([v[k] for v in values]):.3f}" for k in (3, 4)]
+    print(f"| {name} | {len(values)} | " + " | ".join(cells + means) + " |")
 PY
