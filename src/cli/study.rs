@@ -77,7 +77,9 @@ pub enum StudyCommand {
         /// The study directory (members in DIR/<condition>/seed-<n>).
         #[arg(long)]
         out: PathBuf,
-        /// Members at a time (default: the number of cores).
+        /// Members at a time (default: the number of cores). Each member gets the cores
+        /// divided by the jobs as its threads (`RAYON_NUM_THREADS`, unless that is set), so
+        /// that the members do not oversubscribe the machine.
         #[arg(long)]
         jobs: Option<usize>,
         /// The order of the trained members: `study` (condition by condition) or `seeds`
@@ -523,6 +525,9 @@ struct Runner {
     failed: Vec<(usize, String)>,
     busy: Vec<usize>,
     interrupted: Vec<usize>,
+    /// `RAYON_NUM_THREADS` of a member: the cores divided by the jobs, or `None` when the
+    /// user set it.
+    member_threads: Option<usize>,
     /// Work done per member, in training iterations (from its files, then from its progress
     /// lines; see [`Cost`]).
     progress: Vec<u64>,
@@ -558,7 +563,12 @@ impl Runner {
         }
         std::fs::create_dir_all(root.join("logs"))
             .with_context(|| format!("creating {}", root.join("logs").display()))?;
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let member_threads = std::env::var_os("RAYON_NUM_THREADS")
+            .is_none()
+            .then(|| (cores / jobs).max(1));
         Ok(Self {
+            member_threads,
             study,
             root,
             jobs,
@@ -625,6 +635,9 @@ impl Runner {
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::from(log));
+        if let Some(threads) = self.member_threads {
+            command.env("RAYON_NUM_THREADS", threads.to_string());
+        }
         #[cfg(unix)]
         {
             use std::os::unix::process::CommandExt;

@@ -5,7 +5,8 @@
 use aec_icub::{Bounds, EyeCommand};
 use aec_nac::{ActionMode, Learner, NaturalActorCritic, Policy, UniformRandomPolicy};
 use aec_sparse::{
-    DictionaryInit, DictionaryLearner, DictionaryParams, Encoder, GaborInit, SparseCoder,
+    DictionaryInit, DictionaryLearner, DictionaryParams, EncodeInfo, Encoder, GaborInit,
+    SparseCoder,
 };
 use aec_whiten::{BinocularLayout, MonocularPatches, Scale, WhiteningFilter};
 use serde::{Deserialize, Serialize};
@@ -220,6 +221,62 @@ struct Channel {
     previous: [MonocularPatches; 2],
     /// The `dim x P` batch the coder encodes.
     batch: Vec<f32>,
+    /// What the last encode measured.
+    info: EncodeInfo,
+}
+
+impl Channel {
+    /// Cuts this scale's patches from the whitened views, encodes them with `coder`, writes the
+    /// pooled features into `features` and, with `learn`, takes the dictionary step (eq. 7).
+    fn perceive(
+        &mut self,
+        coder: &mut SparseCoder,
+        white: &[Vec<f32>; 2],
+        has_previous_frame: bool,
+        features: &mut [f32],
+        learn: bool,
+    ) -> Result<()> {
+        for (eye, view) in white.iter().enumerate() {
+            self.scale.extract(view, &mut self.current[eye])?;
+            if !has_previous_frame {
+                self.previous[eye].clone_from(&self.current[eye]);
+            }
+        }
+        let [left_t, right_t] = &self.current;
+        let [left_prev, right_prev] = &self.previous;
+        self.layout
+            .assemble(left_t, right_t, left_prev, right_prev, &mut self.batch)?;
+        self.info = coder.encode(&self.batch, self.scale.patch_count())?;
+        coder.features(features)?;
+        if learn {
+            coder.learn()?;
+        }
+        Ok(())
+    }
+}
+
+/// [`Channel::perceive`] of every channel with its coder and its slice of `features`, the
+/// channels in parallel (`rayon::join`, no allocation). The channels share nothing but the
+/// read-only views, so the results do not depend on the number of threads.
+fn perceive_channels(
+    channels: &mut [Channel],
+    coders: &mut [SparseCoder],
+    white: &[Vec<f32>; 2],
+    has_previous_frame: bool,
+    features: &mut [f32],
+    learn: bool,
+) -> Result<()> {
+    let (Some((channel, channels)), Some((coder, coders))) =
+        (channels.split_first_mut(), coders.split_first_mut())
+    else {
+        return Ok(());
+    };
+    let (own, rest) = features.split_at_mut(coder.n_features());
+    let (first, others) = rayon::join(
+        || channel.perceive(coder, white, has_previous_frame, own, learn),
+        || perceive_channels(channels, coders, white, has_previous_frame, rest, learn),
+    );
+    first.and(others)
 }
 
 /// What one iteration of the agent measured.
@@ -261,7 +318,8 @@ pub struct Agent {
 /// Everything between the rendered views and the coders' output.
 #[derive(Debug)]
 struct Pipeline {
-    whitening: WhiteningFilter,
+    /// One filter per eye (each has its own work buffers), so the eyes whiten in parallel.
+    whitening: [WhiteningFilter; 2],
     white: [Vec<f32>; 2],
     channels: Vec<Channel>,
     features: Vec<f32>,
@@ -271,30 +329,36 @@ struct Pipeline {
 }
 
 impl Pipeline {
-    fn perceive(&mut self, coders: &mut [SparseCoder], left: &[f32], right: &[f32]) -> Result<()> {
-        self.whitening.apply(left, &mut self.white[0])?;
-        self.whitening.apply(right, &mut self.white[1])?;
-        let mut offset = 0;
+    /// Whitens both views, then encodes every scale (and with `learn` takes its dictionary
+    /// step), eyes and scales in parallel when the rayon pool has more than one thread: every
+    /// result is the same as sequentially, bit for bit.
+    fn perceive(
+        &mut self,
+        coders: &mut [SparseCoder],
+        left: &[f32],
+        right: &[f32],
+        learn: bool,
+    ) -> Result<()> {
+        let ([left_filter, right_filter], [left_white, right_white]) =
+            (&mut self.whitening, &mut self.white);
+        let (left_done, right_done) = rayon::join(
+            || left_filter.apply(left, left_white),
+            || right_filter.apply(right, right_white),
+        );
+        left_done?;
+        right_done?;
+        perceive_channels(
+            &mut self.channels,
+            coders,
+            &self.white,
+            self.has_previous_frame,
+            &mut self.features,
+            learn,
+        )?;
         let mut reward = 0.0f64;
-        for (index, (channel, coder)) in self.channels.iter_mut().zip(coders).enumerate() {
-            for eye in 0..2 {
-                channel
-                    .scale
-                    .extract(&self.white[eye], &mut channel.current[eye])?;
-                if !self.has_previous_frame {
-                    channel.previous[eye].clone_from(&channel.current[eye]);
-                }
-            }
-            let [left_t, right_t] = &channel.current;
-            let [left_prev, right_prev] = &channel.previous;
-            channel
-                .layout
-                .assemble(left_t, right_t, left_prev, right_prev, &mut channel.batch)?;
-            let info = coder.encode(&channel.batch, channel.scale.patch_count())?;
-            let k = coder.n_features();
-            coder.features(&mut self.features[offset..offset + k])?;
-            offset += k;
-            self.perception.errors[index] = info.reconstruction_error;
+        for (error, channel) in self.perception.errors.iter_mut().zip(&self.channels) {
+            let info = &channel.info;
+            *error = info.reconstruction_error;
             let error = f64::from(info.reconstruction_error);
             reward -= match self.reward {
                 RewardScale::Mean => error / info.n_patches as f64,
@@ -332,6 +396,7 @@ impl Agent {
                 batch: vec![0.0; layout.dim() * scale.patch_count()],
                 current: patches(),
                 previous: patches(),
+                info: EncodeInfo::default(),
                 layout,
                 scale,
             });
@@ -340,7 +405,10 @@ impl Agent {
         let centering = config.agent.feature_centering;
         let pixels = view * view;
         let pipeline = Pipeline {
-            whitening: WhiteningFilter::new(config.whitening(), view, view)?,
+            whitening: [
+                WhiteningFilter::new(config.whitening(), view, view)?,
+                WhiteningFilter::new(config.whitening(), view, view)?,
+            ],
             white: [vec![0.0; pixels], vec![0.0; pixels]],
             perception: Perception {
                 errors: vec![0.0; channels.len()],
@@ -443,7 +511,7 @@ impl Agent {
     /// Wrong view sizes, non-finite pixels.
     pub fn perceive(&mut self, left: &[f32], right: &[f32]) -> Result<&Perception> {
         self.pipeline
-            .perceive(&mut self.model.coders, left, right)?;
+            .perceive(&mut self.model.coders, left, right, false)?;
         Ok(&self.pipeline.perception)
     }
 
@@ -563,12 +631,13 @@ impl Agent {
     ) -> Result<IterationReport> {
         let [left, right] = &mut self.raw;
         env.observe(left, right)?;
+        // The dictionary step needs only this frame's code, and the decision only the features
+        // and the reward, so each scale learns right after its encode (in parallel with the
+        // other scales) instead of after the decision: the same arithmetic in another order.
+        let learn = mode == Mode::Train && (self.learn_reset_frames || !self.frame_spans_reset);
         self.pipeline
-            .perceive(&mut self.model.coders, &self.raw[0], &self.raw[1])?;
+            .perceive(&mut self.model.coders, &self.raw[0], &self.raw[1], learn)?;
         let command = self.decide(env, mode, rng)?;
-        if mode == Mode::Train && (self.learn_reset_frames || !self.frame_spans_reset) {
-            self.learn_dictionaries()?;
-        }
         self.end_iteration();
         let gaze_reset = env.act(command)?;
         self.frame_spans_reset = gaze_reset;

@@ -416,7 +416,8 @@ impl World {
 
     /// Renders the region `roi` of both eyes' frames into `left` and `right` (row-major,
     /// `roi.width * roi.height` values each, row 0 = frame row `roi.y0`, values in [0, 1]).
-    /// Allocation-free.
+    /// Allocation-free. The two eyes render in parallel (`rayon::join`) when the rayon pool
+    /// has a second thread; each eye's pixels do not depend on it.
     ///
     /// # Errors
     /// [`IcubError::Render`] if the ROI does not fit the frame or a buffer has the wrong
@@ -428,9 +429,14 @@ impl World {
         roi: Roi,
     ) -> Result<(), IcubError> {
         self.sync_scene()?;
-        self.scene.render_roi(&self.camera(Eye::Left), roi, left)?;
-        self.scene
-            .render_roi(&self.camera(Eye::Right), roi, right)?;
+        let (left_camera, right_camera) = (self.camera(Eye::Left), self.camera(Eye::Right));
+        let scene = &self.scene;
+        let (left_done, right_done) = rayon::join(
+            || scene.render_roi(&left_camera, roi, left),
+            || scene.render_roi(&right_camera, roi, right),
+        );
+        left_done?;
+        right_done?;
         Ok(())
     }
 

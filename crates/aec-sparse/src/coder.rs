@@ -203,7 +203,7 @@ impl SparseCode {
 }
 
 /// What [`SparseCoder::encode`] measured on the batch.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EncodeInfo {
     /// Patches in the batch.
     pub n_patches: usize,
