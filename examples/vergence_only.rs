@@ -19,7 +19,13 @@
 //! within about 1 deg of the limit for the nearest stimuli) the actor diverges by 4 deg, which
 //! leaves the joint range, and the gaze reset re-draws the fixation: a lottery that pays. With
 //! the vergence mask (`studies/vergence-only/mask.toml`, the full model's rule) there is no
-//! lottery, and the actor keeps still almost everywhere: 0.743 deg, 21 % (issue #20).
+//! lottery, and the actor keeps still almost everywhere: 0.743 deg, 21 % (issue #20). Neither
+//! more iterations (mask, 10^5: 1.054 deg, 9 %) nor more interval starts (mask, intervals of
+//! 10: 0.488 deg, 22 %) nor the paper's motion in depth (`depth-motion-mask.toml`: 0.989 deg,
+//! 6 %) teach the masked actor more than "keep still". Without the mask, the motion in depth
+//! (`depth-motion.toml`) gives 0.140 deg and 49 %: the sign is right for every probe from -6 to
+//! -0.5 deg (-4 at -2 deg), the lottery stays at +2 and +3 deg, the errors the paper says its
+//! training rarely or never shows (section 3, Figure 6).
 
 use aec::experiment::config::Joint;
 use aec::experiment::textures::TextureSet;
