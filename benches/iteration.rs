@@ -1,12 +1,15 @@
 //! One iteration of the AEC agent at the paper's sizes (Figure 1): render both eyes' 160 x 160
 //! views, whiten, cut the coarse and fine patches, encode both scales (K = 600), one step of the
 //! learner (3 actors x 13 actions x 1200 features) and, in training, one dictionary step per
-//! scale. Procedural textures; a new interval every 40 iterations as in training. Single thread.
+//! scale. Procedural textures; a new interval every 40 iterations as in training. On a worker
+//! of a rayon pool, as the aec binary runs it: the eyes and the scales in parallel on
+//! `RAYON_NUM_THREADS` threads (default the cores; `RAYON_NUM_THREADS=1` for one core).
 //!
 //! `cargo bench --bench iteration` (add `-- --measurement-time 5` for a quick run).
 
 use std::hint::black_box;
 use std::sync::Arc;
+use std::time::Instant;
 
 use aec::experiment::seed::stream;
 use aec::experiment::textures::TextureSet;
@@ -15,6 +18,9 @@ use aec::icub::World;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn iteration(c: &mut Criterion) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .build()
+        .expect("thread pool");
     let mut config = ExperimentConfig::default();
     config.textures.train = 4;
     config.textures.test = 1;
@@ -38,21 +44,28 @@ fn iteration(c: &mut Criterion) {
         let mut actions = stream(1, "training/actions");
         let mut done = 0u64;
         group.bench_function(name, |b| {
-            b.iter(|| {
-                if done.is_multiple_of(config.training.interval) {
-                    let setup = draw
-                        .draw(textures.train.len(), &mut intervals)
-                        .expect("draw");
-                    env.begin_interval(&setup, Arc::clone(&textures.train[setup.texture]))
-                        .expect("interval");
-                    agent.begin_episode();
-                }
-                done += 1;
-                black_box(
-                    agent
-                        .iterate(&mut env, mode, &mut actions)
-                        .expect("iterate"),
-                )
+            // Each batch of iterations runs on a pool worker (criterion's state stays here).
+            b.iter_custom(|iters| {
+                pool.install(|| {
+                    let start = Instant::now();
+                    for _ in 0..iters {
+                        if done.is_multiple_of(config.training.interval) {
+                            let setup = draw
+                                .draw(textures.train.len(), &mut intervals)
+                                .expect("draw");
+                            env.begin_interval(&setup, Arc::clone(&textures.train[setup.texture]))
+                                .expect("interval");
+                            agent.begin_episode();
+                        }
+                        done += 1;
+                        black_box(
+                            agent
+                                .iterate(&mut env, mode, &mut actions)
+                                .expect("iterate"),
+                        );
+                    }
+                    start.elapsed()
+                })
             })
         });
     }

@@ -35,6 +35,11 @@ use aec::figures::probe::{ProbeParams, ProbeWorld, probe_policy};
 use indicatif::{ProgressBar, ProgressStyle};
 
 fn main() -> anyhow::Result<()> {
+    // On a rayon worker, as the aec binary runs: the eyes and scales in parallel.
+    rayon::ThreadPoolBuilder::new().build()?.install(run)
+}
+
+fn run() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
     let iterations = args
         .next()

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Issue #19: how a training run uses the machine's cores, alone and beside a second run.
-# Times `aec train` of the paper's model (procedural textures, no test point) for ITERATIONS
+# Times `aec train` of the paper's model (procedural textures, a test of 8 trials) for ITERATIONS
 # iterations: one run alone on 1 and on 2 threads, then two runs side by side with 1 and with 2
 # threads each. Prints wall and CPU seconds and ms per iteration. Needs a quiet machine.
 #
@@ -11,10 +11,15 @@ aec=${AEC_BIN:-target/release/aec}
 [ -x "$aec" ] || cargo build --release --bin aec
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+# test_points = 0 still tests before training: one texture, static trials (8 trials).
 cat > "$work/config.toml" <<TOML
 [training]
 iterations = $iterations
 test_points = 0
+
+[testing]
+max_textures = 1
+velocity_fractions = [0.0]
 TOML
 
 # One timed run: THREADS NAME; prints "wall user sys" seconds.

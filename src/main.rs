@@ -146,7 +146,14 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    match run(cli, &signals) {
+    // The commands run on a worker of the rayon pool (RAYON_NUM_THREADS threads, default the
+    // cores), so that the agent's eyes and scales run in parallel (aec-experiment's
+    // `agent::join`).
+    let outcome = match rayon::ThreadPoolBuilder::new().build() {
+        Ok(pool) => pool.install(|| run(cli, &signals)),
+        Err(e) => Err(anyhow::Error::new(e).context("starting the thread pool")),
+    };
+    match outcome {
         Ok(code) => code,
         Err(e) => {
             report(&e);

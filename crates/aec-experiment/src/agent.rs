@@ -255,8 +255,26 @@ impl Channel {
     }
 }
 
+/// `(a(), b())`, in parallel (`rayon::join`) when called on a worker of a rayon pool of more
+/// than one thread. From any other thread both run here: handing them to a pool from outside
+/// costs more than it saves (measured: a training iteration on one thread took 4.98 instead of
+/// 3.73 ms), so the aec binary runs its commands on a pool worker (`ThreadPool::install`).
+fn join<A, B, RA, RB>(a: A, b: B) -> (RA, RB)
+where
+    A: FnOnce() -> RA + Send,
+    B: FnOnce() -> RB + Send,
+    RA: Send,
+    RB: Send,
+{
+    if rayon::current_thread_index().is_some() && rayon::current_num_threads() > 1 {
+        rayon::join(a, b)
+    } else {
+        (a(), b())
+    }
+}
+
 /// [`Channel::perceive`] of every channel with its coder and its slice of `features`, the
-/// channels in parallel (`rayon::join`, no allocation). The channels share nothing but the
+/// channels in parallel ([`join`], no allocation). The channels share nothing but the
 /// read-only views, so the results do not depend on the number of threads.
 fn perceive_channels(
     channels: &mut [Channel],
@@ -272,7 +290,7 @@ fn perceive_channels(
         return Ok(());
     };
     let (own, rest) = features.split_at_mut(coder.n_features());
-    let (first, others) = rayon::join(
+    let (first, others) = join(
         || channel.perceive(coder, white, has_previous_frame, own, learn),
         || perceive_channels(channels, coders, white, has_previous_frame, rest, learn),
     );
@@ -330,8 +348,8 @@ struct Pipeline {
 
 impl Pipeline {
     /// Whitens both views, then encodes every scale (and with `learn` takes its dictionary
-    /// step), eyes and scales in parallel when the rayon pool has more than one thread: every
-    /// result is the same as sequentially, bit for bit.
+    /// step), eyes and scales in parallel on a rayon worker ([`join`]): every result is the
+    /// same as sequentially, bit for bit.
     fn perceive(
         &mut self,
         coders: &mut [SparseCoder],
@@ -341,7 +359,7 @@ impl Pipeline {
     ) -> Result<()> {
         let ([left_filter, right_filter], [left_white, right_white]) =
             (&mut self.whitening, &mut self.white);
-        let (left_done, right_done) = rayon::join(
+        let (left_done, right_done) = join(
             || left_filter.apply(left, left_white),
             || right_filter.apply(right, right_white),
         );

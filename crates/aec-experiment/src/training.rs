@@ -716,6 +716,9 @@ impl<F: EnvironmentFactory> Trainer<F> {
     /// Runs until `stop` iterations are done (the end of training if `None`; rounded up to an
     /// interval boundary, see [`Trainer::stop_boundary`]), testing and checkpointing on the way,
     /// and writes a checkpoint where it ends. Ends early when the interrupt flag is set.
+    /// Training uses a second core only when called on a rayon pool worker (e.g. inside
+    /// `rayon::ThreadPoolBuilder::new().build()?.install(..)`, as the aec binary does); the
+    /// test points use the pool either way. The results are the same on any number of threads.
     ///
     /// # Errors
     /// From the agent, the world, the test protocol or the run files.

@@ -416,8 +416,9 @@ impl World {
 
     /// Renders the region `roi` of both eyes' frames into `left` and `right` (row-major,
     /// `roi.width * roi.height` values each, row 0 = frame row `roi.y0`, values in [0, 1]).
-    /// Allocation-free. The two eyes render in parallel (`rayon::join`) when the rayon pool
-    /// has a second thread; each eye's pixels do not depend on it.
+    /// Allocation-free. Called on a worker of a rayon pool of more than one thread, the two
+    /// eyes render in parallel (`rayon::join`; from other threads, one after the other:
+    /// handing work to a pool from outside costs more than it saves). The pixels are the same.
     ///
     /// # Errors
     /// [`IcubError::Render`] if the ROI does not fit the frame or a buffer has the wrong
@@ -431,12 +432,17 @@ impl World {
         self.sync_scene()?;
         let (left_camera, right_camera) = (self.camera(Eye::Left), self.camera(Eye::Right));
         let scene = &self.scene;
-        let (left_done, right_done) = rayon::join(
-            || scene.render_roi(&left_camera, roi, left),
-            || scene.render_roi(&right_camera, roi, right),
-        );
-        left_done?;
-        right_done?;
+        if rayon::current_thread_index().is_some() && rayon::current_num_threads() > 1 {
+            let (left_done, right_done) = rayon::join(
+                || scene.render_roi(&left_camera, roi, left),
+                || scene.render_roi(&right_camera, roi, right),
+            );
+            left_done?;
+            right_done?;
+        } else {
+            scene.render_roi(&left_camera, roi, left)?;
+            scene.render_roi(&right_camera, roi, right)?;
+        }
         Ok(())
     }
 

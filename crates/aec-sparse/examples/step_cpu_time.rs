@@ -3,9 +3,11 @@
 //! thread spent on a CPU (`/proc/thread-self/schedstat`, Linux) excludes the time it waited
 //! descheduled, unlike criterion's wall clock. Same data as `benches/matching_pursuit.rs`.
 //!
-//! `cargo run --release -p aec-sparse --example step_cpu_time [steps] [both]` prints the median and
-//! the minimum over blocks of 100 steps, per phase (encode only, full step) and scale; with `both`
-//! only the full step of both scales (for profilers: `perf record`, `valgrind --tool=callgrind`).
+//! `cargo run --release -p aec-sparse --example step_cpu_time [steps] [both|batch]` prints the
+//! median and the minimum over blocks of 100 steps, per phase (encode only, full step) and scale;
+//! with `both` only the full step of both scales (for profilers: `perf record`, `valgrind
+//! --tool=callgrind`); with `batch` the encode time per patch for batches of 49 to 1096 patches
+//! (does encoding several test trials' patches in one batch pay? issue #19).
 
 use aec_sparse::{Dictionary, DictionaryLearner, Encoder, SparseCoder, SparseCoderParams};
 use rand::{RngExt, SeedableRng};
@@ -71,7 +73,12 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(3000);
-    let only_both = std::env::args().nth(2).is_some_and(|a| a == "both");
+    let mode = std::env::args().nth(2);
+    let only_both = mode.as_deref() == Some("both");
+    if mode.as_deref() == Some("batch") {
+        encode_per_patch(steps);
+        return;
+    }
     let blocks = (steps / BLOCK).max(1);
     let mut rng = ChaCha8Rng::seed_from_u64(1600);
     let (mut coarse, mut fine) = (coder(&mut rng), coder(&mut rng));
@@ -127,4 +134,23 @@ fn main() {
             fine.encode_and_learn(&xf[i % 8], 225).expect("valid batch");
         }),
     );
+}
+
+/// Encode time per patch (thread CPU, median over blocks) for batches of 1 to 4 test trials'
+/// patches (274 per trial: 49 coarse + 225 fine, here all at one scale) and the paper's two.
+fn encode_per_patch(steps: usize) {
+    let blocks = (steps / BLOCK).max(1);
+    let mut rng = ChaCha8Rng::seed_from_u64(1600);
+    let mut coder = coder(&mut rng);
+    for p in [49, 225, 274, 450, 548, 900, 1096] {
+        let x: Vec<Vec<f32>> = (0..8).map(|_| patches(&mut rng, p)).collect();
+        let (med, min) = measure(blocks, |i| {
+            coder.encode(&x[i % 8], p).expect("valid batch");
+        });
+        println!(
+            "encode P={p:<5} median {:7.0} ns/patch   min {:7.0} ns/patch",
+            med * 1e3 / p as f64,
+            min * 1e3 / p as f64
+        );
+    }
 }
