@@ -1,8 +1,8 @@
 //! Test support for the AEC crates, used as a dev-dependency only.
 //!
-//! [`CountingAllocator`] counts every allocation of the test binary that installs it, so that a
-//! test can assert that a hot path (the sparse coder's encode and learn, the learner's step, the
-//! world's step and render) allocates nothing after its warm-up:
+//! [`CountingAllocator`] counts the allocations of each thread of the test binary that installs
+//! it, so that a test can assert that a hot path (the sparse coder's encode and learn, the
+//! learner's step, the world's step and render) allocates nothing after its warm-up:
 //!
 //! ```
 //! use aec_testkit::{CountingAllocator, allocations};
@@ -17,18 +17,23 @@
 //! ```
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    /// Allocations of this thread (a `const` cell: reading it never allocates).
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
 
-/// The system allocator, counting its calls to `alloc` (install it with `#[global_allocator]`).
+/// The system allocator, counting its calls to `alloc` per thread (install it with
+/// `#[global_allocator]`).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct CountingAllocator;
 
 // SAFETY: delegates to the system allocator unchanged; only counts calls.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // A thread being torn down has no counter left; its allocations are not counted.
+        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -38,8 +43,10 @@ unsafe impl GlobalAlloc for CountingAllocator {
     }
 }
 
-/// Allocations since the process started (of every thread), when [`CountingAllocator`] is the
-/// global allocator; 0 otherwise.
+/// Allocations of the calling thread since it started, when [`CountingAllocator`] is the
+/// global allocator; 0 otherwise. Per thread, because the test harness's own threads allocate
+/// now and then (seen: 4 allocations inside a measured loop of aec-nac's test on a loaded
+/// machine); the code these tests measure runs on the calling thread.
 pub fn allocations() -> usize {
-    ALLOCATIONS.load(Ordering::Relaxed)
+    ALLOCATIONS.with(Cell::get)
 }
