@@ -10,22 +10,23 @@
 //! cargo run --release --example vergence_only                  # the preset's length
 //! cargo run --release --example vergence_only -- 40000          # iterations
 //! cargo run --release --example vergence_only -- 40000 my.toml  # another configuration
+//! cargo run --release --example vergence_only -- 40000 my.toml 2  # another seed (default 1)
 //! ```
 //!
-//! The last line is the summary: the test median and the share of probes whose greedy action is
-//! the ideal one (so a regression of the policy shows even when the median does not). Seen on
-//! seed 1 (2026-12-18, 30 000 iterations): 0.144 deg and 54 %. The policy is not the paper's
-//! diagonal (Figure 6): next to the lower vergence limit (xi* - xi = +3 deg, i.e. the eyes
-//! within about 1 deg of the limit for the nearest stimuli) the actor diverges by 4 deg, which
-//! leaves the joint range, and the gaze reset re-draws the fixation: a lottery that pays. With
-//! the vergence mask (`studies/vergence-only/mask.toml`, the full model's rule) there is no
-//! lottery, and the actor keeps still almost everywhere: 0.743 deg, 21 % (issue #20). Neither
-//! more iterations (mask, 10^5: 1.054 deg, 9 %) nor more interval starts (mask, intervals of
-//! 10: 0.488 deg, 22 %) nor the paper's motion in depth (`depth-motion-mask.toml`: 0.989 deg,
-//! 6 %) teach the masked actor more than "keep still". Without the mask, the motion in depth
-//! (`depth-motion.toml`) gives 0.140 deg and 49 %: the sign is right for every probe from -6 to
-//! -0.5 deg (-4 at -2 deg), the lottery stays at +2 and +3 deg, the errors the paper says its
-//! training rarely or never shows (section 3, Figure 6).
+//! The last line is the summary: the test median, the share of probes whose greedy action is the
+//! ideal one (the action nearest the error; both on a tie) and the share whose action improves
+//! on keeping still (`|error - action| < |error|`), so that a regression of the policy shows even
+//! when the median does not. The preset differs from the full model in three settings
+//! (docs/agent.md, "The vergence-only preset"): the vergence mask as in the full model, the
+//! lab's actor decay 0.01 and intervals of 10 iterations. Seen on 2026-12-21 (30 000
+//! iterations, seeds 1 / 2 / 3, `-- 30000 configs/vergence_only.toml SEED`): test median 0.265 /
+//! 0.097 / 0.203 deg, ideal 70 / 53 / 75 %, improving 76 / 97 / 81 %; the sign is right at every
+//! probed error on every seed (undershooting: +1 or +2 at +3 deg, -2 or -4 at -6), and on seeds
+//! 1 and 3 a half-degree limit cycle around zero error (-0.5 at 0) is what keeps the median
+//! above 0.2 deg. The paper's rule without the mask (`studies/vergence-only/no-mask.toml`, the
+//! preset until 2026-12-21): 0.144 / 1.162 / 0.143 deg, ideal 62 / 8 / 60 %, improving 89 / 8 /
+//! 88 %; seed 2 keeps still everywhere, seeds 1 and 3 take the wrong sign at -2 deg, and seed 1
+//! at +3 deg uses the gaze reset at the lower limit as a lottery (-4).
 
 use aec::experiment::config::Joint;
 use aec::experiment::textures::TextureSet;
@@ -54,8 +55,15 @@ fn run() -> anyhow::Result<()> {
     if let Some(iterations) = iterations {
         config.training.iterations = iterations;
     }
+    let seed = args
+        .next()
+        .map(|arg| {
+            arg.parse::<u64>()
+                .map_err(|_| anyhow::anyhow!("the seed must be a whole number, got {arg:?}"))
+        })
+        .transpose()?
+        .unwrap_or(1);
     config.training.test_points = 1;
-    let seed = 1;
     let stamp = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)?
         .as_secs();
@@ -115,12 +123,13 @@ fn run() -> anyhow::Result<()> {
         );
     }
 
-    let ideal = print_policy(&config, trainer.agent(), trainer.textures())?;
+    let (ideal, improving) = print_policy(&config, trainer.agent(), trainer.textures())?;
     println!(
-        "\nsummary: test median {:.3} deg, greedy action = ideal action in {:.0}% of the probes \
-         (the full model reaches ~78%; the paper's Figure 6 is a diagonal)",
+        "\nsummary: test median {:.3} deg; greedy action ideal in {:.0}% of the probes, \
+         improving on keeping still in {:.0}% (the paper's Figure 6 is a diagonal)",
         after.vergence.median,
-        100.0 * ideal
+        100.0 * ideal,
+        100.0 * improving
     );
     println!("run directory: {}", trainer.run_dir().root().display());
     Ok(())
@@ -128,12 +137,13 @@ fn run() -> anyhow::Result<()> {
 
 /// The greedy vergence action for static stimuli seen with several vergence errors, over the
 /// test textures (the probe of Figure 6, `aec figures` draws it as a heat map).
-/// Prints the greedy policy table; returns the share of probes whose greedy action is the ideal.
+/// Prints the greedy policy table; returns the shares of probes whose greedy action is the ideal
+/// one and whose action improves on keeping still.
 fn print_policy(
     config: &ExperimentConfig,
     trained: &Agent,
     textures: &TextureSet,
-) -> anyhow::Result<f64> {
+) -> anyhow::Result<(f64, f64)> {
     let world = ProbeWorld {
         config,
         textures: &textures.test,
@@ -168,5 +178,5 @@ fn print_policy(
             100.0 * probe.probability(best, e)
         );
     }
-    Ok(probe.ideal_share())
+    Ok((probe.ideal_share(), probe.improving_share()))
 }

@@ -6,7 +6,7 @@
 use aec::experiment::ExperimentConfig;
 use aec::experiment::training::{Progress, Trainer};
 
-const ITERATIONS: u64 = 5_000;
+const ITERATIONS: u64 = 10_000;
 
 /// Mean |vergence error| (deg) of each metrics window of a run.
 fn vergence_windows(run: &std::path::Path) -> Vec<f64> {
@@ -44,9 +44,11 @@ fn vergence_only_agent_reduces_its_vergence_error() {
     assert_eq!(windows.len() as u64, ITERATIONS / 1000);
     let (first, last) = (windows[0], windows[windows.len() - 1]);
     eprintln!("mean |vergence error| per 1000 iterations: {windows:.3?}");
-    // Measured with seed 1: 3.30 deg in the first 1000 iterations (a near-uniform policy), 0.64
-    // in the fifth (0.19 of the first; 3.26 -> 0.71 with the earlier `gaze_reset = "continue"`). Without centred features (the paper's raw state) at
-    // rates x 0.1 (actor decay 0.01) it was 0.68 of the first; an agent that does not learn
+    // Measured with seed 1 (2026-12-21, the preset with the mask, actor decay 0.01 and
+    // intervals of 10): 4.50 deg in the first 1000 iterations (a near-uniform policy), 1.41 in
+    // the tenth (0.31 of the first); over 5000 only 0.72, the masked actor starting slower. With
+    // the preset of before (no mask): 3.30 -> 0.64 in 5000. Without centred features (the
+    // paper's raw state) at rates x 0.1 it was 0.68 of the first; an agent that does not learn
     // (decay 0.1) stayed near 0.93.
     assert!(
         last <= 0.5 * first,

@@ -4,7 +4,8 @@
     pip install ./crates/aec-py matplotlib
     python examples/python/train_vergence_pg.py [--steps 20000] [--out vergence_pg.png]
 
-The world is `configs/vergence_only.toml` (static stimulus, only the vergence joint): the agent
+The world is `configs/vergence_only.toml` (static stimulus, only the vergence joint) with its
+intervals of 40 steps, as when this script was measured (the preset now has 10): the agent
 sees the AEC features (per atom the mean squared coefficient of the two sparse coders, which
 learn as it acts) and gets the paper's reward, minus the reconstruction error. It never sees
 the vergence error. The learner is a linear softmax actor-critic with an average-reward TD error
@@ -106,7 +107,7 @@ def main():
                         help="choose only vergence changes that stay within the joint range (the Rust agent's agent.vergence_mask)")
     args = parser.parse_args()
 
-    env = aec.BinocularEnv(config=PRESET, features=True)
+    env = aec.BinocularEnv(config=PRESET, overrides={"training.interval": 40}, features=True)
     values = env.action_values[0]
     rng = np.random.default_rng(args.seed)
     agent = ActorCritic(env.observation_space["features"].shape[0], len(values), rng)

@@ -75,8 +75,10 @@ pub struct PolicyProbe {
     pub probabilities: Vec<f64>,
     /// Number of probes behind each column (a vergence that leaves the joint range is skipped).
     pub probes: Vec<usize>,
-    /// The ideal action for each error: the action nearest the error (divided by the pan/tilt
-    /// gain for pan and tilt).
+    /// The action that cancels each error exactly: the error (divided by the pan/tilt gain for
+    /// pan and tilt).
+    pub targets: Vec<f64>,
+    /// The ideal action for each error: the action nearest its target (the first on a tie).
     pub ideal: Vec<f64>,
 }
 
@@ -86,19 +88,56 @@ impl PolicyProbe {
         self.probabilities[a * self.errors.len() + e]
     }
 
-    /// Share of probes whose greedy action is the ideal one (over all columns with probes).
+    /// Share of probes whose greedy action is an ideal one (over all columns with probes). An
+    /// error midway between two actions (-3 deg between -2 and -4) has both as ideal: either
+    /// leaves the same remaining error.
     pub fn ideal_share(&self) -> f64 {
         let total: usize = self.probes.iter().sum();
         if total == 0 {
             return 0.0;
         }
         let hits: f64 = self
-            .ideal
+            .targets
             .iter()
             .enumerate()
-            .map(|(e, &ideal)| {
-                let a = nearest(&self.actions, ideal);
-                self.probability(a, e) * self.probes[e] as f64
+            .map(|(e, &target)| {
+                let best = (target - self.actions[nearest(&self.actions, target)]).abs();
+                let share: f64 = (0..self.actions.len())
+                    .filter(|&a| (target - self.actions[a]).abs() <= best + 1e-9)
+                    .map(|a| self.probability(a, e))
+                    .sum();
+                share * self.probes[e] as f64
+            })
+            .sum();
+        hits / total as f64
+    }
+
+    /// Share of probes whose greedy action leaves a smaller error than keeping still (at zero
+    /// error: keeping still), i.e. moves the right way without overshooting by more than the
+    /// error: `|target - a| < |target|`. Where [`PolicyProbe::ideal_share`] asks for the best
+    /// action, this asks for a useful one; a policy with the wrong sign shows here first.
+    pub fn improving_share(&self) -> f64 {
+        let total: usize = self.probes.iter().sum();
+        if total == 0 {
+            return 0.0;
+        }
+        let hits: f64 = self
+            .targets
+            .iter()
+            .enumerate()
+            .map(|(e, &target)| {
+                let share: f64 = (0..self.actions.len())
+                    .filter(|&a| {
+                        let action = self.actions[a];
+                        if target == 0.0 {
+                            action == 0.0
+                        } else {
+                            (target - action).abs() < target.abs()
+                        }
+                    })
+                    .map(|a| self.probability(a, e))
+                    .sum();
+                share * self.probes[e] as f64
             })
             .sum();
         hits / total as f64
@@ -312,16 +351,19 @@ pub fn probe_policy(
                     if p == 0 { 0.0 } else { c as f64 / p as f64 }
                 })
                 .collect();
-            let ideal = errors
+            let targets: Vec<f64> = errors
                 .iter()
                 .map(|&e| {
-                    let target = if joint == Joint::Vergence {
+                    if joint == Joint::Vergence {
                         e
                     } else {
                         e / gain
-                    };
-                    actions[nearest(&actions, target)]
+                    }
                 })
+                .collect();
+            let ideal = targets
+                .iter()
+                .map(|&target| actions[nearest(&actions, target)])
                 .collect();
             PolicyProbe {
                 joint,
@@ -329,6 +371,7 @@ pub fn probe_policy(
                 actions,
                 probabilities,
                 probes,
+                targets,
                 ideal,
             }
         })
@@ -601,22 +644,36 @@ mod tests {
         assert_eq!(nearest(&actions, -7.0), 0);
         // Tie: the first.
         assert_eq!(nearest(&actions, 0.5), 2);
-        // Two error columns, 4 probes each: column 0 chooses the ideal -1 in 3 of 4 probes,
-        // column 1 (ideal 2) never.
-        let mut probabilities = vec![0.0; 5 * 2];
-        probabilities[2] = 0.75; // action -1, error 0
-        probabilities[4] = 0.25; // action 0, error 0
-        probabilities[5] = 1.0; // action 0, error 1
+        // Three error columns, 4 probes each: column 0 chooses the ideal -1 in 3 of 4 probes,
+        // column 1 (ideal 2) never, column 2 (target 1.5, midway between 1 and 2) picks 1 in 2
+        // probes and 2 in the other 2: all ideal.
+        let mut probabilities = vec![0.0; 5 * 3];
+        probabilities[3] = 0.75; // action -1, error 0
+        probabilities[6] = 0.25; // action 0, error 0
+        probabilities[7] = 1.0; // action 0, error 1
+        probabilities[11] = 0.5; // action 1, error 2
+        probabilities[14] = 0.5; // action 2, error 2
         let probe = PolicyProbe {
             joint: Joint::Pan,
-            errors: vec![-1.0, 3.0],
+            errors: vec![-1.0, 3.0, 1.5],
             actions: actions.to_vec(),
             probabilities,
-            probes: vec![4, 4],
-            ideal: vec![-1.0, 2.0],
+            probes: vec![4, 4, 4],
+            targets: vec![-1.0, 3.0, 1.5],
+            ideal: vec![-1.0, 2.0, 1.0],
         };
         assert_eq!(probe.probability(1, 0), 0.75);
-        assert_eq!(probe.ideal_share(), 3.0 / 8.0);
+        assert_eq!(probe.ideal_share(), 7.0 / 12.0);
+        // Improving: column 0 (target -1) takes -1 or 0: 3 of 4 improve (0 leaves the error as
+        // it is); column 1 (target 3) keeps still: none; column 2 (target 1.5) takes 1 or 2:
+        // all.
+        assert_eq!(probe.improving_share(), 7.0 / 12.0);
+        let mut wrong_way = probe.clone();
+        wrong_way.probabilities = vec![0.0; 5 * 3];
+        wrong_way.probabilities[4 * 3] = 1.0; // +2 at target -1: the wrong sign
+        wrong_way.probabilities[4 * 3 + 1] = 1.0; // +2 at target 3: improves
+        wrong_way.probabilities[2] = 1.0; // -2 at target 1.5: the wrong sign
+        assert_eq!(wrong_way.improving_share(), 4.0 / 12.0);
     }
 
     #[test]
