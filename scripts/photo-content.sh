@@ -1,27 +1,30 @@
 #!/usr/bin/env bash
 # Issue #20, photographs the agent never saw: which image content do the tracking errors follow?
-# Trains the defaults 10^5 iterations (seed SEED), evaluates the agent on 23 of the 24 Kodak
-# photographs and on 24 procedural test textures (216 trials per image), then relates each
-# image's errors to its content (scripts/photo_content.py; docs/images/photo-content.png).
-#   scripts/photo-content.sh [AEC_BINARY] [SEED]
+# Trains the defaults 10^5 iterations (seed SEED) on the procedural textures (`std`) or on 20
+# Kodak photographs (`kodak`), evaluates the agent on 23 of the 24 Kodak photographs and on 24
+# procedural test textures (216 trials per image), then relates each image's errors to its
+# content (scripts/photo_content.py; docs/images/photo-content-*.png).
+#   scripts/photo-content.sh [AEC_BINARY] [SEED] [std|kodak]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 aec=${1:-target/release/aec}
 seed=${2:-1}
+training=${3:-std}
 python=${PYTHON:-target/pyenv/bin/python}
 root=runs/photo-content
-run="$root/STD-$seed"
+name=$(echo "$training" | tr a-z A-Z)-$seed
+run="$root/$name"
 if [ ! -d "$run" ]; then
-  "$aec" -q train --config studies/photo-content/train-std.toml --seed "$seed" --out "$run"
+  "$aec" -q train --config "studies/photo-content/train-$training.toml" --seed "$seed" --out "$run"
 elif ! grep -q "^100000," "$run/tests.csv" 2>/dev/null; then
   "$aec" -q resume "$run"   # a killed run continues from its last checkpoint
 fi
 for set in kodak-all procedural-24; do
-  out="$root/STD-$seed-on-$set"
+  out="$root/$name-on-$set"
   [ -f "$out/evaluation.json" ] || "$aec" -q evaluate "$run" \
     --config "studies/photo-content/$set.toml" --out "$out"
 done
 "$python" scripts/photo_content.py \
-  "$root/STD-$seed-on-kodak-all:textures.folder=../shared/data/kodak-gray,textures.train=1,textures.test=23" \
-  "$root/STD-$seed-on-procedural-24:textures.train=100,textures.test=24" \
-  --out "docs/images/photo-content-seed$seed.png"
+  "$root/$name-on-kodak-all:textures.folder=../shared/data/kodak-gray,textures.train=1,textures.test=23" \
+  "$root/$name-on-procedural-24:textures.train=100,textures.test=24" \
+  --out "docs/images/photo-content-$(echo "$name" | tr A-Z a-z).png"

@@ -12,7 +12,8 @@ deg/iteration) and the mean |pan|, |tilt|, next to statistics of the image's cen
 central 256 x 256 px of the 600 px texture: what the eyes see while they track, the stimulus
 starting straight ahead and moving at most 7.5 deg) and of the whole image; then Spearman's rank
 correlation of the mean |pan| and |tilt| with each statistic over all images of all sets, and
-plots the strongest. Needs `import aec` (crates/aec-py), numpy, scipy and matplotlib.
+plots the strongest. Two sets that share images (two agents evaluated on the same photographs)
+are compared image by image: do the same images defeat both? Needs `import aec` (crates/aec-py), numpy, scipy and matplotlib.
 """
 
 import argparse
@@ -138,6 +139,17 @@ def main():
             for t, (rho, p, within) in zip(("pan", "tilt"), row)
         )
         print(f"  {k:>22}: {cells}")
+    for i, a in enumerate(sets):
+        for b in sets[i + 1 :]:
+            shared = sorted({r["name"] for r in records if r["set"] == a} & {r["name"] for r in records if r["set"] == b})
+            if len(shared) < 5:
+                continue
+            pick = lambda s, k: [next(r[k] for r in records if r["set"] == s and r["name"] == n) for n in shared]
+            cells = "; ".join(
+                f"{k}: Spearman {sstats.spearmanr(pick(a, k), pick(b, k))[0]:+.2f}, means {np.mean(pick(a, k)):.3f} / {np.mean(pick(b, k)):.3f}"
+                for k in ("mean_pan", "mean_tilt", "vergence")
+            )
+            print(f"\nthe same {len(shared)} images in {a} and {b}: {cells}")
     strongest = sorted(keys, key=lambda k: -abs(correlations[k][0][0]))[:3]
     fig, axes = plt.subplots(1, len(strongest), figsize=(4.2 * len(strongest), 3.6), constrained_layout=True)
     for ax, k in zip(np.atleast_1d(axes), strongest):
