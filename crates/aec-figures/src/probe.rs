@@ -92,24 +92,10 @@ impl PolicyProbe {
     /// error midway between two actions (-3 deg between -2 and -4) has both as ideal: either
     /// leaves the same remaining error.
     pub fn ideal_share(&self) -> f64 {
-        let total: usize = self.probes.iter().sum();
-        if total == 0 {
-            return 0.0;
-        }
-        let hits: f64 = self
-            .targets
-            .iter()
-            .enumerate()
-            .map(|(e, &target)| {
-                let best = (target - self.actions[nearest(&self.actions, target)]).abs();
-                let share: f64 = (0..self.actions.len())
-                    .filter(|&a| (target - self.actions[a]).abs() <= best + 1e-9)
-                    .map(|a| self.probability(a, e))
-                    .sum();
-                share * self.probes[e] as f64
-            })
-            .sum();
-        hits / total as f64
+        self.share_where(|target, action| {
+            let best = (target - self.actions[nearest(&self.actions, target)]).abs();
+            (target - action).abs() <= best + 1e-9
+        })
     }
 
     /// Share of probes whose greedy action leaves a smaller error than keeping still (at zero
@@ -117,6 +103,17 @@ impl PolicyProbe {
     /// error: `|target - a| < |target|`. Where [`PolicyProbe::ideal_share`] asks for the best
     /// action, this asks for a useful one; a policy with the wrong sign shows here first.
     pub fn improving_share(&self) -> f64 {
+        self.share_where(|target, action| {
+            if target == 0.0 {
+                action == 0.0
+            } else {
+                (target - action).abs() < target.abs()
+            }
+        })
+    }
+
+    /// Share of all probes whose greedy action `accept(target, action)` accepts.
+    fn share_where(&self, accept: impl Fn(f64, f64) -> bool) -> f64 {
         let total: usize = self.probes.iter().sum();
         if total == 0 {
             return 0.0;
@@ -127,14 +124,7 @@ impl PolicyProbe {
             .enumerate()
             .map(|(e, &target)| {
                 let share: f64 = (0..self.actions.len())
-                    .filter(|&a| {
-                        let action = self.actions[a];
-                        if target == 0.0 {
-                            action == 0.0
-                        } else {
-                            (target - action).abs() < target.abs()
-                        }
-                    })
+                    .filter(|&a| accept(target, self.actions[a]))
                     .map(|a| self.probability(a, e))
                     .sum();
                 share * self.probes[e] as f64
