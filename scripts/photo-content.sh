@@ -3,7 +3,8 @@
 # Trains the defaults 10^5 iterations (seed SEED) on the procedural textures (`std`) or on 20
 # Kodak photographs (`kodak`), evaluates the agent on 23 of the 24 Kodak photographs and on 24
 # procedural test textures (216 trials per image), then relates each image's errors to its
-# content (scripts/photo_content.py; docs/images/photo-content-*.png).
+# content (scripts/photo_content.py; docs/images/photo-content-*.png); once both agents of a
+# seed are evaluated, compares them image by image.
 #   scripts/photo-content.sh [AEC_BINARY] [SEED] [std|kodak]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -28,3 +29,9 @@ done
   "$root/$name-on-kodak-all:textures.folder=../shared/data/kodak-gray,textures.train=1,textures.test=23" \
   "$root/$name-on-procedural-24:textures.train=100,textures.test=24" \
   --out "docs/images/photo-content-$(echo "$name" | tr A-Z a-z).png"
+# Both agents of this seed evaluated: do the same photographs defeat both? (image by image)
+if [ -f "$root/STD-$seed-on-kodak-all/evaluation.json" ] && [ -f "$root/KODAK-$seed-on-kodak-all/evaluation.json" ]; then
+  kodak="textures.folder=../shared/data/kodak-gray,textures.train=1,textures.test=23"
+  "$python" scripts/photo_content.py "$root/STD-$seed-on-kodak-all:$kodak" \
+    "$root/KODAK-$seed-on-kodak-all:$kodak" --out "$root/both-agents-$seed.png"
+fi
