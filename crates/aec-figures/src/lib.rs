@@ -9,7 +9,8 @@
 //! - [`plot`]: plot primitives (line plots with bands, histograms, scatter plots, heat maps, atom
 //!   and image grids, category boxes) written as PNG files;
 //! - [`probe`]: the measurements that run a trained agent in its world: policy probes
-//!   (Figure 6), trajectories (Figure 7) and reconstructions of a fixated stimulus (Figure 4);
+//!   (Figure 6), the reward over the vergence error, trajectories (Figure 7) and reconstructions
+//!   of a fixated stimulus (Figure 4);
 //! - [`paper`]: every figure of the paper from a run ([`draw_run_figures`], `aec figures RUN`)
 //!   and the comparison of groups of runs ([`draw_comparison`], `aec figures --compare`);
 //! - [`development`]: the section 3.1 numbers over training, from the dictionary snapshots a

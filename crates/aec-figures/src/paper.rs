@@ -10,12 +10,13 @@
 //! | `figure4.png` | a perfectly fixated stimulus: whitened window, preprocessed input, reconstructions at initialisation and after training, per scale |
 //! | `figure5a.png` | test errors (median and IQR band) per joint over the test points (`tests.csv`) |
 //! | `figure6.png` | policy probes: greedy-action distribution of each actor over errors in its own dimension, with the ideal policy |
+//! | `reward_landscape.png` | the reward and each scale's error over the vergence error of static stimuli, trained and initial dictionaries (runs with a vergence actor) |
 //! | `figure7.png` | trajectories: eye speed vs stimulus speed, vergence vs desired vergence |
 //! | `figure9.png` | orientation, disparity and velocity preference histograms per scale |
 //! | `figure10.png` | disparity t vs t-1, left vs right velocity, velocity vs disparity, per scale |
 //! | `tuning.json`, `tuning.csv` | the section 3.1 numbers per scale, at initialisation and trained |
 //! | `atoms_<scale>_<stage>.csv` | every atom's tuning (orientation, disparities, velocities, residuals) |
-//! | `probes.json`, `trajectories.json` | the data of Figures 6 and 7 |
+//! | `probes.json`, `reward_landscape.json`, `trajectories.json` | the data of Figure 6, the reward landscape and Figure 7 |
 //! | `development.png`, `development-joint.png`, `tuning-training.csv` | the section 3.1 numbers at every test point, from the run's dictionary snapshots (when it has two or more) |
 //!
 //! [`draw_comparison`] reads groups of runs ([`pool_by_config`]: the seeds of each
@@ -47,8 +48,8 @@ use crate::plot::{
     ScatterSeries, Series, save_png,
 };
 use crate::probe::{
-    PolicyProbe, ProbeParams, ProbeWorld, Reconstructions, Trajectory, TrajectoryParams,
-    probe_policy, reconstructions, trajectories,
+    PolicyProbe, ProbeParams, ProbeWorld, Reconstructions, RewardLandscape, Trajectory,
+    TrajectoryParams, probe_policy, reconstructions, reward_landscape, trajectories,
 };
 
 /// Why figures could not be drawn.
@@ -583,6 +584,83 @@ pub fn figure_7(trajectories: &[Trajectory], segment: usize, run_name: &str) -> 
     ))
 }
 
+/// The reward landscape of the vergence probes ([`RewardLandscape`]): the mean reward, and
+/// each scale's `E_S / P`, over the vergence error, with the trained dictionaries (solid) and
+/// the initial ones (dashed). Not a figure of the paper: it shows how far from zero error the
+/// reward still tells the vergence actor which way to turn (Figure 6's large errors).
+pub fn figure_reward_landscape(
+    trained: &RewardLandscape,
+    initial: &RewardLandscape,
+    run_name: &str,
+) -> Figure {
+    let points = |ys: &[f64], xs: &[f64]| -> Vec<(f64, f64)> {
+        xs.iter()
+            .zip(ys)
+            .filter(|(_, y)| y.is_finite())
+            .map(|(&x, &y)| (x, y))
+            .collect()
+    };
+    let line = |label: String, ys: &[f64], xs: &[f64], color: Rgb, dashed: bool| Series {
+        label,
+        points: points(ys, xs),
+        band: None,
+        color: Some(color),
+        dashed,
+    };
+    let reward = LinePlot {
+        title: "reward r".into(),
+        x_label: "vergence error ξ* - ξ (deg)".into(),
+        y_label: "mean reward (higher: better encoded)".into(),
+        series: vec![
+            line(
+                "trained".into(),
+                &trained.reward,
+                &trained.errors,
+                PALETTE[0],
+                false,
+            ),
+            line(
+                "initial".into(),
+                &initial.reward,
+                &initial.errors,
+                PALETTE[7],
+                true,
+            ),
+        ],
+    };
+    let mut series = Vec::new();
+    for (k, name) in trained.scales.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        for (stage, landscape, dashed) in [("trained", trained, false), ("initial", initial, true)]
+        {
+            let m = landscape.errors.len();
+            let ys = &landscape.scale_errors[k * m..(k + 1) * m];
+            series.push(line(
+                format!("{name}, {stage}"),
+                ys,
+                &landscape.errors,
+                color,
+                dashed,
+            ));
+        }
+    }
+    let scales = LinePlot {
+        title: "reconstruction error of each scale".into(),
+        x_label: "vergence error ξ* - ξ (deg)".into(),
+        y_label: "E_S / P (eq. 2 per patch)".into(),
+        series,
+    };
+    let probes = trained.probes.iter().max().copied().unwrap_or(0);
+    row_figure(
+        vec![Panel::Line(reward), Panel::Line(scales)],
+        700,
+        520,
+        format!(
+            "Reward over the vergence error ({run_name}; static stimuli, eyes still, up to {probes} textures per error)"
+        ),
+    )
+}
+
 /// Figure 4: per scale, the whitened window, the preprocessed input (normalised patches put
 /// back together) and its reconstructions at initialisation and after training.
 pub fn figure_4(rec: &Reconstructions, config: &ExperimentConfig, iteration: u64) -> Figure {
@@ -1024,6 +1102,21 @@ pub fn draw_run_figures(
     let path = out.join("probes.json");
     write_json(&path, &probes)?;
     files.push(path);
+    if run.config.agent.joints.contains(&Joint::Vergence) {
+        let errors = &opts.probe.vergence_errors;
+        let trained = reward_landscape(world, &run.state.model, errors, opts.probe.textures)?;
+        let at_start = reward_landscape(world, &initial, errors, opts.probe.textures)?;
+        save(
+            out.join("reward_landscape.png"),
+            &figure_reward_landscape(&trained, &at_start, &run.name),
+            &mut files,
+        )?;
+        let path = out.join("reward_landscape.json");
+        let both: std::collections::BTreeMap<_, _> =
+            [("trained", &trained), ("initial", &at_start)].into();
+        write_json(&path, &both)?;
+        files.push(path);
+    }
 
     progress(FigureProgress::Stage("trajectories (Figure 7)"));
     let paths = trajectories(world, &run.state.model, &opts.trajectory)?;

@@ -1,5 +1,6 @@
-//! Probing a model in the world: policy probes (Figure 6), movement trajectories (Figure 7) and
-//! reconstructions of a perfectly fixated stimulus (Figure 4).
+//! Probing a model in the world: policy probes (Figure 6), the reward over the vergence error,
+//! movement trajectories (Figure 7) and reconstructions of a perfectly fixated stimulus
+//! (Figure 4).
 //!
 //! Unlike the numerics of `aec-analysis`, these run the agent: they build an
 //! [`IcubEnvironment`] from the run's configuration, set the world to a chosen state with the
@@ -366,6 +367,122 @@ pub fn probe_policy(
             }
         })
         .collect())
+}
+
+/// The reward over vergence errors: what the vergence actor climbs. For static, centred
+/// stimuli seen with the eyes still and a vergence error `xi* - xi`, the mean over the probes of
+/// each scale's reconstruction error `E_S / P` (eq. 2 per patch) and of the reward `r`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RewardLandscape {
+    /// The vergence errors `xi* - xi` probed (deg).
+    pub errors: Vec<f64>,
+    /// Scale names, in the configuration's order.
+    pub scales: Vec<String>,
+    /// `scales.len() x errors.len()`, row-major: the mean `E_S / P` of each scale at each
+    /// error (NaN where nothing was probed).
+    pub scale_errors: Vec<f64>,
+    /// Mean reward `r` (`agent.reward`) at each error (NaN where nothing was probed).
+    pub reward: Vec<f64>,
+    /// Number of probes behind each error (a vergence that leaves the joint range is skipped).
+    pub probes: Vec<usize>,
+}
+
+impl RewardLandscape {
+    /// Mean `E_S / P` of scale `scale` at error index `e`.
+    pub fn scale_error(&self, scale: usize, e: usize) -> f64 {
+        self.scale_errors[scale * self.errors.len() + e]
+    }
+}
+
+/// The [`RewardLandscape`] of `model` over `errors` (deg): for each test texture (at its own
+/// distance, as in [`probe_policy`]) and each error, a static centred stimulus, the eyes fixating
+/// it with the vergence off by the error, two frames perceived with the eyes still
+/// ([`perceive_two_frames`]). Nothing learns. With a trained dictionary the reward peaks at zero
+/// error; how far its slope reaches is how far the reward can guide the vergence actor.
+/// Parallel over textures.
+///
+/// # Errors
+/// A model that does not fit the configuration, rendering errors.
+pub fn reward_landscape(
+    world: ProbeWorld<'_>,
+    model: &Model,
+    errors: &[f64],
+    textures: Option<usize>,
+) -> Result<RewardLandscape> {
+    let config = &world.config.check().map_err(ExperimentError::from)?;
+    let n = textures.map_or(world.textures.len(), |t| t.min(world.textures.len()));
+    let range = config.draw.distance_range;
+    let baseline = config.world.rig.baseline;
+    let scales = config.scales.len();
+    // Per texture and error: the scales' E_S and the reward (None: not probed).
+    type Probe = Option<(Vec<f64>, f64)>;
+    let per_texture: Vec<Vec<Probe>> = (0..n)
+        .into_par_iter()
+        .map(|t| -> Result<Vec<Probe>> {
+            let mut agent = Agent::with_model(config, model.clone())?;
+            let view = agent.view();
+            let texture = world.texture(t)?;
+            let mut env = world.environment(texture, view, &format!("landscape/{t}"))?;
+            let distance = range.min + (range.max - range.min) * (t as f64 + 0.5) / n as f64;
+            let mut out = Vec::with_capacity(errors.len());
+            for &error in errors {
+                fixate_centred_stimulus(&mut env, t, texture, distance)?;
+                let mut rig = env.world().rig().state();
+                rig.vergence = fixation_vergence_deg(baseline, distance) - error;
+                if env.world_mut().set_rig_state(rig).is_err() {
+                    out.push(None);
+                    continue;
+                }
+                perceive_two_frames(&mut agent, &mut env, view)?;
+                let p = agent.perception();
+                out.push(Some((
+                    p.errors.iter().map(|&e| f64::from(e)).collect(),
+                    p.reward,
+                )));
+            }
+            Ok(out)
+        })
+        .collect::<Result<_>>()?;
+    let mut patches = Vec::with_capacity(scales);
+    for scale in &config.scales {
+        let view = config.agent.view;
+        patches.push(scale.params().check(view, view)?.patch_count() as f64);
+    }
+    let m = errors.len();
+    let (mut sums, mut reward, mut probes) = (vec![0.0; scales * m], vec![0.0; m], vec![0usize; m]);
+    for texture in &per_texture {
+        for (e, probe) in texture.iter().enumerate() {
+            if let Some((scale_errors, r)) = probe {
+                for (k, &v) in scale_errors.iter().enumerate() {
+                    sums[k * m + e] += v / patches[k];
+                }
+                reward[e] += r;
+                probes[e] += 1;
+            }
+        }
+    }
+    let mean = |sum: f64, e: usize| {
+        if probes[e] == 0 {
+            f64::NAN
+        } else {
+            sum / probes[e] as f64
+        }
+    };
+    Ok(RewardLandscape {
+        errors: errors.to_vec(),
+        scales: config.scales.iter().map(|s| s.name.clone()).collect(),
+        scale_errors: sums
+            .iter()
+            .enumerate()
+            .map(|(i, &s)| mean(s, i % m))
+            .collect(),
+        reward: reward
+            .iter()
+            .enumerate()
+            .map(|(e, &s)| mean(s, e))
+            .collect(),
+        probes,
+    })
 }
 
 /// Stimulus speeds and vergence errors of the trajectories (Figure 7).

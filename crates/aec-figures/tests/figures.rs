@@ -100,6 +100,7 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
         ("figure4.png", 1500, 880),
         ("figure5a.png", 1650, 520),
         ("figure6.png", 1860, 560),
+        ("reward_landscape.png", 1400, 520),
         ("figure7.png", 1860, 520),
         ("figure9.png", 1749, 540),
         ("figure10.png", 1750, 1120),
@@ -120,6 +121,7 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
         "atoms_coarse_initial.csv",
         "atoms_fine_trained.csv",
         "probes.json",
+        "reward_landscape.json",
         "trajectories.json",
     ] {
         assert!(out.join(name).is_file(), "{name} missing");
