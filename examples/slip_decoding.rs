@@ -8,7 +8,12 @@
 //! - the sign accuracy of a ridge regression from the state (the features the learner sees) to
 //!   the slip, fitted on the even test textures and scored on the odd ones: whether the state
 //!   carries the slip's direction;
-//! - the actor's mean policy entropy and its commonest greedy action: whether the policy uses it.
+//! - the actor's mean policy entropy and its commonest greedy action: whether the policy uses it;
+//!
+//! then, per test texture, how much the reward drops for slips of 0.5 to 4 deg/s against zero
+//! slip: on an image where it hardly drops, the reward cannot teach the actor to cancel the
+//! slip. A third argument, a configuration file, replaces the run's `[textures]` with its own
+//! (e.g. the Kodak photographs of `studies/photo-content/kodak-all.toml`).
 //!
 //! docs/journal/agent.md ("the frozen actor") used it to find that a saturated pan actor, not the state, limited
 //! tracking (the reason for `learner.actor_decay`).
@@ -16,6 +21,7 @@
 //! ```sh
 //! cargo run --release --example slip_decoding -- runs/paper          # pan
 //! cargo run --release --example slip_decoding -- runs/paper tilt
+//! cargo run --release --example slip_decoding -- runs/paper pan studies/photo-content/kodak-all.toml
 //! ```
 
 use std::path::Path;
@@ -23,7 +29,7 @@ use std::path::Path;
 use aec::experiment::config::Joint;
 use aec::experiment::run_data::TrainedRun;
 use aec::experiment::textures::TextureSet;
-use aec::experiment::{Agent, AgentPolicy};
+use aec::experiment::{Agent, AgentPolicy, ExperimentConfig};
 use aec::figures::probe::{ProbeWorld, fixate_centred_stimulus, perceive_two_frames};
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
@@ -47,14 +53,18 @@ fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
     let run_dir = args
         .next()
-        .ok_or_else(|| anyhow::anyhow!("usage: slip_decoding RUN [pan|tilt]"))?;
+        .ok_or_else(|| anyhow::anyhow!("usage: slip_decoding RUN [pan|tilt] [TEXTURES_CONFIG]"))?;
     let joint = match args.next().as_deref() {
         None | Some("pan") => Joint::Pan,
         Some("tilt") => Joint::Tilt,
         Some(other) => anyhow::bail!("the joint must be pan or tilt, got {other:?}"),
     };
     let run = TrainedRun::open(Path::new(&run_dir))?;
-    let config = &run.config;
+    let mut config = run.config.clone();
+    if let Some(path) = args.next() {
+        config.textures = ExperimentConfig::load(Path::new(&path))?.textures;
+    }
+    let config = &config;
     let actor = config
         .agent
         .joints
@@ -193,6 +203,31 @@ fn main() -> anyhow::Result<()> {
          from the state to the slip, fitted on the even textures, scored on the odd ones; \
          entropy: the actor's softmax (nats)."
     );
+
+    println!(
+        "\nper test texture: r(0) - reward for 0.5 <= |slip| <= 4 deg/s (mean over the probes)"
+    );
+    println!(
+        "{:>7} {:>24} {:>10} {:>10}",
+        "texture", "name", "r(0)", "drop"
+    );
+    for (t, name) in textures.test_names.iter().enumerate() {
+        let zero: Vec<&Probe> = probes
+            .iter()
+            .filter(|p| p.texture == t && p.slip == 0.0)
+            .collect();
+        let drops: Vec<f64> = probes
+            .iter()
+            .filter(|p| p.texture == t && (0.5..=4.0).contains(&p.slip.abs()))
+            .filter_map(|p| {
+                let z = zero.iter().find(|z| z.condition == p.condition)?;
+                Some(z.reward - p.reward)
+            })
+            .collect();
+        let r0 = zero.iter().map(|p| p.reward).sum::<f64>() / zero.len() as f64;
+        let drop = drops.iter().sum::<f64>() / drops.len() as f64;
+        println!("{t:>7} {name:>24} {r0:>10.4} {drop:>10.4}");
+    }
     Ok(())
 }
 
