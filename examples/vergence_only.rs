@@ -3,8 +3,9 @@
 //! Trains the agent of `configs/vergence_only.toml` (pan and tilt still, the stimulus static at a
 //! random distance per interval) with the same [`Trainer`] as `aec train`, and prints the median
 //! and IQR of the absolute vergence error on the preset's test set before and after training, the
-//! training trace, and the learned policy as a table (vergence error -> greedy action). The run
-//! directory is kept under `runs/` for `aec test` and the figures.
+//! training trace, and the learned policy as a table (vergence error -> greedy action, and the
+//! mean reward of the probed state: what the policy had to climb). The run directory is kept
+//! under `runs/` for `aec test` and the figures.
 //!
 //! ```sh
 //! cargo run --release --example vergence_only                  # the preset's length
@@ -35,7 +36,7 @@ use aec::experiment::config::Joint;
 use aec::experiment::textures::TextureSet;
 use aec::experiment::training::{Progress, Trainer};
 use aec::experiment::{Agent, ExperimentConfig};
-use aec::figures::probe::{ProbeParams, ProbeWorld, probe_policy};
+use aec::figures::probe::{ProbeParams, ProbeWorld, probe_policy, reward_landscape};
 use indicatif::{ProgressBar, ProgressStyle};
 
 fn main() -> anyhow::Result<()> {
@@ -139,7 +140,8 @@ fn run() -> anyhow::Result<()> {
 }
 
 /// The greedy vergence action for static stimuli seen with several vergence errors, over the
-/// test textures (the probe of Figure 6, `aec figures` draws it as a heat map).
+/// test textures (the probe of Figure 6, `aec figures` draws it as a heat map), with the mean
+/// reward of those states (the reward landscape, which `aec figures` draws too).
 /// Prints the greedy policy table; returns the shares of probes whose greedy action is the ideal
 /// one and whose action improves on keeping still.
 fn print_policy(
@@ -160,13 +162,15 @@ fn print_policy(
     let Some(probe) = probes.iter().find(|p| p.joint == Joint::Vergence) else {
         anyhow::bail!("the agent has no vergence actor");
     };
+    let landscape = reward_landscape(world, trained.model(), &params.vergence_errors, None)?;
     println!(
-        "\nlearned policy (greedy vergence action over {} test textures; ideal = the error):",
+        "\nlearned policy (greedy vergence action over {} test textures; ideal = the error) and \
+         the mean reward of the probed states (docs/analysis.md, \"The reward landscape\"):",
         textures.test.len()
     );
     println!(
-        "{:>24}  {:>16}  {:>6}",
-        "error xi* - xi (deg)", "commonest action", "share"
+        "{:>24}  {:>16}  {:>6}  {:>8}",
+        "error xi* - xi (deg)", "commonest action", "share", "reward"
     );
     for (e, error) in probe.errors.iter().enumerate() {
         if probe.probes[e] == 0 {
@@ -176,9 +180,10 @@ fn print_policy(
             .max_by(|&a, &b| probe.probability(a, e).total_cmp(&probe.probability(b, e)))
             .unwrap_or(0);
         println!(
-            "{error:>24.2}  {:>16.2}  {:>5.0}%",
+            "{error:>24.2}  {:>16.2}  {:>5.0}%  {:>8.3}",
             probe.actions[best],
-            100.0 * probe.probability(best, e)
+            100.0 * probe.probability(best, e),
+            landscape.reward[e]
         );
     }
     Ok((probe.ideal_share(), probe.improving_share()))
