@@ -192,6 +192,21 @@ impl ProbeWorld<'_> {
     }
 }
 
+/// The distance at which texture `t` of `n` is probed: the textures evenly spread over the
+/// stimulus distance range of the training draws.
+fn probe_distance(config: &ExperimentConfig, t: usize, n: usize) -> f64 {
+    let range = config.draw.distance_range;
+    range.min + (range.max - range.min) * (t as f64 + 0.5) / n as f64
+}
+
+/// Sets the eyes' vergence to `xi* - error` for a stimulus fixated at `distance`; `false` (the
+/// world unchanged) when that vergence leaves the joint range.
+fn set_vergence_error(env: &mut IcubEnvironment, distance: f64, error: f64) -> bool {
+    let mut rig: RigState = env.world().rig().state();
+    rig.vergence = fixation_vergence_deg(env.world().rig().params().baseline(), distance) - error;
+    env.world_mut().set_rig_state(rig).is_ok()
+}
+
 /// Starts an interval in `env` with texture `index` as the stimulus, static and centred at
 /// `distance`, and the eyes fixating it exactly; returns the stimulus state (to set a velocity).
 ///
@@ -277,7 +292,6 @@ pub fn probe_policy(
         Joint::Tilt => &params.tilt_errors,
         Joint::Vergence => &params.vergence_errors,
     };
-    let range = config.draw.distance_range;
     // Per texture: for each joint, the action index at each error (None: not probed).
     let per_texture: Vec<Vec<Vec<Option<usize>>>> = (0..n)
         .into_par_iter()
@@ -286,7 +300,7 @@ pub fn probe_policy(
             let view = agent.view();
             let texture = world.texture(t)?;
             let mut env = world.environment(texture, view, &format!("probe/{t}"))?;
-            let distance = range.min + (range.max - range.min) * (t as f64 + 0.5) / n as f64;
+            let distance = probe_distance(config, t, n);
             let mut out = Vec::with_capacity(joints.len());
             for &joint in &joints {
                 let actions = config.actions.of(joint);
@@ -299,14 +313,9 @@ pub fn probe_policy(
                         Joint::Vergence => {}
                     }
                     env.world_mut().set_stimulus_state(stimulus)?;
-                    if joint == Joint::Vergence {
-                        let mut rig: RigState = env.world().rig().state();
-                        let baseline = config.world.rig.baseline;
-                        rig.vergence = fixation_vergence_deg(baseline, distance) - error;
-                        if env.world_mut().set_rig_state(rig).is_err() {
-                            column.push(None);
-                            continue;
-                        }
+                    if joint == Joint::Vergence && !set_vergence_error(&mut env, distance, error) {
+                        column.push(None);
+                        continue;
                     }
                     let command = greedy_after_one_step(&mut agent, &mut env, view)?;
                     let value = command_of(&command, joint);
@@ -411,8 +420,6 @@ pub fn reward_landscape(
 ) -> Result<RewardLandscape> {
     let config = &world.config.check().map_err(ExperimentError::from)?;
     let n = textures.map_or(world.textures.len(), |t| t.min(world.textures.len()));
-    let range = config.draw.distance_range;
-    let baseline = config.world.rig.baseline;
     let scales = config.scales.len();
     // Per texture and error: the scales' E_S and the reward (None: not probed).
     type Probe = Option<(Vec<f64>, f64)>;
@@ -423,13 +430,11 @@ pub fn reward_landscape(
             let view = agent.view();
             let texture = world.texture(t)?;
             let mut env = world.environment(texture, view, &format!("landscape/{t}"))?;
-            let distance = range.min + (range.max - range.min) * (t as f64 + 0.5) / n as f64;
+            let distance = probe_distance(config, t, n);
             let mut out = Vec::with_capacity(errors.len());
             for &error in errors {
                 fixate_centred_stimulus(&mut env, t, texture, distance)?;
-                let mut rig = env.world().rig().state();
-                rig.vergence = fixation_vergence_deg(baseline, distance) - error;
-                if env.world_mut().set_rig_state(rig).is_err() {
+                if !set_vergence_error(&mut env, distance, error) {
                     out.push(None);
                     continue;
                 }
