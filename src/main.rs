@@ -93,8 +93,8 @@ enum Command {
         /// With --compare: one box per run, seeds not pooled.
         #[arg(long, requires = "compare")]
         separate: bool,
-        /// Test textures used by the policy probes (default: all of the run's).
-        #[arg(long)]
+        /// Test textures used by the policy probes (default: all of the run's; at least 1).
+        #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
         probe_textures: Option<usize>,
         /// Levenberg-Marquardt starts per Gabor fit (more: slower, slightly lower residuals).
         #[arg(long, default_value_t = 4)]

@@ -269,3 +269,14 @@ fn user_errors_are_clear_once_and_without_a_backtrace() {
         }
     }
 }
+
+#[test]
+fn figures_refuse_probing_no_texture_before_reading_anything() {
+    // Zero probe textures would leave Figure 6 and the reward landscape without data; the
+    // argument is refused as a usage error (exit 2) naming the flag, whatever the run.
+    let out = output(&["figures", "no-such-run", "--probe-textures", "0"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--probe-textures"), "{stderr}");
+    assert!(!stderr.contains("no-such-run"), "{stderr}");
+}
