@@ -27,7 +27,7 @@
 //! above 0.2 deg (seeds 4 and 5: 0.100 / 0.097 deg, 57 / 56 %, no cycle). The cycle comes from
 //! eq. 8's delayed credit, the staircase from a reward that is nearly flat beyond 1.5 deg (see
 //! `reward_landscape.png` of `aec figures` and docs/agent.md). The paper's rule without the
-//! mask (`studies/vergence-only/no-mask.toml`, the preset until 2026-12-21): 0.144 / 1.162 /
+//! mask (`lab/vergence-only/no-mask.toml`, the preset until 2026-12-21): 0.144 / 1.162 /
 //! 0.143 deg, ideal 62 / 8 / 60 %, improving 89 / 8 / 88 %; seed 2 keeps still everywhere,
 //! seeds 1 and 3 take the wrong sign at -2 deg, and seed 1 at +3 deg uses the gaze reset at the
 //! lower limit as a lottery (-4).

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
+use aec_experiment::config::ExperimentConfig;
 use aec_experiment::evaluation::{self, EvaluationEnd};
 use aec_experiment::run_data::RunResults;
 use aec_experiment::study::{MemberEnd, MemberKind, MemberState, Study, StudyError, StudyOptions};
@@ -63,6 +64,48 @@ fn every_study_of_the_repository_loads_with_checked_members() {
             "no studies/{expected}.toml"
         );
     }
+}
+
+/// The investigations' files (`lab/`) are run by hand, not by CI: every study file there (one
+/// with `[[conditions]]`) must still load as a study and every other TOML file as a
+/// configuration, so that a renamed or removed key shows here and not months later.
+#[test]
+fn every_study_and_config_of_the_lab_loads() {
+    let mut files = Vec::new();
+    let mut dirs = vec![Path::new(env!("CARGO_MANIFEST_DIR")).join("../../lab")];
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).expect("lab/") {
+            let path = entry.expect("entry").path();
+            if path.is_dir() {
+                dirs.push(path);
+            } else if path.extension().is_some_and(|e| e == "toml") {
+                files.push(path);
+            }
+        }
+    }
+    files.sort();
+    let (mut studies, mut configs) = (0, 0);
+    for path in &files {
+        let text = std::fs::read_to_string(path).expect("read");
+        let table: toml::Table = text
+            .parse()
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        if table.contains_key("conditions") {
+            let study = Study::load(path, &StudyOptions::default())
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert!(!study.members.is_empty(), "{}", path.display());
+            studies += 1;
+        } else {
+            ExperimentConfig::load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            configs += 1;
+        }
+    }
+    // lab/rf-investigation's study; the vergence-only variants, the photographs' trainings and
+    // evaluation sets.
+    assert!(
+        studies >= 1 && configs >= 20,
+        "{studies} studies and {configs} configurations in lab/"
+    );
 }
 
 #[test]

@@ -16,8 +16,9 @@ use aec_analysis::{
 };
 use aec_experiment::run_data::TrainedRun;
 
-use crate::paper::{FigureError, FigureProgress, Result};
+use crate::error::{FigureError, Result};
 use crate::plot::{Figure, LinePlot, PALETTE, Panel, Rgb, Series};
+use crate::progress::FigureProgress;
 
 /// The section 3.1 numbers of one scale's dictionary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -15,19 +15,24 @@
 //!   and the comparison of groups of runs ([`draw_comparison`], `aec figures --compare`);
 //! - [`development`]: the section 3.1 numbers over training, from the dictionary snapshots a
 //!   run keeps at its test points;
-//! - [`report`]: the report of a study (`aec study report`), built from the figures above.
+//! - [`report`]: the report of a study (`aec study report`), built from the figures above;
+//! - [`error`] and [`progress`]: the error and the progress messages all of them share.
 //!
 //! Reading a run back (`aec_experiment::run_data`) and the `.npy` export
 //! (`aec_experiment::export`) need no plotting and are part of the core.
 #![warn(missing_docs)]
 
 pub mod development;
+pub mod error;
 pub mod paper;
 pub mod plot;
 pub mod probe;
+pub mod progress;
 pub mod report;
 
+pub use error::{FigureError, Result};
 pub use paper::{
-    FigureError, FigureOptions, FigureProgress, Result, RunGroup, ScaleTuning, draw_comparison,
-    draw_run_figures, each_run, pool_by_config,
+    FigureOptions, RunGroup, ScaleTuning, draw_comparison, draw_run_figures, each_run,
+    pool_by_config,
 };
+pub use progress::FigureProgress;

@@ -42,77 +42,17 @@ use aec_experiment::run_data::{RunDataError, RunResults, TestRow, TrainedRun};
 use aec_experiment::summary::{self, Quartiles, QuartilesError};
 use aec_experiment::textures::TextureSet;
 
+use crate::error::{FigureError, Result};
 use crate::plot::{
     AtomGrid, CategoryBox, CategoryPlot, Figure, GrayImage, GrayScale, HeatMap, HistogramPlot,
     HistogramSeries, ImageGrid, LinePlot, PALETTE, Panel, PlotError, Rgb, ScatterPlot,
     ScatterSeries, Series, save_png,
 };
+use crate::progress::FigureProgress;
 use crate::probe::{
     PolicyProbe, ProbeParams, ProbeWorld, Reconstructions, RewardLandscape, Trajectory,
     TrajectoryParams, probe_policy, reconstructions, reward_landscape, trajectories,
 };
-
-/// Why figures could not be drawn.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum FigureError {
-    /// A run could not be read (the error names the file).
-    #[error(transparent)]
-    TrainedRun(#[from] RunDataError),
-    /// A figure could not be drawn or written.
-    #[error("{path}: {source}")]
-    Plot {
-        /// The PNG file.
-        path: PathBuf,
-        /// What went wrong.
-        source: PlotError,
-    },
-    /// A file of numbers could not be written.
-    #[error("cannot write {path}: {source}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
-    },
-    /// The Gabor fits or the tuning summary failed.
-    #[error("receptive-field analysis: {0}")]
-    Analysis(#[from] AnalysisError),
-    /// A statistic failed.
-    #[error("statistics: {0}")]
-    Stats(#[from] StatsError),
-    /// The median and quartiles of a sample failed (an empty or non-finite sample).
-    #[error("statistics: {0}")]
-    Quartiles(#[from] QuartilesError),
-    /// Rebuilding the agent, its world or its textures failed.
-    #[error(transparent)]
-    Experiment(#[from] ExperimentError),
-    /// The run has no data for a figure.
-    #[error("run {run}: {what}")]
-    NoData {
-        /// The run.
-        run: String,
-        /// What is missing.
-        what: String,
-    },
-}
-
-/// Result of the figures.
-pub type Result<T, E = FigureError> = std::result::Result<T, E>;
-
-/// What [`draw_run_figures`] reports while it works.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FigureProgress {
-    /// A stage starts.
-    Stage(&'static str),
-    /// Gabor fits: `done` of `total` atoms.
-    Fitting {
-        /// Atoms fitted.
-        done: usize,
-        /// Atoms to fit.
-        total: usize,
-    },
-}
 
 /// Options of [`draw_run_figures`].
 #[derive(Debug, Clone, Default)]

@@ -24,11 +24,12 @@ use aec_experiment::study::{Member, MemberState, Study};
 use crate::development::{
     DevelopmentGroup, Reading, development_csv, figure_development, paper_tuning, tune_snapshots,
 };
+use crate::error::{FigureError, Result};
 use crate::paper::{
-    FigureError, FigureProgress, Result, RunGroup, ScaleTuning, compare_groups, figure_3a,
-    figure_5a_groups, tune_scales,
+    RunGroup, ScaleTuning, compare_groups, figure_3a, figure_5a_groups, tune_scales,
 };
 use crate::plot::save_png;
+use crate::progress::FigureProgress;
 
 /// What the report computes.
 #[derive(Debug, Clone)]

@@ -8,7 +8,7 @@ use std::ops::Range;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, check_len};
-use crate::scale::MonocularPatches;
+use crate::patches::MonocularPatches;
 
 /// One of the four sub-fields of a binocular spatio-temporal patch, in layout order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]

@@ -79,6 +79,7 @@
 
 mod error;
 mod layout;
+mod patches;
 mod pyramid;
 mod scale;
 mod whitening;
@@ -86,5 +87,6 @@ mod whitening;
 pub use error::{Error, Result, ScaleParamsError, WhiteningParamsError};
 pub use layout::{BinocularLayout, SubField};
 pub use pyramid::{reduce, reduce_into, reduced_len};
-pub use scale::{MonocularPatches, Scale, ScaleParams, normalise_patch};
+pub use patches::MonocularPatches;
+pub use scale::{Scale, ScaleParams, normalise_patch};
 pub use whitening::{RECOMMENDED_MARGIN, WhiteningFilter, WhiteningParams};

@@ -3,8 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, ScaleParamsError, check_len};
+use crate::error::{Result, ScaleParamsError, check_len};
 use crate::layout::BinocularLayout;
+use crate::patches::MonocularPatches;
 use crate::pyramid::{reduce_strided, reduced_len};
 
 /// Configuration of one scale (section 2.3): the window side, the number of pyramid
@@ -207,8 +208,9 @@ impl Scale {
     /// Allocates nothing.
     ///
     /// # Errors
-    /// [`Error::BufferLength`] if `image` does not have `width * height` values,
-    /// [`Error::PatchShape`] if `out` does not have this scale's shape.
+    /// [`Error::BufferLength`](crate::Error::BufferLength) if `image` does not have
+    /// `width * height` values, [`Error::PatchShape`](crate::Error::PatchShape) if `out` does not
+    /// have this scale's shape.
     pub fn extract(&mut self, image: &[f32], out: &mut MonocularPatches) -> Result<()> {
         check_len("scale input image", self.width * self.height, image.len())?;
         out.check_shape("scale output", self.patch_count(), self.patch_len())?;
@@ -233,7 +235,7 @@ impl Scale {
         }
         let p = self.params.patch;
         let s = self.params.stride;
-        for (j, dst) in out.data.chunks_exact_mut(p * p).enumerate() {
+        for (j, dst) in out.as_mut_slice().chunks_exact_mut(p * p).enumerate() {
             let (px, py) = ((j % self.per_side) * s, (j / self.per_side) * s);
             for (r, dst_row) in dst.chunks_exact_mut(p).enumerate() {
                 let start = offset + (py + r) * stride + px;
@@ -292,80 +294,10 @@ fn lane_sums(values: &[f32], shift: f64) -> (f64, f64) {
     ((s0 + s1) + (s2 + s3), (q0 + q1) + (q2 + q3))
 }
 
-/// The normalised patches of one eye at one time step for one scale: `count` patches of `len`
-/// values, patch `j` contiguous at `j * len ..`.
-///
-/// The agent keeps the set of the previous iteration and reuses it as the `t-1` half of the
-/// binocular patches (swap the current and previous sets instead of copying).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MonocularPatches {
-    count: usize,
-    len: usize,
-    data: Vec<f32>,
-}
-
-impl MonocularPatches {
-    /// `count` all-zero patches of `len` values each.
-    pub fn zeros(count: usize, len: usize) -> Self {
-        Self {
-            count,
-            len,
-            data: vec![0.0; count * len],
-        }
-    }
-
-    /// Wraps `data` (`count * len` values, patch after patch) as a patch set.
-    ///
-    /// # Errors
-    /// [`Error::BufferLength`] if `data` does not have `count * len` values.
-    pub fn from_vec(count: usize, len: usize, data: Vec<f32>) -> Result<Self> {
-        check_len("patch data", count * len, data.len())?;
-        Ok(Self { count, len, data })
-    }
-
-    /// Number of patches.
-    pub fn count(&self) -> usize {
-        self.count
-    }
-
-    /// Values per patch.
-    pub fn patch_len(&self) -> usize {
-        self.len
-    }
-
-    /// Patch `j`, or `None` if out of range.
-    pub fn patch(&self, j: usize) -> Option<&[f32]> {
-        (j < self.count).then(|| &self.data[j * self.len..(j + 1) * self.len])
-    }
-
-    /// Iterator over the patches in order.
-    pub fn iter(&self) -> std::slice::ChunksExact<'_, f32> {
-        self.data.chunks_exact(self.len.max(1))
-    }
-
-    /// All values, patch after patch.
-    pub fn as_slice(&self) -> &[f32] {
-        &self.data
-    }
-
-    pub(crate) fn check_shape(&self, what: &'static str, count: usize, len: usize) -> Result<()> {
-        if self.count == count && self.len == len {
-            Ok(())
-        } else {
-            Err(Error::PatchShape {
-                what,
-                expected_count: count,
-                expected_len: len,
-                actual_count: self.count,
-                actual_len: self.len,
-            })
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Error;
     use proptest::prelude::*;
 
     #[test]

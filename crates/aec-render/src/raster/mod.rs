@@ -22,7 +22,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use crate::camera::Camera;
-use crate::scene::Roi;
+use crate::roi::Roi;
 use crate::surface::{PlanarMap, Surface, T_MIN, lod_from_footprint_sq};
 use crate::texture::{Address, Texture};
 
