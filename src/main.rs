@@ -11,6 +11,7 @@ use aec::experiment::ExperimentConfig;
 use aec::experiment::export::export_run;
 use aec::experiment::run_data::{RunResults, TrainedRun};
 use aec::experiment::run_dir::RunDir;
+use aec::experiment::slurm::shell_quote;
 use aec::experiment::summary::Quartiles;
 use aec::experiment::testing::{self, TestSummary};
 use aec::experiment::training::{Progress, RunEnd, Trainer, TrainingState};
@@ -23,7 +24,7 @@ use clap::{Parser, Subcommand};
 
 #[path = "cli/study.rs"]
 mod study;
-use indicatif::{ProgressBar, ProgressState, ProgressStyle};
+use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Parser)]
 #[command(
@@ -139,6 +140,18 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // A closed stdout (`aec test RUN | head -1`) ends the process as it ends other Unix tools
+    // (SIGPIPE, exit 141), not with a panic. A study member keeps the default of Rust programs:
+    // its stdout is its parent's pipe, and when the parent is gone it must go on to its next
+    // checkpoint (its progress lines are then dropped, `study::member`).
+    if !matches!(
+        &cli.command,
+        Command::Study {
+            command: study::StudyCommand::Member { .. }
+        }
+    ) {
+        restore_sigpipe();
+    }
     let signals = match Signals::install() {
         Ok(signals) => signals,
         Err(e) => {
@@ -176,11 +189,28 @@ fn report(error: &anyhow::Error) {
     }
 }
 
-/// SIGINT and SIGTERM: the first sets a flag (the run checkpoints and exits), a second one
-/// exits at once.
+/// SIGPIPE back to its default action (Rust programs start with it ignored).
+#[cfg(unix)]
+fn restore_sigpipe() {
+    // SAFETY: signal(2) with a valid signal number and the default disposition; no handler
+    // runs Rust code.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+#[cfg(not(unix))]
+fn restore_sigpipe() {}
+
+/// SIGINT and SIGTERM. Until a command reaches the part of its work that can stop cleanly
+/// ([`Signals::stop_cleanly`]: a run's training loop, an evaluation's trials, a study's
+/// members), the first signal ends the process at once, wherever it is (reading a config, a
+/// FIFO, drawing figures): nothing is lost that a kill at that moment would not lose. From then
+/// on the first sets a flag (the run checkpoints and exits) and a second one exits at once.
 struct Signals {
     raised: Arc<AtomicBool>,
     which: Arc<AtomicUsize>,
+    immediate: Arc<AtomicBool>,
 }
 
 impl Signals {
@@ -189,8 +219,16 @@ impl Signals {
         use signal_hook::consts::{SIGINT, SIGTERM};
         let raised = Arc::new(AtomicBool::new(false));
         let which = Arc::new(AtomicUsize::new(0));
+        let immediate = Arc::new(AtomicBool::new(true));
         for signal in [SIGINT, SIGTERM] {
-            // Registered first, so it sees the flag as the previous signal left it.
+            signal_hook::flag::register_conditional_shutdown(
+                signal,
+                128 + signal,
+                Arc::clone(&immediate),
+            )
+            .context("installing the signal handlers")?;
+            // Registered before the flag is set, so it sees the flag as the previous signal
+            // left it.
             signal_hook::flag::register_conditional_shutdown(
                 signal,
                 128 + signal,
@@ -202,7 +240,11 @@ impl Signals {
             signal_hook::flag::register(signal, Arc::clone(&raised))
                 .context("installing the signal handlers")?;
         }
-        Ok(Self { raised, which })
+        Ok(Self {
+            raised,
+            which,
+            immediate,
+        })
     }
 
     #[cfg(not(unix))]
@@ -210,7 +252,14 @@ impl Signals {
         Ok(Self {
             raised: Arc::new(AtomicBool::new(false)),
             which: Arc::new(AtomicUsize::new(0)),
+            immediate: Arc::new(AtomicBool::new(true)),
         })
+    }
+
+    /// From now on the first signal only sets [`Signals::raised`]: the caller checks it and
+    /// stops at its next safe point.
+    fn stop_cleanly(&self) {
+        self.immediate.store(false, Ordering::SeqCst);
     }
 
     /// The exit code of a run the signal stopped: 128 + the signal's number.
@@ -372,6 +421,7 @@ fn evaluate(
             out.display()
         );
     }
+    signals.stop_cleanly();
     match evaluation::evaluate(run, config, out, &signals.raised)? {
         EvaluationEnd::Finished(record) => {
             if !quiet {
@@ -517,25 +567,21 @@ fn drive(
         ProgressBar::hidden()
     };
     bar.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} it ({rate}, eta {eta}) {msg}",
-        )
-        .context("progress style")?
-        .with_key(
-            "rate",
-            |state: &ProgressState, w: &mut dyn std::fmt::Write| {
-                let _ = write!(w, "{:.0} it/s", state.per_sec());
-            },
-        )
-        .progress_chars("=> "),
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} it ({prefix}) {msg}")
+            .context("progress style")?
+            .progress_chars("=> "),
     );
     bar.set_position(trainer.iteration());
     let plain = !quiet && !interactive;
-    let started = Instant::now();
     let first = trainer.iteration();
-    let mut test_started = Instant::now();
+    let end = stop.map_or(total, |s| trainer.stop_boundary(s));
+    let mut pace = Pace::new(first, end, trainer.test_iterations());
+    signals.stop_cleanly();
     let end = trainer.run(stop, &mut |progress| match progress {
-        Progress::Training { iteration, .. } => bar.set_position(iteration),
+        Progress::Training { iteration, .. } => {
+            bar.set_position(iteration);
+            bar.set_prefix(pace.describe(iteration));
+        }
         // A checkpoint where this process started (the test point before training) says
         // nothing new.
         Progress::Checkpoint {
@@ -543,20 +589,18 @@ fn drive(
             total,
             window,
         } if plain && iteration > first => {
-            eprintln!(
-                "{}",
-                plain_progress(iteration, total, first, started, window)
-            );
+            eprintln!("{}", plain_progress(iteration, total, &pace, window));
         }
         Progress::Checkpoint { .. } => {}
         Progress::TestStarted { iteration, trials } => {
-            test_started = Instant::now();
+            pace.test_started();
             bar.set_message(format!("testing at {iteration} ({trials} trials)"));
             if plain {
                 eprintln!("test at {iteration}: {trials} trials ...");
             }
         }
         Progress::TestDone(s) => {
+            let took = pace.test_done();
             bar.set_message("");
             let line = format!(
                 "test at {:>7}: |vergence| {:.3} deg, |pan| {:.3}, |tilt| {:.3} deg/it (medians; \
@@ -565,7 +609,7 @@ fn drive(
                 s.vergence.median,
                 s.pan.median,
                 s.tilt.median,
-                test_started.elapsed().as_secs_f64()
+                took.as_secs_f64()
             );
             if interactive {
                 bar.println(line);
@@ -589,7 +633,8 @@ fn drive(
             if !quiet {
                 eprintln!(
                     "stopped at iteration {iteration} of {total} with a checkpoint; continue \
-                     with: aec resume {root}"
+                     with: aec resume {}",
+                    shell_quote(&root)
                 );
             }
             println!("{root}");
@@ -598,7 +643,8 @@ fn drive(
         RunEnd::Interrupted { iteration } => {
             eprintln!(
                 "interrupted at iteration {iteration} of {total}: checkpoint written; continue \
-                 with: aec resume {root}"
+                 with: aec resume {}",
+                shell_quote(&root)
             );
             println!("{root}");
             Ok(signals.exit_code())
@@ -610,20 +656,13 @@ fn drive(
 fn plain_progress(
     iteration: u64,
     total: u64,
-    first: u64,
-    started: Instant,
+    pace: &Pace,
     window: Option<aec::experiment::training::WindowMeans>,
 ) -> String {
-    let seconds = started.elapsed().as_secs_f64();
-    let rate = (iteration - first.min(iteration)) as f64 / seconds.max(1e-9);
-    let eta = if rate > 0.0 {
-        format_duration((total - iteration.min(total)) as f64 / rate)
-    } else {
-        "?".to_owned()
-    };
     let mut line = format!(
-        "iteration {iteration}/{total} ({:.1} %), {rate:.0} it/s, eta {eta}",
-        100.0 * iteration as f64 / total.max(1) as f64
+        "iteration {iteration}/{total} ({:.1} %), {}",
+        100.0 * iteration as f64 / total.max(1) as f64,
+        pace.describe(iteration)
     );
     if let Some(w) = window {
         line.push_str(&format!(
@@ -633,6 +672,79 @@ fn plain_progress(
         ));
     }
     line
+}
+
+/// Where this process's time goes, training apart from testing: a test point takes as long as
+/// thousands of training iterations, so a rate over both misleads (it said 53 minutes to go
+/// just before a paper run's test point at 5 x 10^4, 1 h 38 min just after). The time left is
+/// the iterations left at the training rate plus the test points left at the mean duration of
+/// those this process timed.
+struct Pace {
+    first: u64,
+    end: u64,
+    points: Vec<u64>,
+    started: Instant,
+    testing: std::time::Duration,
+    tested: u32,
+    test_started: Option<Instant>,
+}
+
+impl Pace {
+    /// A process that starts at iteration `first` and stops at `end`, with test points at
+    /// `points`.
+    fn new(first: u64, end: u64, points: Vec<u64>) -> Self {
+        Self {
+            first,
+            end,
+            points,
+            started: Instant::now(),
+            testing: std::time::Duration::ZERO,
+            tested: 0,
+            test_started: None,
+        }
+    }
+
+    fn test_started(&mut self) {
+        self.test_started = Some(Instant::now());
+    }
+
+    /// Ends the test point under way; its duration.
+    fn test_done(&mut self) -> std::time::Duration {
+        let took = self.test_started.take().map_or_else(Default::default, |t| t.elapsed());
+        self.testing += took;
+        self.tested += 1;
+        took
+    }
+
+    /// `"250 it/s, eta 6m 35s"`: the training rate and the time left (the test points left
+    /// counted apart while none has been timed).
+    fn describe(&self, iteration: u64) -> String {
+        let training = self
+            .started
+            .elapsed()
+            .saturating_sub(self.testing)
+            .as_secs_f64();
+        let done = iteration.saturating_sub(self.first);
+        if done == 0 || training <= 0.0 {
+            return "eta ?".to_owned();
+        }
+        let rate = done as f64 / training;
+        let left = self.end.saturating_sub(iteration) as f64 / rate;
+        let tests_left = self
+            .points
+            .iter()
+            .filter(|&&p| p > iteration && p <= self.end)
+            .count();
+        let eta = if tests_left == 0 {
+            format_duration(left)
+        } else if self.tested == 0 {
+            format!("{} + {tests_left} test points", format_duration(left))
+        } else {
+            let per_test = self.testing.as_secs_f64() / f64::from(self.tested);
+            format_duration(left + per_test * tests_left as f64)
+        };
+        format!("{rate:.0} it/s, eta {eta}")
+    }
 }
 
 /// `3725.0` s as `1h 02m 05s`.

@@ -9,13 +9,14 @@
 
 use std::collections::VecDeque;
 use std::fmt::Write as _;
-use std::io::{BufRead, BufReader, IsTerminal};
+use std::io::{BufRead, BufReader, IsTerminal, Write as _};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
 use std::sync::atomic::Ordering;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use aec::experiment::slurm::{SlurmOptions, shell_quote, slurm_scripts};
 use aec::experiment::study::{Member, MemberEnd, MemberState, Study, StudyError, StudyOptions};
 use aec::experiment::training::Progress;
 use anyhow::Context;
@@ -225,7 +226,6 @@ pub fn run(command: StudyCommand, quiet: bool, signals: &Signals) -> anyhow::Res
             short,
         } => {
             let loaded = Study::load(&study, &short.options()?)?;
-            let study = loaded.store(&out)?;
             let aec = match aec {
                 Some(path) => path,
                 None => std::env::current_exe().context("locating the aec binary")?,
@@ -237,6 +237,10 @@ pub fn run(command: StudyCommand, quiet: bool, signals: &Signals) -> anyhow::Res
                 mem,
                 aec: std::path::absolute(&aec).unwrap_or(aec),
             };
+            // Refuse what cannot be written into a script before the study directory exists.
+            let root = std::path::absolute(&out).unwrap_or_else(|_| out.clone());
+            slurm_scripts(&loaded, &root, &slurm)?;
+            let study = loaded.store(&out)?;
             write_slurm(&study, &out, &slurm)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -256,8 +260,8 @@ fn report(
     let out = out.unwrap_or_else(|| dir.to_path_buf());
     let preamble = preamble
         .map(|p| {
-            std::fs::read_to_string(p)
-                .map_err(|e| anyhow::anyhow!("cannot read the preamble {}: {e}", p.display()))
+            aec::experiment::input::read_text(p, 1 << 20)
+                .with_context(|| format!("cannot read the preamble {}", p.display()))
         })
         .transpose()?;
     let options = ReportOptions {
@@ -389,20 +393,26 @@ fn member(
             chosen.dir(dir).display()
         );
     }
+    // The progress lines go to the parent's pipe; when the parent is gone (killed), writing
+    // fails and the member goes on alone, to its checkpoints and its end.
+    let mut parent = Some(std::io::stdout());
     let mut observer = |p: Progress| {
         if progress {
-            match p {
+            let line = match p {
                 Progress::Training { iteration, total }
                 | Progress::Checkpoint {
                     iteration, total, ..
-                } => println!("progress {iteration} {total}"),
-                Progress::TestStarted { iteration, trials } => {
-                    println!("test {iteration} {trials}");
-                }
-                Progress::TestDone(s) => println!(
+                } => format!("progress {iteration} {total}"),
+                Progress::TestStarted { iteration, trials } => format!("test {iteration} {trials}"),
+                Progress::TestDone(s) => format!(
                     "tested {} {} {} {}",
                     s.iteration, s.vergence.median, s.pan.median, s.tilt.median
                 ),
+            };
+            if let Some(out) = &mut parent
+                && writeln!(out, "{line}").and_then(|()| out.flush()).is_err()
+            {
+                parent = None;
             }
         } else if !quiet && let Progress::TestDone(s) = p {
             eprintln!(
@@ -411,6 +421,7 @@ fn member(
             );
         }
     };
+    signals.stop_cleanly();
     let end = study.run_member(dir, chosen, &signals.raised, &mut observer);
     match end {
         Ok(MemberEnd::AlreadyFinished) => {
@@ -696,6 +707,7 @@ impl Runner {
         let started = Instant::now();
         let mut stopping = false;
         let mut last_plain = Instant::now();
+        signals.stop_cleanly();
         loop {
             if !stopping && signals.raised.load(Ordering::Relaxed) {
                 stopping = true;
@@ -947,127 +959,32 @@ fn terminate(child: &Child) {
     let _ = child;
 }
 
-struct SlurmOptions {
-    partition: Option<String>,
-    time: String,
-    cpus_per_task: usize,
-    mem: Option<String>,
-    aec: PathBuf,
-}
-
-/// `'text'` for a POSIX shell.
-fn quote(text: &str) -> String {
-    format!("'{}'", text.replace('\'', r"'\''"))
-}
-
 fn write_slurm(study: &Study, root: &Path, o: &SlurmOptions) -> anyhow::Result<()> {
     let root = std::path::absolute(root).unwrap_or_else(|_| root.to_path_buf());
+    let scripts = slurm_scripts(study, &root, o)?;
     let dir = root.join("slurm");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     std::fs::create_dir_all(root.join("logs"))
         .with_context(|| format!("creating {}", root.join("logs").display()))?;
-    let root_text = root.to_string_lossy();
-    let mut written = Vec::new();
-    for (train, name) in [(true, "train"), (false, "evaluate")] {
-        let members = study.members_of_kind(train);
-        let path = dir.join(format!("{name}.sbatch"));
-        if members.is_empty() {
-            if path.exists() {
-                std::fs::remove_file(&path)
-                    .with_context(|| format!("removing {}", path.display()))?;
-            }
-            continue;
+    // An array whose kind has no members any more (the study changed) is removed.
+    for stale in ["train.sbatch", "evaluate.sbatch"] {
+        let path = dir.join(stale);
+        if path.exists() && !scripts.iter().any(|s| s.file == stale) {
+            std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
         }
-        let mut s = String::from("#!/bin/bash\n");
-        let _ = writeln!(
-            s,
-            "# {} {name} members of study {}; written by `aec study slurm`.",
-            members.len(),
-            study.name
-        );
-        let _ = writeln!(
-            s,
-            "# Task N runs `aec study member DIR --{name} N`: a finished member is skipped, an"
-        );
-        let _ = writeln!(
-            s,
-            "# interrupted one resumes, so a requeued or re-submitted task continues where it was."
-        );
-        let _ = writeln!(s, "#SBATCH --job-name=aec-{}-{name}", study.name);
-        let _ = writeln!(s, "#SBATCH --array=0-{}", members.len() - 1);
-        let _ = writeln!(s, "#SBATCH --cpus-per-task={}", o.cpus_per_task);
-        let _ = writeln!(s, "#SBATCH --ntasks=1");
-        let _ = writeln!(s, "#SBATCH --time={}", o.time);
-        if let Some(p) = &o.partition {
-            let _ = writeln!(s, "#SBATCH --partition={p}");
-        }
-        if let Some(m) = &o.mem {
-            let _ = writeln!(s, "#SBATCH --mem={m}");
-        }
-        let _ = writeln!(
-            s,
-            "#SBATCH --output={root_text}/logs/slurm-{name}-%A_%a.out"
-        );
-        let _ = writeln!(s, "#SBATCH --requeue");
-        let _ = writeln!(
-            s,
-            "# SIGTERM 5 minutes before the time limit: the member checkpoints and exits."
-        );
-        let _ = writeln!(s, "#SBATCH --signal=B:TERM@300");
-        let _ = writeln!(s, "#SBATCH --open-mode=append");
-        s.push_str("set -euo pipefail\n");
-        s.push_str("export RAYON_NUM_THREADS=\"${SLURM_CPUS_PER_TASK:-1}\"\n");
-        let _ = writeln!(
-            s,
-            "exec {} --quiet study member {} --{name} \"$SLURM_ARRAY_TASK_ID\"",
-            quote(&o.aec.to_string_lossy()),
-            quote(&root_text)
-        );
-        write_executable(&path, &s)?;
-        written.push(path);
     }
-    let mut submit = String::from("#!/bin/bash\n");
-    let _ = writeln!(
-        submit,
-        "# Submits the arrays of study {} (written by `aec study slurm`). Safe to run again:",
-        study.name
-    );
-    submit
-        .push_str("# finished members are skipped, interrupted ones resume.\nset -euo pipefail\n");
-    let _ = writeln!(submit, "cd {}", quote(&dir.to_string_lossy()));
-    let has_train = !study.members_of_kind(true).is_empty();
-    let has_eval = !study.members_of_kind(false).is_empty();
-    if has_train {
-        submit.push_str(
-            "train=$(sbatch --parsable train.sbatch)\ntrain=${train%%;*}\necho \"train $train\"\n",
-        );
-    }
-    if has_eval {
-        if has_train {
-            // afterany: the test-only members also start when a training task failed or was
-            // cancelled; those whose trained member is unfinished fail at once, and the next
-            // submit runs them.
-            submit.push_str(
-                "evaluate=$(sbatch --parsable --dependency=afterany:$train evaluate.sbatch)\n",
-            );
-        } else {
-            submit.push_str("evaluate=$(sbatch --parsable evaluate.sbatch)\n");
-        }
-        submit.push_str("evaluate=${evaluate%%;*}\necho \"evaluate $evaluate\"\n");
-    }
-    let submit_path = dir.join("submit.sh");
-    write_executable(&submit_path, &submit)?;
-    for path in &written {
+    for script in &scripts {
+        let path = dir.join(&script.file);
+        write_executable(&path, &script.text)?;
         println!("{}", path.display());
     }
-    println!("{}", submit_path.display());
     eprintln!(
         "{} trained and {} test-only members. Submit with:\n  bash {}\nfollow with:\n  {} study status {}\nre-submit after a failure or a time limit: finished members are skipped",
         study.members_of_kind(true).len(),
         study.members_of_kind(false).len(),
-        submit_path.display(),
-        o.aec.display(),
-        root.display()
+        shell_quote(&dir.join("submit.sh").to_string_lossy()),
+        shell_quote(&o.aec.to_string_lossy()),
+        shell_quote(&root.to_string_lossy())
     );
     Ok(())
 }

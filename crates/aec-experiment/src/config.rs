@@ -20,6 +20,12 @@ use crate::error::{ConfigError, InvalidValue};
 pub const MAX_ITERATIONS: u64 = 1_000_000_000_000;
 /// Largest `training.test_points`.
 pub const MAX_TEST_POINTS: u64 = 10_000;
+/// Largest entry of `testing.velocity_fractions`: a test velocity at most 100 times the
+/// fastest of training (the paper's largest fraction is 1).
+pub const MAX_VELOCITY_FRACTION: f64 = 100.0;
+/// Largest `testing.iterations` (the paper's trials have 10; a trial of 10^4 takes seconds,
+/// a test point of 216 such trials about an hour).
+pub const MAX_TEST_ITERATIONS: u64 = 10_000;
 /// Largest configuration file (1 MiB; `configs/paper.toml`, every key with its comment, is
 /// about 10 KiB). The TOML parser takes about 100 bytes a byte on nested input.
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
@@ -696,8 +702,14 @@ impl ExperimentConfig {
                 ));
             }
         }
-        if self.testing.iterations == 0 {
-            return Err(invalid("testing.iterations", "must be at least 1".into()));
+        if !(1..=MAX_TEST_ITERATIONS).contains(&self.testing.iterations) {
+            return Err(invalid(
+                "testing.iterations",
+                format!(
+                    "must lie in [1, {MAX_TEST_ITERATIONS}], got {}",
+                    self.testing.iterations
+                ),
+            ));
         }
         let rho = self.agent.feature_centering;
         if !(0.0..=1.0).contains(&rho) {
@@ -719,12 +731,35 @@ impl ExperimentConfig {
             .testing
             .velocity_fractions
             .iter()
-            .find(|f| !f.is_finite() || **f < 0.0)
+            .find(|f| !(0.0..=MAX_VELOCITY_FRACTION).contains(*f))
         {
             return Err(invalid(
                 "testing.velocity_fractions",
-                format!("must be finite and >= 0, got {f}"),
+                format!("must lie in [0, {MAX_VELOCITY_FRACTION}], got {f}"),
             ));
+        }
+        // The trials' velocities are the fractions times the largest training velocity of
+        // each direction (`testing::test_trials`): each must be a number the world can take.
+        for (range, name) in [
+            (self.draw.azimuth_velocity_range, "draw.azimuth_velocity_range"),
+            (self.draw.elevation_velocity_range, "draw.elevation_velocity_range"),
+            (self.draw.depth_velocity_range, "draw.depth_velocity_range"),
+        ] {
+            let largest = range.min.abs().max(range.max.abs());
+            if let Some(f) = self
+                .testing
+                .velocity_fractions
+                .iter()
+                .find(|f| !(*f * largest).is_finite())
+            {
+                return Err(invalid(
+                    "testing.velocity_fractions",
+                    format!(
+                        "{f} times the largest velocity of {name} ({largest}) is not a finite \
+                         velocity"
+                    ),
+                ));
+            }
         }
         if self.testing.velocity_fractions.is_empty() {
             return Err(invalid(
@@ -907,19 +942,17 @@ impl ValidConfig {
 }
 
 fn read_config_text(path: &Path) -> Result<String, ConfigError> {
-    let read_err = |source| ConfigError::Read {
-        path: path.to_path_buf(),
-        source,
-    };
-    let bytes = std::fs::metadata(path).map_err(read_err)?.len();
-    if bytes > MAX_CONFIG_BYTES {
-        return Err(ConfigError::TooLarge {
+    crate::input::read_text(path, MAX_CONFIG_BYTES).map_err(|e| match e {
+        crate::input::TextError::Io(source) => ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        },
+        crate::input::TextError::TooLarge { bytes, .. } => ConfigError::TooLarge {
             path: path.to_path_buf(),
             bytes,
             limit: MAX_CONFIG_BYTES,
-        });
-    }
-    std::fs::read_to_string(path).map_err(read_err)
+        },
+    })
 }
 
 /// `folder` made absolute against the directory of the file `config` that names it.

@@ -15,11 +15,13 @@ pub enum ConfigError {
         source: std::io::Error,
     },
     /// The file is larger than any configuration ([`crate::config::MAX_CONFIG_BYTES`]).
-    #[error("config {path} has {bytes} bytes, more than the {limit} a configuration may have")]
+    #[error(
+        "config {path} has {bytes} bytes or more, more than the {limit} a configuration may have"
+    )]
     TooLarge {
         /// The file.
         path: PathBuf,
-        /// Its size.
+        /// Its size (what is not a regular file: the bytes read before giving up).
         bytes: u64,
         /// The bound.
         limit: u64,

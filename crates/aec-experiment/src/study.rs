@@ -392,18 +392,18 @@ pub enum MemberEnd {
 }
 
 fn read_study_file(path: &Path) -> Result<StudyFile, StudyError> {
-    let read_err = |source| StudyError::Read {
-        path: path.to_path_buf(),
-        source,
-    };
-    let bytes = std::fs::metadata(path).map_err(read_err)?.len();
-    if bytes > MAX_STUDY_BYTES {
-        return Err(StudyError::Parse {
+    let text = crate::input::read_text(path, MAX_STUDY_BYTES).map_err(|e| match e {
+        crate::input::TextError::Io(source) => StudyError::Read {
             path: path.to_path_buf(),
-            message: format!("{bytes} bytes, more than the {MAX_STUDY_BYTES} a study may have"),
-        });
-    }
-    let text = std::fs::read_to_string(path).map_err(read_err)?;
+            source,
+        },
+        crate::input::TextError::TooLarge { bytes, .. } => StudyError::Parse {
+            path: path.to_path_buf(),
+            message: format!(
+                "{bytes} bytes or more, more than the {MAX_STUDY_BYTES} a study may have"
+            ),
+        },
+    })?;
     toml::from_str(&text).map_err(|e| StudyError::Parse {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -592,6 +592,17 @@ impl Loader<'_> {
                 "a condition's name is a directory name: letters, digits and - _ . + only".into(),
             ));
         }
+        let count = match (self.options.seeds, c.seeds.as_ref().or(file.seeds.as_ref())) {
+            (Some(n), _) => n,
+            (None, Some(SeedsFile::Count(n))) => *n,
+            (None, Some(SeedsFile::List(list))) => list.len() as u64,
+            (None, None) => 1,
+        };
+        if count > MAX_MEMBERS as u64 {
+            return Err(fail(format!(
+                "{count} seeds, more than the {MAX_MEMBERS} members a study may have"
+            )));
+        }
         let mut seeds = match self.options.seeds {
             Some(n) => (1..=n).collect(),
             None => seeds_of(c.seeds.as_ref().or(file.seeds.as_ref())),
@@ -672,6 +683,7 @@ impl Study {
         };
         loader.load(path)?;
         let mut members: Vec<Member> = Vec::new();
+        let mut ids: std::collections::HashSet<(&str, u64)> = std::collections::HashSet::new();
         let mut defined: Vec<&Resolved> = Vec::new();
         for r in &loader.conditions {
             if let Some(other) = defined
@@ -699,11 +711,14 @@ impl Study {
                 defined.push(r);
             }
             for &seed in &r.condition.seeds {
-                if members
-                    .iter()
-                    .any(|m| m.condition == r.condition.name && m.seed == seed)
-                {
+                if !ids.insert((r.condition.name.as_str(), seed)) {
                     continue;
+                }
+                if members.len() == MAX_MEMBERS {
+                    return Err(StudyError::Parse {
+                        path: path.to_path_buf(),
+                        message: format!("more than the {MAX_MEMBERS} members a study may have"),
+                    });
                 }
                 members.push(Member {
                     condition: r.condition.name.clone(),
@@ -712,15 +727,6 @@ impl Study {
                     config: r.config.clone(),
                 });
             }
-        }
-        if members.len() > MAX_MEMBERS {
-            return Err(StudyError::Parse {
-                path: path.to_path_buf(),
-                message: format!(
-                    "{} members, more than the {MAX_MEMBERS} a study may have",
-                    members.len()
-                ),
-            });
         }
         Ok(Self {
             name: stem(path),
@@ -885,9 +891,13 @@ impl Study {
             status.iteration = summary.iterations_done;
             status.vergence = summary.tests.last().map(|t| t.vergence.median);
             let points = test_iterations(&member.config.training).len();
+            // The summary says so, and the files the readers need are there (a deleted
+            // `metrics.csv` leaves the member partial: resuming it names what is missing).
+            let files = ["metrics.csv", "tests.csv", "checkpoint.bin"];
             if member.trains()
                 && summary.iterations_done >= summary.iterations_total
                 && summary.tests.len() >= points
+                && files.iter().all(|f| dir.join(f).is_file())
             {
                 status.state = MemberState::Finished;
                 return status;

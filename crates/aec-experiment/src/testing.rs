@@ -122,8 +122,8 @@ fn uniform(rng: &mut impl RngExt, range: Bounds) -> f64 {
 }
 
 /// Runs `trials` in worlds built by `factory`, with a copy of `agent`'s model per worker thread
-/// (the agent is not changed). Gives up (`Ok(None)`) as soon as `interrupt` is set: the trials
-/// under way finish, no new one starts.
+/// (the agent is not changed). Gives up (`Ok(None)`) as soon as `interrupt` is set: no new
+/// trial starts, and the trials under way stop at their next iteration.
 ///
 /// # Errors
 /// The first error of any trial (a set-up outside the world's ranges, a rendering error).
@@ -146,7 +146,7 @@ pub fn run_trials<F: EnvironmentFactory>(
                 }
                 match copy {
                     Ok(copy) => {
-                        run_trial(factory, config, copy, trial, textures, background).map(Some)
+                        run_trial(factory, config, copy, trial, textures, background, interrupt)
                     }
                     Err(e) => Err(ExperimentError::Mismatch(format!("copying the agent: {e}"))),
                 }
@@ -163,7 +163,8 @@ fn run_trial<F: EnvironmentFactory>(
     trial: &TestTrial,
     textures: &[Arc<Texture>],
     background: &Arc<Texture>,
-) -> Result<TrialResult> {
+    interrupt: &AtomicBool,
+) -> Result<Option<TrialResult>> {
     let texture = textures.get(trial.setup.texture).ok_or_else(|| {
         ExperimentError::Mismatch(format!(
             "trial {} uses test texture {} of {}",
@@ -180,10 +181,13 @@ fn run_trial<F: EnvironmentFactory>(
         &format!("test/actions/{}", trial.index),
     );
     for _ in 0..config.testing.iterations {
+        if interrupt.load(Ordering::Relaxed) {
+            return Ok(None);
+        }
         agent.iterate(&mut env, Mode::Test, &mut rng)?;
     }
     let truth = env.ground_truth();
-    Ok(TrialResult {
+    Ok(Some(TrialResult {
         trial: *trial,
         pan_error: truth.pan_velocity_error,
         tilt_error: truth.tilt_velocity_error,
@@ -194,7 +198,7 @@ fn run_trial<F: EnvironmentFactory>(
             .iter()
             .map(|&e| f64::from(e))
             .sum(),
-    })
+    }))
 }
 
 /// Medians and quartiles of the absolute errors.
