@@ -68,10 +68,13 @@ enum Command {
         #[arg(long)]
         stop: Option<u64>,
     },
-    /// Print the test results of a run.
+    /// Print the test results of a run or of an evaluation (`aec evaluate`).
     Test {
-        /// The run directory.
+        /// The run or evaluation directory.
         run: PathBuf,
+        /// Also print the medians of the last test point's trials texture by texture.
+        #[arg(long)]
+        by_texture: bool,
     },
     /// Draw the paper's figures 3-10 and write the tuning numbers of section 3.1 from a run;
     /// with --compare, figures 5B and 8 (final test errors) from several runs.
@@ -317,23 +320,68 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
             println!("{}", out.display());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Test { run } => {
-            // Read only: a run being trained can be looked at.
-            let dir = RunDir::open(&run)?;
-            let config = ExperimentConfig::load(&dir.config())?;
-            let checkpoint = dir.checkpoint();
-            if !checkpoint.exists() {
-                anyhow::bail!(
-                    "{} has no checkpoint yet: the run has not finished its first test point",
-                    run.display()
-                );
-            }
-            let state = TrainingState::load(&checkpoint)?;
-            let trials = testing::test_trials(&config, config.textures.test).len();
-            print_table(&state.tests, trials);
-            Ok(ExitCode::SUCCESS)
+        Command::Test { run, by_texture } => test_results(&run, by_texture),
+    }
+}
+
+/// `aec test`: the test table of a run (its checkpoint's summaries) or of an evaluation, read
+/// only (a run being trained can be looked at) and checked as every reader checks.
+fn test_results(run: &Path, by_texture: bool) -> anyhow::Result<ExitCode> {
+    use aec::experiment::evaluation;
+    let dir = RunDir::open(run)?;
+    let checkpoint = dir.checkpoint();
+    let is_evaluation = evaluation::record_path(run).exists() || evaluation::is_unfinished(run);
+    if !is_evaluation && !checkpoint.exists() {
+        anyhow::bail!(
+            "{} has no checkpoint yet: the run has not finished its first test point",
+            run.display()
+        );
+    }
+    let results = RunResults::open(run)?;
+    let trials = testing::test_trials(&results.config, results.config.textures.test).len();
+    match &results.evaluation {
+        Some(record) => {
+            println!(
+                "evaluation of {} at iteration {} ({} trials)",
+                record.source.display(),
+                record.source_iteration,
+                record.trials
+            );
+            print_table(&[record.summary], record.trials);
+        }
+        None => print_table(&TrainingState::load(&checkpoint)?.tests, trials),
+    }
+    if by_texture {
+        let last = results.tests.last();
+        let mut textures: Vec<usize> = last.iter().map(|r| r.texture).collect();
+        textures.sort_unstable();
+        textures.dedup();
+        let iteration = last.first().map_or(0, |r| r.iteration);
+        println!(
+            "medians by test texture at iteration {iteration} (texture: index among the test \
+             textures)"
+        );
+        println!(
+            "{:>9}  {:>7}  {:>14}  {:>12}  {:>13}",
+            "texture", "trials", "|vergence| deg", "|pan| deg/it", "|tilt| deg/it"
+        );
+        for texture in textures {
+            let rows: Vec<_> = last.iter().filter(|r| r.texture == texture).collect();
+            let median = |f: fn(&aec::experiment::run_data::TestRow) -> f64| {
+                let values: Vec<f64> = rows.iter().map(|r| f(r).abs()).collect();
+                aec::experiment::summary::quartiles(&values)
+                    .map_or_else(|_| "-".to_owned(), |q| format!("{:.3}", q.median))
+            };
+            println!(
+                "{texture:>9}  {:>7}  {:>14}  {:>12}  {:>13}",
+                rows.len(),
+                median(|r| r.vergence_error),
+                median(|r| r.pan_error),
+                median(|r| r.tilt_error)
+            );
         }
     }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn evaluate(
@@ -345,7 +393,8 @@ fn evaluate(
     signals: &Signals,
 ) -> anyhow::Result<ExitCode> {
     use aec::experiment::evaluation::{self, EvaluationEnd};
-    let trained = ExperimentConfig::load(&RunDir::open(run)?.config())?;
+    let source = RunDir::open(run)?;
+    let trained = ExperimentConfig::load(&source.config())?;
     let mut layer = match overrides {
         Some(path) => aec::experiment::config::read_layer(path)?,
         None => toml::Table::new(),
@@ -371,6 +420,18 @@ fn evaluate(
             run.display(),
             out.display()
         );
+        if let Ok(state) = TrainingState::load(&source.checkpoint())
+            && state.iteration < trained.training.iterations
+        {
+            eprintln!(
+                "note: {} has not finished training (iteration {} of {}): the model tested is \
+                 that of iteration {}",
+                run.display(),
+                state.iteration,
+                trained.training.iterations,
+                state.iteration
+            );
+        }
     }
     match evaluation::evaluate(run, config, out, &signals.raised)? {
         EvaluationEnd::Finished(record) => {

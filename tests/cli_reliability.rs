@@ -280,3 +280,156 @@ fn figures_refuse_probing_no_texture_before_reading_anything() {
     assert!(stderr.contains("--probe-textures"), "{stderr}");
     assert!(!stderr.contains("no-such-run"), "{stderr}");
 }
+
+/// The tiny configuration (160 iterations) as a file.
+fn tiny_file(name: &str) -> PathBuf {
+    let dir = fresh_dir(name);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("tiny.toml");
+    std::fs::write(&path, ExperimentConfig::tiny().to_toml().expect("toml")).expect("write");
+    path
+}
+
+fn ok(args: &[&str]) -> Output {
+    let out = output(args);
+    assert!(
+        out.status.success(),
+        "aec {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn refused(args: &[&str]) -> String {
+    let out = output(args);
+    assert!(!out.status.success(), "aec {args:?} must fail");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Issue 32 and the evaluation messages of issue 28 item 15: an evaluation directory is read
+/// like a run by `aec test`, `aec export` and `aec figures` (its tests, the source's
+/// dictionaries); an unfinished one says how to finish it; one whose source moved on says so;
+/// `evaluate` into a run or another evaluation names what is there; `evaluate` of an
+/// unfinished run says so.
+#[test]
+fn an_evaluation_directory_is_a_run_for_every_reader() {
+    let config = tiny_file("eval-reader");
+    let dir = config.parent().expect("dir").to_path_buf();
+    let run = dir.join("run");
+    ok(&["train", "--quiet", "--config", path(&config), "--out", path(&run)]);
+    let narrow = dir.join("narrow.toml");
+    std::fs::write(
+        &narrow,
+        "[world.stimulus]\nshape = { kind = \"plane\", width = 0.3 }\n",
+    )
+    .expect("write");
+    let eval = dir.join("eval");
+    let evaluate = |source: &Path, overrides: &Path, out: &Path| {
+        output(&[
+            "evaluate",
+            path(source),
+            "--config",
+            path(overrides),
+            "--out",
+            path(out),
+        ])
+    };
+    assert!(evaluate(&run, &narrow, &eval).status.success());
+
+    let test = ok(&["test", path(&eval), "--by-texture"]);
+    let stdout = String::from_utf8_lossy(&test.stdout);
+    assert!(
+        stdout.contains(&format!("evaluation of {} at iteration 160", run.display()))
+            && stdout.contains("|vergence| deg")
+            && stdout.contains("medians by test texture"),
+        "{stdout}"
+    );
+    let export = dir.join("export");
+    ok(&["export", "--quiet", path(&eval), "--out", path(&export)]);
+    let manifest = std::fs::read_to_string(export.join("manifest.json")).expect("manifest");
+    assert!(
+        manifest.contains(&format!("\"model_run\": \"{}\"", run.display())),
+        "{manifest}"
+    );
+    let source_export = dir.join("source-export");
+    ok(&["export", "--quiet", path(&run), "--out", path(&source_export)]);
+    assert_eq!(
+        std::fs::read(export.join("dictionary_fine_final.npy")).expect("eval"),
+        std::fs::read(source_export.join("dictionary_fine_final.npy")).expect("source"),
+        "the evaluation's dictionaries are its source's"
+    );
+    let figures = dir.join("figures");
+    ok(&[
+        "figures",
+        "--quiet",
+        path(&eval),
+        "--out",
+        path(&figures),
+        "--probe-textures",
+        "1",
+        "--fit-starts",
+        "1",
+        "--no-joint-fits",
+    ]);
+    assert!(std::fs::read_dir(&figures).expect("figures").count() > 0);
+
+    // Evaluating into the source run or into an evaluation of another configuration.
+    let stderr = String::from_utf8_lossy(&evaluate(&run, &narrow, &run).stderr).into_owned();
+    assert!(stderr.contains("it holds a run"), "{stderr}");
+    let wide = dir.join("wide.toml");
+    std::fs::write(
+        &wide,
+        "[world.stimulus]\nshape = { kind = \"plane\", width = 1.2 }\n",
+    )
+    .expect("write");
+    let stderr = String::from_utf8_lossy(&evaluate(&run, &wide, &eval).stderr).into_owned();
+    assert!(
+        stderr.contains("an evaluation of another configuration")
+            && stderr.contains("world.stimulus"),
+        "{stderr}"
+    );
+
+    // An unfinished evaluation says how to finish it, and that command does.
+    std::fs::remove_file(eval.join("evaluation.json")).expect("rm");
+    let stderr = refused(&["test", path(&eval)]);
+    let hint = format!(
+        "aec evaluate {} --config {}/config.toml --out {}",
+        run.display(),
+        eval.display(),
+        eval.display()
+    );
+    assert!(
+        stderr.contains("has not finished") && stderr.contains(&hint),
+        "{stderr}"
+    );
+    let config_of_eval = eval.join("config.toml");
+    assert!(evaluate(&run, &config_of_eval, &eval).status.success());
+    ok(&["test", path(&eval)]);
+
+    // An evaluation of an unfinished run says so; once the run has moved on, the figures of
+    // the evaluation say that too, while its test results still read.
+    let half = dir.join("half");
+    ok(&[
+        "train",
+        "--quiet",
+        "--config",
+        path(&config),
+        "--out",
+        path(&half),
+        "--stop",
+        "80",
+    ]);
+    let early = dir.join("early");
+    let out = evaluate(&half, &narrow, &early);
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("has not finished training (iteration 80 of 160)"),
+        "{stderr}"
+    );
+    ok(&["resume", "--quiet", path(&half)]);
+    let stderr = refused(&["figures", path(&early), "--out", path(&dir.join("f2"))]);
+    assert!(stderr.contains("it is at iteration 160 now"), "{stderr}");
+    ok(&["test", path(&early)]);
+    std::fs::remove_dir_all(&dir).ok();
+}

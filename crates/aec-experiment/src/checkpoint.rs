@@ -29,8 +29,10 @@ pub const MAGIC: [u8; 8] = *b"AECCKPT\0";
 /// are refused by name instead of failing to decode). 3: the learner's per-actor delays. 4: the
 /// policy entropies of the metrics window. 5: the run's identity (resolved configuration and
 /// texture fingerprint) in place of the wall time, so that two identical runs write identical
-/// files (version-4 files are still read, see [`load_versioned`]).
-pub const FORMAT_VERSION: u32 = 5;
+/// files. 6: a digest of the rows of `metrics.csv` and `tests.csv` the checkpoint covers, so
+/// that an edited row or a checkpoint of another run is found (versions 4 and 5 are still read,
+/// see [`load_with`]).
+pub const FORMAT_VERSION: u32 = 6;
 /// Largest payload a checkpoint may have (512 MiB). By the estimate of
 /// [`crate::ExperimentConfig::memory_need`], a paper-sized agent serialises to about 5 MiB and
 /// one with 4000 atoms per scale to about 130 MiB (dominated by the two K x K Gram matrices).
@@ -181,7 +183,11 @@ pub fn save<T: Serialize>(path: &Path, state: &T) -> Result<(), CheckpointError>
     let bytes = to_bytes(state, path)?;
 
     let tmp = temporary_path(path);
-    let mut file = fs::File::create(&tmp).map_err(io_err)?;
+    let mut file = crate::run_dir::open_no_follow(
+        fs::OpenOptions::new().write(true).create(true).truncate(true),
+        &tmp,
+    )
+    .map_err(io_err)?;
     file.write_all(&bytes).map_err(io_err)?;
     file.sync_all().map_err(io_err)?;
     drop(file);
@@ -231,7 +237,26 @@ pub fn load_versioned<T: DeserializeOwned, O: DeserializeOwned>(
     Ok((version, state))
 }
 
-fn decode<T: DeserializeOwned>(path: &Path, payload: &[u8]) -> Result<T, CheckpointError> {
+/// Reads the verified payload of the checkpoint at `path` if its format version is one of
+/// `versions`, and decodes it with `decode(version, payload)` (e.g. with [`decode`] into the
+/// state type of that version).
+///
+/// # Errors
+/// As [`load`]; [`CheckpointError::Version`] for a version not in `versions`.
+pub fn load_with<T>(
+    path: &Path,
+    versions: &[u32],
+    decode: impl FnOnce(u32, &[u8]) -> Result<T, CheckpointError>,
+) -> Result<T, CheckpointError> {
+    let (version, payload) = read_payload(path, versions)?;
+    decode(version, &payload)
+}
+
+/// Decodes a verified payload (see [`load_with`]); `path` names it in errors.
+///
+/// # Errors
+/// [`CheckpointError::Decode`].
+pub fn decode<T: DeserializeOwned>(path: &Path, payload: &[u8]) -> Result<T, CheckpointError> {
     let (state, _) = bincode::serde::decode_from_slice(payload, config()).map_err(|error| {
         CheckpointError::Decode {
             path: path.to_path_buf(),

@@ -142,6 +142,14 @@ pub enum ExperimentError {
         /// The fingerprint of the textures now.
         found: String,
     },
+    /// `aec evaluate --out` names a directory that an evaluation cannot be written into.
+    #[error("cannot evaluate into {path}: {reason}; choose another --out")]
+    EvaluationOut {
+        /// The directory.
+        path: std::path::PathBuf,
+        /// Why not.
+        reason: String,
+    },
     /// A checkpoint or model that does not match the configuration.
     #[error("model does not match the configuration: {0}")]
     Mismatch(String),

@@ -4,9 +4,12 @@
 //! directory of its own.
 //!
 //! An evaluation directory is a run directory (`config.toml`, `seed`, `tests.csv`, a
-//! header-only `metrics.csv`), so `aec figures --compare` reads it like a run, plus
-//! `evaluation.json` naming the trained run. `evaluation.json` is written last: a directory
-//! without it is an evaluation that did not finish, and running it again redoes the trials.
+//! header-only `metrics.csv`) without a checkpoint, plus `evaluation.json` naming the trained
+//! run, its iteration and fingerprint, and the digest of `tests.csv`; every reader of runs
+//! ([`crate::run_data`]) reads it as a run whose model is the source run's. `evaluation.pending`
+//! (the source's path) is written at the start and `evaluation.json` last: a directory with the
+//! first and without the second is an evaluation that did not finish, and running it again
+//! redoes the trials.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -18,7 +21,7 @@ use crate::agent::Agent;
 use crate::config::{ExperimentConfig, merge_layer};
 use crate::environment::IcubFactory;
 use crate::error::{ConfigError, ExperimentError, InvalidValue, Result};
-use crate::run_dir::{RunDir, RunLock};
+use crate::run_dir::{FileDigest, RunDir, RunLock};
 use crate::testing::{self, TestSummary};
 use crate::textures::TextureSet;
 use crate::training::{MetricsWindow, RunIdentity, TrainingState};
@@ -40,6 +43,9 @@ pub struct EvaluationRecord {
     pub summary: TestSummary,
     /// Wall time of the trials (s).
     pub wall_seconds: f64,
+    /// The digest of `tests.csv` as written (`None` in a record of a version before it).
+    #[serde(default)]
+    pub tests_digest: Option<FileDigest>,
 }
 
 /// How [`evaluate`] ended.
@@ -64,6 +70,22 @@ pub const EVALUATION_KEYS: [&str; 5] = [
 /// The file that marks a finished evaluation.
 pub fn record_path(dir: &Path) -> PathBuf {
     dir.join("evaluation.json")
+}
+
+/// The file that marks a started evaluation: it holds the source run's path.
+pub fn pending_path(dir: &Path) -> PathBuf {
+    dir.join("evaluation.pending")
+}
+
+/// Whether `dir` holds an evaluation that was started and has not finished.
+pub fn is_unfinished(dir: &Path) -> bool {
+    pending_path(dir).is_file() && !record_path(dir).exists()
+}
+
+/// The source run named by an unfinished evaluation's `evaluation.pending`.
+pub fn pending_source(dir: &Path) -> Option<PathBuf> {
+    let text = std::fs::read_to_string(pending_path(dir)).ok()?;
+    Some(PathBuf::from(text.trim_end_matches('\n')))
 }
 
 /// Reads `evaluation.json` of a finished evaluation; `None` if there is none.
@@ -137,10 +159,14 @@ pub fn evaluate(
     let identity = RunIdentity::of(&config, &textures)?;
     let factory = IcubFactory::new(&config);
     let agent = Agent::with_model(&config, state.model.clone())?;
+    let source_path = std::path::absolute(source).unwrap_or_else(|_| source.to_path_buf());
     let (dir, _lock) = claim(out, &config, seed)?;
     if let Some(record) = read_record(dir.root())? {
         return Ok(EvaluationEnd::Finished(record));
     }
+    let mut pending = source_path.to_string_lossy().into_owned();
+    pending.push('\n');
+    RunDir::write_atomic(&pending_path(dir.root()), pending.as_bytes())?;
     let trials = testing::test_trials(&config, textures.test.len());
     let started = Instant::now();
     let Some(results) = testing::run_trials(
@@ -166,7 +192,7 @@ pub fn evaluate(
     let metrics = format!("{}\n", MetricsWindow::columns(&config).join(","));
     RunDir::write_atomic(&dir.metrics(), metrics.as_bytes())?;
     let record = EvaluationRecord {
-        source: std::path::absolute(source).unwrap_or_else(|_| source.to_path_buf()),
+        source: source_path,
         source_iteration: it,
         source_fingerprint: state
             .identity
@@ -176,6 +202,7 @@ pub fn evaluate(
         trials: results.len(),
         summary: testing::summarize(it, &results)?,
         wall_seconds: started.elapsed().as_secs_f64(),
+        tests_digest: Some(FileDigest::of(tests.as_bytes())),
     };
     let json = serde_json::to_string_pretty(&record)
         .map_err(|e| ExperimentError::Mismatch(e.to_string()))?;
@@ -183,19 +210,32 @@ pub fn evaluate(
     Ok(EvaluationEnd::Finished(record))
 }
 
-/// Creates the evaluation directory `out`, or takes over an unfinished evaluation of the same
-/// configuration there.
+/// Creates the evaluation directory `out`, or takes over an evaluation of the same
+/// configuration there; a trained run there, or an evaluation of another configuration, is
+/// refused.
 fn claim(out: &Path, config: &ExperimentConfig, seed: u64) -> Result<(RunDir, RunLock)> {
     if out.join("config.toml").exists() {
         let dir = RunDir::open(out)?;
+        let is_evaluation = record_path(out).exists() || pending_path(out).exists();
+        if !is_evaluation {
+            return Err(ExperimentError::EvaluationOut {
+                path: out.to_path_buf(),
+                reason: "it holds a run (it has no evaluation.json); an evaluation never writes \
+                         into a run"
+                    .into(),
+            });
+        }
         let lock = dir.lock()?;
         dir.remove_stale_temporaries(&lock)?;
         let stored = ExperimentConfig::load(&dir.config())?;
         let keys = stored.changed_keys(config)?;
         if !keys.is_empty() {
-            return Err(ExperimentError::ConfigChanged {
-                path: dir.config(),
-                keys,
+            return Err(ExperimentError::EvaluationOut {
+                path: out.to_path_buf(),
+                reason: format!(
+                    "it holds an evaluation of another configuration ({} differ)",
+                    keys.join(", ")
+                ),
             });
         }
         return Ok((dir, lock));

@@ -11,7 +11,9 @@
 //! | `metrics.npy` | `<f8` | `(M, C)` | `metrics.csv` (columns in `manifest.json`) |
 //! | `manifest.json` | | | every file with its shape, dtype and column names |
 //!
-//! The files are written by [`crate::npy`].
+//! The files are written by [`crate::npy`]. Of an evaluation directory the test table is the
+//! evaluation's and the dictionaries are its source run's (`manifest.json` names that run as
+//! `model_run`; `metrics.npy` has no rows).
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -103,6 +105,12 @@ pub fn export_run(run: &TrainedRun, out: &Path) -> Result<Vec<ExportedArray>, Ex
                     scale.name,
                     if stage == "init" {
                         "initialisation".to_owned()
+                    } else if run.evaluation.is_some() {
+                        format!(
+                            "iteration {} of {}, the run the evaluation tested",
+                            run.state.iteration,
+                            run.model_dir.root().display()
+                        )
                     } else {
                         format!("iteration {}", run.state.iteration)
                     },
@@ -131,6 +139,8 @@ pub fn export_run(run: &TrainedRun, out: &Path) -> Result<Vec<ExportedArray>, Ex
         "run": run.name,
         "seed": run.seed,
         "iteration": run.state.iteration,
+        "model_run": run.model_dir.root().display().to_string(),
+        "evaluation": run.evaluation.is_some(),
         "arrays": arrays,
     });
     let text = serde_json::to_string_pretty(&manifest).map_err(|e| ExportError::Io {

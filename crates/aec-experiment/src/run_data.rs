@@ -3,6 +3,12 @@
 //!
 //! Every error names the file it comes from: a missing `metrics.csv`, a damaged checkpoint or a
 //! malformed row of `tests.csv` each say which file (and which line) is at fault.
+//!
+//! Every reader checks what `aec resume` checks: the checkpoint's seed and configuration against
+//! `seed` and `config.toml`, and the CSV rows against the checkpoint's digests (only the rows the
+//! checkpoint covers are read, so a run being written is read as it was at its checkpoint). An
+//! evaluation directory ([`crate::evaluation`]) is read as a run whose model is its source
+//! run's: its `evaluation.json` holds the digest of its `tests.csv` and its fingerprint.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -10,7 +16,8 @@ use std::path::{Path, PathBuf};
 use crate::checkpoint::CheckpointError;
 use crate::config::ExperimentConfig;
 use crate::error::ConfigError;
-use crate::run_dir::{RunDir, RunDirError};
+use crate::evaluation::{self, EvaluationRecord};
+use crate::run_dir::{FileDigest, RunDir, RunDirError};
 use crate::testing::CSV_COLUMNS;
 use crate::training::TrainingState;
 
@@ -67,6 +74,61 @@ pub enum RunDataError {
     /// A dictionary snapshot cannot be read.
     #[error(transparent)]
     Npy(#[from] crate::npy::NpyError),
+    /// The run's `config.toml` is not the configuration its checkpoint was written with.
+    #[error(
+        "{path} is not the configuration this run was written with: {} changed (every reader \
+         checks it, as `aec resume` does: undo the edit)",
+        keys.join(", ")
+    )]
+    ConfigChanged {
+        /// The run's configuration file.
+        path: PathBuf,
+        /// The dotted keys whose values differ.
+        keys: Vec<String>,
+    },
+    /// An evaluation's `config.toml` is not the configuration its `evaluation.json` records.
+    #[error(
+        "{path} was edited after the evaluation was written (fingerprint {found}, \
+         evaluation.json records {stored}): undo the edit, or evaluate again into a new directory"
+    )]
+    EvaluationEdited {
+        /// The evaluation's configuration file.
+        path: PathBuf,
+        /// The fingerprint in `evaluation.json`.
+        stored: String,
+        /// The fingerprint of `config.toml` now.
+        found: String,
+    },
+    /// An evaluation directory without its `evaluation.json`: its trials have not all run.
+    #[error(
+        "{path} is an evaluation that has not finished (no evaluation.json yet): finish it with \
+         `aec evaluate {source_run} --config {path}/config.toml --out {path}` (or the command \
+         that started it)"
+    )]
+    EvaluationUnfinished {
+        /// The evaluation directory.
+        path: PathBuf,
+        /// The run whose model it tests.
+        source_run: PathBuf,
+    },
+    /// The model an evaluation tested is no longer in its source run.
+    #[error(
+        "{path} tested the model of {source_run} at iteration {iteration}, but {reason}: its \
+         dictionaries cannot be read (its test results can: `aec test`, `aec figures --compare`)"
+    )]
+    SourceMoved {
+        /// The evaluation directory.
+        path: PathBuf,
+        /// The source run.
+        source_run: PathBuf,
+        /// The source iteration the evaluation tested.
+        iteration: u64,
+        /// What happened to the source.
+        reason: String,
+    },
+    /// `evaluation.json` cannot be read.
+    #[error("{0}")]
+    Evaluation(String),
     /// The checkpoint belongs to another seed than the run's `seed` file.
     #[error("{path} holds seed {found}, the run's seed file says {expected}")]
     SeedMismatch {
@@ -283,6 +345,9 @@ pub struct RunResults {
     pub metrics: NumericTable,
     /// `tests.csv`.
     pub tests: TestTable,
+    /// `evaluation.json` when the directory holds an evaluation (the model tested is that of
+    /// `evaluation.source`), `None` for a run.
+    pub evaluation: Option<EvaluationRecord>,
 }
 
 /// A run read back for analysis: its results and its latest checkpoint. Dereferences to its
@@ -291,8 +356,12 @@ pub struct RunResults {
 pub struct TrainedRun {
     /// Configuration, seed, metrics and test results.
     pub results: RunResults,
-    /// The latest checkpoint (the trained model is `state.model`).
+    /// The latest checkpoint (the trained model is `state.model`); of an evaluation, its
+    /// source run's.
     pub state: TrainingState,
+    /// The directory whose checkpoint and dictionary snapshots `state` is: the run itself, or
+    /// an evaluation's source run.
+    pub model_dir: RunDir,
 }
 
 impl std::ops::Deref for TrainedRun {
@@ -319,12 +388,27 @@ fn read_text(path: &Path) -> Result<String, RunDataError> {
 }
 
 impl RunResults {
-    /// Reads `config.toml`, `seed`, `metrics.csv` and `tests.csv` of the run in `root`.
+    /// Reads `config.toml`, `seed`, `metrics.csv` and `tests.csv` of the run (or evaluation) in
+    /// `root`. When the run has a checkpoint of this format, its seed, configuration and row
+    /// digests are checked and only the rows it covers are read; a checkpoint this build cannot
+    /// read (another version of aec) leaves the files unchecked.
     ///
     /// # Errors
     /// [`RunDataError`], naming the file at fault.
     pub fn open(root: &Path) -> Result<Self, RunDataError> {
+        Ok(Self::read(root, false)?.0)
+    }
+
+    /// The results and, if there is one (and it can be read: required with `need_state`), the
+    /// checkpoint, checked against each other.
+    fn read(root: &Path, need_state: bool) -> Result<(Self, Option<TrainingState>), RunDataError> {
         let dir = RunDir::open(root)?;
+        if evaluation::is_unfinished(root) {
+            return Err(RunDataError::EvaluationUnfinished {
+                path: root.to_path_buf(),
+                source_run: evaluation::pending_source(root).unwrap_or_default(),
+            });
+        }
         let config_path = dir.config();
         let config =
             ExperimentConfig::load(&config_path).map_err(|source| RunDataError::Config {
@@ -332,46 +416,138 @@ impl RunResults {
                 source,
             })?;
         let seed = dir.read_seed()?;
+        let evaluation = evaluation::read_record(root)
+            .map_err(|e| RunDataError::Evaluation(e.to_string()))?;
+        // The checkpoint first: a writer appends rows before it replaces the checkpoint, so the
+        // files read after it hold at least the rows it covers.
+        let checkpoint_path = dir.checkpoint();
+        let state = if evaluation.is_some() || !checkpoint_path.exists() {
+            None
+        } else {
+            match TrainingState::load(&checkpoint_path) {
+                Ok(state) => Some(state),
+                Err(e) if need_state => return Err(e.into()),
+                Err(_) => None,
+            }
+        };
+        let mut digests = None;
+        if let Some(state) = &state {
+            if state.seed != seed {
+                return Err(RunDataError::SeedMismatch {
+                    path: checkpoint_path,
+                    found: state.seed,
+                    expected: seed,
+                });
+            }
+            if let Some(identity) = &state.identity {
+                let keys = identity
+                    .changed_keys(&config)
+                    .map_err(|e| RunDataError::Evaluation(e.to_string()))?;
+                if !keys.is_empty() {
+                    return Err(RunDataError::ConfigChanged {
+                        path: config_path,
+                        keys,
+                    });
+                }
+            }
+            digests = state
+                .rows
+                .map(|rows| (state.iteration, Some(rows.metrics), rows.tests));
+        }
+        if let Some(record) = &evaluation {
+            let found = format!(
+                "{:08x}",
+                crc32fast::hash(
+                    config
+                        .to_toml()
+                        .map_err(|e| RunDataError::Evaluation(e.to_string()))?
+                        .as_bytes()
+                )
+            );
+            let stored = record.fingerprint.split('-').next().unwrap_or_default();
+            if found != stored {
+                return Err(RunDataError::EvaluationEdited {
+                    path: config_path,
+                    stored: stored.to_owned(),
+                    found,
+                });
+            }
+            digests = record
+                .tests_digest
+                .map(|tests| (record.source_iteration, None, tests));
+        }
+        let covered = |path: &Path, text: &str, digest: Option<FileDigest>, iteration: u64| {
+            match digest {
+                Some(d) => d
+                    .covered(text, path, iteration)
+                    .map(str::to_owned)
+                    .map_err(RunDataError::from),
+                None => Ok(text.to_owned()),
+            }
+        };
+        let (iteration, metrics_digest, tests_digest) = match digests {
+            Some((it, m, t)) => (it, m, Some(t)),
+            None => (0, None, None),
+        };
         let metrics_path = dir.metrics();
-        let metrics = NumericTable::parse(&read_text(&metrics_path)?, &metrics_path)?;
+        let text = covered(
+            &metrics_path,
+            &read_text(&metrics_path)?,
+            metrics_digest,
+            iteration,
+        )?;
+        let metrics = NumericTable::parse(&text, &metrics_path)?;
         let tests_path = dir.tests();
-        let tests = TestTable::parse(&read_text(&tests_path)?, &tests_path)?;
+        let text = covered(
+            &tests_path,
+            &read_text(&tests_path)?,
+            tests_digest,
+            iteration,
+        )?;
+        let tests = TestTable::parse(&text, &tests_path)?;
         let name = root.file_name().map_or_else(
             || root.display().to_string(),
             |n| n.to_string_lossy().into_owned(),
         );
-        Ok(Self {
+        let results = Self {
             name,
             dir,
             config,
             seed,
             metrics,
             tests,
-        })
+            evaluation,
+        };
+        Ok((results, state))
     }
 }
 
 impl TrainedRun {
-    /// Reads the run in `root`: its [`RunResults`] and `checkpoint.bin`.
+    /// Reads the run in `root`: its [`RunResults`] and `checkpoint.bin`, checked against each
+    /// other. For an evaluation directory the model is that of its source run, whose
+    /// checkpoint must still be the one the evaluation tested.
     ///
     /// # Errors
-    /// [`RunDataError`], naming the file at fault.
+    /// [`RunDataError`], naming the file at fault; [`RunDataError::SourceMoved`] for an
+    /// evaluation whose source run is gone or has moved on.
     pub fn open(root: &Path) -> Result<Self, RunDataError> {
-        let results = RunResults::open(root)?;
-        let checkpoint_path = results.dir.checkpoint();
-        if !checkpoint_path.exists() {
-            return Err(RunDataError::Missing {
-                path: checkpoint_path,
-            });
-        }
-        let state = TrainingState::load(&checkpoint_path)?;
-        if state.seed != results.seed {
-            return Err(RunDataError::SeedMismatch {
-                path: checkpoint_path,
-                found: state.seed,
-                expected: results.seed,
-            });
-        }
+        let (results, state) = RunResults::read(root, true)?;
+        let (state, model_dir) = match &results.evaluation {
+            Some(record) => {
+                let (state, source) = Self::source_state(root, record)?;
+                (state, source)
+            }
+            None => {
+                let checkpoint_path = results.dir.checkpoint();
+                let Some(state) = state else {
+                    return Err(RunDataError::Missing {
+                        path: checkpoint_path,
+                    });
+                };
+                (state, results.dir.clone())
+            }
+        };
+        let checkpoint_path = model_dir.checkpoint();
         if let Err(e) = state.model.check_fits(&results.config) {
             let reason = match e {
                 crate::ExperimentError::Mismatch(reason) => reason,
@@ -382,7 +558,48 @@ impl TrainedRun {
                 reason,
             });
         }
-        Ok(Self { results, state })
+        Ok(Self {
+            results,
+            state,
+            model_dir,
+        })
+    }
+
+    /// The checkpoint of an evaluation's source run, if it is still the model tested.
+    fn source_state(
+        root: &Path,
+        record: &EvaluationRecord,
+    ) -> Result<(TrainingState, RunDir), RunDataError> {
+        let moved = |reason: String| RunDataError::SourceMoved {
+            path: root.to_path_buf(),
+            source_run: record.source.clone(),
+            iteration: record.source_iteration,
+            reason,
+        };
+        let source = RunDir::open(&record.source)
+            .map_err(|_| moved("it is gone (no config.toml)".into()))?;
+        if !source.checkpoint().exists() {
+            return Err(moved("it has no checkpoint".into()));
+        }
+        let (_, state) = RunResults::read(&record.source, true)?;
+        let state = state.ok_or_else(|| moved("it has no checkpoint".into()))?;
+        if state.iteration != record.source_iteration {
+            return Err(moved(format!(
+                "it is at iteration {} now",
+                state.iteration
+            )));
+        }
+        let fingerprint = state
+            .identity
+            .as_ref()
+            .map_or_else(String::new, crate::training::RunIdentity::fingerprint);
+        if fingerprint != record.source_fingerprint {
+            return Err(moved(format!(
+                "its fingerprint is {fingerprint}, the evaluation records {}",
+                record.source_fingerprint
+            )));
+        }
+        Ok((state, source))
     }
 }
 
@@ -413,7 +630,7 @@ impl TrainedRun {
                 .config
                 .scales
                 .iter()
-                .map(|scale| self.dir.dictionary_snapshot(&scale.name, iteration))
+                .map(|scale| self.model_dir.dictionary_snapshot(&scale.name, iteration))
                 .collect();
             if !paths.iter().all(|p| p.exists()) {
                 continue;

@@ -12,9 +12,14 @@
 //!   dictionaries/      each scale's dictionary at every test point, `<scale>_<iteration>.npy`
 //! ```
 //!
-//! Every command that writes a run holds [`RunLock`], an OS file lock on `.aec-run` that a killed
-//! process releases, so two writers never share a run (a requeued cluster job finds the lock of
-//! its killed predecessor gone).
+//! Every command that writes a run holds [`RunLock`], an OS lock (`flock`) on the run directory
+//! itself that a killed process releases, so two writers never share a run (a requeued cluster
+//! job finds the lock of its killed predecessor gone) and no file a user deletes releases it;
+//! `.aec-run` only names the writer's PID for the message of a second one. A run directory
+//! holding a symlink is refused, and run files are opened for writing without following one.
+//!
+//! A new run starts only in a new or empty directory, or in one that holds exactly what a start
+//! killed before its `config.toml` leaves (`.aec-run`, `seed`, `*.tmp` of those).
 //!
 //! Rows of `metrics.csv` and `tests.csv` are appended only just before a checkpoint is written;
 //! rows are keyed by iteration, and [`CsvLog::truncate_after`] drops the rows past the
@@ -24,6 +29,12 @@
 use std::fs;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+/// What a start killed before writing `config.toml` can leave in a run directory: the lock's
+/// PID file, the seed, and the temporary files of the seed and the config.
+const LEFT_BY_A_START: [&str; 4] = [".aec-run", "seed", "seed.tmp", "config.toml.tmp"];
 
 /// Why a run directory could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -56,6 +67,43 @@ pub enum RunDirError {
         path: PathBuf,
         /// The process holding the lock, as it wrote it into the lock file.
         pid: Option<u32>,
+    },
+    /// `train` was asked to start a run in a directory that holds other files than an aborted
+    /// start leaves.
+    #[error(
+        "{path} is not empty and holds no run: it has {} (a run starts only in a new or empty \
+         directory: choose another --out, or move those files away)",
+        list_entries(entries)
+    )]
+    NotEmpty {
+        /// The directory.
+        path: PathBuf,
+        /// Its entries (names), sorted.
+        entries: Vec<String>,
+    },
+    /// A run directory holds a symlink, which a write would follow out of the run.
+    #[error(
+        "{path} is a symlink: a run directory holds its own files only (replace the link by \
+         the file it points to, or remove it)"
+    )]
+    Symlink {
+        /// The link.
+        path: PathBuf,
+    },
+    /// A CSV file's rows up to the checkpoint are not those the run wrote (the checkpoint holds
+    /// a digest of them).
+    #[error(
+        "{path} is not the file this run wrote up to iteration {iteration} ({reason}): a value \
+         was edited, or the file or the checkpoint comes from another run; restore the run's own \
+         file (the rows cannot be rebuilt from the checkpoint) or start a new run"
+    )]
+    RowsChanged {
+        /// The file.
+        path: PathBuf,
+        /// The checkpoint's iteration.
+        iteration: u64,
+        /// What differs.
+        reason: String,
     },
     /// `--out` names a file, not a directory.
     #[error("{path} is a file, not a directory: choose another --out")]
@@ -97,6 +145,111 @@ pub enum RunDirError {
     },
 }
 
+/// `a, b and 3 more` for an error message.
+fn list_entries(entries: &[String]) -> String {
+    const SHOWN: usize = 5;
+    let mut text = entries
+        .iter()
+        .take(SHOWN)
+        .map(|e| format!("`{e}`"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    if entries.len() > SHOWN {
+        text.push_str(&format!(" and {} more", entries.len() - SHOWN));
+    }
+    text
+}
+
+/// A running digest of a file's bytes (64-bit FNV-1a, and the length): what a checkpoint
+/// records of the CSV rows written up to it, so that an edited value is found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FileDigest {
+    /// Bytes digested.
+    pub bytes: u64,
+    /// FNV-1a of those bytes.
+    pub hash: u64,
+}
+
+impl Default for FileDigest {
+    fn default() -> Self {
+        Self {
+            bytes: 0,
+            hash: 0xcbf2_9ce4_8422_2325,
+        }
+    }
+}
+
+impl FileDigest {
+    /// The digest of `bytes`.
+    pub fn of(bytes: &[u8]) -> Self {
+        let mut digest = Self::default();
+        digest.update(bytes);
+        digest
+    }
+
+    /// Extends the digest by `bytes`.
+    pub fn update(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.hash ^= u64::from(b);
+            self.hash = self.hash.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        self.bytes += bytes.len() as u64;
+    }
+
+    /// Checks that `text` (a file's contents) starts with the bytes this digest covers, and
+    /// returns that part; `path` and `iteration` name the file and the checkpoint in errors.
+    ///
+    /// # Errors
+    /// [`RunDirError::RowsChanged`] saying whether the file is shorter or differs.
+    pub fn covered<'t>(
+        &self,
+        text: &'t str,
+        path: &Path,
+        iteration: u64,
+    ) -> Result<&'t str, RunDirError> {
+        let changed = |reason: String| RunDirError::RowsChanged {
+            path: path.to_path_buf(),
+            iteration,
+            reason,
+        };
+        let len = usize::try_from(self.bytes).unwrap_or(usize::MAX);
+        let Some(prefix) = text.get(..len) else {
+            return Err(changed(format!(
+                "the checkpoint covers {} bytes, the file has {}",
+                self.bytes,
+                text.len()
+            )));
+        };
+        let found = Self::of(prefix.as_bytes());
+        if found != *self {
+            return Err(changed(format!(
+                "digest {:016x} where the checkpoint records {:016x}",
+                found.hash, self.hash
+            )));
+        }
+        Ok(prefix)
+    }
+}
+
+/// Opens `path` for writing without following a symlink (on Unix: `O_NOFOLLOW`, a symlink is
+/// an error), so that no run file is written outside the run directory.
+pub(crate) fn open_no_follow(options: &mut fs::OpenOptions, path: &Path) -> io::Result<fs::File> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(libc::O_NOFOLLOW);
+    }
+    options.open(path).map_err(|e| {
+        if fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
+            io::Error::other(format!(
+                "a symlink: a run file is never written through one ({e})"
+            ))
+        } else {
+            e
+        }
+    })
+}
+
 /// The files of one run.
 #[derive(Debug, Clone)]
 pub struct RunDir {
@@ -121,34 +274,16 @@ impl RunDir {
             path: dir.root.clone(),
             source,
         })?;
-        // Claim the directory atomically, so that of two runs started at once into the same
-        // place only one gets it; a claim without a config whose lock is free is a dead start.
-        let claim = dir.lock_file();
-        let fresh_claim = fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&claim);
-        let lock = match fresh_claim {
-            Ok(file) => RunLock::acquire(file, &dir)?,
-            Err(source) if source.kind() == io::ErrorKind::AlreadyExists => {
-                let lock = dir.lock().map_err(|e| match e {
-                    RunDirError::Locked { .. } => RunDirError::Exists {
-                        path: dir.root.clone(),
-                    },
-                    other => other,
-                })?;
-                if dir.config().exists() {
-                    return Err(RunDirError::Exists { path: dir.root });
-                }
-                lock
-            }
-            Err(source) => {
-                return Err(RunDirError::Io {
-                    path: claim,
-                    source,
-                });
-            }
-        };
+        // The lock on the directory claims it atomically: of two runs started at once into the
+        // same place only one gets it. What a dead start left is taken over.
+        let lock = dir.lock().map_err(|e| match e {
+            RunDirError::Locked { .. } => RunDirError::Exists {
+                path: dir.root.clone(),
+            },
+            other => other,
+        })?;
+        // Again under the lock: another start may have made it a run meanwhile.
+        Self::check_free(root)?;
         Ok(NewRun {
             dir,
             lock,
@@ -176,10 +311,13 @@ impl RunDir {
     }
 
     /// Checks, without changing anything, that a new run could be created in `root`: it is no
-    /// file and holds no run yet ([`RunDir::create`] checks again, atomically).
+    /// file, holds no run yet, and is new, empty, or holds only what a start killed before its
+    /// `config.toml` leaves (`.aec-run`, a `seed` beside it, their `*.tmp`); [`RunDir::create`]
+    /// checks again, holding the lock.
     ///
     /// # Errors
-    /// [`RunDirError::Exists`] or [`RunDirError::NotADirectory`].
+    /// [`RunDirError::Exists`], [`RunDirError::NotEmpty`] naming what is in it,
+    /// [`RunDirError::NotADirectory`] or [`RunDirError::Io`].
     pub fn check_free(root: &Path) -> Result<(), RunDirError> {
         if root.exists() && !root.is_dir() {
             return Err(RunDirError::NotADirectory {
@@ -191,6 +329,30 @@ impl RunDir {
                 path: root.to_path_buf(),
             });
         }
+        if !root.exists() {
+            return Ok(());
+        }
+        let io_err = |source| RunDirError::Io {
+            path: root.to_path_buf(),
+            source,
+        };
+        let mut names = Vec::new();
+        for entry in fs::read_dir(root).map_err(io_err)? {
+            names.push(entry.map_err(io_err)?.file_name().to_string_lossy().into_owned());
+        }
+        // A seed without the claim beside it is not a start's: `seed` is written after it.
+        let claimed = names.iter().any(|n| n == ".aec-run");
+        let mut foreign: Vec<String> = names
+            .into_iter()
+            .filter(|n| !LEFT_BY_A_START.contains(&n.as_str()) || (n == "seed" && !claimed))
+            .collect();
+        if !foreign.is_empty() {
+            foreign.sort();
+            return Err(RunDirError::NotEmpty {
+                path: root.to_path_buf(),
+                entries: foreign,
+            });
+        }
         Ok(())
     }
 
@@ -199,16 +361,40 @@ impl RunDir {
     /// # Errors
     /// [`RunDirError::Locked`] naming the holder's PID when another process writes the run,
     /// [`RunDirError::Io`].
+    /// A run directory holding a symlink (in it or in `dictionaries/`) is refused.
+    ///
+    /// # Errors
+    /// [`RunDirError::Locked`] naming the holder's PID when another process writes the run,
+    /// [`RunDirError::Symlink`], [`RunDirError::Io`].
     pub fn lock(&self) -> Result<RunLock, RunDirError> {
-        let path = self.lock_file();
-        let file = fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)
-            .map_err(|source| RunDirError::Io { path, source })?;
-        RunLock::acquire(file, self)
+        let lock = RunLock::acquire(self)?;
+        self.check_no_symlinks()?;
+        Ok(lock)
+    }
+
+    /// Refuses a symlink among the run's files (the directory and `dictionaries/`).
+    fn check_no_symlinks(&self) -> Result<(), RunDirError> {
+        let io_err = |path: &Path| {
+            let path = path.to_path_buf();
+            move |source| RunDirError::Io { path, source }
+        };
+        for folder in [self.root.clone(), self.dictionaries()] {
+            let is_dir = fs::symlink_metadata(&folder).is_ok_and(|m| m.is_dir());
+            if !is_dir {
+                continue;
+            }
+            for entry in fs::read_dir(&folder).map_err(io_err(&folder))? {
+                let entry = entry.map_err(io_err(&folder))?;
+                if entry
+                    .file_type()
+                    .map_err(io_err(&entry.path()))?
+                    .is_symlink()
+                {
+                    return Err(RunDirError::Symlink { path: entry.path() });
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Removes the temporary files (`*.tmp`, in the run and in `dictionaries/`) that a write
@@ -329,25 +515,46 @@ impl RunDir {
         let mut tmp = path.as_os_str().to_os_string();
         tmp.push(".tmp");
         let tmp = PathBuf::from(tmp);
-        let mut file = fs::File::create(&tmp).map_err(io_err)?;
+        let mut file = open_no_follow(
+            fs::OpenOptions::new().write(true).create(true).truncate(true),
+            &tmp,
+        )
+        .map_err(io_err)?;
         file.write_all(contents).map_err(io_err)?;
         file.sync_all().map_err(io_err)?;
         fs::rename(&tmp, path).map_err(io_err)
     }
 }
 
-/// The exclusive writer's lock of a run: an OS lock on `.aec-run` (released when this value is
-/// dropped or the process dies), with the holder's PID written in the file for the error message
-/// of a second writer.
+/// The exclusive writer's lock of a run: an OS lock on the run directory itself (released when
+/// this value is dropped or the process dies; on other systems than Unix, on `.aec-run`), with
+/// the holder's PID written in `.aec-run` for the error message of a second writer. Deleting
+/// `.aec-run` releases nothing.
 #[derive(Debug)]
 pub struct RunLock {
     _file: fs::File,
 }
 
 impl RunLock {
-    fn acquire(mut file: fs::File, dir: &RunDir) -> Result<Self, RunDirError> {
+    fn acquire(dir: &RunDir) -> Result<Self, RunDirError> {
         let path = dir.lock_file();
-        match file.try_lock() {
+        #[cfg(unix)]
+        let locked = fs::File::open(&dir.root).map_err(|source| RunDirError::Io {
+            path: dir.root.clone(),
+            source,
+        })?;
+        #[cfg(not(unix))]
+        let locked = fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|source| RunDirError::Io {
+                path: path.clone(),
+                source,
+            })?;
+        match locked.try_lock() {
             Ok(()) => {}
             Err(fs::TryLockError::WouldBlock) => {
                 let pid = fs::read_to_string(&path)
@@ -364,10 +571,15 @@ impl RunLock {
             path: path.clone(),
             source,
         };
-        file.set_len(0).map_err(io_err)?;
-        file.write_all(format!("{}\n", std::process::id()).as_bytes())
+        let mut pid = open_no_follow(
+            fs::OpenOptions::new().write(true).create(true).truncate(false),
+            &path,
+        )
+        .map_err(io_err)?;
+        pid.set_len(0).map_err(io_err)?;
+        pid.write_all(format!("{}\n", std::process::id()).as_bytes())
             .map_err(io_err)?;
-        Ok(Self { _file: file })
+        Ok(Self { _file: locked })
     }
 }
 
@@ -426,16 +638,28 @@ impl CsvLog {
     /// # Errors
     /// [`RunDirError::Io`].
     pub fn append(&self, rows: &[String]) -> Result<(), RunDirError> {
+        self.append_digested(rows, &mut FileDigest::default())
+    }
+
+    /// Appends rows as [`CsvLog::append`] does and extends `digest` by the bytes written.
+    ///
+    /// # Errors
+    /// [`RunDirError::Io`] (a symlink in the file's place is one).
+    pub fn append_digested(
+        &self,
+        rows: &[String],
+        digest: &mut FileDigest,
+    ) -> Result<(), RunDirError> {
         let io_err = |source| RunDirError::Io {
             path: self.path.clone(),
             source,
         };
-        let is_new = !self.path.exists();
-        let mut file = fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&self.path)
-            .map_err(io_err)?;
+        let is_new = fs::symlink_metadata(&self.path).is_err();
+        let mut file = open_no_follow(
+            fs::OpenOptions::new().create(true).append(true),
+            &self.path,
+        )
+        .map_err(io_err)?;
         let mut text = String::new();
         if is_new {
             text.push_str(&self.header);
@@ -446,7 +670,9 @@ impl CsvLog {
             text.push('\n');
         }
         file.write_all(text.as_bytes()).map_err(io_err)?;
-        file.sync_data().map_err(io_err)
+        file.sync_data().map_err(io_err)?;
+        digest.update(text.as_bytes());
+        Ok(())
     }
 
     /// Drops every row whose iteration is greater than `iteration` (the rows a killed run wrote

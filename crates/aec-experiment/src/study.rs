@@ -119,6 +119,20 @@ pub enum StudyError {
         /// The keys that differ.
         keys: Vec<String>,
     },
+    /// A member's directory holds a run that is not the member (another configuration or
+    /// seed: copied in, or left by another study).
+    #[error(
+        "{path} holds a run that is not member {member} of this study: {reason} (move it away; \
+         the study then runs the member anew)"
+    )]
+    MemberForeign {
+        /// The member's directory.
+        path: PathBuf,
+        /// The member.
+        member: String,
+        /// What differs.
+        reason: String,
+    },
     /// The directory holds no study.
     #[error("{path} is not a study directory (it has no {STUDY_FILE}; `aec study run` makes one)")]
     NotAStudy {
@@ -861,6 +875,11 @@ impl Study {
             total,
             vergence: None,
         };
+        if dir.join("config.toml").exists() && self.foreign(root, member).is_some() {
+            // Never counted as done: running it names the difference.
+            status.state = MemberState::Partial;
+            return status;
+        }
         if !member.trains() {
             if let Ok(Some(record)) = evaluation::read_record(&dir) {
                 status.state = MemberState::Finished;
@@ -896,6 +915,36 @@ impl Study {
         status
     }
 
+    /// Why the run in `member`'s directory is not the member, if it is not: its `config.toml`
+    /// differs from the study's resolved configuration of the member, or its seed from the
+    /// member's. `None` when it is the member, or the directory holds no run.
+    pub fn foreign(&self, root: &Path, member: &Member) -> Option<String> {
+        let dir = member.dir(root);
+        let run = RunDir::open(&dir).ok()?;
+        let stored = match ExperimentConfig::load(&run.config()) {
+            Ok(config) => config,
+            Err(e) => return Some(format!("its config.toml cannot be read ({e})")),
+        };
+        match stored.changed_keys(&member.config) {
+            Ok(keys) if !keys.is_empty() => {
+                return Some(format!(
+                    "its config.toml differs from the study's in {}",
+                    keys.join(", ")
+                ));
+            }
+            Ok(_) => {}
+            Err(e) => return Some(format!("its config.toml cannot be compared ({e})")),
+        }
+        match run.read_seed() {
+            Ok(seed) if seed != member.seed => Some(format!(
+                "its seed is {seed}, the member's is {}",
+                member.seed
+            )),
+            Ok(_) => None,
+            Err(e) => Some(format!("its seed cannot be read ({e})")),
+        }
+    }
+
     /// Whether another process holds `member`'s lock (runs it now). It takes the lock for an
     /// instant to find out, so a process starting the member in that instant fails with
     /// [`RunDirError::Locked`]: for `aec study status`, not for a process that runs members.
@@ -924,6 +973,13 @@ impl Study {
             member: id.clone(),
             source: Box::new(source),
         };
+        if let Some(reason) = self.foreign(root, member) {
+            return Err(StudyError::MemberForeign {
+                path: dir,
+                member: id,
+                reason,
+            });
+        }
         if self.status(root, member).state == MemberState::Finished {
             return Ok(MemberEnd::AlreadyFinished);
         }

@@ -25,7 +25,7 @@ use crate::config::{ExperimentConfig, ValidConfig};
 use crate::environment::{EnvironmentFactory, IcubFactory, ProtocolEnvironment};
 use crate::error::{ExperimentError, Result};
 use crate::npy::{NpyData, npy_bytes};
-use crate::run_dir::{CsvLog, RunDir, RunDirError, RunLock};
+use crate::run_dir::{CsvLog, FileDigest, RunDir, RunDirError, RunLock};
 use crate::seed::{RunRng, stream};
 use crate::testing::{self, TestSummary, TestTrial};
 use crate::textures::TextureSet;
@@ -58,6 +58,37 @@ pub struct TrainingState<S = WorldState> {
     /// What the run is: its resolved configuration and texture set, checked on resume. `None`
     /// in a checkpoint of format version 4, which did not record it.
     pub identity: Option<RunIdentity>,
+    /// The digests of `metrics.csv` and `tests.csv` as they were when the checkpoint was
+    /// written, checked by resume and by every reader. `None` in a checkpoint of format version
+    /// 4 or 5, which did not record them.
+    pub rows: Option<RowDigests>,
+}
+
+/// What a checkpoint records of the two CSV files of its run: the digest of each file's bytes
+/// up to the checkpoint (header included). Since a run is a pure function of its configuration
+/// and seed, these are the same for two runs of the same configuration and seed, and differ
+/// for a run of another seed or configuration, or a file with one value edited.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RowDigests {
+    /// `metrics.csv`.
+    pub metrics: FileDigest,
+    /// `tests.csv`.
+    pub tests: FileDigest,
+}
+
+/// A checkpoint of format version 5: the state without the row digests.
+#[derive(Deserialize)]
+#[serde(bound(deserialize = "S: serde::de::DeserializeOwned"))]
+struct TrainingStateV5<S> {
+    seed: u64,
+    iteration: u64,
+    model: Model,
+    world: Option<S>,
+    interval_rng: RunRng,
+    action_rng: RunRng,
+    window: MetricsWindow,
+    tests: Vec<TestSummary>,
+    identity: Option<RunIdentity>,
 }
 
 /// A checkpoint of format version 4: the same state with the wall time where the identity is
@@ -91,30 +122,53 @@ impl TrainingState {
 }
 
 impl<S: serde::de::DeserializeOwned> TrainingState<S> {
-    /// Reads the checkpoint at `path`, of this format version or of version 4, for a world
-    /// whose snapshot is `S`.
+    /// Reads the checkpoint at `path`, of this format version or of version 4 or 5 (without
+    /// identity or row digests: a resumed run records them from its files), for a world whose
+    /// snapshot is `S`.
     ///
     /// # Errors
     /// As [`checkpoint::load`].
     pub fn read(path: &std::path::Path) -> Result<Self, checkpoint::CheckpointError> {
-        let (version, state) = checkpoint::load_versioned::<Self, TrainingStateV4<S>>(path, 4)?;
-        Ok(match state {
-            checkpoint::Versioned::Current(state) => state,
-            checkpoint::Versioned::Older(old) => {
-                debug_assert_eq!(version, 4);
-                Self {
-                    seed: old.seed,
-                    iteration: old.iteration,
-                    model: old.model,
-                    world: old.world,
-                    interval_rng: old.interval_rng,
-                    action_rng: old.action_rng,
-                    window: old.window,
-                    tests: old.tests,
-                    identity: None,
-                }
-            }
-        })
+        checkpoint::load_with(
+            path,
+            &[checkpoint::FORMAT_VERSION, 5, 4],
+            |version, payload| {
+                Ok(match version {
+                    4 => Self::from_v4(checkpoint::decode(path, payload)?),
+                    5 => {
+                        let old: TrainingStateV5<S> = checkpoint::decode(path, payload)?;
+                        Self {
+                            seed: old.seed,
+                            iteration: old.iteration,
+                            model: old.model,
+                            world: old.world,
+                            interval_rng: old.interval_rng,
+                            action_rng: old.action_rng,
+                            window: old.window,
+                            tests: old.tests,
+                            identity: old.identity,
+                            rows: None,
+                        }
+                    }
+                    _ => checkpoint::decode(path, payload)?,
+                })
+            },
+        )
+    }
+
+    fn from_v4(old: TrainingStateV4<S>) -> Self {
+        Self {
+            seed: old.seed,
+            iteration: old.iteration,
+            model: old.model,
+            world: old.world,
+            interval_rng: old.interval_rng,
+            action_rng: old.action_rng,
+            window: old.window,
+            tests: old.tests,
+            identity: None,
+            rows: None,
+        }
     }
 }
 
@@ -134,6 +188,7 @@ impl<S> TrainingState<S> {
             window: MetricsWindow::default(),
             tests: Vec::new(),
             identity: Some(identity),
+            rows: Some(RowDigests::default()),
         })
     }
 }
@@ -607,7 +662,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
 
     /// Drops the rows written after the checkpoint and checks that the rows up to it are all
     /// there: `iteration / metrics_window` rows of metrics, every trial of every test point.
-    fn check_rows(&self) -> Result<()> {
+    fn check_rows(&mut self) -> Result<()> {
         let it = self.state.iteration;
         let metrics = self.metrics.truncate_after(it)?;
         // A test point at the checkpoint's own iteration may be missing from it (interrupted,
@@ -638,6 +693,49 @@ impl<F: EnvironmentFactory> Trainer<F> {
                     expected,
                 }
                 .into());
+            }
+        }
+        // The rows are all there; are they those the run wrote?
+        let read = |log: &CsvLog| -> Result<String> {
+            match std::fs::read_to_string(log.path()) {
+                Ok(text) => Ok(text),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(String::new()),
+                Err(source) => Err(RunDirError::Io {
+                    path: log.path().to_path_buf(),
+                    source,
+                }
+                .into()),
+            }
+        };
+        let metrics = read(&self.metrics)?;
+        let tests = read(&self.tests)?;
+        match self.state.rows {
+            Some(rows) => {
+                for (log, text, digest) in [
+                    (&self.metrics, &metrics, rows.metrics),
+                    (&self.tests, &tests, rows.tests),
+                ] {
+                    let covered = digest.covered(text, log.path(), it)?;
+                    if covered.len() != text.len() {
+                        return Err(RunDirError::RowsChanged {
+                            path: log.path().to_path_buf(),
+                            iteration: it,
+                            reason: format!(
+                                "{} bytes past the {} the checkpoint covers",
+                                text.len() - covered.len(),
+                                covered.len()
+                            ),
+                        }
+                        .into());
+                    }
+                }
+            }
+            // A checkpoint of format 4 or 5: the files as they are now are recorded.
+            None => {
+                self.state.rows = Some(RowDigests {
+                    metrics: FileDigest::of(metrics.as_bytes()),
+                    tests: FileDigest::of(tests.as_bytes()),
+                });
             }
         }
         Ok(())
@@ -890,8 +988,11 @@ impl<F: EnvironmentFactory> Trainer<F> {
 
     /// Flushes the rows, then writes the checkpoint and the summary.
     fn checkpoint(&mut self, started: Instant, observer: &mut dyn FnMut(Progress)) -> Result<()> {
-        self.metrics.append(&self.pending_metrics)?;
-        self.tests.append(&self.pending_tests)?;
+        let rows = self.state.rows.get_or_insert_default();
+        self.metrics
+            .append_digested(&self.pending_metrics, &mut rows.metrics)?;
+        self.tests
+            .append_digested(&self.pending_tests, &mut rows.tests)?;
         self.pending_metrics.clear();
         self.pending_tests.clear();
         self.state.model = self.agent.model().clone();

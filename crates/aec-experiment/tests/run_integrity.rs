@@ -264,6 +264,14 @@ fn a_checkpoint_that_does_not_fit_its_config_is_a_typed_error_for_the_analysis()
     let mut config = ExperimentConfig::load(&path).expect("load");
     config.scales.truncate(1);
     std::fs::write(&path, config.to_toml().expect("toml")).expect("write");
+    // The checkpoint's configuration names the change first (as `resume` does) ...
+    let err = TrainedRun::open(&dir).expect_err("an edited config must be refused");
+    assert!(
+        matches!(&err, RunDataError::ConfigChanged { keys, .. } if keys.iter().any(|k| k.starts_with("scales"))),
+        "{err}"
+    );
+    // ... and a checkpoint without it (format 4) is checked by the model's shapes.
+    write_format_4(&dir.join("checkpoint.bin"));
     let err = TrainedRun::open(&dir).expect_err("a misfit must be refused");
     assert!(matches!(err, RunDataError::ModelMismatch { .. }), "{err}");
     assert!(
@@ -372,20 +380,11 @@ struct StateV4<'a> {
     wall_seconds: f64,
 }
 
-/// Runs whose checkpoint the previous format (4) wrote still load and resume, and end as an
-/// uninterrupted run of this build; their identity is recorded from then on.
-#[test]
-fn a_format_4_checkpoint_is_read_and_its_run_resumes_exactly() {
+/// Rewrites the checkpoint at `path` as format 4 wrote it (no identity, no row digests).
+fn write_format_4(path: &Path) {
     use aec_experiment::checkpoint;
     use aec_experiment::training::TrainingState;
-    let straight = fresh_dir("v4-straight");
-    let mut trainer = Trainer::start(&straight, ExperimentConfig::tiny(), 5).expect("start");
-    trainer.run(None, &mut quiet).expect("run");
-    drop(trainer);
-
-    let dir = half_run("v4");
-    let path = dir.join("checkpoint.bin");
-    let state = TrainingState::load(&path).expect("load");
+    let state = TrainingState::load(path).expect("load");
     let old = StateV4 {
         seed: state.seed,
         iteration: state.iteration,
@@ -397,10 +396,25 @@ fn a_format_4_checkpoint_is_read_and_its_run_resumes_exactly() {
         tests: &state.tests,
         wall_seconds: 12.5,
     };
-    checkpoint::save(&path, &old).expect("save");
-    let mut file = std::fs::read(&path).expect("read");
+    checkpoint::save(path, &old).expect("save");
+    let mut file = std::fs::read(path).expect("read");
     file[8..12].copy_from_slice(&4u32.to_le_bytes());
-    std::fs::write(&path, file).expect("write");
+    std::fs::write(path, file).expect("write");
+}
+
+/// Runs whose checkpoint the previous format (4) wrote still load and resume, and end as an
+/// uninterrupted run of this build; their identity is recorded from then on.
+#[test]
+fn a_format_4_checkpoint_is_read_and_its_run_resumes_exactly() {
+    use aec_experiment::training::TrainingState;
+    let straight = fresh_dir("v4-straight");
+    let mut trainer = Trainer::start(&straight, ExperimentConfig::tiny(), 5).expect("start");
+    trainer.run(None, &mut quiet).expect("run");
+    drop(trainer);
+
+    let dir = half_run("v4");
+    let path = dir.join("checkpoint.bin");
+    write_format_4(&path);
 
     let read = TrainingState::load(&path).expect("a format-4 checkpoint is read");
     assert!(read.identity.is_none());
@@ -417,4 +431,242 @@ fn a_format_4_checkpoint_is_read_and_its_run_resumes_exactly() {
             "{file} differs"
         );
     }
+}
+
+/// The field layout of a format-5 checkpoint: the state without the row digests.
+#[derive(serde::Serialize)]
+struct StateV5<'a> {
+    seed: u64,
+    iteration: u64,
+    model: &'a aec_experiment::Model,
+    world: &'a Option<aec_icub::WorldState>,
+    interval_rng: &'a aec_experiment::seed::RunRng,
+    action_rng: &'a aec_experiment::seed::RunRng,
+    window: &'a aec_experiment::training::MetricsWindow,
+    tests: &'a [aec_experiment::testing::TestSummary],
+    identity: &'a Option<aec_experiment::training::RunIdentity>,
+}
+
+/// A checkpoint of format 5 (before the row digests) is read, its run resumes exactly, and the
+/// digests of its files are recorded from then on.
+#[test]
+fn a_format_5_checkpoint_is_read_and_its_run_resumes_exactly() {
+    use aec_experiment::checkpoint;
+    use aec_experiment::training::TrainingState;
+    let straight = fresh_dir("v5-straight");
+    let mut trainer = Trainer::start(&straight, ExperimentConfig::tiny(), 5).expect("start");
+    trainer.run(None, &mut quiet).expect("run");
+    drop(trainer);
+
+    let dir = half_run("v5");
+    let path = dir.join("checkpoint.bin");
+    let state = TrainingState::load(&path).expect("load");
+    let old = StateV5 {
+        seed: state.seed,
+        iteration: state.iteration,
+        model: &state.model,
+        world: &state.world,
+        interval_rng: &state.interval_rng,
+        action_rng: &state.action_rng,
+        window: &state.window,
+        tests: &state.tests,
+        identity: &state.identity,
+    };
+    checkpoint::save(&path, &old).expect("save");
+    let mut file = std::fs::read(&path).expect("read");
+    file[8..12].copy_from_slice(&5u32.to_le_bytes());
+    std::fs::write(&path, file).expect("write");
+    let read = TrainingState::load(&path).expect("a format-5 checkpoint is read");
+    assert!(read.identity.is_some() && read.rows.is_none());
+    TrainedRun::open(&dir).expect("readers read it (unchecked rows)");
+    let mut trainer = Trainer::resume(&dir).expect("resume");
+    trainer.run(None, &mut quiet).expect("run");
+    drop(trainer);
+    for file in ["checkpoint.bin", "metrics.csv", "tests.csv"] {
+        assert!(
+            bytes(&straight, file) == bytes(&dir, file),
+            "{file} differs"
+        );
+    }
+}
+
+/// Copies the files of a run directory (not `dictionaries/`).
+fn copy_run(from: &Path, name: &str) -> PathBuf {
+    let to = fresh_dir(name);
+    std::fs::create_dir_all(&to).expect("dir");
+    for entry in std::fs::read_dir(from).expect("read dir") {
+        let path = entry.expect("entry").path();
+        if path.is_file() {
+            std::fs::copy(&path, to.join(path.file_name().expect("name"))).expect("copy");
+        }
+    }
+    to
+}
+
+/// Issue 28 item 1: `train --out` into a directory without `config.toml` but with files no
+/// aborted start leaves (a run whose config was removed, a user's own files) is refused, naming
+/// them, and changes nothing.
+#[test]
+fn a_directory_holding_other_files_than_an_aborted_start_is_refused_naming_them() {
+    let run = half_run("not-empty-source");
+    let dir = copy_run(&run, "not-empty");
+    std::fs::remove_file(dir.join("config.toml")).expect("rm");
+    let checkpoint = bytes(&dir, "checkpoint.bin");
+    let metrics = bytes(&dir, "metrics.csv");
+    let err = Trainer::start(&dir, ExperimentConfig::tiny(), 2).expect_err("must be refused");
+    let ExperimentError::RunDir(RunDirError::NotEmpty { entries, .. }) = &err else {
+        panic!("expected NotEmpty, got {err}");
+    };
+    assert!(
+        entries.contains(&"checkpoint.bin".to_owned())
+            && entries.contains(&"metrics.csv".to_owned()),
+        "{err}"
+    );
+    assert!(err.to_string().contains("`checkpoint.bin`"), "{err}");
+    assert_eq!(bytes(&dir, "checkpoint.bin"), checkpoint);
+    assert_eq!(bytes(&dir, "metrics.csv"), metrics);
+    // A user's directory holding a lone `seed` (no claim beside it) is not a dead start.
+    let user = fresh_dir("not-empty-user");
+    std::fs::create_dir_all(&user).expect("dir");
+    std::fs::write(user.join("seed"), "7\n").expect("write");
+    let err = Trainer::start(&user, ExperimentConfig::tiny(), 2).expect_err("refused");
+    assert!(
+        matches!(&err, ExperimentError::RunDir(RunDirError::NotEmpty { entries, .. }) if entries == &["seed"]),
+        "{err}"
+    );
+    // What a start killed before its config leaves is taken over; an empty directory is used.
+    std::fs::write(user.join(".aec-run"), "999999\n").expect("claim");
+    std::fs::write(user.join("config.toml.tmp"), "half").expect("tmp");
+    drop(Trainer::start(&user, ExperimentConfig::tiny(), 2).expect("a dead start is taken over"));
+    let empty = fresh_dir("not-empty-empty");
+    std::fs::create_dir_all(&empty).expect("dir");
+    drop(Trainer::start(&empty, ExperimentConfig::tiny(), 2).expect("an empty directory"));
+}
+
+/// Issue 28 item 2: the lock is on the directory itself, so deleting `.aec-run` (a stale-lock
+/// cleanup) does not let a second writer in.
+#[test]
+fn deleting_the_lock_file_does_not_let_a_second_writer_in() {
+    let dir = fresh_dir("unlinked-lock");
+    let trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 1).expect("start");
+    std::fs::remove_file(dir.join(".aec-run")).expect("rm .aec-run");
+    let err = Trainer::resume(&dir).expect_err("a second writer must be refused");
+    assert!(
+        matches!(err, ExperimentError::RunDir(RunDirError::Locked { .. })),
+        "{err}"
+    );
+    drop(trainer);
+    Trainer::resume(&dir).expect("the lock goes with its holder");
+}
+
+/// Issue 28 item 3: a checkpoint of another seed, copied together with its `seed`, does not
+/// cover this run's rows: resume and the readers refuse it, naming the file.
+#[test]
+fn a_foreign_checkpoint_copied_with_its_seed_is_refused() {
+    let ours = half_run("foreign-ours");
+    let theirs = fresh_dir("foreign-theirs");
+    let mut other = Trainer::start(&theirs, ExperimentConfig::tiny(), 6).expect("start");
+    other.run(Some(80), &mut quiet).expect("run");
+    drop(other);
+    for file in ["checkpoint.bin", "seed"] {
+        std::fs::copy(theirs.join(file), ours.join(file)).expect("copy");
+    }
+    let err = Trainer::resume(&ours).expect_err("a foreign checkpoint must be refused");
+    assert!(
+        matches!(&err, ExperimentError::RunDir(RunDirError::RowsChanged { path, iteration: 80, .. }) if path.ends_with("metrics.csv")),
+        "{err}"
+    );
+    assert!(err.to_string().contains("comes from another run"), "{err}");
+    let err = TrainedRun::open(&ours).expect_err("the readers refuse it too");
+    assert!(
+        matches!(
+            &err,
+            RunDataError::RunDir(RunDirError::RowsChanged { .. })
+        ),
+        "{err}"
+    );
+}
+
+/// Issue 28 item 5: one value edited in `metrics.csv` or `tests.csv` (row counts unchanged) is
+/// refused by resume and by the readers, naming the file.
+#[test]
+fn an_edited_csv_value_is_refused_by_resume_and_the_readers() {
+    for file in ["metrics.csv", "tests.csv"] {
+        let dir = half_run(&format!("edited-{file}"));
+        let text = read(&dir, file);
+        let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+        let mut fields: Vec<String> = lines[1].split(',').map(str::to_owned).collect();
+        let last = fields.len() - 1;
+        fields[last] = "0.125".into();
+        lines[1] = fields.join(",");
+        std::fs::write(dir.join(file), lines.join("\n") + "\n").expect("write");
+        let err = Trainer::resume(&dir).expect_err("an edited value must be refused");
+        assert!(
+            matches!(&err, ExperimentError::RunDir(RunDirError::RowsChanged { path, .. }) if path.ends_with(file)),
+            "{file}: {err}"
+        );
+        let err = TrainedRun::open(&dir).expect_err("the readers refuse it");
+        assert!(err.to_string().contains(file), "{err}");
+        let err = aec_experiment::run_data::RunResults::open(&dir).expect_err("results too");
+        assert!(err.to_string().contains("is not the file this run wrote"), "{err}");
+        std::fs::write(dir.join(file), text).expect("undo");
+        TrainedRun::open(&dir).expect("the undone edit reads");
+    }
+    // Rows past the checkpoint (a run being written) are not read, and not refused.
+    let dir = half_run("edited-past");
+    let mut metrics = read(&dir, "metrics.csv");
+    let extra = metrics.lines().last().expect("row").replacen("80,", "100,", 1);
+    metrics.push_str(&extra);
+    metrics.push('\n');
+    std::fs::write(dir.join("metrics.csv"), metrics).expect("write");
+    let run = TrainedRun::open(&dir).expect("rows past the checkpoint are left out");
+    assert_eq!(run.metrics.rows.len(), 4);
+}
+
+/// Issue 28 item 6: every reader checks `config.toml` against the checkpoint, as resume does.
+#[test]
+fn every_reader_refuses_an_edited_config_naming_the_key() {
+    let dir = half_run("reader-config");
+    let path = dir.join("config.toml");
+    let mut config = ExperimentConfig::load(&path).expect("load");
+    config.textures.seed = 601;
+    std::fs::write(&path, config.to_toml().expect("toml")).expect("write");
+    for err in [
+        TrainedRun::open(&dir).expect_err("figures, export"),
+        aec_experiment::run_data::RunResults::open(&dir).expect_err("compare, report"),
+    ] {
+        let RunDataError::ConfigChanged { keys, .. } = &err else {
+            panic!("expected ConfigChanged, got {err}");
+        };
+        assert_eq!(keys, &["textures.seed"], "{err}");
+    }
+}
+
+/// Issue 28 item 16: a symlink in a run directory is refused (resume would append through it
+/// to a file outside the run), and a run file is never written through one.
+#[cfg(unix)]
+#[test]
+fn a_symlink_in_a_run_directory_is_refused_and_never_written_through() {
+    let dir = half_run("symlink");
+    let outside = fresh_dir("symlink-outside");
+    std::fs::create_dir_all(&outside).expect("dir");
+    let target = outside.join("metrics.csv");
+    std::fs::rename(dir.join("metrics.csv"), &target).expect("move");
+    std::os::unix::fs::symlink(&target, dir.join("metrics.csv")).expect("symlink");
+    let before = std::fs::read(&target).expect("read");
+    let err = Trainer::resume(&dir).expect_err("a symlink must be refused");
+    assert!(
+        matches!(&err, ExperimentError::RunDir(RunDirError::Symlink { path }) if path.ends_with("metrics.csv")),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&target).expect("read"), before);
+    // A `.tmp` symlink planted where a checkpoint write goes is not followed either.
+    let log = aec_experiment::run_dir::CsvLog::new(dir.join("metrics.csv"), &["iteration"]);
+    assert!(log.append(&["1".into()]).is_err());
+    assert_eq!(std::fs::read(&target).expect("read"), before);
+    let victim = outside.join("victim");
+    std::fs::write(&victim, "keep").expect("write");
+    std::os::unix::fs::symlink(&victim, outside.join("x.tmp")).expect("symlink");
+    assert!(aec_experiment::run_dir::RunDir::write_atomic(&outside.join("x"), b"new").is_err());
+    assert_eq!(std::fs::read_to_string(&victim).expect("read"), "keep");
 }

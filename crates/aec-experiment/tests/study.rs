@@ -353,3 +353,44 @@ fn an_evaluation_of_the_unchanged_world_repeats_the_last_test_point() {
     assert!(err.to_string().contains("sparse.learning_rate"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Issue 28 item 4: a run copied into a member's directory (another seed, or another
+/// condition) is never counted as the finished member: running it names the difference.
+#[test]
+fn a_foreign_run_in_a_members_directory_is_refused_naming_the_difference() {
+    let dir = scratch("foreign");
+    let root = dir.join("out");
+    let study = Study::load(&studies().join("smoke.toml"), &StudyOptions::default())
+        .expect("smoke")
+        .store(&root)
+        .expect("store");
+    let flag = Arc::new(AtomicBool::new(false));
+    let std2 = study.member("STD/seed-2").expect("STD 2");
+    study.run_member(&root, std2, &flag, &mut |_| {}).expect("train");
+    assert_eq!(study.status(&root, std2).state, MemberState::Finished);
+    let copy = |from: &aec_experiment::study::Member, to: &aec_experiment::study::Member| {
+        let target = to.dir(&root);
+        let _ = std::fs::remove_dir_all(&target);
+        std::fs::create_dir_all(&target).expect("dir");
+        for entry in std::fs::read_dir(from.dir(&root)).expect("read") {
+            let path = entry.expect("entry").path();
+            if path.is_file() {
+                std::fs::copy(&path, target.join(path.file_name().expect("name"))).expect("copy");
+            }
+        }
+    };
+    for (to, difference) in [("STD/seed-1", "its seed is 2"), ("CAS/seed-2", "differs")] {
+        let member = study.member(to).expect("member");
+        copy(std2, member);
+        assert_ne!(study.status(&root, member).state, MemberState::Finished, "{to}");
+        let err = study
+            .run_member(&root, member, &flag, &mut |_| {})
+            .expect_err("a foreign run must be refused");
+        assert!(
+            matches!(&err, StudyError::MemberForeign { member, .. } if member == to),
+            "{err}"
+        );
+        assert!(err.to_string().contains(difference), "{to}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use aec_experiment::run_data::{NumericTable, RunResults, TrainedRun};
+use aec_experiment::run_data::{NumericTable, RunDataError, RunResults, TrainedRun};
 use aec_experiment::testing::CSV_COLUMNS;
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
@@ -51,10 +51,25 @@ pub fn load_run_native<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'p
             .collect(),
     };
     out.set_item("tests", columns(py, &tests)?)?;
-    if !results.dir.checkpoint().exists() {
+    if let Some(record) = &results.evaluation {
+        let evaluation = PyDict::new(py);
+        evaluation.set_item("source", record.source.display().to_string())?;
+        evaluation.set_item("source_iteration", record.source_iteration)?;
+        evaluation.set_item("source_fingerprint", &record.source_fingerprint)?;
+        evaluation.set_item("trials", record.trials)?;
+        out.set_item("evaluation", evaluation)?;
+    } else if !results.dir.checkpoint().exists() {
         return Ok(out);
     }
-    let run = TrainedRun::open(&path).map_err(value_error)?;
+    let run = match TrainedRun::open(&path) {
+        Ok(run) => run,
+        // An evaluation whose source run is gone or moved on: its tests are still read.
+        Err(e @ RunDataError::SourceMoved { .. }) => {
+            out.set_item("source_moved", e.to_string())?;
+            return Ok(out);
+        }
+        Err(e) => return Err(value_error(e)),
+    };
     out.set_item("iteration", run.state.iteration)?;
     let names: Vec<&str> = run.config.scales.iter().map(|s| s.name.as_str()).collect();
     let dictionaries = PyDict::new(py);
