@@ -579,6 +579,11 @@ fn drive(
     let root = trainer.run_dir().root().display().to_string();
     match end {
         RunEnd::Finished => {
+            if plain {
+                // The log's last line: every file is written (the kill campaign places its last
+                // kill by it, before the table reaches stdout).
+                eprintln!("finished at iteration {total} of {total}");
+            }
             if !quiet {
                 print_table(trainer.test_summaries(), trainer.test_trials().len());
             }

@@ -201,6 +201,15 @@ fn a_log_gets_plain_progress_lines_and_the_first_line_says_what_runs() {
         )),
         "{stderr}"
     );
+    // Continued to the end: the log's last line says so (every file is written by then).
+    let out = output(&["resume", path(&run)]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert_eq!(
+        stderr.lines().last(),
+        Some("finished at iteration 160 of 160"),
+        "{stderr}"
+    );
 
     let empty = dir.join("empty.toml");
     std::fs::write(&empty, "").expect("write");

@@ -173,12 +173,15 @@ fn a_stopped_or_killed_study_run_again_equals_an_uninterrupted_one() {
     let killed = fresh_dir("killed");
     let mut child = study_run(&killed).spawn().expect("study");
     wait_for_progress(&mut child, &killed);
+    // Stopped first, the study cannot start a member between the listing and the kills (one
+    // started then would outlive it and write beside the study run again).
+    signal(child.id(), "STOP");
     let members = children_of(child.id());
     assert!(!members.is_empty(), "no member processes");
-    signal(child.id(), "KILL");
     for pid in members {
         signal(pid, "KILL");
     }
+    signal(child.id(), "KILL");
     child.wait().expect("wait");
     let again = study_run(&killed).output().expect("again");
     assert!(

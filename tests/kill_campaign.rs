@@ -1,10 +1,10 @@
-//! The kill campaign (issue 15): `scripts/kill-campaign.sh` kills one run 20 times (SIGKILL,
-//! SIGTERM, SIGINT; at start-up, in training, during test points and checkpoint writes),
-//! continues it each time and compares its files byte for byte with an uninterrupted run's.
-//! This test runs the script with the binary cargo built, so there is one implementation.
+//! The kill campaign (issues 15, 33): `scripts/kill-campaign.sh` kills one run 20 times
+//! (SIGKILL, SIGTERM, SIGINT; at start-up, in training, during test points and checkpoint
+//! writes), each kill placed by an event the run reports, continues it each time and compares
+//! its files byte for byte with an uninterrupted run's. This test runs the script with the
+//! binary cargo built, so there is one implementation, at three plan seeds.
 //!
-//! Out of the default suite: `cargo test --release --test kill_campaign -- --ignored`
-//! (`KILL_CAMPAIGN_ARGS="--seed 7"` passes arguments on to the script).
+//! In the default suite; `KILL_CAMPAIGN_ARGS="--kills 30"` passes arguments on to the script.
 
 use std::path::Path;
 use std::process::Command;
@@ -28,8 +28,7 @@ fn expected_config() -> ExperimentConfig {
 }
 
 #[test]
-#[ignore = "kill campaign: about a minute; run with cargo test --release --test kill_campaign -- --ignored"]
-fn twenty_kills_recover_to_the_files_of_an_uninterrupted_run() {
+fn the_scripts_configuration_is_the_rust_tests_one() {
     // The script writes its TOML by hand: it must be the configuration the Rust tests use.
     let out = Command::new("bash")
         .arg(script())
@@ -49,18 +48,47 @@ fn twenty_kills_recover_to_the_files_of_an_uninterrupted_run() {
         expected_config(),
         "the script's configuration drifted from ExperimentConfig::tiny() made longer"
     );
+}
 
-    // The campaign prints a line per kill and its summary; stdout and stderr go to the test's.
-    // KILL_CAMPAIGN_ARGS adds arguments (`--seed 7`, `--skip config,retest`).
+/// Runs the campaign at plan seed `seed`; its lines (a line per kill, then the summary) are
+/// printed on failure (or with `--nocapture`).
+fn campaign(seed: u32) {
     let extra = std::env::var("KILL_CAMPAIGN_ARGS").unwrap_or_default();
-    let status = Command::new("bash")
+    let out = Command::new("bash")
         .arg(script())
-        .args(["--aec", AEC])
+        .args(["--aec", AEC, "--seed", &seed.to_string()])
         .args(extra.split_whitespace())
-        .status()
+        .output()
         .expect("run bash");
-    assert!(
-        status.success(),
-        "the kill campaign failed ({status}); its output says at which kill and keeps the run"
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
     );
+    println!("{text}");
+    assert!(
+        out.status.success(),
+        "the kill campaign at plan seed {seed} failed ({}): it says at which kill and keeps the \
+         run\n{text}",
+        out.status
+    );
+    assert!(
+        text.contains("kills recovered, files identical"),
+        "{text}"
+    );
+}
+
+#[test]
+fn twenty_kills_recover_to_the_files_of_an_uninterrupted_run_plan_seed_1() {
+    campaign(1);
+}
+
+#[test]
+fn twenty_kills_recover_to_the_files_of_an_uninterrupted_run_plan_seed_2() {
+    campaign(2);
+}
+
+#[test]
+fn twenty_kills_recover_to_the_files_of_an_uninterrupted_run_plan_seed_15() {
+    campaign(15);
 }
