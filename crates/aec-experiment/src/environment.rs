@@ -111,6 +111,8 @@ pub trait EnvironmentFactory: Sync {
 #[derive(Debug, Clone)]
 pub struct IcubFactory {
     params: WorldValidParams,
+    /// The test trials' world: `params` without the optics unless `world.optics.in_testing`.
+    test_params: WorldValidParams,
     view: usize,
     test_seed: u64,
 }
@@ -118,8 +120,15 @@ pub struct IcubFactory {
 impl IcubFactory {
     /// The factory of the iCub world `config` describes.
     pub fn new(config: &ValidConfig) -> Self {
+        let params = config.world().clone();
+        let test_params = if params.optics().in_testing {
+            params.clone()
+        } else {
+            params.without_optics()
+        };
         Self {
-            params: config.world().clone(),
+            params,
+            test_params,
             view: config.agent.view,
             test_seed: config.testing.seed,
         }
@@ -127,13 +136,20 @@ impl IcubFactory {
 }
 
 impl IcubFactory {
+    /// A world of `params`; with active optics its blur draws take their key from the first
+    /// number of `optics` (a stream of its own, so no other stream changes).
     fn world(
         &self,
+        params: &WorldValidParams,
         texture: Arc<Texture>,
         background: &Arc<Texture>,
         resets: crate::seed::RunRng,
+        optics: impl FnOnce() -> crate::seed::RunRng,
     ) -> Result<IcubEnvironment> {
-        let world = World::new(self.params.clone(), texture, Arc::clone(background), resets)?;
+        let mut world = World::new(params.clone(), texture, Arc::clone(background), resets)?;
+        if params.optics().is_active() {
+            world.set_optics_key(rand::Rng::next_u64(&mut optics()));
+        }
         Ok(IcubEnvironment::new(world, self.view))
     }
 }
@@ -147,7 +163,13 @@ impl EnvironmentFactory for IcubFactory {
         texture: Arc<Texture>,
         background: &Arc<Texture>,
     ) -> Result<IcubEnvironment> {
-        self.world(texture, background, stream(seed, "world/resets"))
+        self.world(
+            &self.params,
+            texture,
+            background,
+            stream(seed, "world/resets"),
+            || stream(seed, "world/optics"),
+        )
     }
 
     fn test_trial(
@@ -157,7 +179,9 @@ impl EnvironmentFactory for IcubFactory {
         background: &Arc<Texture>,
     ) -> Result<IcubEnvironment> {
         let resets = stream(self.test_seed, &format!("test/resets/{trial}"));
-        self.world(texture, background, resets)
+        self.world(&self.test_params, texture, background, resets, || {
+            stream(self.test_seed, "test/optics")
+        })
     }
 }
 

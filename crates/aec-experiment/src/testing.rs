@@ -101,6 +101,7 @@ pub fn test_trials(config: &ExperimentConfig, n_textures: usize) -> Vec<TestTria
                         texture,
                         stimulus,
                         fixation_distance,
+                        interval: trials.len() as u64,
                     };
                     trials.push(TestTrial {
                         index: trials.len(),

@@ -771,9 +771,10 @@ impl<F: EnvironmentFactory> Trainer<F> {
                     }
                     return Ok(RunEnd::Interrupted { iteration: it });
                 }
-                let setup = self
+                let mut setup = self
                     .draw
                     .draw(self.textures.train.len(), &mut self.state.interval_rng)?;
+                setup.interval = it / t.interval;
                 let texture = Arc::clone(&self.textures.train[setup.texture]);
                 self.env.begin_interval(&setup, texture)?;
                 self.agent.begin_episode();

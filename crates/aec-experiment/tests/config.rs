@@ -150,3 +150,79 @@ fn an_empty_texture_folder_is_the_procedural_textures() {
     let direct = ExperimentConfig::from_toml("[textures]\nfolder = \"\"\n", "t").expect("valid");
     assert_eq!(direct, ExperimentConfig::default());
 }
+
+/// `[world.optics]`: a bad value is an error whose message names the key, a config that keeps
+/// the defaults writes no optics (so a default run's `config.toml`, and the identity its
+/// checkpoint holds, are what they were before the optics existed), and one that sets them
+/// round-trips.
+#[test]
+fn optics_keys_are_checked_and_stay_out_of_a_default_config() {
+    for (text, key) in [
+        (
+            "[world.optics.right]\nblur_sigma_y_px = -1.0\n",
+            "optics.right.blur_sigma_y_px",
+        ),
+        (
+            "[world.optics.left]\nblur_probability = 1.5\n",
+            "optics.left.blur_probability",
+        ),
+        (
+            "[world.optics.right]\nmagnification = 0.0\n",
+            "optics.right.magnification",
+        ),
+        (
+            "[world.optics.right]\ninward_deg = 60.0\n",
+            "optics.right.inward_deg",
+        ),
+        (
+            "[world.optics]\nschedule = \"alternating\"\n[world.optics.left]\nblur_probability = 0.5\n",
+            "optics.left.blur_probability",
+        ),
+    ] {
+        match ExperimentConfig::from_toml(text, "test") {
+            Err(err @ ConfigError::Invalid { .. }) => {
+                assert!(err.to_string().contains(key), "{text}: {err}");
+            }
+            other => panic!("{text}: expected an invalid value naming {key}, got {other:?}"),
+        }
+    }
+    let err = ExperimentConfig::from_toml("[world.optics.right]\nblur_sigma = 3.0\n", "test")
+        .unwrap_err();
+    assert!(matches!(err, ConfigError::Parse { .. }), "{err}");
+    assert!(!ExperimentConfig::default()
+        .to_toml()
+        .expect("toml")
+        .contains("optics"));
+    let paper = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/paper.toml");
+    let paper = ExperimentConfig::load(&paper).expect("paper.toml");
+    assert_eq!(paper.world.optics, Default::default(), "paper.toml lists the defaults");
+    let text = "[world.optics]\nschedule = \"alternating\"\nin_testing = true\n\
+                [world.optics.right]\nblur_sigma_x_px = 33.0\nblur_sigma_y_px = 33.0\n\
+                inward_deg = 10.0\nmagnification = 1.25\n";
+    let config = ExperimentConfig::from_toml(text, "test").expect("valid");
+    assert_eq!(config.world.optics.right.blur_sigma_x_px, 33.0);
+    let again = ExperimentConfig::from_toml(&config.to_toml().expect("toml"), "again").expect("parse");
+    assert_eq!(again, config);
+}
+
+/// The test trials see the optics only with `world.optics.in_testing`; training always does.
+#[test]
+fn the_testing_key_decides_whether_test_trials_see_the_optics() {
+    use aec_experiment::environment::{EnvironmentFactory, IcubFactory};
+    use std::sync::Arc;
+    let texture = Arc::new(aec_render::Texture::checkerboard(64, 64, 8).expect("texture"));
+    for in_testing in [false, true] {
+        let mut config = ExperimentConfig::tiny();
+        config.world.optics.right.inward_deg = 10.0;
+        config.world.optics.in_testing = in_testing;
+        let factory = IcubFactory::new(&config.check().expect("valid"));
+        let train = factory
+            .training(1, Arc::clone(&texture), &texture)
+            .expect("training world");
+        let test = factory
+            .test_trial(0, Arc::clone(&texture), &texture)
+            .expect("test world");
+        assert!(train.world().optics().is_active());
+        assert_eq!(test.world().optics().is_active(), in_testing);
+    }
+}

@@ -39,6 +39,28 @@ fn annealed_run_resumes_exactly_and_lowers_the_rates() {
     );
 }
 
+/// With `[world.optics]` on, which blurs are on in an interval is a function of the interval's
+/// number and the run's optics key, so a resume in the middle of training draws the same ones;
+/// and the optics change what is learned.
+#[test]
+fn a_run_with_optics_resumes_exactly() {
+    let plain = ExperimentConfig::tiny();
+    let mut config = plain.clone();
+    let o = &mut config.world.optics;
+    o.left.blur_sigma_x_px = 3.0;
+    o.left.blur_probability = 0.5;
+    o.right.blur_sigma_y_px = 6.0;
+    o.right.blur_probability = 0.5;
+    o.right.inward_deg = 2.0;
+    o.right.magnification = 1.1;
+    o.in_testing = true;
+    let with_optics = check_resume_is_exact(&config, "optics");
+    assert!(
+        with_optics != check_resume_is_exact(&plain, "no-optics"),
+        "the optics changed nothing"
+    );
+}
+
 /// Trains `config` straight and with a stop and resume at iteration 80; asserts bit-identical
 /// models, metrics and test rows; returns the encoded model.
 fn check_resume_is_exact(config: &ExperimentConfig, name: &str) -> Vec<u8> {

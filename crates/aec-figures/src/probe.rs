@@ -222,6 +222,7 @@ pub fn fixate_centred_stimulus(
         texture: index,
         stimulus: StimulusState::at(0.0, 0.0, distance),
         fixation_distance: distance,
+        interval: 0,
     };
     env.begin_interval(&setup, Arc::clone(texture))?;
     env.world_mut().fixate_stimulus()?;

@@ -36,6 +36,7 @@ fn standard_world() -> World {
             ..StimulusState::at(0.0, 0.0, 1.8)
         },
         fixation_distance: 1.2,
+        interval: 0,
     };
     world.begin_interval(&setup, leaves(1)).unwrap();
     world

@@ -98,6 +98,18 @@ pub enum IcubParamsError {
         /// some view ray does not reach the plane at all).
         needed: f64,
     },
+    /// A per-interval blur probability other than 1 under the strictly alternating schedule
+    /// (which decides alone when each eye's blur is on).
+    #[error(
+        "parameter `{name}` = {value} must be 1 under `optics.schedule = \"alternating\"` \
+         (the schedule alone decides when each blur is on)"
+    )]
+    ProbabilityUnderAlternating {
+        /// The parameter.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
     /// The background is not behind the whole stimulus range.
     #[error(
         "background at {background} m must lie behind the farthest stimulus point ({farthest} m)"

@@ -108,6 +108,7 @@
 mod bounds;
 mod error;
 mod ground_truth;
+mod optics;
 mod protocol;
 mod rig;
 mod stimulus;
@@ -116,6 +117,10 @@ mod world;
 pub use bounds::Bounds;
 pub use error::{IcubError, IcubParamsError, Result};
 pub use ground_truth::GroundTruth;
+pub use optics::{
+    BlurSchedule, EyeOptics, GaussianBlur, MAGNIFICATION_RANGE, MAX_BLUR_SIGMA_PX,
+    MAX_DEVIATION_DEG, MIN_EFFECTIVE_SIGMA_PX, OpticsParams, RECURSIVE_FROM_SIGMA_PX, unit_draw,
+};
 pub use protocol::{IntervalSetup, TrainingDrawParams, TrainingDrawValidParams};
 pub use rig::{
     Eye, EyeCommand, EyePose, EyeRig, EyeRigParams, EyeRigValidParams, JointsOutOfRange, RigState,

@@ -22,6 +22,11 @@ pub struct IntervalSetup {
     pub stimulus: StimulusState,
     /// The eyes start straight ahead, fixating this distance (m), with zero velocities.
     pub fixation_distance: f64,
+    /// The interval's number (training: intervals since the run's start; a test trial: its
+    /// index). It picks which eyes' blurs are on (`[world.optics]`, a pure function of it and
+    /// the run's optics key); nothing else reads it.
+    #[serde(default)]
+    pub interval: u64,
 }
 
 /// Ranges of the training draw, unchecked (defaults: the paper, section 2.6).
@@ -139,7 +144,8 @@ impl TrainingDrawValidParams {
     /// elevation velocity, depth velocity, slant (if configured), tilt (if configured).
     ///
     /// # Errors
-    /// [`IcubError::NoTextures`] if `n_textures == 0`.
+    /// [`IcubError::NoTextures`] if `n_textures == 0`. The set-up's `interval` is 0: the
+    /// caller numbers its intervals.
     pub fn draw<R: Rng + ?Sized>(
         &self,
         n_textures: usize,
@@ -170,6 +176,7 @@ impl TrainingDrawValidParams {
                 tilt_deg,
             },
             fixation_distance,
+            interval: 0,
         })
     }
 }

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{IcubError, IcubParamsError};
 use crate::ground_truth::GroundTruth;
+use crate::optics::{GaussianBlur, OpticsParams};
 use crate::protocol::IntervalSetup;
 use crate::rig::{
     Eye, EyeCommand, EyeRig, EyeRigParams, EyeRigValidParams, JointsOutOfRange, RigState,
@@ -57,6 +58,10 @@ pub struct WorldParams {
     pub stimulus: StimulusParams,
     /// The background.
     pub background: BackgroundParams,
+    /// The per-eye optics (`[world.optics]`): blur, strabismus, magnification. The defaults
+    /// change nothing, and a configuration that keeps them writes no `[world.optics]`.
+    #[serde(skip_serializing_if = "OpticsParams::is_default")]
+    pub optics: OpticsParams,
 }
 
 /// Checked world parameters (from [`WorldParams::check`]).
@@ -65,6 +70,7 @@ pub struct WorldValidParams {
     rig: EyeRigValidParams,
     stimulus: StimulusValidParams,
     background: BackgroundParams,
+    optics: OpticsParams,
 }
 
 impl Default for WorldValidParams {
@@ -74,6 +80,7 @@ impl Default for WorldValidParams {
             rig: EyeRigValidParams::default(),
             stimulus: StimulusValidParams::default(),
             background: BackgroundParams::default(),
+            optics: OpticsParams::default(),
         }
     }
 }
@@ -91,6 +98,18 @@ impl WorldValidParams {
     pub fn background(&self) -> &BackgroundParams {
         &self.background
     }
+    /// The per-eye optics.
+    pub fn optics(&self) -> &OpticsParams {
+        &self.optics
+    }
+    /// The same world without optics (what the test trials see unless
+    /// `optics.in_testing`).
+    pub fn without_optics(&self) -> Self {
+        Self {
+            optics: OpticsParams::default(),
+            ..self.clone()
+        }
+    }
 }
 
 impl WorldParams {
@@ -103,6 +122,7 @@ impl WorldParams {
     pub fn check(&self) -> Result<WorldValidParams, IcubParamsError> {
         let rig = self.rig.check()?;
         let stimulus = self.stimulus.check()?;
+        self.optics.check()?;
         let b = self.background.clone();
         for (name, value) in [
             ("background.distance", b.distance),
@@ -135,6 +155,7 @@ impl WorldParams {
             rig,
             stimulus,
             background: b,
+            optics: self.optics.clone(),
         })
     }
 }
@@ -216,6 +237,26 @@ pub struct World {
     stimulus_id: SurfaceId,
     camera: Camera,
     reset_rng: ChaCha8Rng,
+    optics: OpticsParams,
+    /// Key of the counter-based draw of which blurs are on ([`OpticsParams::blur_on`]).
+    optics_key: u64,
+    /// Whether each eye's blur is on in the current interval (set by
+    /// [`World::begin_interval`]).
+    blur_on: [bool; 2],
+    /// Per eye: camera intrinsics (magnified), blur and its render buffer.
+    eyes: [EyeOpticsState; 2],
+}
+
+/// What one eye's optics need while rendering.
+#[derive(Debug, Clone)]
+struct EyeOpticsState {
+    /// The eye's camera with the magnified focal length (the world's camera without it).
+    camera: Camera,
+    /// The magnified focal length (px).
+    focal_px: f64,
+    blur: GaussianBlur,
+    /// The render with the blur's margins.
+    render: Vec<f32>,
 }
 
 /// Camera-to-head rotation `R_x(elevation) R_y(azimuth)` as a quaternion (angles in degrees).
@@ -244,6 +285,7 @@ impl World {
             rig,
             stimulus,
             background,
+            optics,
         } = params;
         let d = stimulus.distance_range();
         let distance = 0.5 * (d.min + d.max);
@@ -253,6 +295,27 @@ impl World {
             rig.horizontal_fov_deg().to_radians(),
             Pose::default(),
         )?;
+        let eye_state = |eye: Eye| -> Result<EyeOpticsState, IcubError> {
+            let o = optics.eye(eye);
+            let focal_px = rig.focal_px() * o.magnification;
+            let camera = if o.magnification == 1.0 {
+                camera
+            } else {
+                Camera::new(
+                    rig.width(),
+                    rig.height(),
+                    2.0 * (0.5 * rig.width() as f64 / focal_px).atan(),
+                    Pose::default(),
+                )?
+            };
+            Ok(EyeOpticsState {
+                camera,
+                focal_px,
+                blur: GaussianBlur::new(o.blur_sigma_x_px, o.blur_sigma_y_px),
+                render: Vec::new(),
+            })
+        };
+        let eyes = [eye_state(Eye::Left)?, eye_state(Eye::Right)?];
         let rig = EyeRig::new(rig, distance)?;
         let stimulus = Stimulus::new(stimulus, StimulusState::at(0.0, 0.0, distance))?;
         let mut scene = Scene::new();
@@ -288,7 +351,27 @@ impl World {
             stimulus_id,
             camera,
             reset_rng,
+            blur_on: optics.blur_on(0, 0),
+            optics,
+            optics_key: 0,
+            eyes,
         })
+    }
+
+    /// Sets the key of the draw of which blurs are on per interval (from the run's optics
+    /// stream; 0 until set). It takes effect at the next [`World::begin_interval`].
+    pub fn set_optics_key(&mut self, key: u64) {
+        self.optics_key = key;
+    }
+
+    /// The per-eye optics.
+    pub fn optics(&self) -> &OpticsParams {
+        &self.optics
+    }
+
+    /// Whether each eye's blur (left, right) is on in the current interval.
+    pub fn blur_on(&self) -> [bool; 2] {
+        self.blur_on
     }
 
     /// The eye rig.
@@ -317,13 +400,27 @@ impl World {
         GroundTruth::of(&self.rig, &self.stimulus)
     }
 
-    /// The camera of one eye at the current rig state (head frame = `aec-render` world frame).
+    /// The camera of one eye at the current rig state (head frame = `aec-render` world frame),
+    /// through the eye's optics: its optical axis turned by the strabismus (`inward_deg`,
+    /// `upward_deg`, in the eye's own frame, on top of the joints) and its focal length times
+    /// the magnification. Without optics, the rig's eye pose and the frame's camera.
     pub fn camera(&self, eye: Eye) -> Camera {
-        let mut camera = self.camera;
-        camera.pose = Pose::new(
-            self.rig.eye_pose(eye).position,
-            quat(self.rig.eye_azimuth_deg(eye), self.rig.state().tilt),
-        );
+        let state = &self.eyes[eye_index(eye)];
+        let mut camera = state.camera;
+        let o = self.optics.eye(eye);
+        let mut azimuth = self.rig.eye_azimuth_deg(eye);
+        if o.inward_deg != 0.0 {
+            // Nasal is to the right (+azimuth) for the left eye, to the left for the right.
+            azimuth += match eye {
+                Eye::Left => o.inward_deg,
+                Eye::Right => -o.inward_deg,
+            };
+        }
+        let mut rotation = quat(azimuth, self.rig.state().tilt);
+        if o.upward_deg != 0.0 {
+            rotation = (rotation * DQuat::from_rotation_x(o.upward_deg.to_radians())).normalize();
+        }
+        camera.pose = Pose::new(self.rig.eye_pose(eye).position, rotation);
         camera
     }
 
@@ -352,6 +449,7 @@ impl World {
         self.stimulus = stimulus;
         self.rig = rig;
         self.set_stimulus_texture(texture);
+        self.blur_on = self.optics.blur_on(self.optics_key, setup.interval);
         Ok(())
     }
 
@@ -415,8 +513,10 @@ impl World {
     }
 
     /// Renders the region `roi` of both eyes' frames into `left` and `right` (row-major,
-    /// `roi.width * roi.height` values each, row 0 = frame row `roi.y0`, values in [0, 1]).
-    /// Allocation-free. Called on a worker of a rayon pool of more than one thread, the two
+    /// `roi.width * roi.height` values each, row 0 = frame row `roi.y0`, values in [0, 1]),
+    /// through each eye's optics (see [`World::camera`]; an eye whose blur is on in this
+    /// interval renders the blur's margins beyond `roi` too, then blurs). Allocation-free
+    /// after the first render of a region of this size. Called on a worker of a rayon pool of more than one thread, the two
     /// eyes render in parallel (`rayon::join`; from other threads, one after the other:
     /// handing work to a pool from outside costs more than it saves). The pixels are the same.
     ///
@@ -432,16 +532,18 @@ impl World {
         self.sync_scene()?;
         let (left_camera, right_camera) = (self.camera(Eye::Left), self.camera(Eye::Right));
         let scene = &self.scene;
+        let [left_eye, right_eye] = &mut self.eyes;
+        let [left_on, right_on] = self.blur_on;
         if rayon::current_thread_index().is_some() && rayon::current_num_threads() > 1 {
             let (left_done, right_done) = rayon::join(
-                || scene.render_roi(&left_camera, roi, left),
-                || scene.render_roi(&right_camera, roi, right),
+                || render_eye(scene, &left_camera, roi, left, left_eye, left_on),
+                || render_eye(scene, &right_camera, roi, right, right_eye, right_on),
             );
             left_done?;
             right_done?;
         } else {
-            scene.render_roi(&left_camera, roi, left)?;
-            scene.render_roi(&right_camera, roi, right)?;
+            render_eye(scene, &left_camera, roi, left, left_eye, left_on)?;
+            render_eye(scene, &right_camera, roi, right, right_eye, right_on)?;
         }
         Ok(())
     }
@@ -490,6 +592,53 @@ impl World {
         }
         Ok(())
     }
+}
+
+fn eye_index(eye: Eye) -> usize {
+    match eye {
+        Eye::Left => 0,
+        Eye::Right => 1,
+    }
+}
+
+/// Renders `roi` of one eye through `camera` into `out`; with `blur_on` (and a blur that
+/// blurs), a larger region, the blur's margins beyond `roi` on each side, rendered by a camera of
+/// the same focal length and a frame larger by the margins, then blurred back to `roi`.
+fn render_eye(
+    scene: &Scene,
+    camera: &Camera,
+    roi: Roi,
+    out: &mut [f32],
+    eye: &mut EyeOpticsState,
+    blur_on: bool,
+) -> Result<(), IcubError> {
+    if !blur_on || eye.blur.is_identity() {
+        return Ok(scene.render_roi(camera, roi, out)?);
+    }
+    if out.len() != roi.len() {
+        // Let the renderer report the wrong length.
+        return Ok(scene.render_roi(camera, roi, out)?);
+    }
+    if roi.x0 + roi.width > camera.width() || roi.y0 + roi.height > camera.height() {
+        return Ok(scene.render_roi(camera, roi, out)?);
+    }
+    let (mx, my) = eye.blur.margins();
+    let (width, height) = (camera.width() + 2 * mx, camera.height() + 2 * my);
+    let mut larger = Camera::new(
+        width,
+        height,
+        2.0 * (0.5 * width as f64 / eye.focal_px).atan(),
+        camera.pose,
+    )?;
+    larger.pose = camera.pose;
+    let region = Roi::new(roi.x0, roi.y0, roi.width + 2 * mx, roi.height + 2 * my);
+    if eye.render.len() < region.len() {
+        eye.render.resize(region.len(), 0.0);
+    }
+    scene.render_roi(&larger, region, &mut eye.render[..region.len()])?;
+    eye.blur
+        .apply(&eye.render, roi.width, roi.height, out);
+    Ok(())
 }
 
 /// Pose of the stimulus surface: at its centre, rotated by

@@ -247,6 +247,7 @@ fn begin_interval_places_the_stimulus_and_the_eyes() {
             ..StimulusState::at(0.0, 0.0, 2.0)
         },
         fixation_distance: 2.0,
+        interval: 0,
     };
     world
         .begin_interval(&setup, noise_texture(5, 600, 2))

@@ -131,6 +131,9 @@ struct World {
     env: IcubEnvironment,
     agent: Agent,
     intervals: RunRng,
+    /// Intervals begun since the world was seeded (the set-ups' `interval`, as `aec train`
+    /// numbers them: it picks the blurs of `[world.optics]`).
+    intervals_begun: u64,
     /// Iterations since the interval began.
     step: u64,
     frame_spans_reset: bool,
@@ -231,6 +234,7 @@ impl World {
             env,
             agent,
             intervals,
+            intervals_begun: 0,
             step: 0,
             frame_spans_reset: false,
             gaze_reset: false,
@@ -269,6 +273,7 @@ impl World {
         self.env = env;
         self.agent = agent;
         self.intervals = intervals;
+        self.intervals_begun = 0;
         Ok(())
     }
 
@@ -281,6 +286,8 @@ impl World {
             .draw(n, &mut self.intervals)
             .map_err(text)?;
         change.apply(&mut setup, n)?;
+        setup.interval = self.intervals_begun;
+        self.intervals_begun += 1;
         let texture = Arc::clone(&self.textures.train[setup.texture]);
         self.env.begin_interval(&setup, texture).map_err(text)?;
         self.agent.begin_episode();
