@@ -103,6 +103,8 @@ enum Command {
         /// take about four times the independent fits' time).
         #[arg(long)]
         no_joint_fits: bool,
+        #[command(flatten)]
+        rearing: study::RearingArgs,
     },
     /// Test a trained run's model under other conditions (a sphere, another stimulus width,
     /// photographs): the testing protocol with the overrides, into a directory of its own.
@@ -273,6 +275,7 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
             probe_textures,
             fit_starts,
             no_joint_fits,
+            rearing,
         } => figures(
             runs,
             out,
@@ -288,6 +291,7 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
                 joint: !no_joint_fits,
                 ..Default::default()
             },
+            &rearing,
             cli.quiet,
         )
         .map(|()| ExitCode::SUCCESS),
@@ -428,6 +432,7 @@ fn figures(
     compare: Option<Grouping>,
     probe_textures: Option<usize>,
     fit: aec::analysis::GaborFitParams,
+    rearing: &study::RearingArgs,
     quiet: bool,
 ) -> anyhow::Result<()> {
     if let Some(grouping) = compare {
@@ -455,6 +460,7 @@ fn figures(
     let out = out.unwrap_or_else(|| run.join("figures"));
     let options = FigureOptions {
         fit: fit.check()?,
+        rearing: rearing.check()?,
         probe: ProbeParams {
             textures: probe_textures,
             ..ProbeParams::default()

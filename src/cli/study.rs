@@ -58,6 +58,36 @@ impl ShortForm {
 }
 
 /// The order in which `aec study run` starts trained members.
+/// The options of the rearing measures (Klimmasch et al. 2021: binocularity, the left eye's
+/// orientations), shared by `aec figures` and `aec study report`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RearingArgs {
+    /// Bin edges of the binocularity histograms, comma-separated, strictly increasing from -1
+    /// to 1.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_values_t = aec::analysis::BINOCULARITY_EDGES
+    )]
+    binocularity_edges: Vec<f64>,
+    /// The largest share of a frame's energy a Gabor fit may leave unexplained for the
+    /// binocularity index (eq. 11) and the left eye's orientation histogram to count it.
+    #[arg(long, default_value_t = 0.2)]
+    max_unexplained: f64,
+}
+
+impl RearingArgs {
+    /// The checked options.
+    pub fn check(&self) -> anyhow::Result<aec::analysis::RearingValidParams> {
+        Ok(aec::analysis::RearingParams {
+            binocularity_edges: self.binocularity_edges.clone(),
+            max_unexplained: self.max_unexplained,
+        }
+        .check()?)
+    }
+}
+
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Order {
     /// Condition by condition, as the study file lists them.
@@ -130,6 +160,8 @@ pub enum StudyCommand {
         /// take about four times the independent fits' time).
         #[arg(long)]
         no_joint_fits: bool,
+        #[command(flatten)]
+        rearing: RearingArgs,
         /// A Markdown file written by hand (the reading of the results), placed after the
         /// report's opening paragraphs.
         #[arg(long)]
@@ -194,6 +226,7 @@ pub fn run(command: StudyCommand, quiet: bool, signals: &Signals) -> anyhow::Res
             file,
             fit_starts,
             no_joint_fits,
+            rearing,
             preamble,
         } => report(
             &dir,
@@ -204,6 +237,7 @@ pub fn run(command: StudyCommand, quiet: bool, signals: &Signals) -> anyhow::Res
                 joint: !no_joint_fits,
                 ..Default::default()
             },
+            &rearing,
             preamble.as_deref(),
             quiet,
         ),
@@ -248,6 +282,7 @@ fn report(
     out: Option<PathBuf>,
     file: &str,
     fit: aec::analysis::GaborFitParams,
+    rearing: &RearingArgs,
     preamble: Option<&Path>,
     quiet: bool,
 ) -> anyhow::Result<ExitCode> {
@@ -262,6 +297,7 @@ fn report(
         .transpose()?;
     let options = ReportOptions {
         fit: fit.check()?,
+        rearing: rearing.check()?,
         preamble,
     };
     let bar = if quiet || !std::io::stderr().is_terminal() {

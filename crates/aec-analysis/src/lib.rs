@@ -13,6 +13,10 @@
 //! - [`tuning`]: the fits of the four sub-fields of every atom ([`fit_dictionary`]), the
 //!   orientation, disparity (eq. 16) and velocity (eq. 17) preferences ([`AtomTuning`]) and the
 //!   summary numbers the paper reports ([`TuningSummary`]);
+//! - [`rearing`]: the measures of the altered-rearing study (Klimmasch et al. 2021) from the
+//!   same fits: the binocularity index (their eq. 11) and its fit-free form
+//!   ([`Binocularity`]), the orientation histogram of the left eye's fits, and their histograms
+//!   per dictionary ([`rearing_summary`]);
 //! - [`stats`]: Student's and Welch's t-tests, Cohen's d, the Brown-Forsythe test, quantiles
 //!   (linear interpolation), Pearson's correlation and histograms.
 //!
@@ -39,6 +43,7 @@
 
 pub mod gabor;
 pub mod pair;
+pub mod rearing;
 pub mod stats;
 pub mod tuning;
 
@@ -47,6 +52,11 @@ pub use gabor::{
     GaborFit, GaborFitParams, GaborFitValidParams, GaborParams, fit_gabor, wrap_angle,
 };
 pub use pair::PairFit;
+pub use rearing::{
+    BINOCULARITY_EDGES, Binocularity, BinocularityHistogram, FrameResponses,
+    LEFT_ORIENTATION_BINS, RearingParams, RearingSummary, RearingValidParams, binocularity_index,
+    eye_contrast, left_orientation_histogram, rearing_summary,
+};
 pub use stats::StatsError;
 pub use tuning::{
     AtomFit, AtomTuning, COARSE_DEG_PER_PX, FINE_DEG_PER_PX, JointSummary, JointTuning,
@@ -92,6 +102,20 @@ pub enum AnalysisError {
         low: f64,
         /// Upper bound given.
         high: f64,
+    },
+    /// The bin edges of the binocularity histograms are not strictly increasing finite values
+    /// spanning `[-1, 1]`.
+    #[error(
+        "binocularity bin edges must be 2 or more finite, strictly increasing values from at most -1 to at least 1, got {0:?}"
+    )]
+    InvalidBinocularityEdges(Vec<f64>),
+    /// A share (of energy) is not finite and positive.
+    #[error("{name} must be a finite positive share, got {value}")]
+    InvalidShare {
+        /// Option name.
+        name: &'static str,
+        /// Value given.
+        value: f64,
     },
     /// A statistic of the summary could not be computed.
     #[error(transparent)]

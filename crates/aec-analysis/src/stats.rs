@@ -61,6 +61,9 @@ pub enum StatsError {
         /// Upper edge.
         high: f64,
     },
+    /// Histogram edges that are fewer than 2, not finite or not strictly increasing.
+    #[error("histogram edges must be 2 or more finite, strictly increasing values, got {0:?}")]
+    InvalidEdges(Vec<f64>),
 }
 
 fn check(what: &'static str, x: &[f64], needed: usize) -> Result<(), StatsError> {
@@ -381,6 +384,50 @@ pub fn histogram(
     Ok(Histogram {
         low,
         high,
+        counts,
+        outside,
+    })
+}
+
+/// Counts of values in bins with given edges.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EdgeHistogram {
+    /// The bin edges, strictly increasing.
+    pub edges: Vec<f64>,
+    /// Count per bin.
+    pub counts: Vec<usize>,
+    /// Values outside `[edges[0], edges[last]]` (and NaN), not counted in any bin.
+    pub outside: usize,
+}
+
+/// Histogram of `values` in the bins between consecutive `edges`: half-open `[e_i, e_i+1)`
+/// except the last, which includes its upper edge (NumPy's and MATLAB's `histcounts`
+/// convention, as [`histogram`]).
+///
+/// # Errors
+/// [`StatsError::InvalidEdges`] for fewer than 2 edges or edges that are not finite and
+/// strictly increasing.
+pub fn histogram_edges(values: &[f64], edges: &[f64]) -> Result<EdgeHistogram, StatsError> {
+    let valid = edges.len() >= 2
+        && edges.iter().all(|e| e.is_finite())
+        && edges.windows(2).all(|w| w[0] < w[1]);
+    if !valid {
+        return Err(StatsError::InvalidEdges(edges.to_vec()));
+    }
+    let bins = edges.len() - 1;
+    let mut counts = vec![0; bins];
+    let mut outside = 0;
+    for &v in values {
+        if v >= edges[0] && v <= edges[bins] {
+            // The number of inner edges at or below `v` is its bin (the last bin is closed).
+            let i = edges[1..bins].partition_point(|&e| e <= v);
+            counts[i] += 1;
+        } else {
+            outside += 1;
+        }
+    }
+    Ok(EdgeHistogram {
+        edges: edges.to_vec(),
         counts,
         outside,
     })

@@ -11,6 +11,7 @@ use aec_whiten::{BinocularLayout, SubField};
 use crate::AnalysisError;
 use crate::gabor::{GaborFit, GaborFitValidParams, GaborParams, check_side, fit_gabor, wrap_angle};
 use crate::pair::{PairFit, fit_pair};
+use crate::rearing::{Binocularity, FrameResponses};
 use crate::stats::{self, Histogram, StatsError};
 
 /// Degrees of visual angle per pixel of the coarse scale's sub-fields (paper, section 3.1:
@@ -27,6 +28,36 @@ pub struct AtomFit {
     pub sub_fields: [GaborFit; 4],
     /// Joint fits of the pairs [`PAIRS`] (`None` unless [`crate::GaborFitParams::joint`]).
     pub pairs: Option<[PairFit; 4]>,
+    /// The responses of each frame's two fits through its two sub-fields, at t and at t-1
+    /// (the inputs of the binocularity index, [`crate::rearing`]).
+    pub responses: [FrameResponses; 2],
+}
+
+/// The responses of `atom`'s fits at t and at t-1 through their frame's sub-fields.
+fn frame_responses(
+    atom: &[f32],
+    layout: &BinocularLayout,
+    fits: &[GaborFit; 4],
+) -> [FrameResponses; 2] {
+    let sub = |which: SubField| -> Vec<f64> {
+        atom[layout.range(which)]
+            .iter()
+            .map(|&x| f64::from(x))
+            .collect()
+    };
+    [
+        (SubField::LeftCurrent, SubField::RightCurrent),
+        (SubField::LeftPrevious, SubField::RightPrevious),
+    ]
+    .map(|(l, r)| {
+        FrameResponses::new(
+            &sub(l),
+            &sub(r),
+            layout.patch(),
+            &fits[l.index()].params,
+            &fits[r.index()].params,
+        )
+    })
 }
 
 /// The pairs of sub-fields fitted jointly: (left, right) at t and at t-1 (disparities), (t,
@@ -93,6 +124,7 @@ pub fn fit_atom(
             .get()
             .joint
             .then(|| fit_pairs(atom, layout, &sub_fields, opts)),
+        responses: frame_responses(atom, layout, &sub_fields),
     })
 }
 
@@ -138,6 +170,7 @@ pub fn fit_dictionary(
                     .get()
                     .joint
                     .then(|| fit_pairs(atom, layout, &sub_fields, opts)),
+                responses: frame_responses(atom, layout, &sub_fields),
             }
         })
         .collect())
@@ -215,6 +248,14 @@ pub struct AtomTuning {
     pub velocity_right_px: f64,
     /// Squared residual norms of the four fits, layout order.
     pub residuals: [f64; 4],
+    /// Orientation of the left eye's fit at t, deg in `[0, 180)` (0 = vertical stripes): the
+    /// orientation the rearing study histograms ([`crate::left_orientation_histogram`]).
+    pub orientation_left_deg: f64,
+    /// Binocularity of the sub-fields at t (eq. 11 of Klimmasch et al. 2021 and its fit-free
+    /// form, [`crate::rearing`]).
+    pub binocularity_t: Binocularity,
+    /// The same of the sub-fields at t-1.
+    pub binocularity_prev: Binocularity,
     /// The same preferences read from the joint fits of the pairs (the lab's reading); `None`
     /// without joint fits.
     #[serde(default)]
@@ -265,6 +306,17 @@ pub fn atom_tuning(fit: &AtomFit) -> AtomTuning {
         velocity_left_px: velocity_px(lt, lp),
         velocity_right_px: velocity_px(rt, rp),
         residuals: fit.sub_fields.map(|f| f.residual),
+        orientation_left_deg: lt.theta.rem_euclid(PI).to_degrees() % 180.0,
+        binocularity_t: Binocularity::new(
+            fit.get(SubField::LeftCurrent),
+            fit.get(SubField::RightCurrent),
+            &fit.responses[0],
+        ),
+        binocularity_prev: Binocularity::new(
+            fit.get(SubField::LeftPrevious),
+            fit.get(SubField::RightPrevious),
+            &fit.responses[1],
+        ),
         joint: fit.pairs.map(|[t, prev, left, right]| JointTuning {
             orientation_deg: t.params.theta.to_degrees().rem_euclid(180.0),
             disparity_t_px: t.disparity_px(),
@@ -452,16 +504,17 @@ pub fn orientation_histogram(tunings: &[AtomTuning], bins: usize) -> Result<Hist
             high: 180.0,
         });
     }
-    let half = 90.0 / bins as f64;
-    let values: Vec<f64> = tunings
+    let values: Vec<f64> = tunings.iter().map(|t| t.orientation_deg).collect();
+    orientation_counts(&values, bins)
+}
+
+/// Histogram of orientations in deg (`[0, 180)`) in `bins` bins over 180 deg, the first centred
+/// on 0 deg (collecting the orientations just below 180 deg); NaN counts as outside.
+pub(crate) fn orientation_counts(degrees: &[f64], bins: usize) -> Result<Histogram, StatsError> {
+    let half = 90.0 / bins.max(1) as f64;
+    let values: Vec<f64> = degrees
         .iter()
-        .map(|t| {
-            if t.orientation_deg >= 180.0 - half {
-                t.orientation_deg - 180.0
-            } else {
-                t.orientation_deg
-            }
-        })
+        .map(|&d| if d >= 180.0 - half { d - 180.0 } else { d })
         .collect();
     stats::histogram(&values, -half, 180.0 - half, bins)
 }

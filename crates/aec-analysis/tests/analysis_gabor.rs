@@ -375,6 +375,11 @@ fn disparity_across_the_zero_degree_wrap() {
 
 #[test]
 fn summary_shares_and_orientation_histogram() {
+    const FLAT: aec_analysis::Binocularity = aec_analysis::Binocularity {
+        index: Some(0.0),
+        norm_index: Some(0.0),
+        unexplained: [0.0; 2],
+    };
     let mk = |o: f64, dt: f64, dp: f64, vl: f64, vr: f64| aec_analysis::AtomTuning {
         orientation_deg: o,
         disparity_t_px: dt,
@@ -382,6 +387,9 @@ fn summary_shares_and_orientation_histogram() {
         velocity_left_px: vl,
         velocity_right_px: vr,
         residuals: [0.01, 0.02, 0.03, 0.04],
+        orientation_left_deg: o,
+        binocularity_t: FLAT,
+        binocularity_prev: FLAT,
         joint: None,
     };
     let t = [

@@ -3,7 +3,10 @@
 use std::f64::consts::PI;
 
 use aec_analysis::stats::{cohens_d, quantile, student_t_test, welch_t_test};
-use aec_analysis::{GaborParams, disparity_px, velocity_px, wrap_angle};
+use aec_analysis::{
+    BinocularLayout, FrameResponses, GaborFitParams, GaborParams, atom_tuning,
+    binocularity_index, disparity_px, eye_contrast, fit_atom, velocity_px, wrap_angle,
+};
 use proptest::prelude::*;
 
 fn gabor() -> impl Strategy<Value = GaborParams> {
@@ -91,5 +94,62 @@ proptest! {
         let b2: Vec<f64> = b.iter().map(|v| v + s).collect();
         let d2 = cohens_d(&a2, &b2).unwrap();
         prop_assert!((d - d2).abs() < 1e-6 * (1.0 + d.abs()));
+    }
+}
+
+/// A response or norm: zero, tiny, or of any sign and size.
+fn response() -> impl Strategy<Value = f64> {
+    prop_oneof![Just(0.0), -1e-300f64..1e-300, -10.0f64..10.0]
+}
+
+/// The scale of one eye's Gabor in an atom: empty, weak or strong.
+fn eye_scale() -> impl Strategy<Value = f64> {
+    prop_oneof![Just(0.0), 0.05f64..1.0]
+}
+
+proptest! {
+    #[test]
+    fn binocularity_is_bounded_and_flips_when_the_eyes_swap(
+        ll in response(), lr in response(), rl in response(), rr in response()
+    ) {
+        let r = FrameResponses { left_fit: [ll, lr], right_fit: [rl, rr] };
+        let (b, s) = (binocularity_index(&r), binocularity_index(&r.swapped()));
+        prop_assert_eq!(s.map(|x| -x), b);
+        if let Some(b) = b {
+            prop_assert!((-1.0..=1.0).contains(&b), "{}", b);
+        }
+        let (n, m) = (eye_contrast(ll, rr), eye_contrast(rr, ll));
+        prop_assert_eq!(m.map(|x| -x), n);
+        if let Some(n) = n {
+            prop_assert!((-1.0..=1.0).contains(&n), "{}", n);
+        }
+    }
+}
+
+proptest! {
+    // Each case fits eight sub-fields.
+    #![proptest_config(ProptestConfig::with_cases(32))]
+    #[test]
+    fn binocularity_of_fitted_atoms_is_bounded_and_flips_when_the_eyes_swap(
+        left in gabor(), right in gabor(), sl in eye_scale(), sr in eye_scale()
+    ) {
+        prop_assume!(sl > 0.0 || sr > 0.0);
+        let render = |g: &GaborParams, s: f64| g.render(8).into_iter().map(move |v| (s * v) as f32);
+        let atom: Vec<f32> = render(&left, sl)
+            .chain(render(&right, sr))
+            .chain(render(&left, sl))
+            .chain(render(&right, sr))
+            .collect();
+        let swapped: Vec<f32> = [&atom[64..128], &atom[..64], &atom[192..], &atom[128..192]].concat();
+        let opts = GaborFitParams { joint: false, ..GaborFitParams::default() }.check().unwrap();
+        let layout = BinocularLayout::new(8);
+        let b = atom_tuning(&fit_atom(&atom, &layout, &opts).unwrap()).binocularity_t;
+        let s = atom_tuning(&fit_atom(&swapped, &layout, &opts).unwrap()).binocularity_t;
+        for x in [b.index, b.norm_index].into_iter().flatten() {
+            prop_assert!((-1.0..=1.0).contains(&x), "{:?}", b);
+        }
+        prop_assert_eq!(s.index.map(|x| -x), b.index);
+        prop_assert_eq!(s.norm_index.map(|x| -x), b.norm_index);
+        prop_assert_eq!(s.unexplained, [b.unexplained[1], b.unexplained[0]]);
     }
 }

@@ -5,7 +5,7 @@
 //! The samples are small hand-made data sets with unequal sizes and spreads.
 
 use aec_analysis::stats::{
-    StatsError, brown_forsythe, cohens_d, histogram, mean, median, pearson, quantile, std_dev,
+    StatsError, brown_forsythe, cohens_d, histogram, histogram_edges, mean, median, pearson, quantile, std_dev,
     student_t_test, welch_t_test,
 };
 
@@ -167,4 +167,23 @@ fn histogram_counts_numpy_style() {
     assert_eq!(h.outside, 1);
     assert_eq!(h.total(), 6);
     assert_eq!(h.bin_centre(1), 1.5);
+}
+
+#[test]
+fn histogram_with_edges_counts_half_open_bins_and_a_closed_last_one() {
+    // The convention of np.histogram(x, bins=edges) and MATLAB's histcounts(x, edges): a value
+    // on an inner edge belongs to the bin above it, the upper edge to the last bin.
+    let edges = [-1.0, -0.85, -0.5, -0.15, 0.15, 0.5, 0.85, 1.0];
+    let x = [
+        -1.0, -0.9, -0.85, -0.2, -0.15, 0.0, 0.15, 0.49, 0.5, 0.85, 0.99, 1.0, 1.2, -1.01, f64::NAN,
+    ];
+    let h = histogram_edges(&x, &edges).unwrap();
+    assert_eq!(h.counts, vec![2, 1, 1, 2, 2, 1, 3]);
+    assert_eq!(h.outside, 3);
+    for bad in [&[0.0][..], &[0.0, 0.0], &[1.0, 0.0], &[0.0, f64::INFINITY]] {
+        assert!(matches!(
+            histogram_edges(&x, bad),
+            Err(StatsError::InvalidEdges(_))
+        ));
+    }
 }

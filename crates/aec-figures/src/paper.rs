@@ -14,8 +14,10 @@
 //! | `figure7.png` | trajectories: eye speed vs stimulus speed, vergence vs desired vergence |
 //! | `figure9.png` | orientation, disparity and velocity preference histograms per scale |
 //! | `figure10.png` | disparity t vs t-1, left vs right velocity, velocity vs disparity, per scale |
-//! | `tuning.json`, `tuning.csv` | the section 3.1 numbers per scale, at initialisation and trained |
-//! | `atoms_<scale>_<stage>.csv` | every atom's tuning (orientation, disparities, velocities, residuals) |
+//! | `binocularity.png` | binocularity histograms per scale: eq. 11 of Klimmasch et al. (2021) and its fit-free form |
+//! | `orientation-left.png` | the orientations of the left eye's fits, both scales pooled, 15-deg bins (Klimmasch et al. 2021) |
+//! | `tuning.json`, `tuning.csv` | the section 3.1 numbers per scale, at initialisation and trained; `tuning.json` also the rearing measures |
+//! | `atoms_<scale>_<stage>.csv` | every atom's tuning (orientation, disparities, velocities, residuals, binocularity) |
 //! | `probes.json`, `reward_landscape.json`, `trajectories.json` | the data of Figure 6, the reward landscape and Figure 7 |
 //! | `development.png`, `development-joint.png`, `tuning-training.csv` | the section 3.1 numbers at every test point, from the run's dictionary snapshots (when it has two or more) |
 //!
@@ -32,8 +34,9 @@ use serde::Serialize;
 
 use aec_analysis::stats::{self, StatsError};
 use aec_analysis::{
-    AnalysisError, AtomTuning, BinocularLayout, GaborFitValidParams, TuningSummary, atom_tuning,
-    fit_dictionary, summarize,
+    AnalysisError, AtomTuning, BinocularLayout, GaborFitValidParams, LEFT_ORIENTATION_BINS,
+    RearingSummary, RearingValidParams, TuningSummary, atom_tuning, fit_dictionary,
+    rearing_summary, summarize,
 };
 use aec_experiment::agent::Model;
 use aec_experiment::config::{ExperimentConfig, Joint};
@@ -125,6 +128,8 @@ pub struct FigureOptions {
     pub trajectory: TrajectoryParams,
     /// Test texture of Figure 4.
     pub reconstruction_texture: usize,
+    /// Bins and fit threshold of the rearing measures (binocularity, left-eye orientation).
+    pub rearing: RearingValidParams,
 }
 
 /// Tunings of one scale's atoms at initialisation and trained.
@@ -943,6 +948,177 @@ pub fn figure_10(scales: &[ScaleTuning]) -> Figure {
     }
 }
 
+/// The rearing measures of every scale, at initialisation and trained.
+///
+/// # Errors
+/// [`FigureError::Analysis`] for a scale without atoms.
+pub fn rearing_summaries(
+    scales: &[ScaleTuning],
+    params: &RearingValidParams,
+) -> Result<Vec<[RearingSummary; 2]>> {
+    scales
+        .iter()
+        .map(|s| {
+            Ok([
+                rearing_summary(&s.initial, params)?,
+                rearing_summary(&s.trained, params)?,
+            ])
+        })
+        .collect()
+}
+
+/// The left eye's orientations (deg) that [`aec_analysis::left_orientation_histogram`] counts,
+/// moved into its range (`[-7.5, 172.5)`: the first bin is centred on 0 deg).
+fn left_orientations(tunings: &[AtomTuning], max_unexplained: f64) -> Vec<f64> {
+    let half = 90.0 / LEFT_ORIENTATION_BINS as f64;
+    tunings
+        .iter()
+        .filter(|t| t.binocularity_t.unexplained[0] <= max_unexplained)
+        .map(|t| {
+            let d = t.orientation_left_deg;
+            if d >= 180.0 - half { d - 180.0 } else { d }
+        })
+        .collect()
+}
+
+/// The binocularity indices `values` placed at the centres of equally wide bins over `[-1, 1]`,
+/// one per bin of `edges` (the paper draws its 7 unequal bins as equal bars).
+fn equal_width_positions(values: impl Iterator<Item = f64>, edges: &[f64]) -> Vec<f64> {
+    let bins = edges.len().saturating_sub(1).max(1);
+    values
+        .map(|v| {
+            let i = edges[1..bins].partition_point(|&e| e <= v);
+            -1.0 + (i as f64 + 0.5) * 2.0 / bins as f64
+        })
+        .collect()
+}
+
+/// The binocularity histograms of the trained atoms (Klimmasch et al. 2021): eq. 11 (fits of
+/// the sub-fields at t, the atoms both fits of which explain their frame) and its fit-free form
+/// (every atom), one colour per scale, in percent of the scale's counted atoms. The bins are
+/// drawn equally wide, as in the paper; the x label gives their edges.
+pub fn figure_binocularity(scales: &[ScaleTuning], params: &RearingValidParams) -> Figure {
+    let p = params.get();
+    let edges = &p.binocularity_edges;
+    let edge_text = edges
+        .iter()
+        .map(|e| format!("{e}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let x_label = format!(
+        "binocularity (-1 left eye only, 0 both, +1 right eye only); bins drawn equal, edges {edge_text}"
+    );
+    let series = |fits: bool| -> (Vec<HistogramSeries>, Vec<String>) {
+        let mut counted = Vec::new();
+        let series = scales
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                let values: Vec<f64> = s
+                    .trained
+                    .iter()
+                    .map(|t| &t.binocularity_t)
+                    .filter(|b| !fits || b.fitted(p.max_unexplained))
+                    .filter_map(|b| if fits { b.index } else { b.norm_index })
+                    .collect();
+                counted.push(format!("{} {} of {}", s.scale, values.len(), s.trained.len()));
+                HistogramSeries {
+                    label: s.scale.clone(),
+                    values: equal_width_positions(values.into_iter(), edges),
+                    color: Some(PALETTE[k % PALETTE.len()]),
+                }
+            })
+            .collect();
+        (series, counted)
+    };
+    let (fits, fits_counted) = series(true);
+    let (norms, _) = series(false);
+    let bins = edges.len() - 1;
+    let panel = |title: String, series| {
+        Panel::Histogram(HistogramPlot {
+            title,
+            x_label: x_label.clone(),
+            y_label: "atoms counted (%)".into(),
+            low: -1.0,
+            high: 1.0,
+            bins,
+            percent: true,
+            series,
+        })
+    };
+    let panels = vec![
+        panel(
+            format!(
+                "A  Eq. 11: the dominant eye's fit through both eyes (counted: {})",
+                fits_counted.join(", ")
+            ),
+            fits,
+        ),
+        panel(
+            "B  Fit-free: (|s_R| - |s_L|) / (|s_R| + |s_L|), every atom".into(),
+            norms,
+        ),
+    ];
+    row_figure(
+        panels,
+        800,
+        540,
+        format!(
+            "Binocularity of the trained atoms at t (Klimmasch et al. 2021; eq. 11 counts fits \
+             leaving <= {} of the frame's energy)",
+            p.max_unexplained
+        ),
+    )
+}
+
+/// The orientations of the left eye's fits at t, both scales pooled, in 15-deg bins centred on 0
+/// (vertical stripes), 15, ..., 165 deg (Klimmasch et al. 2021), trained and at initialisation,
+/// in percent of the counted fits (those leaving at most `max_unexplained` of the frame's
+/// energy).
+pub fn figure_orientation_left(scales: &[ScaleTuning], params: &RearingValidParams) -> Figure {
+    let max = params.get().max_unexplained;
+    let pooled = |pick: fn(&ScaleTuning) -> &Vec<AtomTuning>| -> Vec<f64> {
+        scales
+            .iter()
+            .flat_map(|s| left_orientations(pick(s), max))
+            .collect()
+    };
+    let (trained, initial) = (pooled(|s| &s.trained), pooled(|s| &s.initial));
+    let atoms: usize = scales.iter().map(|s| s.trained.len()).sum();
+    let half = 90.0 / LEFT_ORIENTATION_BINS as f64;
+    let panel = Panel::Histogram(HistogramPlot {
+        title: format!(
+            "Left eye, both scales pooled (counted: trained {} of {atoms}, initial {} of {atoms})",
+            trained.len(),
+            initial.len()
+        ),
+        x_label: "orientation (deg; bins centred on 0 = vertical stripes, 15, ..., 165)".into(),
+        y_label: "fits counted (%)".into(),
+        low: -half,
+        high: 180.0 - half,
+        bins: LEFT_ORIENTATION_BINS,
+        percent: true,
+        series: vec![
+            HistogramSeries {
+                label: "trained".into(),
+                values: trained,
+                color: Some(PALETTE[0]),
+            },
+            HistogramSeries {
+                label: "initial".into(),
+                values: initial,
+                color: Some(PALETTE[1]),
+            },
+        ],
+    });
+    row_figure(
+        vec![panel],
+        1000,
+        540,
+        "Orientation of the left eye's fits (Klimmasch et al. 2021)".into(),
+    )
+}
+
 fn summary_row(out: &mut String, scale: &str, stage: &str, s: &TuningSummary) {
     let rho = s
         .velocity_correlation
@@ -962,12 +1138,14 @@ fn summary_row(out: &mut String, scale: &str, stage: &str, s: &TuningSummary) {
 
 fn atoms_csv(tunings: &[AtomTuning]) -> String {
     let mut out = String::from(
-        "atom,orientation_deg,disparity_t_px,disparity_prev_px,velocity_left_px,velocity_right_px,residual_left_t,residual_right_t,residual_left_prev,residual_right_prev\n",
+        "atom,orientation_deg,disparity_t_px,disparity_prev_px,velocity_left_px,velocity_right_px,residual_left_t,residual_right_t,residual_left_prev,residual_right_prev,orientation_left_deg,binocularity_t,norm_binocularity_t,unexplained_left_t,unexplained_right_t,binocularity_prev,norm_binocularity_prev,unexplained_left_prev,unexplained_right_prev\n",
     );
+    let opt = |v: Option<f64>| v.map_or_else(String::new, |v| v.to_string());
     for (i, t) in tunings.iter().enumerate() {
+        let (b, p) = (&t.binocularity_t, &t.binocularity_prev);
         let _ = writeln!(
             out,
-            "{i},{},{},{},{},{},{},{},{},{}",
+            "{i},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             t.orientation_deg,
             t.disparity_t_px,
             t.disparity_prev_px,
@@ -976,17 +1154,43 @@ fn atoms_csv(tunings: &[AtomTuning]) -> String {
             t.residuals[0],
             t.residuals[1],
             t.residuals[2],
-            t.residuals[3]
+            t.residuals[3],
+            t.orientation_left_deg,
+            opt(b.index),
+            opt(b.norm_index),
+            b.unexplained[0],
+            b.unexplained[1],
+            opt(p.index),
+            opt(p.norm_index),
+            p.unexplained[0],
+            p.unexplained[1]
         );
     }
     out
 }
 
-/// Writes `tuning.json`, `tuning.csv` and `atoms_<scale>_<stage>.csv` into `out`.
+/// Writes `tuning.json`, `tuning.csv` and `atoms_<scale>_<stage>.csv` into `out`; `tuning.json`
+/// also holds the rearing measures of every scale (binned as `rearing` says) and the left eye's
+/// orientations of both scales pooled.
 ///
 /// # Errors
-/// [`FigureError::Io`].
-pub fn write_tuning(scales: &[ScaleTuning], run: &TrainedRun, out: &Path) -> Result<Vec<PathBuf>> {
+/// [`FigureError::Io`]; [`FigureError::Analysis`] for a scale without atoms.
+pub fn write_tuning(
+    scales: &[ScaleTuning],
+    run: &TrainedRun,
+    rearing: &RearingValidParams,
+    out: &Path,
+) -> Result<Vec<PathBuf>> {
+    let measures = rearing_summaries(scales, rearing)?;
+    let pooled = |stage: usize| -> Vec<usize> {
+        let mut counts = vec![0; LEFT_ORIENTATION_BINS];
+        for m in &measures {
+            for (c, n) in counts.iter_mut().zip(&m[stage].orientation_left.counts) {
+                *c += n;
+            }
+        }
+        counts
+    };
     let mut files = Vec::new();
     let mut csv = String::from(
         "scale,stage,atoms,residual_mean,residual_sd,velocity_correlation,share_disparity_t_within_1px,share_disparity_both_within_1px,share_vertical,share_horizontal\n",
@@ -1006,12 +1210,19 @@ pub fn write_tuning(scales: &[ScaleTuning], run: &TrainedRun, out: &Path) -> Res
     let json = serde_json::json!({
         "run": run.name,
         "iteration": run.state.iteration,
-        "scales": scales.iter().map(|s| serde_json::json!({
+        "scales": scales.iter().zip(&measures).map(|(s, [initial, trained])| serde_json::json!({
             "scale": s.scale,
             "deg_per_px": s.deg_per_px,
             "initial": s.initial_summary,
             "trained": s.trained_summary,
+            "rearing": {"initial": initial, "trained": trained},
         })).collect::<Vec<_>>(),
+        "orientation_left_pooled": {
+            "bin_centres_deg": (0..LEFT_ORIENTATION_BINS).map(|i| 15.0 * i as f64).collect::<Vec<_>>(),
+            "initial": pooled(0),
+            "trained": pooled(1),
+        },
+        "rearing_params": rearing.get(),
         "paper": {
             "residual_mean": {"initial": 0.003, "coarse": 0.038, "fine": 0.011, "white_noise": 0.188},
             "velocity_correlation": {"coarse": 0.215, "fine": 0.289},
@@ -1137,7 +1348,17 @@ pub fn draw_run_figures(
         &mut files,
     )?;
     save(out.join("figure10.png"), &figure_10(&scales), &mut files)?;
-    files.extend(write_tuning(&scales, run, out)?);
+    save(
+        out.join("binocularity.png"),
+        &figure_binocularity(&scales, &opts.rearing),
+        &mut files,
+    )?;
+    save(
+        out.join("orientation-left.png"),
+        &figure_orientation_left(&scales, &opts.rearing),
+        &mut files,
+    )?;
+    files.extend(write_tuning(&scales, run, &opts.rearing, out)?);
 
     let snapshots = crate::development::tune_snapshots(run, &opts.fit, progress)?;
     if snapshots.len() >= 2 {

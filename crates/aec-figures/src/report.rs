@@ -3,8 +3,10 @@
 //! Cohen's d against the first condition (Figures 5B, 8); for every trained condition the
 //! reconstruction error at the end of training (Figure 3A) and the section 3.1 numbers of its
 //! dictionaries (mean +- SD over seeds, Brown-Forsythe of the disparity distributions against the
-//! first trained condition), each next to the paper's value where the paper gives one; and the
-//! section 3.1 numbers over training, from the members' dictionary snapshots.
+//! first trained condition), each next to the paper's value where the paper gives one; the
+//! measures of the rearing study (Klimmasch et al. 2021: binocularity per scale, the left eye's
+//! orientations) from the same fits; and the section 3.1 numbers over training, from the
+//! members' dictionary snapshots.
 //!
 //! Built from [`compare_groups`], [`figure_5a_groups`], [`figure_3a`], [`tune_scales`] and
 //! [`crate::development`]: the report draws nothing of its own. Members that have not finished are left out and counted.
@@ -14,7 +16,10 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use aec_analysis::stats;
-use aec_analysis::{GaborFitValidParams, JointSummary, TuningSummary};
+use aec_analysis::{
+    BinocularityHistogram, GaborFitValidParams, JointSummary, LEFT_ORIENTATION_BINS,
+    RearingSummary, RearingValidParams, TuningSummary,
+};
 use aec_experiment::agent::Model;
 use aec_experiment::config::{Joint, PolicyKind};
 use aec_experiment::error::ExperimentError;
@@ -35,6 +40,8 @@ use crate::plot::save_png;
 pub struct ReportOptions {
     /// The Gabor fits of the dictionaries.
     pub fit: GaborFitValidParams,
+    /// Bins and fit threshold of the rearing measures (binocularity, left-eye orientation).
+    pub rearing: RearingValidParams,
     /// Markdown written by hand (the reading of the results), placed after the report's
     /// opening paragraphs, so that a regenerated report keeps it.
     pub preamble: Option<String>,
@@ -509,6 +516,7 @@ fn sensory_part(
         }
     }
     joint_table(&tunings, md);
+    rearing_tables(&tunings, &opts.rearing, md)?;
     // Brown-Forsythe of the disparity preferences at t (deg, the seeds' atoms pooled) of every
     // trained condition against the first.
     let Some((first_name, first)) = tunings.first() else {
@@ -627,6 +635,139 @@ fn joint_table(tunings: &[(String, Vec<Vec<ScaleTuning>>)], md: &mut String) {
             }
         }
     }
+}
+
+/// The rearing measures (Klimmasch et al. 2021) of every trained condition's trained atoms: the
+/// binocularity histograms per scale (eq. 11 and the fit-free form, at t) and the left eye's
+/// orientations with both scales pooled; mean ± SD over seeds of each seed's shares.
+fn rearing_tables(
+    tunings: &[(String, Vec<Vec<ScaleTuning>>)],
+    params: &RearingValidParams,
+    md: &mut String,
+) -> Result<()> {
+    let p = params.get();
+    let bins: Vec<String> = p
+        .binocularity_edges
+        .windows(2)
+        .map(|w| format!("{} to {}", w[0], w[1]))
+        .collect();
+    let _ = writeln!(
+        md,
+        "\n### Binocularity (Klimmasch et al. 2021)\n\nShare of the counted trained atoms per bin \
+         of the binocularity index at t (-1: left eye only, 0: both, +1: right eye only), mean ± \
+         SD over seeds (docs/analysis.md, *Binocularity*). *eq. 11*: the dominant eye's fit shown \
+         to both eyes, counting the atoms both of whose fits leave at most {} of the frame's \
+         energy unexplained (*counted*: their share of all atoms); *norms*: the fit-free form \
+         from the sub-fields' norms, every atom. *The paper:* normal, vertical and horizontal \
+         rearing mostly binocular (normal most, the coarse scale more than the fine one); \
+         orthogonal rearing and strabismus monocular and symmetric; monocular deprivation (of the \
+         right eye) biased to the left eye.\n\n| condition | scale | form | seeds | counted | {} |\n\
+         | --- | --- | --- | --- | --- |{}",
+        p.max_unexplained,
+        bins.join(" | "),
+        " --- |".repeat(bins.len())
+    );
+    type Form = (&'static str, fn(&RearingSummary) -> &BinocularityHistogram);
+    let forms: [Form; 2] = [
+        ("eq. 11", |r| &r.binocularity_t),
+        ("norms", |r| &r.norm_binocularity_t),
+    ];
+    let mut all = Vec::with_capacity(tunings.len());
+    for (name, per_seed) in tunings {
+        let summaries = per_seed
+            .iter()
+            .map(|scales| {
+                scales
+                    .iter()
+                    .map(|s| aec_analysis::rearing_summary(&s.trained, params))
+                    .collect::<std::result::Result<Vec<_>, _>>()
+            })
+            .collect::<std::result::Result<Vec<_>, _>>()?;
+        for (k, scale) in per_seed[0].iter().enumerate() {
+            for (form, pick) in forms {
+                let hs: Vec<&BinocularityHistogram> =
+                    summaries.iter().filter_map(|s| s.get(k)).map(pick).collect();
+                let counted = cell(
+                    &hs,
+                    |h| {
+                        let atoms = h.counted() + h.excluded + h.undefined;
+                        (atoms > 0).then(|| h.counted() as f64 / atoms as f64)
+                    },
+                    true,
+                    1,
+                );
+                let shares: Vec<String> = (0..bins.len())
+                    .map(|i| cell(&hs, |h| h.shares.get(i).copied(), true, 1))
+                    .collect();
+                let _ = writeln!(
+                    md,
+                    "| {name} | {} | {form} | {} | {counted} | {} |",
+                    scale.scale,
+                    hs.len(),
+                    shares.join(" | ")
+                );
+            }
+        }
+        all.push((name, summaries));
+    }
+    let centres: Vec<String> = (0..LEFT_ORIENTATION_BINS)
+        .map(|i| format!("{} deg", 15 * i))
+        .collect();
+    let _ = writeln!(
+        md,
+        "\n### Orientation of the left eye's fits (Klimmasch et al. 2021)\n\nShare of the counted \
+         fits per 15-deg bin (centred on 0 deg = vertical stripes, 15, ..., 165 deg), the left \
+         eye's fits at t of both scales pooled, counting the fits that leave at most {} of their \
+         frame's energy unexplained; mean ± SD over seeds. *The paper:* vertical and horizontal \
+         over-represented after normal rearing; vertical rearing loses the horizontal peak (90 \
+         deg), horizontal rearing the vertical one (0 deg); monocular deprivation and strabismus \
+         leave the histogram about unchanged.\n\n| condition | seeds | counted | {} |\n| --- | \
+         --- | --- |{}",
+        p.max_unexplained,
+        centres.join(" | "),
+        " --- |".repeat(centres.len())
+    );
+    for (name, summaries) in &all {
+        // Per seed: the counts of both scales added up.
+        let pooled: Vec<(usize, Vec<usize>)> = summaries
+            .iter()
+            .map(|scales| {
+                let mut counts = vec![0; LEFT_ORIENTATION_BINS];
+                for s in scales {
+                    for (c, n) in counts.iter_mut().zip(&s.orientation_left.counts) {
+                        *c += n;
+                    }
+                }
+                (scales.iter().map(|s| s.atoms).sum(), counts)
+            })
+            .collect();
+        let counted = cell(
+            &pooled,
+            |(atoms, c)| (*atoms > 0).then(|| c.iter().sum::<usize>() as f64 / *atoms as f64),
+            true,
+            1,
+        );
+        let shares: Vec<String> = (0..LEFT_ORIENTATION_BINS)
+            .map(|i| {
+                cell(
+                    &pooled,
+                    |(_, c)| {
+                        let n: usize = c.iter().sum();
+                        (n > 0).then(|| c[i] as f64 / n as f64)
+                    },
+                    true,
+                    1,
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {name} | {} | {counted} | {} |",
+            pooled.len(),
+            shares.join(" | ")
+        );
+    }
+    Ok(())
 }
 
 /// Where a report's images go, and how the report links them.

@@ -79,6 +79,7 @@ fn quick_options() -> FigureOptions {
             ..TrajectoryParams::default()
         },
         reconstruction_texture: 0,
+        rearing: Default::default(),
     }
 }
 
@@ -104,6 +105,8 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
         ("figure7.png", 1860, 520),
         ("figure9.png", 1749, 540),
         ("figure10.png", 1750, 1120),
+        ("binocularity.png", 1600, 540),
+        ("orientation-left.png", 1000, 540),
         ("development.png", 1720, 800),
         ("development-joint.png", 1720, 800),
     ];
@@ -139,6 +142,28 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
         .expect("residual_mean");
     // Gabor-initialised atoms are fitted almost exactly even with one start.
     assert!(residual < 0.01, "initial residual mean {residual}");
+    // The rearing measures: every atom of a scale is binned or accounted for, in 7 bins.
+    for scale in 0..2 {
+        for stage in ["initial", "trained"] {
+            let r = &json["scales"][scale]["rearing"][stage];
+            let count = |v: &serde_json::Value| v.as_u64().expect("count");
+            for form in ["binocularity_t", "norm_binocularity_t", "binocularity_prev"] {
+                let h = &r[form];
+                let counts = h["counts"].as_array().expect("counts");
+                assert_eq!(counts.len(), 7, "{form}");
+                let all = counts.iter().map(count).sum::<u64>()
+                    + count(&h["excluded"])
+                    + count(&h["undefined"]);
+                assert_eq!(all, 24, "{stage} {form}");
+            }
+        }
+    }
+    let pooled = json["orientation_left_pooled"]["trained"]
+        .as_array()
+        .expect("pooled");
+    assert_eq!(pooled.len(), 12);
+    let header_columns = atoms.lines().next().expect("header").split(',').count();
+    assert!(atoms.lines().all(|l| l.split(',').count() == header_columns));
     // The snapshots of the two test points are the initial and the trained dictionaries: their
     // summaries over training are those of tuning.json.
     let training = std::fs::read_to_string(out.join("tuning-training.csv")).expect("csv");

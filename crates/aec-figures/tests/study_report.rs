@@ -42,6 +42,7 @@ fn report(root: &Path, study: &Study, joint: bool) -> (String, PathBuf) {
         }
         .check()
         .expect("fit options"),
+        rearing: Default::default(),
         preamble: Some("**A reading written by hand.**".into()),
     };
     write_study_report(root, study, &out, "report.md", &opts, &mut |_| {}).expect("report");
@@ -63,10 +64,23 @@ fn a_study_report_has_every_section_and_the_joint_part_only_with_joint_fits() {
         for heading in [
             "## The dictionaries (section 3.1)",
             "## The dictionaries over training",
+            "### Binocularity (Klimmasch et al. 2021)",
+            "### Orientation of the left eye's fits (Klimmasch et al. 2021)",
         ] {
             assert!(text.contains(heading), "{heading} missing (joint {joint})");
         }
         assert!(out.join("report/development/development.png").is_file());
+        // Every binocularity row has its 7 bins after condition, scale, form, seeds, counted;
+        // every orientation row its 12 after condition, seeds, counted.
+        let rows = |form: &str| -> Vec<usize> {
+            text.lines()
+                .filter(|l| l.contains(form))
+                .map(|l| l.matches('|').count() - 1)
+                .collect()
+        };
+        let binocularity = rows("| eq. 11 |");
+        assert!(!binocularity.is_empty() && binocularity.iter().all(|&n| n == 5 + 7));
+        assert!(rows("| norms |").iter().all(|&n| n == 5 + 7));
         let joint_table = text.contains("read as the lab's MATLAB analysis");
         let joint_figure = out
             .join("report/development/development-joint.png")
