@@ -337,13 +337,20 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
             } else {
                 Grouping::PoolSeeds
             }),
-            probe_textures,
-            aec::analysis::GaborFitParams {
-                starts: fit_starts,
-                joint: !no_joint_fits,
-                ..Default::default()
+            FigureOptions {
+                fit: aec::analysis::GaborFitParams {
+                    starts: fit_starts,
+                    joint: !no_joint_fits,
+                    ..Default::default()
+                }
+                .check()?,
+                rearing: rearing.check()?,
+                probe: ProbeParams {
+                    textures: probe_textures,
+                    ..ProbeParams::default()
+                },
+                ..FigureOptions::default()
             },
-            &rearing,
             cli.quiet,
         )
         .map(|()| ExitCode::SUCCESS),
@@ -400,7 +407,7 @@ fn test_results(run: &Path, by_texture: bool) -> anyhow::Result<ExitCode> {
                 record.source_iteration,
                 record.trials
             );
-            print_table(&[record.summary], record.trials);
+            print_table(std::slice::from_ref(&record.summary), record.trials);
         }
         None => print_table(&TrainingState::load(&checkpoint)?.tests, trials),
     }
@@ -490,7 +497,7 @@ fn evaluate(
     match evaluation::evaluate(run, config, out, &signals.raised)? {
         EvaluationEnd::Finished(record) => {
             if !quiet {
-                print_table(&[record.summary], record.trials);
+                print_table(std::slice::from_ref(&record.summary), record.trials);
             }
             println!("{}", out.display());
             Ok(ExitCode::SUCCESS)
@@ -541,9 +548,7 @@ fn figures(
     out: Option<PathBuf>,
     control: Option<PathBuf>,
     compare: Option<Grouping>,
-    probe_textures: Option<usize>,
-    fit: aec::analysis::GaborFitParams,
-    rearing: &study::RearingArgs,
+    options: FigureOptions,
     quiet: bool,
 ) -> anyhow::Result<()> {
     if let Some(grouping) = compare {
@@ -569,15 +574,6 @@ fn figures(
     let data = TrainedRun::open(run)?;
     let control = control.map(|c| TrainedRun::open(&c)).transpose()?;
     let out = out.unwrap_or_else(|| run.join("figures"));
-    let options = FigureOptions {
-        fit: fit.check()?,
-        rearing: rearing.check()?,
-        probe: ProbeParams {
-            textures: probe_textures,
-            ..ProbeParams::default()
-        },
-        ..FigureOptions::default()
-    };
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -634,9 +630,11 @@ fn drive(
         ProgressBar::hidden()
     };
     bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} it ({prefix}) {msg}")
-            .context("progress style")?
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} it ({prefix}) {msg}",
+        )
+        .context("progress style")?
+        .progress_chars("=> "),
     );
     bar.set_position(trainer.iteration());
     let plain = !quiet && !interactive;
@@ -782,7 +780,10 @@ impl Pace {
 
     /// Ends the test point under way; its duration.
     fn test_done(&mut self) -> std::time::Duration {
-        let took = self.test_started.take().map_or_else(Default::default, |t| t.elapsed());
+        let took = self
+            .test_started
+            .take()
+            .map_or_else(Default::default, |t| t.elapsed());
         self.testing += took;
         self.tested += 1;
         took

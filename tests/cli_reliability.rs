@@ -325,7 +325,14 @@ fn an_evaluation_directory_is_a_run_for_every_reader() {
     let config = tiny_file("eval-reader");
     let dir = config.parent().expect("dir").to_path_buf();
     let run = dir.join("run");
-    ok(&["train", "--quiet", "--config", path(&config), "--out", path(&run)]);
+    ok(&[
+        "train",
+        "--quiet",
+        "--config",
+        path(&config),
+        "--out",
+        path(&run),
+    ]);
     let narrow = dir.join("narrow.toml");
     std::fs::write(
         &narrow,
@@ -361,7 +368,13 @@ fn an_evaluation_directory_is_a_run_for_every_reader() {
         "{manifest}"
     );
     let source_export = dir.join("source-export");
-    ok(&["export", "--quiet", path(&run), "--out", path(&source_export)]);
+    ok(&[
+        "export",
+        "--quiet",
+        path(&run),
+        "--out",
+        path(&source_export),
+    ]);
     assert_eq!(
         std::fs::read(export.join("dictionary_fine_final.npy")).expect("eval"),
         std::fs::read(source_export.join("dictionary_fine_final.npy")).expect("source"),

@@ -72,10 +72,7 @@ fn campaign(seed: u32) {
          run\n{text}",
         out.status
     );
-    assert!(
-        text.contains("kills recovered, files identical"),
-        "{text}"
-    );
+    assert!(text.contains("kills recovered, files identical"), "{text}");
 }
 
 #[test]

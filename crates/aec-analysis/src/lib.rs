@@ -53,9 +53,9 @@ pub use gabor::{
 };
 pub use pair::PairFit;
 pub use rearing::{
-    BINOCULARITY_EDGES, Binocularity, BinocularityHistogram, FrameResponses,
-    LEFT_ORIENTATION_BINS, RearingParams, RearingSummary, RearingValidParams, binocularity_index,
-    eye_contrast, left_orientation_histogram, rearing_summary,
+    BINOCULARITY_EDGES, Binocularity, BinocularityHistogram, FrameResponses, LEFT_ORIENTATION_BINS,
+    RearingParams, RearingSummary, RearingValidParams, binocularity_index, eye_contrast,
+    left_orientation_histogram, rearing_summary,
 };
 pub use stats::StatsError;
 pub use tuning::{

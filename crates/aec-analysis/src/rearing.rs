@@ -173,14 +173,8 @@ impl Default for RearingParams {
 }
 
 /// Checked options of the rearing measures (see [`RearingParams`]).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct RearingValidParams(RearingParams);
-
-impl Default for RearingValidParams {
-    fn default() -> Self {
-        Self(RearingParams::default())
-    }
-}
 
 impl RearingValidParams {
     /// The checked options.
@@ -198,9 +192,8 @@ impl RearingParams {
     /// [`AnalysisError::InvalidShare`] for a `max_unexplained` that is not finite and positive.
     pub fn check(&self) -> Result<RearingValidParams, AnalysisError> {
         let e = &self.binocularity_edges;
-        let increasing = e.len() >= 2
-            && e.iter().all(|x| x.is_finite())
-            && e.windows(2).all(|w| w[0] < w[1]);
+        let increasing =
+            e.len() >= 2 && e.iter().all(|x| x.is_finite()) && e.windows(2).all(|w| w[0] < w[1]);
         if !increasing || e[0] > -1.0 || e[e.len() - 1] < 1.0 {
             return Err(AnalysisError::InvalidBinocularityEdges(e.clone()));
         }
@@ -236,11 +229,7 @@ impl BinocularityHistogram {
         self.counts.iter().sum()
     }
 
-    fn new(
-        values: &[Option<f64>],
-        excluded: usize,
-        edges: &[f64],
-    ) -> Result<Self, AnalysisError> {
+    fn new(values: &[Option<f64>], excluded: usize, edges: &[f64]) -> Result<Self, AnalysisError> {
         let defined: Vec<f64> = values.iter().flatten().copied().collect();
         let EdgeHistogram { counts, .. } = stats::histogram_edges(&defined, edges)?;
         let n = counts.iter().sum::<usize>();

@@ -4,8 +4,8 @@ use std::f64::consts::PI;
 
 use aec_analysis::stats::{cohens_d, quantile, student_t_test, welch_t_test};
 use aec_analysis::{
-    BinocularLayout, FrameResponses, GaborFitParams, GaborParams, atom_tuning,
-    binocularity_index, disparity_px, eye_contrast, fit_atom, velocity_px, wrap_angle,
+    BinocularLayout, FrameResponses, GaborFitParams, GaborParams, atom_tuning, binocularity_index,
+    disparity_px, eye_contrast, fit_atom, velocity_px, wrap_angle,
 };
 use proptest::prelude::*;
 

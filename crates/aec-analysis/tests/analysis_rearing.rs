@@ -94,7 +94,8 @@ fn the_dominant_eyes_fit_is_the_stimulus() {
     let (l, r) = (dot(&ra, &ra), (0.6 * dot(&ra, &rc)).abs());
     let want = (r - l) / (r + l);
     assert!((b.index.unwrap() - want).abs() < 1e-3, "{b:?} vs {want}");
-    let want_norm = (0.6 * dot(&rc, &rc).sqrt() - l.sqrt()) / (0.6 * dot(&rc, &rc).sqrt() + l.sqrt());
+    let want_norm =
+        (0.6 * dot(&rc, &rc).sqrt() - l.sqrt()) / (0.6 * dot(&rc, &rc).sqrt() + l.sqrt());
     assert!((b.norm_index.unwrap() - want_norm).abs() < 1e-6, "{b:?}");
     assert!(b.index.unwrap() < want_norm - 0.2, "{b:?}");
     // Swapping the eyes negates both.
@@ -127,23 +128,45 @@ fn badly_fitted_atoms_are_left_out_of_eq_11_but_not_of_the_fit_free_form() {
     let unexplained = tunings[2].binocularity_t.unexplained[0];
     assert!(unexplained > 0.2, "the noise is fitted: {unexplained}");
     let s = rearing_summary(&tunings, &RearingParams::default().check().unwrap()).unwrap();
-    assert_eq!((s.atoms, s.binocularity_t.excluded, s.binocularity_t.counted()), (3, 1, 2));
+    assert_eq!(
+        (
+            s.atoms,
+            s.binocularity_t.excluded,
+            s.binocularity_t.counted()
+        ),
+        (3, 1, 2)
+    );
     // The binocular atom in the middle bin, the left-monocular one in the first.
     assert_eq!(s.binocularity_t.counts, vec![1, 0, 0, 1, 0, 0, 0]);
     assert_eq!(s.binocularity_t.shares[0], 0.5);
     // t-1 is clean in all three.
-    assert_eq!((s.binocularity_prev.excluded, s.binocularity_prev.counted()), (0, 3));
+    assert_eq!(
+        (s.binocularity_prev.excluded, s.binocularity_prev.counted()),
+        (0, 3)
+    );
     // Every atom counts in the fit-free form.
-    assert_eq!((s.norm_binocularity_t.excluded, s.norm_binocularity_t.counted()), (0, 3));
+    assert_eq!(
+        (
+            s.norm_binocularity_t.excluded,
+            s.norm_binocularity_t.counted()
+        ),
+        (0, 3)
+    );
     // The left eye's noise fit is left out of the orientation histogram too.
-    assert_eq!((s.orientation_left.total(), s.orientation_left.outside), (3, 1));
+    assert_eq!(
+        (s.orientation_left.total(), s.orientation_left.outside),
+        (3, 1)
+    );
     // A looser threshold admits it.
     let loose = RearingParams {
         max_unexplained: 1.0,
         ..RearingParams::default()
     };
     let s = rearing_summary(&tunings, &loose.check().unwrap()).unwrap();
-    assert_eq!((s.binocularity_t.excluded, s.orientation_left.outside), (0, 0));
+    assert_eq!(
+        (s.binocularity_t.excluded, s.orientation_left.outside),
+        (0, 0)
+    );
 }
 
 /// A sub-field of bars drawn by hand, without the Gabor model: a carrier that varies along the

@@ -5,8 +5,8 @@
 //! The samples are small hand-made data sets with unequal sizes and spreads.
 
 use aec_analysis::stats::{
-    StatsError, brown_forsythe, cohens_d, histogram, histogram_edges, mean, median, pearson, quantile, std_dev,
-    student_t_test, welch_t_test,
+    StatsError, brown_forsythe, cohens_d, histogram, histogram_edges, mean, median, pearson,
+    quantile, std_dev, student_t_test, welch_t_test,
 };
 
 const A: [f64; 10] = [19.8, 20.4, 19.6, 17.8, 18.5, 18.9, 18.3, 18.9, 19.5, 22.0];
@@ -175,7 +175,21 @@ fn histogram_with_edges_counts_half_open_bins_and_a_closed_last_one() {
     // on an inner edge belongs to the bin above it, the upper edge to the last bin.
     let edges = [-1.0, -0.85, -0.5, -0.15, 0.15, 0.5, 0.85, 1.0];
     let x = [
-        -1.0, -0.9, -0.85, -0.2, -0.15, 0.0, 0.15, 0.49, 0.5, 0.85, 0.99, 1.0, 1.2, -1.01, f64::NAN,
+        -1.0,
+        -0.9,
+        -0.85,
+        -0.2,
+        -0.15,
+        0.0,
+        0.15,
+        0.49,
+        0.5,
+        0.85,
+        0.99,
+        1.0,
+        1.2,
+        -1.01,
+        f64::NAN,
     ];
     let h = histogram_edges(&x, &edges).unwrap();
     assert_eq!(h.counts, vec![2, 1, 1, 2, 2, 1, 3]);

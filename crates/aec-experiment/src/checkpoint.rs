@@ -184,7 +184,10 @@ pub fn save<T: Serialize>(path: &Path, state: &T) -> Result<(), CheckpointError>
 
     let tmp = temporary_path(path);
     let mut file = crate::run_dir::open_no_follow(
-        fs::OpenOptions::new().write(true).create(true).truncate(true),
+        fs::OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true),
         &tmp,
     )
     .map_err(io_err)?;

@@ -741,8 +741,14 @@ impl ExperimentConfig {
         // The trials' velocities are the fractions times the largest training velocity of
         // each direction (`testing::test_trials`): each must be a number the world can take.
         for (range, name) in [
-            (self.draw.azimuth_velocity_range, "draw.azimuth_velocity_range"),
-            (self.draw.elevation_velocity_range, "draw.elevation_velocity_range"),
+            (
+                self.draw.azimuth_velocity_range,
+                "draw.azimuth_velocity_range",
+            ),
+            (
+                self.draw.elevation_velocity_range,
+                "draw.elevation_velocity_range",
+            ),
             (self.draw.depth_velocity_range, "draw.depth_velocity_range"),
         ] {
             let largest = range.min.abs().max(range.max.abs());

@@ -52,7 +52,7 @@ pub struct EvaluationRecord {
 #[derive(Debug, Clone, PartialEq)]
 pub enum EvaluationEnd {
     /// The trials are done and written.
-    Finished(EvaluationRecord),
+    Finished(Box<EvaluationRecord>),
     /// The interrupt flag was set: nothing was kept, running it again redoes the trials.
     Interrupted,
 }
@@ -162,7 +162,7 @@ pub fn evaluate(
     let source_path = std::path::absolute(source).unwrap_or_else(|_| source.to_path_buf());
     let (dir, _lock) = claim(out, &config, seed)?;
     if let Some(record) = read_record(dir.root())? {
-        return Ok(EvaluationEnd::Finished(record));
+        return Ok(EvaluationEnd::Finished(Box::new(record)));
     }
     let mut pending = source_path.to_string_lossy().into_owned();
     pending.push('\n');
@@ -207,7 +207,7 @@ pub fn evaluate(
     let json = serde_json::to_string_pretty(&record)
         .map_err(|e| ExperimentError::Mismatch(e.to_string()))?;
     RunDir::write_atomic(&record_path(dir.root()), json.as_bytes())?;
-    Ok(EvaluationEnd::Finished(record))
+    Ok(EvaluationEnd::Finished(Box::new(record)))
 }
 
 /// Creates the evaluation directory `out`, or takes over an evaluation of the same

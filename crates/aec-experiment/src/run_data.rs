@@ -416,8 +416,8 @@ impl RunResults {
                 source,
             })?;
         let seed = dir.read_seed()?;
-        let evaluation = evaluation::read_record(root)
-            .map_err(|e| RunDataError::Evaluation(e.to_string()))?;
+        let evaluation =
+            evaluation::read_record(root).map_err(|e| RunDataError::Evaluation(e.to_string()))?;
         // The checkpoint first: a writer appends rows before it replaces the checkpoint, so the
         // files read after it hold at least the rows it covers.
         let checkpoint_path = dir.checkpoint();
@@ -476,15 +476,14 @@ impl RunResults {
                 .tests_digest
                 .map(|tests| (record.source_iteration, None, tests));
         }
-        let covered = |path: &Path, text: &str, digest: Option<FileDigest>, iteration: u64| {
-            match digest {
+        let covered =
+            |path: &Path, text: &str, digest: Option<FileDigest>, iteration: u64| match digest {
                 Some(d) => d
                     .covered(text, path, iteration)
                     .map(str::to_owned)
                     .map_err(RunDataError::from),
                 None => Ok(text.to_owned()),
-            }
-        };
+            };
         let (iteration, metrics_digest, tests_digest) = match digests {
             Some((it, m, t)) => (it, m, Some(t)),
             None => (0, None, None),
@@ -584,10 +583,7 @@ impl TrainedRun {
         let (_, state) = RunResults::read(&record.source, true)?;
         let state = state.ok_or_else(|| moved("it has no checkpoint".into()))?;
         if state.iteration != record.source_iteration {
-            return Err(moved(format!(
-                "it is at iteration {} now",
-                state.iteration
-            )));
+            return Err(moved(format!("it is at iteration {} now", state.iteration)));
         }
         let fingerprint = state
             .identity

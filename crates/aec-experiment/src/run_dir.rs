@@ -338,7 +338,13 @@ impl RunDir {
         };
         let mut names = Vec::new();
         for entry in fs::read_dir(root).map_err(io_err)? {
-            names.push(entry.map_err(io_err)?.file_name().to_string_lossy().into_owned());
+            names.push(
+                entry
+                    .map_err(io_err)?
+                    .file_name()
+                    .to_string_lossy()
+                    .into_owned(),
+            );
         }
         // A seed without the claim beside it is not a start's: `seed` is written after it.
         let claimed = names.iter().any(|n| n == ".aec-run");
@@ -516,7 +522,10 @@ impl RunDir {
         tmp.push(".tmp");
         let tmp = PathBuf::from(tmp);
         let mut file = open_no_follow(
-            fs::OpenOptions::new().write(true).create(true).truncate(true),
+            fs::OpenOptions::new()
+                .write(true)
+                .create(true)
+                .truncate(true),
             &tmp,
         )
         .map_err(io_err)?;
@@ -572,7 +581,10 @@ impl RunLock {
             source,
         };
         let mut pid = open_no_follow(
-            fs::OpenOptions::new().write(true).create(true).truncate(false),
+            fs::OpenOptions::new()
+                .write(true)
+                .create(true)
+                .truncate(false),
             &path,
         )
         .map_err(io_err)?;
@@ -655,11 +667,8 @@ impl CsvLog {
             source,
         };
         let is_new = fs::symlink_metadata(&self.path).is_err();
-        let mut file = open_no_follow(
-            fs::OpenOptions::new().create(true).append(true),
-            &self.path,
-        )
-        .map_err(io_err)?;
+        let mut file = open_no_follow(fs::OpenOptions::new().create(true).append(true), &self.path)
+            .map_err(io_err)?;
         let mut text = String::new();
         if is_new {
             text.push_str(&self.header);

@@ -146,9 +146,9 @@ pub fn run_trials<F: EnvironmentFactory>(
                     return Ok(None);
                 }
                 match copy {
-                    Ok(copy) => {
-                        run_trial(factory, config, copy, trial, textures, background, interrupt)
-                    }
+                    Ok(copy) => run_trial(
+                        factory, config, copy, trial, textures, background, interrupt,
+                    ),
                     Err(e) => Err(ExperimentError::Mismatch(format!("copying the agent: {e}"))),
                 }
             },

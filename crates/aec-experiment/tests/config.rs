@@ -189,19 +189,26 @@ fn optics_keys_are_checked_and_stay_out_of_a_default_config() {
     let err = ExperimentConfig::from_toml("[world.optics.right]\nblur_sigma = 3.0\n", "test")
         .unwrap_err();
     assert!(matches!(err, ConfigError::Parse { .. }), "{err}");
-    assert!(!ExperimentConfig::default()
-        .to_toml()
-        .expect("toml")
-        .contains("optics"));
+    assert!(
+        !ExperimentConfig::default()
+            .to_toml()
+            .expect("toml")
+            .contains("optics")
+    );
     let paper = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/paper.toml");
     let paper = ExperimentConfig::load(&paper).expect("paper.toml");
-    assert_eq!(paper.world.optics, Default::default(), "paper.toml lists the defaults");
+    assert_eq!(
+        paper.world.optics,
+        Default::default(),
+        "paper.toml lists the defaults"
+    );
     let text = "[world.optics]\nschedule = \"alternating\"\nin_testing = true\n\
                 [world.optics.right]\nblur_sigma_x_px = 33.0\nblur_sigma_y_px = 33.0\n\
                 inward_deg = 10.0\nmagnification = 1.25\n";
     let config = ExperimentConfig::from_toml(text, "test").expect("valid");
     assert_eq!(config.world.optics.right.blur_sigma_x_px, 33.0);
-    let again = ExperimentConfig::from_toml(&config.to_toml().expect("toml"), "again").expect("parse");
+    let again =
+        ExperimentConfig::from_toml(&config.to_toml().expect("toml"), "again").expect("parse");
     assert_eq!(again, config);
 }
 

@@ -579,10 +579,7 @@ fn a_foreign_checkpoint_copied_with_its_seed_is_refused() {
     assert!(err.to_string().contains("comes from another run"), "{err}");
     let err = TrainedRun::open(&ours).expect_err("the readers refuse it too");
     assert!(
-        matches!(
-            &err,
-            RunDataError::RunDir(RunDirError::RowsChanged { .. })
-        ),
+        matches!(&err, RunDataError::RunDir(RunDirError::RowsChanged { .. })),
         "{err}"
     );
 }
@@ -608,14 +605,21 @@ fn an_edited_csv_value_is_refused_by_resume_and_the_readers() {
         let err = TrainedRun::open(&dir).expect_err("the readers refuse it");
         assert!(err.to_string().contains(file), "{err}");
         let err = aec_experiment::run_data::RunResults::open(&dir).expect_err("results too");
-        assert!(err.to_string().contains("is not the file this run wrote"), "{err}");
+        assert!(
+            err.to_string().contains("is not the file this run wrote"),
+            "{err}"
+        );
         std::fs::write(dir.join(file), text).expect("undo");
         TrainedRun::open(&dir).expect("the undone edit reads");
     }
     // Rows past the checkpoint (a run being written) are not read, and not refused.
     let dir = half_run("edited-past");
     let mut metrics = read(&dir, "metrics.csv");
-    let extra = metrics.lines().last().expect("row").replacen("80,", "100,", 1);
+    let extra = metrics
+        .lines()
+        .last()
+        .expect("row")
+        .replacen("80,", "100,", 1);
     metrics.push_str(&extra);
     metrics.push('\n');
     std::fs::write(dir.join("metrics.csv"), metrics).expect("write");

@@ -409,7 +409,9 @@ fn a_foreign_run_in_a_members_directory_is_refused_naming_the_difference() {
         .expect("store");
     let flag = Arc::new(AtomicBool::new(false));
     let std2 = study.member("STD/seed-2").expect("STD 2");
-    study.run_member(&root, std2, &flag, &mut |_| {}).expect("train");
+    study
+        .run_member(&root, std2, &flag, &mut |_| {})
+        .expect("train");
     assert_eq!(study.status(&root, std2).state, MemberState::Finished);
     let copy = |from: &aec_experiment::study::Member, to: &aec_experiment::study::Member| {
         let target = to.dir(&root);
@@ -425,7 +427,11 @@ fn a_foreign_run_in_a_members_directory_is_refused_naming_the_difference() {
     for (to, difference) in [("STD/seed-1", "its seed is 2"), ("CAS/seed-2", "differs")] {
         let member = study.member(to).expect("member");
         copy(std2, member);
-        assert_ne!(study.status(&root, member).state, MemberState::Finished, "{to}");
+        assert_ne!(
+            study.status(&root, member).state,
+            MemberState::Finished,
+            "{to}"
+        );
         let err = study
             .run_member(&root, member, &flag, &mut |_| {})
             .expect_err("a foreign run must be refused");

@@ -32,17 +32,16 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use aec_analysis::stats::{self, StatsError};
+use aec_analysis::stats;
 use aec_analysis::{
-    AnalysisError, AtomTuning, BinocularLayout, GaborFitValidParams, LEFT_ORIENTATION_BINS,
-    RearingSummary, RearingValidParams, TuningSummary, atom_tuning, fit_dictionary,
-    rearing_summary, summarize,
+    AtomTuning, BinocularLayout, GaborFitValidParams, LEFT_ORIENTATION_BINS, RearingSummary,
+    RearingValidParams, TuningSummary, atom_tuning, fit_dictionary, rearing_summary, summarize,
 };
 use aec_experiment::agent::Model;
 use aec_experiment::config::{ExperimentConfig, Joint};
 use aec_experiment::error::ExperimentError;
-use aec_experiment::run_data::{RunDataError, RunResults, TestRow, TrainedRun};
-use aec_experiment::summary::{self, Quartiles, QuartilesError};
+use aec_experiment::run_data::{RunResults, TestRow, TrainedRun};
+use aec_experiment::summary::{self, Quartiles};
 use aec_experiment::textures::TextureSet;
 
 use crate::error::{FigureError, Result};
@@ -51,11 +50,11 @@ use crate::plot::{
     HistogramSeries, ImageGrid, LinePlot, PALETTE, Panel, PlotError, Rgb, ScatterPlot,
     ScatterSeries, Series, save_png,
 };
-use crate::progress::FigureProgress;
 use crate::probe::{
     PolicyProbe, ProbeParams, ProbeWorld, Reconstructions, RewardLandscape, Trajectory,
     TrajectoryParams, probe_policy, reconstructions, reward_landscape, trajectories,
 };
+use crate::progress::FigureProgress;
 
 /// Options of [`draw_run_figures`].
 #[derive(Debug, Clone, Default)]
@@ -961,7 +960,12 @@ pub fn figure_binocularity(scales: &[ScaleTuning], params: &RearingValidParams) 
                     .filter(|b| !fits || b.fitted(p.max_unexplained))
                     .filter_map(|b| if fits { b.index } else { b.norm_index })
                     .collect();
-                counted.push(format!("{} {} of {}", s.scale, values.len(), s.trained.len()));
+                counted.push(format!(
+                    "{} {} of {}",
+                    s.scale,
+                    values.len(),
+                    s.trained.len()
+                ));
                 HistogramSeries {
                     label: s.scale.clone(),
                     values: equal_width_positions(values.into_iter(), edges),

@@ -714,8 +714,11 @@ fn rearing_tables(
             .collect::<std::result::Result<Vec<_>, _>>()?;
         for (k, scale) in per_seed[0].iter().enumerate() {
             for (form, pick) in forms {
-                let hs: Vec<&BinocularityHistogram> =
-                    summaries.iter().filter_map(|s| s.get(k)).map(pick).collect();
+                let hs: Vec<&BinocularityHistogram> = summaries
+                    .iter()
+                    .filter_map(|s| s.get(k))
+                    .map(pick)
+                    .collect();
                 let counted = cell(
                     &hs,
                     |h| {

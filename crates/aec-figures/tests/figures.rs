@@ -163,7 +163,11 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
         .expect("pooled");
     assert_eq!(pooled.len(), 12);
     let header_columns = atoms.lines().next().expect("header").split(',').count();
-    assert!(atoms.lines().all(|l| l.split(',').count() == header_columns));
+    assert!(
+        atoms
+            .lines()
+            .all(|l| l.split(',').count() == header_columns)
+    );
     // The snapshots of the two test points are the initial and the trained dictionaries: their
     // summaries over training are those of tuning.json.
     let training = std::fs::read_to_string(out.join("tuning-training.csv")).expect("csv");

@@ -194,7 +194,7 @@ impl OpticsParams {
     /// run's optics stream: a pure function of the three, so nothing needs a checkpoint.
     pub fn blur_on(&self, key: u64, interval: u64) -> [bool; 2] {
         match self.schedule {
-            BlurSchedule::Alternating => [interval % 2 == 0, interval % 2 == 1],
+            BlurSchedule::Alternating => [interval.is_multiple_of(2), !interval.is_multiple_of(2)],
             BlurSchedule::Independent => [
                 self.left.blurs() && unit_draw(key, interval, 0) < self.left.blur_probability,
                 self.right.blurs() && unit_draw(key, interval, 1) < self.right.blur_probability,
@@ -333,7 +333,8 @@ impl Axis {
                     };
                     let (p1, p2, p3) = (back(1), back(2), back(3));
                     let cur = &mut rest[..width];
-                    for ((((c, &x), &p1), &p2), &p3) in cur.iter_mut().zip(x).zip(p1).zip(p2).zip(p3)
+                    for ((((c, &x), &p1), &p2), &p3) in
+                        cur.iter_mut().zip(x).zip(p1).zip(p2).zip(p3)
                     {
                         *c = b * x + a1 * p1 + a2 * p2 + a3 * p3;
                     }

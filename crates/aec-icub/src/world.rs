@@ -636,8 +636,7 @@ fn render_eye(
         eye.render.resize(region.len(), 0.0);
     }
     scene.render_roi(&larger, region, &mut eye.render[..region.len()])?;
-    eye.blur
-        .apply(&eye.render, roi.width, roi.height, out);
+    eye.blur.apply(&eye.render, roi.width, roi.height, out);
     Ok(())
 }
 

@@ -74,7 +74,11 @@ fn render(world: &mut World, view: usize) -> (Vec<f32>, Vec<f32>) {
 fn std_dev(v: &[f32]) -> f64 {
     let n = v.len() as f64;
     let mean = v.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
-    (v.iter().map(|&x| (f64::from(x) - mean).powi(2)).sum::<f64>() / n).sqrt()
+    (v.iter()
+        .map(|&x| (f64::from(x) - mean).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt()
 }
 
 /// A grating texture: `vertical` bars (luminance varies along x) or horizontal ones.
@@ -105,13 +109,16 @@ fn reference_blur(src: &[f32], w: usize, h: usize, sx: f64, sy: f64, ow: usize) 
     };
     let (kx, ky) = (kernel(sx), kernel(sy));
     let (rx, ry) = ((kx.len() / 2) as i64, (ky.len() / 2) as i64);
-    let at = |x: i64, y: i64| f64::from(src[(y.clamp(0, h as i64 - 1) as usize) * w + x.clamp(0, w as i64 - 1) as usize]);
+    let at = |x: i64, y: i64| {
+        f64::from(src[(y.clamp(0, h as i64 - 1) as usize) * w + x.clamp(0, w as i64 - 1) as usize])
+    };
     let (x0, y0) = ((w - ow) / 2, (h - ow) / 2);
     let mut rows = vec![0.0; w * h];
     for y in 0..h as i64 {
         for x in 0..w as i64 {
-            rows[y as usize * w + x as usize] =
-                (0..kx.len()).map(|k| kx[k] * at(x + k as i64 - rx, y)).sum();
+            rows[y as usize * w + x as usize] = (0..kx.len())
+                .map(|k| kx[k] * at(x + k as i64 - rx, y))
+                .sum();
         }
     }
     let row = |x: usize, y: i64| rows[(y.clamp(0, h as i64 - 1) as usize) * w + x];
@@ -119,7 +126,9 @@ fn reference_blur(src: &[f32], w: usize, h: usize, sx: f64, sy: f64, ow: usize) 
     for y in 0..ow {
         for x in 0..ow {
             let (gx, gy) = (x + x0, (y + y0) as i64);
-            out[y * ow + x] = (0..ky.len()).map(|k| ky[k] * row(gx, gy + k as i64 - ry)).sum();
+            out[y * ow + x] = (0..ky.len())
+                .map(|k| ky[k] * row(gx, gy + k as i64 - ry))
+                .sum();
         }
     }
     out
@@ -137,7 +146,11 @@ fn sigma_zero_and_the_papers_normal_leave_the_image_unchanged() {
             ..EyeOptics::default()
         });
         let mut world = world_with(optics, Arc::clone(&texture), 1.5);
-        assert_eq!(world.blur_on(), [false, false], "sigma {sigma} blurs nothing");
+        assert_eq!(
+            world.blur_on(),
+            [false, false],
+            "sigma {sigma} blurs nothing"
+        );
         let (l, r) = render(&mut world, 160);
         assert_eq!((l, r), (l0.clone(), r0.clone()), "sigma {sigma}");
     }
@@ -147,10 +160,18 @@ fn sigma_zero_and_the_papers_normal_leave_the_image_unchanged() {
 fn the_blur_matches_the_exact_gaussian() {
     // A noise image, blurred by the world's filter and by the exact f64 Gaussian.
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    for (sx, sy, tolerance) in [(1.0, 0.0, 1e-5), (0.0, 2.0, 1e-5), (33.0, 0.0, 4e-3), (8.0, 33.0, 4e-3)] {
+    for (sx, sy, tolerance) in [
+        (1.0, 0.0, 1e-5),
+        (0.0, 2.0, 1e-5),
+        (33.0, 0.0, 4e-3),
+        (8.0, 33.0, 4e-3),
+    ] {
         let mut blur = GaussianBlur::new(sx, sy);
         let (mx, my) = blur.margins();
-        assert_eq!((mx, my), ((3.0 * sx).ceil() as usize, (3.0 * sy).ceil() as usize));
+        assert_eq!(
+            (mx, my),
+            ((3.0 * sx).ceil() as usize, (3.0 * sy).ceil() as usize)
+        );
         let (w, h) = (64, 48);
         let (sw, sh) = (w + 2 * mx, h + 2 * my);
         let src: Vec<f32> = (0..sw * sh)
@@ -206,7 +227,10 @@ fn the_blurred_window_is_the_blur_of_the_scene_not_of_a_border() {
     let side = view + 2 * m;
     let roi = Roi::new((w - side) / 2, (h - side) / 2, side, side);
     let mut src = vec![0.0; roi.len()];
-    world.scene().render_roi(&large, roi, &mut src).expect("render");
+    world
+        .scene()
+        .render_roi(&large, roi, &mut src)
+        .expect("render");
     let reference = reference_blur(&src, side, side, sigma, sigma, view);
     let (mut worst_edge, mut worst) = (0.0f64, 0.0f64);
     for y in 0..view {
@@ -219,7 +243,10 @@ fn the_blurred_window_is_the_blur_of_the_scene_not_of_a_border() {
         }
     }
     assert!(worst < 4e-3, "max error {worst}");
-    assert!(worst_edge < 4e-3, "max error at the window's edge {worst_edge}");
+    assert!(
+        worst_edge < 4e-3,
+        "max error at the window's edge {worst_edge}"
+    );
     // Without the margin (a render of the window alone, its border replicated) the edge is
     // visibly wrong: the margin is what makes the difference.
     let camera_roi = world.centred_roi(view, view);
@@ -261,7 +288,10 @@ fn a_vertical_only_blur_keeps_vertical_edges_and_removes_horizontal_ones() {
                 assert!(worst < 0.01, "bars along the blur keep: max change {worst}");
                 assert!(ratio > 0.98, "{ratio}");
             } else {
-                assert!(ratio < 0.1, "bars across the blur flatten: contrast ratio {ratio}");
+                assert!(
+                    ratio < 0.1,
+                    "bars across the blur flatten: contrast ratio {ratio}"
+                );
             }
         }
     }
@@ -298,7 +328,11 @@ fn blur_probabilities_and_the_alternating_schedule_do_what_they_say() {
     let share = |c: usize| c as f64 / n as f64;
     assert!((share(left) - 0.5).abs() < 0.03, "{}", share(left));
     assert!((share(right) - 0.5).abs() < 0.03, "{}", share(right));
-    assert!((share(both_on) - 0.25).abs() < 0.03, "independent: {}", share(both_on));
+    assert!(
+        (share(both_on) - 0.25).abs() < 0.03,
+        "independent: {}",
+        share(both_on)
+    );
     // The draw is a pure function of the key and the interval; another key, other draws.
     assert_eq!(optics.blur_on(11, 17), optics.blur_on(11, 17));
     assert_ne!(
@@ -346,7 +380,7 @@ fn strabismus_turns_the_optical_axis_by_its_angles() {
         );
         let (a, b) = (axis(&plain, Eye::Right), axis(&world, Eye::Right));
         let angle = a.angle_between(b).to_degrees();
-        let want = (inward as f64).hypot(upward);
+        let want = inward.hypot(upward);
         assert!((angle - want).abs() < 0.05, "{angle} vs {want}");
         // Inward is nasal: to the left (-x) for the right eye; up is -y.
         assert_eq!((b.x - a.x) < 0.0, inward > 0.0, "inward {inward}");
@@ -381,7 +415,11 @@ fn the_fixation_point_has_zero_disparity_without_optics_and_the_strabismus_angle
     let p = squint.camera(Eye::Right).project(point).expect("in front");
     let f = squint.camera(Eye::Right).focal_length_px();
     let want = f * 10f64.to_radians().tan();
-    assert!((p.x - centre.x - want).abs() < 1e-6, "{} vs {want}", p.x - centre.x);
+    assert!(
+        (p.x - centre.x - want).abs() < 1e-6,
+        "{} vs {want}",
+        p.x - centre.x
+    );
     assert!((p.y - centre.y).abs() < 1e-9);
 }
 
@@ -407,7 +445,10 @@ fn magnification_scales_the_image_about_its_centre() {
             DVec3::new(0.0, 0.3, 1.0),
         ] {
             let (pa, pb) = (a.project(point).unwrap(), b.project(point).unwrap());
-            assert!(((pb - c) - m * (pa - c)).length() < 1e-9, "m {m}: {pa} {pb}");
+            assert!(
+                ((pb - c) - m * (pa - c)).length() < 1e-9,
+                "m {m}: {pa} {pb}"
+            );
         }
         // The rendered centre pixel sees the same scene point through both.
         assert_eq!(world.camera(Eye::Left), plain.camera(Eye::Left));
@@ -477,7 +518,9 @@ fn bad_optics_values_are_typed_errors_naming_the_key() {
     ];
     for (optics, key) in cases {
         match check(optics) {
-            Err(IcubParamsError::NotFinite { name, .. } | IcubParamsError::OutOfRange { name, .. }) => {
+            Err(
+                IcubParamsError::NotFinite { name, .. } | IcubParamsError::OutOfRange { name, .. },
+            ) => {
                 assert_eq!(name, key);
             }
             other => panic!("{key}: {other:?}"),

@@ -86,7 +86,7 @@ mod whitening;
 
 pub use error::{Error, Result, ScaleParamsError, WhiteningParamsError};
 pub use layout::{BinocularLayout, SubField};
-pub use pyramid::{reduce, reduce_into, reduced_len};
 pub use patches::MonocularPatches;
+pub use pyramid::{reduce, reduce_into, reduced_len};
 pub use scale::{Scale, ScaleParams, normalise_patch};
 pub use whitening::{RECOMMENDED_MARGIN, WhiteningFilter, WhiteningParams};
