@@ -4,8 +4,9 @@
 //!
 //! Every value is quoted for the parser that reads it. `#SBATCH` lines are read by sbatch,
 //! which splits an argument at unquoted white space, ends the line at an unquoted `#`, takes
-//! `'` and `"` as quotes and `\` as an escape of the next character anywhere: a value is written
-//! in double quotes with `\` and `"` escaped. `--output` is also a SLURM filename pattern, whose
+//! `'` and `"` as quotes and `\` as an escape of the next character anywhere: a value of only
+//! `[A-Za-z0-9/._-+=:,@%]` is written as it is, any other in double quotes with `\` and `"`
+//! escaped. `--output` is also a SLURM filename pattern, whose
 //! `%` starts a replacement (`%%` is a `%`) and in which a backslash turns the replacements off:
 //! a root holding a backslash is refused. The script lines are read by bash and use POSIX
 //! single quotes. Control characters (a newline would start a line of its own) are refused in
@@ -190,6 +191,13 @@ pub fn shell_quote(text: &str) -> String {
 /// `value` as one argument of an `#SBATCH` line (see the module docs).
 fn sbatch_value(what: &str, value: &str) -> Result<String, SlurmError> {
     let value = printable(what, value)?;
+    let plain = !value.is_empty()
+        && value
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "/._-+=:,@%".contains(c));
+    if plain {
+        return Ok(value);
+    }
     Ok(format!(
         "\"{}\"",
         value.replace('\\', r"\\").replace('"', "\\\"")
