@@ -157,6 +157,7 @@ fn main() -> ExitCode {
     ) {
         restore_sigpipe();
     }
+    report_failed_prints();
     let signals = match Signals::install() {
         Ok(signals) => signals,
         Err(e) => {
@@ -206,6 +207,26 @@ fn restore_sigpipe() {
 
 #[cfg(not(unix))]
 fn restore_sigpipe() {}
+
+/// A print to stdout that fails (a full disk, `> /dev/full`) is the user's environment, not a
+/// bug: one line naming it and exit 1, no panic message or backtrace. Any other panic keeps the
+/// default report.
+fn report_failed_prints() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let message = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if let Some(cause) = message.strip_prefix("failed printing to stdout: ") {
+            eprintln!("error: cannot write to standard output: {cause}");
+            std::process::exit(1);
+        }
+        default(info);
+    }));
+}
 
 /// SIGINT and SIGTERM. Until a command reaches the part of its work that can stop cleanly
 /// ([`Signals::stop_cleanly`]: a run's training loop, an evaluation's trials, a study's

@@ -455,3 +455,283 @@ fn an_evaluation_directory_is_a_run_for_every_reader() {
     ok(&["test", path(&early)]);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Waits for `child` at most `limit`; kills it and fails when it has not ended by then.
+fn ends_within(mut child: Child, limit: Duration, what: &str) -> Output {
+    let deadline = Instant::now() + limit;
+    while child.try_wait().expect("wait").is_none() {
+        if Instant::now() > deadline {
+            child.kill().ok();
+            panic!("{what}: still running after {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("output")
+}
+
+#[test]
+fn endless_and_oversized_configs_are_refused_after_the_bound() {
+    let dir = fresh_dir("endless");
+    std::fs::create_dir_all(&dir).expect("dir");
+    // A device without end and 3 MB through a pipe: read up to the 1 MiB bound, then refused
+    // (the device grew the process to 23 GB before).
+    let zero = aec(&[
+        "train",
+        "--config",
+        "/dev/zero",
+        "--out",
+        path(&dir.join("a")),
+    ])
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .expect("spawn");
+    let out = ends_within(zero, Duration::from_secs(30), "--config /dev/zero");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("/dev/zero") && stderr.contains("1048576"),
+        "{stderr}"
+    );
+    let mut piped = aec(&[
+        "train",
+        "--config",
+        "/dev/stdin",
+        "--out",
+        path(&dir.join("b")),
+    ])
+    .stdin(Stdio::piped())
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .expect("spawn");
+    let mut stdin = piped.stdin.take().expect("stdin");
+    let writer = std::thread::spawn(move || {
+        use std::io::Write as _;
+        let _ = stdin.write_all(&vec![b'#'; 3 << 20]);
+    });
+    let out = ends_within(piped, Duration::from_secs(30), "--config /dev/stdin");
+    writer.join().expect("writer");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("more than the 1048576"), "{stderr}");
+    for run in ["a", "b"] {
+        assert!(!dir.join(run).exists(), "a refused config left {run}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[cfg(unix)]
+#[test]
+fn a_fifo_config_never_hangs_and_the_first_signal_ends_the_process() {
+    let dir = fresh_dir("fifo");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let fifo = dir.join("f.toml");
+    let made = Command::new("mkfifo").arg(&fifo).status().expect("mkfifo");
+    assert!(made.success());
+    // No writer: refused at once (it blocked forever before).
+    let alone = aec(&[
+        "train",
+        "--config",
+        path(&fifo),
+        "--out",
+        path(&dir.join("a")),
+    ])
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .expect("spawn");
+    let out = ends_within(alone, Duration::from_secs(30), "a FIFO without a writer");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("f.toml") && stderr.contains("FIFO"),
+        "{stderr}"
+    );
+    // A writer that never writes (this test holds the FIFO open): the read blocks, and the
+    // first SIGTERM ends the process (it was swallowed before).
+    let _held = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(&fifo)
+        .expect("hold the FIFO open");
+    let blocked = aec(&[
+        "train",
+        "--config",
+        path(&fifo),
+        "--out",
+        path(&dir.join("b")),
+    ])
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .expect("spawn");
+    std::thread::sleep(Duration::from_millis(500));
+    signal(&blocked, "TERM");
+    let out = ends_within(
+        blocked,
+        Duration::from_secs(10),
+        "SIGTERM while reading a FIFO",
+    );
+    assert!(!out.status.success());
+    assert!(
+        !dir.join("b").exists(),
+        "the signalled start left a directory"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[cfg(unix)]
+#[test]
+fn a_closed_or_full_stdout_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let config = tiny_file("stdout");
+    let run = config.with_file_name("run");
+    ok(&[
+        "train",
+        "--quiet",
+        "--config",
+        path(&config),
+        "--out",
+        path(&run),
+    ]);
+    // `aec test RUN | head -0`: the reader is gone; SIGPIPE (exit 141 in a shell) or success,
+    // never a panic (exit 101 with "failed printing to stdout" before).
+    let mut closed = aec(&["test", path(&run)])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    drop(closed.stdout.take());
+    let out = closed.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() || out.status.signal() == Some(13),
+        "{:?}: {stderr}",
+        out.status
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    // A full disk: one line naming stdout, exit 1.
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .expect("/dev/full");
+    let out = aec(&["test", path(&run)])
+        .stdout(full)
+        .output()
+        .expect("spawn");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.starts_with("error: cannot write to standard output")
+            && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(run.parent().expect("dir")).ok();
+}
+
+#[test]
+fn late_failing_values_are_refused_at_check_naming_the_key() {
+    let dir = fresh_dir("late");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let edits: [(&str, fn(&mut ExperimentConfig), &str); 2] = [
+        (
+            "velocity",
+            |c| c.testing.velocity_fractions = vec![1e308],
+            "testing.velocity_fractions",
+        ),
+        (
+            "iterations",
+            |c| c.testing.iterations = 200_000,
+            "testing.iterations",
+        ),
+    ];
+    for (name, edit, key) in edits {
+        let mut config = ExperimentConfig::tiny();
+        edit(&mut config);
+        let file = dir.join(format!("{name}.toml"));
+        std::fs::write(&file, config.to_toml().expect("toml")).expect("write");
+        let out_dir = dir.join(name);
+        let stderr = refused(&["train", "--config", path(&file), "--out", path(&out_dir)]);
+        assert!(stderr.contains(key), "{name}: {stderr}");
+        assert!(
+            !out_dir.exists(),
+            "{name}: the refused run left a directory"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[cfg(unix)]
+#[test]
+fn sigterm_inside_a_long_test_trial_ends_the_run_promptly() {
+    // Test trials of 10000 iterations (the bound): SIGTERM inside the first test point ends the
+    // run within a second or two, not after the trial (30 s and more before).
+    let mut config = ExperimentConfig::tiny();
+    config.testing.iterations = 10_000;
+    let dir = fresh_dir("trial");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let file = dir.join("long-trials.toml");
+    std::fs::write(&file, config.to_toml().expect("toml")).expect("write");
+    let run = dir.join("run");
+    let child = aec(&["train", "--config", path(&file), "--out", path(&run)])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !run.join("config.toml").exists() {
+        assert!(Instant::now() < deadline, "no config.toml after 60 s");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    signal(&child, "TERM");
+    let signalled = Instant::now();
+    let out = ends_within(child, Duration::from_secs(20), "SIGTERM in a test trial");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        signalled.elapsed() < Duration::from_secs(5),
+        "ended {:?} after SIGTERM: {stderr}",
+        signalled.elapsed()
+    );
+    assert!(!out.status.success(), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn printed_commands_are_quoted_for_the_shell() {
+    let config = tiny_file("quoted");
+    let run = config.with_file_name("run$(id) x");
+    let out = output(&[
+        "train",
+        "--config",
+        path(&config),
+        "--out",
+        path(&run),
+        "--stop",
+        "40",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let line = stderr
+        .lines()
+        .find(|l| l.contains("continue with: aec resume "))
+        .unwrap_or_else(|| panic!("no continue line: {stderr}"));
+    let command = line.split("continue with: ").nth(1).expect("command");
+    // The shell reads it back as the one argument it names.
+    let echoed = Command::new("bash")
+        .arg("-c")
+        .arg(format!(
+            "printf %s {}",
+            command.trim_start_matches("aec resume ")
+        ))
+        .output()
+        .expect("bash");
+    assert_eq!(
+        String::from_utf8_lossy(&echoed.stdout),
+        path(&run),
+        "{line}"
+    );
+    std::fs::remove_dir_all(config.parent().expect("dir")).ok();
+}

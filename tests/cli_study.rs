@@ -295,3 +295,191 @@ fn evaluate_tests_a_trained_run_under_overrides() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn slurm_scripts_quote_what_sbatch_and_bash_would_split_and_refuse_control_characters() {
+    // A study file and an output folder with a space, `#` and `$` in their names: every
+    // `#SBATCH` value is one argument for sbatch's parser and every script line is valid bash.
+    let dir = fresh_dir("slurm-quoting");
+    let odd = dir.join("sl dir $HOME");
+    std::fs::create_dir_all(&odd).expect("dir");
+    let study = odd.join("my st#dy.toml");
+    std::fs::copy(smoke(), &study).expect("copy");
+    // The smoke study's presets are relative to it.
+    std::fs::create_dir_all(odd.join("../configs")).ok();
+    for preset in ["cas.toml", "sphere.toml"] {
+        std::fs::copy(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("configs")
+                .join(preset),
+            dir.join("configs").join(preset),
+        )
+        .expect("preset");
+    }
+    let out = odd.join("out #1");
+    let written = output(&[
+        "study",
+        "slurm",
+        path(&study),
+        "--out",
+        path(&out),
+        "--time",
+        "0:10:00",
+    ]);
+    let stderr = String::from_utf8_lossy(&written.stderr);
+    assert!(written.status.success(), "{stderr}");
+    for script in ["train.sbatch", "evaluate.sbatch", "submit.sh"] {
+        let file = out.join("slurm").join(script);
+        let checked = Command::new("bash")
+            .arg("-n")
+            .arg(&file)
+            .output()
+            .expect("bash -n");
+        assert!(
+            checked.status.success(),
+            "{script}: {}",
+            String::from_utf8_lossy(&checked.stderr)
+        );
+    }
+    let train = std::fs::read_to_string(out.join("slurm/train.sbatch")).expect("train");
+    let output_line = train
+        .lines()
+        .find(|l| l.starts_with("#SBATCH --output="))
+        .expect("--output line");
+    assert!(
+        output_line.starts_with("#SBATCH --output=\"") && output_line.contains("out #1"),
+        "{output_line}"
+    );
+    let job = train
+        .lines()
+        .find(|l| l.starts_with("#SBATCH --job-name="))
+        .expect("--job-name line");
+    assert!(job.contains("\"") && job.contains("st#dy"), "{job}");
+    // The printed submit command runs as printed (quoted for the shell).
+    let printed = String::from_utf8_lossy(&written.stdout).into_owned() + &stderr;
+    let submit = printed
+        .lines()
+        .find(|l| l.contains("Submit with: bash "))
+        .expect("submit line");
+    assert!(submit.contains('\''), "{submit}");
+    // A newline in a value would write a line of its own into the script: refused, by name.
+    let refused = output(&[
+        "study",
+        "slurm",
+        path(&smoke()),
+        "--out",
+        path(&dir.join("x")),
+        "--partition",
+        "cpu\necho INJECTED",
+    ]);
+    assert!(!refused.status.success());
+    let message = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        message.contains("--partition") && message.contains("control character"),
+        "{message}"
+    );
+    assert!(!dir.join("x").exists(), "a refused study left a directory");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_member_whose_parent_is_gone_goes_on_to_its_end() {
+    // `study member --progress` writes its progress lines to its parent's pipe; with the parent
+    // gone (the read end closed), the member keeps training and writes its checkpoints.
+    let out = fresh_dir("orphan");
+    let written = output(&[
+        "study",
+        "slurm",
+        path(&smoke()),
+        "--out",
+        path(&out),
+        "--length",
+        "600",
+    ]);
+    assert!(
+        written.status.success(),
+        "{}",
+        String::from_utf8_lossy(&written.stderr)
+    );
+    let mut member = Command::new(AEC)
+        .args(["study", "member", path(&out), "STD/seed-1", "--progress"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("member");
+    drop(member.stdout.take());
+    let end = member.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&end.stderr);
+    assert!(end.status.success(), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let state = TrainingState::load(&out.join("STD/seed-1/checkpoint.bin")).expect("checkpoint");
+    assert_eq!(state.iteration, 600);
+    // A closed stdout of `study status` ends it quietly (SIGPIPE or success), never a panic.
+    let mut status = Command::new(AEC)
+        .args(["study", "status", path(&out)])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("status");
+    drop(status.stdout.take());
+    let end = status.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&end.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    {
+        use std::os::unix::process::ExitStatusExt;
+        assert!(
+            end.status.success() || end.status.signal() == Some(13),
+            "{:?}: {stderr}",
+            end.status
+        );
+    }
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn status_and_report_name_what_is_missing_instead_of_counting_it_finished() {
+    let out = fresh_dir("missing");
+    let run = output(&[
+        "study",
+        "run",
+        path(&smoke()),
+        "--out",
+        path(&out),
+        "--seeds",
+        "1",
+        "--length",
+        "200",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    std::fs::remove_file(out.join("CAS/seed-1/metrics.csv")).expect("remove");
+    let status = output(&["study", "status", path(&out)]);
+    let text = String::from_utf8_lossy(&status.stdout);
+    let cas = text
+        .lines()
+        .find(|l| l.contains("CAS/seed-1"))
+        .unwrap_or_else(|| panic!("no CAS line: {text}"));
+    assert!(!cas.to_lowercase().contains("finished"), "{text}");
+    let report = output(&[
+        "study",
+        "report",
+        path(&out),
+        "--fit-starts",
+        "1",
+        "--no-joint-fits",
+    ]);
+    let stderr = String::from_utf8_lossy(&report.stderr);
+    assert!(report.status.success(), "{stderr}");
+    let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(!md.contains("-0.0 h"), "{md}");
+    assert!(
+        md.contains("STD"),
+        "the readable members are reported: {md}"
+    );
+    std::fs::remove_dir_all(&out).ok();
+}

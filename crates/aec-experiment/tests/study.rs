@@ -443,3 +443,70 @@ fn a_foreign_run_in_a_members_directory_is_refused_naming_the_difference() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn too_many_seeds_and_endless_files_are_refused_before_any_work() {
+    let dir = scratch("bounds");
+    // 100000 seeds: refused by the bound before a member is built (it took minutes of quadratic
+    // member building before the message).
+    for (name, seeds) in [
+        ("count", "seeds = 100000".to_string()),
+        (
+            "list",
+            format!(
+                "seeds = [{}]",
+                (1..=20_000)
+                    .map(|s| s.to_string())
+                    .collect::<Vec<_>>()
+                    .join(",")
+            ),
+        ),
+    ] {
+        let path = study_file(
+            &dir,
+            name,
+            &format!("{seeds}\n[[conditions]]\nname = \"A\"\n"),
+        );
+        let start = std::time::Instant::now();
+        let err = Study::load(&path, &StudyOptions::default()).unwrap_err();
+        assert!(err.to_string().contains("10000"), "{name}: {err}");
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(5),
+            "{name}: refused after {:?}",
+            start.elapsed()
+        );
+    }
+    // The bound itself builds in linear time (10000 members took 2.5 s, 20000 10.5 s before).
+    let path = study_file(
+        &dir,
+        "bound",
+        "seeds = 10000\n[[conditions]]\nname = \"A\"\n",
+    );
+    let start = std::time::Instant::now();
+    let study = Study::load(&path, &StudyOptions::default()).expect("10000 members");
+    assert_eq!(study.members_of_kind(true).len(), 10_000);
+    assert!(
+        start.elapsed() < std::time::Duration::from_secs(20),
+        "10000 members took {:?}",
+        start.elapsed()
+    );
+    // A device as an included study or a preset is read up to the bound, not without end.
+    #[cfg(unix)]
+    for (name, text, needle) in [
+        ("include", "include = [\"/dev/zero\"]\n", "/dev/zero"),
+        (
+            "zero_preset",
+            "[[conditions]]\nname = \"A\"\npresets = [\"/dev/zero\"]\n",
+            "/dev/zero",
+        ),
+    ] {
+        let path = study_file(&dir, name, text);
+        let err = Study::load(&path, &StudyOptions::default()).unwrap_err();
+        let message = format!("{err:#}");
+        assert!(
+            message.contains(needle) && message.contains("bytes or more"),
+            "{name}: {message}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
