@@ -390,8 +390,8 @@ fn read_text(path: &Path) -> Result<String, RunDataError> {
 impl RunResults {
     /// Reads `config.toml`, `seed`, `metrics.csv` and `tests.csv` of the run (or evaluation) in
     /// `root`. When the run has a checkpoint of this format, its seed, configuration and row
-    /// digests are checked and only the rows it covers are read; a checkpoint this build cannot
-    /// read (another version of aec) leaves the files unchecked.
+    /// digests are checked and only the rows it covers are read; a checkpoint of another format
+    /// version (another version of aec) leaves the files unchecked, a damaged one is an error.
     ///
     /// # Errors
     /// [`RunDataError`], naming the file at fault.
@@ -426,8 +426,10 @@ impl RunResults {
         } else {
             match TrainingState::load(&checkpoint_path) {
                 Ok(state) => Some(state),
-                Err(e) if need_state => return Err(e.into()),
-                Err(_) => None,
+                // Another version of aec wrote it: its results are read unchecked. A damaged
+                // checkpoint is named, whatever the reader: it cannot vouch for the rows.
+                Err(CheckpointError::Version { .. }) if !need_state => None,
+                Err(e) => return Err(e.into()),
             }
         };
         let mut digests = None;

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use aec_experiment::export::export_run;
-use aec_experiment::run_data::{RunDataError, TrainedRun};
+use aec_experiment::run_data::{RunDataError, RunResults, TrainedRun};
 use aec_experiment::run_dir::RunDirError;
 use aec_experiment::training::Trainer;
 use aec_experiment::{ExperimentConfig, Model};
@@ -141,31 +141,48 @@ fn damaged_run_directories_give_errors_naming_the_file() {
 
     let dir = copy_run("no-tests");
     std::fs::remove_file(dir.join("tests.csv")).expect("rm");
-    let err = TrainedRun::open(&dir).unwrap_err();
+    let err = TrainedRun::open(&dir).err().expect("no tests.csv");
     assert!(
         matches!(&err, RunDataError::Missing { path } if path.ends_with("tests.csv")),
         "{err}"
     );
 
+    // A row the checkpoint covers is checked against its digest (issue 28 item 5): a value
+    // that no longer parses is refused, naming the file.
     let dir = copy_run("bad-metrics");
     let metrics = std::fs::read_to_string(dir.join("metrics.csv")).expect("read");
-    std::fs::write(dir.join("metrics.csv"), format!("{metrics}100,oops\n")).expect("write");
-    let err = TrainedRun::open(&dir).unwrap_err();
+    let (header, rows) = metrics.split_once('\n').expect("header");
+    let (_, rest) = rows.split_once(',').expect("a value");
+    std::fs::write(dir.join("metrics.csv"), format!("{header}\noops,{rest}")).expect("write");
+    let err = TrainedRun::open(&dir).err().expect("an edited metrics.csv is refused");
     assert!(
-        matches!(&err, RunDataError::Malformed { path, line: 6, .. } if path.ends_with("metrics.csv")),
+        matches!(&err, RunDataError::RunDir(RunDirError::RowsChanged { path, iteration: 80, .. })
+            if path.ends_with("metrics.csv")),
         "{err}"
     );
+    // What follows the rows the checkpoint covers is what a writer appends before its next
+    // checkpoint (here a half-written row): the run reads as it was at its checkpoint.
+    let dir = copy_run("appended-metrics");
+    std::fs::write(dir.join("metrics.csv"), format!("{metrics}100,3")).expect("write");
+    let run = TrainedRun::open(&dir).expect("rows past the checkpoint are not read");
+    assert_eq!(run.metrics.rows.len(), 4);
 
     let dir = copy_run("bad-checkpoint");
     let bytes = std::fs::read(dir.join("checkpoint.bin")).expect("read");
     std::fs::write(dir.join("checkpoint.bin"), &bytes[..bytes.len() / 2]).expect("write");
-    let err = TrainedRun::open(&dir).unwrap_err();
+    let err = TrainedRun::open(&dir).err().expect("a truncated checkpoint");
     assert!(matches!(err, RunDataError::Checkpoint(_)), "{err}");
     assert!(err.to_string().contains("checkpoint.bin"), "{err}");
+    // The results alone are not read past a damaged checkpoint either: it cannot vouch for
+    // the rows (only a checkpoint of another format version leaves them unchecked).
+    assert!(matches!(
+        RunResults::open(&dir),
+        Err(RunDataError::Checkpoint(_))
+    ));
 
     let dir = copy_run("bad-config");
     std::fs::write(dir.join("config.toml"), "[training]\ninterval = 0\n").expect("write");
-    let err = TrainedRun::open(&dir).unwrap_err();
+    let err = TrainedRun::open(&dir).err().expect("an invalid config.toml");
     assert!(
         matches!(&err, RunDataError::Config { path, .. } if path.ends_with("config.toml")),
         "{err}"
