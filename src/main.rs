@@ -373,6 +373,9 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
             let out = out.unwrap_or_else(|| run.join("export"));
             let arrays = export_run(&data, &out)?;
             if !cli.quiet {
+                if let Some(record) = &data.evaluation {
+                    eprintln!("{}", describe_evaluation(record, &data.model_dir));
+                }
                 for a in &arrays {
                     println!("{:<32} {} {:?}", a.file, a.dtype, a.shape);
                 }
@@ -407,7 +410,13 @@ fn test_results(run: &Path, by_texture: bool) -> anyhow::Result<ExitCode> {
                 record.source_iteration,
                 record.trials
             );
-            print_table(std::slice::from_ref(&record.summary), record.trials);
+            // From the trials (`tests.csv`, checked against the record's digest), not from
+            // the record's own summary.
+            let summary = results
+                .tests
+                .summary(record.source_iteration)
+                .with_context(|| format!("{}", results.dir.tests().display()))?;
+            print_table(&[summary], record.trials);
         }
         None => print_table(&TrainingState::load(&checkpoint)?.tests, trials),
     }
@@ -509,6 +518,19 @@ fn evaluate(
     }
 }
 
+/// What a reader of an evaluation reads from where: its tests, the source run's model.
+fn describe_evaluation(
+    record: &aec::experiment::evaluation::EvaluationRecord,
+    model_dir: &RunDir,
+) -> String {
+    format!(
+        "an evaluation: test trials from its tests.csv, dictionaries from {} (iteration {},          fingerprint {} as the evaluation records)",
+        model_dir.checkpoint().display(),
+        record.source_iteration,
+        record.source_fingerprint
+    )
+}
+
 /// The first line of `aec train`: which configuration, how long, where.
 fn describe_start(config: &ExperimentConfig, origin: &str, seed: u64, out: &Path) -> String {
     let t = &config.training;
@@ -572,6 +594,17 @@ fn figures(
         );
     };
     let data = TrainedRun::open(run)?;
+    if let Some(record) = &data.evaluation {
+        if control.is_some() {
+            anyhow::bail!(
+                "--control is drawn in Figure 3A, the training curves, and {} is an evaluation:                  it has no training of its own",
+                run.display()
+            );
+        }
+        if !quiet {
+            eprintln!("{}", describe_evaluation(record, &data.model_dir));
+        }
+    }
     let control = control.map(|c| TrainedRun::open(&c)).transpose()?;
     let out = out.unwrap_or_else(|| run.join("figures"));
     let bar = if quiet {

@@ -18,7 +18,9 @@ use crate::config::ExperimentConfig;
 use crate::error::ConfigError;
 use crate::evaluation::{self, EvaluationRecord};
 use crate::run_dir::{FileDigest, RunDir, RunDirError};
-use crate::testing::CSV_COLUMNS;
+use crate::slurm::shell_quote;
+use crate::summary::{QuartilesError, quartiles};
+use crate::testing::{CSV_COLUMNS, TestSummary};
 use crate::training::TrainingState;
 
 /// Why a run could not be read for analysis.
@@ -101,9 +103,12 @@ pub enum RunDataError {
     },
     /// An evaluation directory without its `evaluation.json`: its trials have not all run.
     #[error(
-        "{path} is an evaluation that has not finished (no evaluation.json yet): finish it with \
-         `aec evaluate {source_run} --config {path}/config.toml --out {path}` (or the command \
-         that started it)"
+        "{} is an evaluation that has not finished (no evaluation.json yet): finish it with \
+         `aec evaluate {} --config {} --out {}` (or the command that started it)",
+        path.display(),
+        shell_quote(&source_run.to_string_lossy()),
+        shell_quote(&path.join("config.toml").to_string_lossy()),
+        shell_quote(&path.to_string_lossy())
     )]
     EvaluationUnfinished {
         /// The evaluation directory.
@@ -303,6 +308,26 @@ impl TestTable {
         self.iterations()
             .last()
             .map_or_else(Vec::new, |&it| self.at(it))
+    }
+
+    /// The medians and quartiles of the absolute errors of one test point's trials, as
+    /// [`crate::testing::summarize`] computes them when the trials run.
+    ///
+    /// # Errors
+    /// [`QuartilesError`] for a test point without trials or with a non-finite error.
+    pub fn summary(&self, iteration: u64) -> Result<TestSummary, QuartilesError> {
+        let rows = self.at(iteration);
+        let q = |f: fn(&TestRow) -> f64| {
+            let values: Vec<f64> = rows.iter().map(|r| f(r).abs()).collect();
+            quartiles(&values)
+        };
+        Ok(TestSummary {
+            iteration,
+            pan: q(|r| r.pan_error)?,
+            tilt: q(|r| r.tilt_error)?,
+            vergence: q(|r| r.vergence_error)?,
+            reconstruction: q(|r| r.reconstruction_error)?,
+        })
     }
 
     /// All values row-major in [`CSV_COLUMNS`] order (`rows x 12`).

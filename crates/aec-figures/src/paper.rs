@@ -21,6 +21,11 @@
 //! | `probes.json`, `reward_landscape.json`, `trajectories.json` | the data of Figure 6, the reward landscape and Figure 7 |
 //! | `development.png`, `development-joint.png`, `tuning-training.csv` | the section 3.1 numbers at every test point, from the run's dictionary snapshots (when it has two or more) |
 //!
+//! Of an evaluation (`aec evaluate`) `figure3a.png`, `figure5a.png` and `entropy.png` are
+//! replaced by `comparison.png` and `comparison.csv` of its test trials; the dictionary figures
+//! are the source run's, the probes (Figures 4, 6, 7, the reward landscape) use the
+//! evaluation's world.
+//!
 //! [`draw_comparison`] reads groups of runs ([`pool_by_config`]: the seeds of each
 //! configuration; [`each_run`]: one run each) and writes `comparison.png` (Figures 5B and 8: the
 //! final test errors of every group, median and IQR per joint) and `comparison.csv` (the same
@@ -1190,6 +1195,11 @@ fn save(path: PathBuf, figure: &Figure, files: &mut Vec<PathBuf>) -> Result<()> 
 /// Draws every figure of one run (and its numbers) into `out` (created if needed); `control` is
 /// the random-policy run of Figure 3A. Returns the files written.
 ///
+/// Of an evaluation directory ([`RunResults::evaluation`]) the training curves (Figures 3A, 5A,
+/// the entropy) are replaced by `comparison.png`/`comparison.csv` of its `tests.csv`; the
+/// dictionary figures are those of the source run's checkpoint ([`TrainedRun::open`] checked
+/// it is the model tested), the probes are drawn in the evaluation's world.
+///
 /// # Errors
 /// [`FigureError`], naming the file or the run at fault.
 pub fn draw_run_figures(
@@ -1209,15 +1219,24 @@ pub fn draw_run_figures(
         run.seed,
     )?;
 
-    progress(FigureProgress::Stage("training curves (Figures 3A, 5A)"));
-    save(
-        out.join("figure3a.png"),
-        &figure_3a(run, control)?,
-        &mut files,
-    )?;
-    save(out.join("figure5a.png"), &figure_5a(run)?, &mut files)?;
-    if let Some(figure) = policy_entropy(run) {
-        save(out.join("entropy.png"), &figure, &mut files)?;
+    if run.evaluation.is_some() {
+        // An evaluation has no training of its own: its test errors are one test point.
+        progress(FigureProgress::Stage("test errors (comparison.png)"));
+        files.extend(draw_comparison(
+            &each_run(std::slice::from_ref(&run.results)),
+            out,
+        )?);
+    } else {
+        progress(FigureProgress::Stage("training curves (Figures 3A, 5A)"));
+        save(
+            out.join("figure3a.png"),
+            &figure_3a(run, control)?,
+            &mut files,
+        )?;
+        save(out.join("figure5a.png"), &figure_5a(run)?, &mut files)?;
+        if let Some(figure) = policy_entropy(run) {
+            save(out.join("entropy.png"), &figure, &mut files)?;
+        }
     }
     save(
         out.join("figure3b.png"),
