@@ -18,7 +18,9 @@ use crate::config::ExperimentConfig;
 use crate::error::ConfigError;
 use crate::evaluation::{self, EvaluationRecord};
 use crate::run_dir::{FileDigest, RunDir, RunDirError};
-use crate::testing::CSV_COLUMNS;
+use crate::slurm::shell_quote;
+use crate::summary::{QuartilesError, quartiles};
+use crate::testing::{CSV_COLUMNS, TestSummary};
 use crate::training::TrainingState;
 
 /// Why a run could not be read for analysis.
@@ -101,9 +103,12 @@ pub enum RunDataError {
     },
     /// An evaluation directory without its `evaluation.json`: its trials have not all run.
     #[error(
-        "{path} is an evaluation that has not finished (no evaluation.json yet): finish it with \
-         `aec evaluate {source_run} --config {path}/config.toml --out {path}` (or the command \
-         that started it)"
+        "{} is an evaluation that has not finished (no evaluation.json yet): finish it with \
+         `aec evaluate {} --config {} --out {}` (or the command that started it)",
+        path.display(),
+        shell_quote(&source_run.to_string_lossy()),
+        shell_quote(&path.join("config.toml").to_string_lossy()),
+        shell_quote(&path.to_string_lossy())
     )]
     EvaluationUnfinished {
         /// The evaluation directory.
@@ -305,6 +310,26 @@ impl TestTable {
             .map_or_else(Vec::new, |&it| self.at(it))
     }
 
+    /// The medians and quartiles of the absolute errors of one test point's trials, as
+    /// [`crate::testing::summarize`] computes them when the trials run.
+    ///
+    /// # Errors
+    /// [`QuartilesError`] for a test point without trials or with a non-finite error.
+    pub fn summary(&self, iteration: u64) -> Result<TestSummary, QuartilesError> {
+        let rows = self.at(iteration);
+        let q = |f: fn(&TestRow) -> f64| {
+            let values: Vec<f64> = rows.iter().map(|r| f(r).abs()).collect();
+            quartiles(&values)
+        };
+        Ok(TestSummary {
+            iteration,
+            pan: q(|r| r.pan_error)?,
+            tilt: q(|r| r.tilt_error)?,
+            vergence: q(|r| r.vergence_error)?,
+            reconstruction: q(|r| r.reconstruction_error)?,
+        })
+    }
+
     /// All values row-major in [`CSV_COLUMNS`] order (`rows x 12`).
     pub fn flat(&self) -> Vec<f64> {
         self.rows
@@ -390,8 +415,8 @@ fn read_text(path: &Path) -> Result<String, RunDataError> {
 impl RunResults {
     /// Reads `config.toml`, `seed`, `metrics.csv` and `tests.csv` of the run (or evaluation) in
     /// `root`. When the run has a checkpoint of this format, its seed, configuration and row
-    /// digests are checked and only the rows it covers are read; a checkpoint this build cannot
-    /// read (another version of aec) leaves the files unchecked.
+    /// digests are checked and only the rows it covers are read; a checkpoint of another format
+    /// version (another version of aec) leaves the files unchecked, a damaged one is an error.
     ///
     /// # Errors
     /// [`RunDataError`], naming the file at fault.
@@ -426,8 +451,10 @@ impl RunResults {
         } else {
             match TrainingState::load(&checkpoint_path) {
                 Ok(state) => Some(state),
-                Err(e) if need_state => return Err(e.into()),
-                Err(_) => None,
+                // Another version of aec wrote it: its results are read unchecked. A damaged
+                // checkpoint is named, whatever the reader: it cannot vouch for the rows.
+                Err(CheckpointError::Version { .. }) if !need_state => None,
+                Err(e) => return Err(e.into()),
             }
         };
         let mut digests = None;
