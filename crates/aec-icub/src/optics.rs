@@ -20,9 +20,9 @@ pub const MAGNIFICATION_RANGE: (f64, f64) = (0.5, 2.0);
 /// `exp(-1 / (2 sigma^2))` is then below `2^-24` of the centre weight, under `f32` resolution
 /// (so the paper's "normal" 0.1 px is exactly 0).
 pub const MIN_EFFECTIVE_SIGMA_PX: f64 = 0.1733;
-/// From this standard deviation (px) on, an axis blurs with the recursive Gaussian of Young and
-/// van Vliet (1995), whose cost per pixel does not depend on sigma; below it with the sampled
-/// Gaussian, truncated at `ceil(3 sigma)` px and normalised.
+/// From this standard deviation (px) on, an axis blurs with the fifth-order recursive Gaussian
+/// of van Vliet, Young and Verbeek (1998), whose cost per pixel does not depend on sigma;
+/// below it with the sampled Gaussian, truncated at `ceil(5 sigma)` px and normalised.
 pub const RECURSIVE_FROM_SIGMA_PX: f64 = 2.5;
 
 /// The optics of one eye (`[world.optics.left]`, `[world.optics.right]`).
@@ -225,19 +225,97 @@ pub fn unit_draw(key: u64, interval: u64, eye: u64) -> f64 {
 enum Axis {
     /// No blur.
     Identity,
-    /// The sampled Gaussian `exp(-k^2 / (2 sigma^2))`, `|k| <= radius = ceil(3 sigma)`,
-    /// normalised to sum 1.
-    Direct { weights: Vec<f32>, radius: usize },
-    /// Young and van Vliet's (1995) third-order recursive Gaussian, run forwards and
-    /// backwards: `w[n] = b x[n] + a1 w[n-1] + a2 w[n-2] + a3 w[n-3]`, then the same backwards
-    /// on `w`. `margin = ceil(3 sigma)` rendered pixels, and `pad` replicated ones beyond them
-    /// for the backward pass to settle in.
+    /// The sampled Gaussian `exp(-k^2 / (2 sigma^2))`, `|k| <= radius = ceil(5 sigma)`,
+    /// normalised to sum 1 (the tail it leaves out is below `6e-7`). It reads
+    /// `margin = ceil(3 sigma)` rendered pixels beyond the output; taps beyond those read the
+    /// border pixel, as the recursive filter does.
+    Direct {
+        weights: Vec<f32>,
+        radius: usize,
+        margin: usize,
+    },
+    /// The fifth-order recursive Gaussian of van Vliet, Young and Verbeek (1998), in `f64`,
+    /// run forwards and then backwards: `w[n] = b x[n] - sum_k a_k w[n-k]`, the same backwards
+    /// on `w`. `margin = ceil(3 sigma)` rendered pixels, the border pixel replicated before
+    /// them and for `pad` pixels beyond them for the backward pass to settle in.
     Recursive {
-        b: f32,
-        a: [f32; 3],
+        b: f64,
+        a: [f64; ORDER],
         margin: usize,
         pad: usize,
     },
+}
+
+/// Order of the recursive filter.
+const ORDER: usize = 5;
+
+/// The unscaled poles of van Vliet, Young and Verbeek's fifth-order filter (one real pole and
+/// two complex pairs); the filter of a given sigma has the poles `d^(1/q)`.
+const VYV_POLES: [(f64, f64); ORDER] = [
+    (0.8643, 1.45389),
+    (0.8643, -1.45389),
+    (1.61433, 0.83134),
+    (1.61433, -0.83134),
+    (1.87504, 0.0),
+];
+
+/// The taps of the sampled Gaussian reach this many sigma.
+const DIRECT_RADIUS_SIGMAS: f64 = 5.0;
+/// The render margin on each side of a blurred axis, in sigma.
+const MARGIN_SIGMAS: f64 = 3.0;
+
+/// A complex number, for the poles.
+#[derive(Debug, Clone, Copy)]
+struct Complex(f64, f64);
+
+impl Complex {
+    fn add(self, o: Self) -> Self {
+        Complex(self.0 + o.0, self.1 + o.1)
+    }
+    fn mul(self, o: Self) -> Self {
+        Complex(self.0 * o.0 - self.1 * o.1, self.0 * o.1 + self.1 * o.0)
+    }
+    fn div(self, o: Self) -> Self {
+        let n = o.0 * o.0 + o.1 * o.1;
+        Complex(
+            (self.0 * o.0 + self.1 * o.1) / n,
+            (self.1 * o.0 - self.0 * o.1) / n,
+        )
+    }
+    /// `self^e` for real `e` (principal branch) and `ln self`.
+    fn pow_and_ln(self, e: f64) -> (Self, Self) {
+        let (r, t) = (self.0.hypot(self.1), self.1.atan2(self.0));
+        let m = r.powf(e);
+        (
+            Complex(m * (t * e).cos(), m * (t * e).sin()),
+            Complex(r.ln(), t),
+        )
+    }
+}
+
+/// The poles `d^(1/q)` of the filter whose impulse response has variance `sigma^2`: `q` by
+/// Newton's method on the impulse response's variance `var(q) = 2 sum_k z_k / (z_k - 1)^2`,
+/// `z_k = d_k^(1/q)`, from `q = sigma / 2`.
+fn vyv_poles(sigma: f64) -> [Complex; ORDER] {
+    let one = Complex(1.0, 0.0);
+    let mut q = 0.5 * sigma;
+    for _ in 0..20 {
+        let (mut var, mut dvar) = (0.0, 0.0);
+        for &(re, im) in &VYV_POLES {
+            let (z, ln_d) = Complex(re, im).pow_and_ln(1.0 / q);
+            let zm1 = z.add(Complex(-1.0, 0.0));
+            var += 2.0 * z.div(zm1.mul(zm1)).0;
+            // d/dq [z / (z - 1)^2] = z (z + 1) ln d / (q^2 (z - 1)^3)
+            let num = z.mul(z.add(one)).mul(ln_d);
+            dvar += 2.0 * num.div(zm1.mul(zm1).mul(zm1)).0 / (q * q);
+        }
+        let step = (var - sigma * sigma) / dvar;
+        q -= step;
+        if step.abs() < 1e-12 * q {
+            break;
+        }
+    }
+    VYV_POLES.map(|(re, im)| Complex(re, im).pow_and_ln(1.0 / q).0)
 }
 
 impl Axis {
@@ -245,8 +323,9 @@ impl Axis {
         if !effective(sigma) {
             return Axis::Identity;
         }
+        let margin = (MARGIN_SIGMAS * sigma).ceil() as usize;
         if sigma < RECURSIVE_FROM_SIGMA_PX {
-            let radius = (3.0 * sigma).ceil() as usize;
+            let radius = (DIRECT_RADIUS_SIGMAS * sigma).ceil() as usize;
             let raw: Vec<f64> = (0..=2 * radius)
                 .map(|i| {
                     let k = i as f64 - radius as f64;
@@ -257,19 +336,23 @@ impl Axis {
             return Axis::Direct {
                 weights: raw.iter().map(|w| (w / sum) as f32).collect(),
                 radius,
+                margin,
             };
         }
-        let q = 0.98711 * sigma - 0.96330;
-        let (q2, q3) = (q * q, q * q * q);
-        let b0 = 1.57825 + 2.44413 * q + 1.4281 * q2 + 0.422205 * q3;
-        let b1 = 2.44413 * q + 2.85619 * q2 + 1.26661 * q3;
-        let b2 = -(1.4281 * q2 + 1.26661 * q3);
-        let b3 = 0.422205 * q3;
-        let a = [b1 / b0, b2 / b0, b3 / b0];
-        let margin = (3.0 * sigma).ceil() as usize;
+        // prod_k (p_k - z^-1) / p_k = 1 + sum_j a_j z^-j, expanded with complex
+        // coefficients (the imaginary parts cancel).
+        let mut poly = [Complex(0.0, 0.0); ORDER + 1];
+        poly[0] = Complex(1.0, 0.0);
+        for (k, p) in vyv_poles(sigma).into_iter().enumerate() {
+            let inv = Complex(1.0, 0.0).div(p);
+            for j in (1..=k + 1).rev() {
+                poly[j] = poly[j].add(Complex(-inv.0, -inv.1).mul(poly[j - 1]));
+            }
+        }
+        let a: [f64; ORDER] = std::array::from_fn(|j| poly[j + 1].0);
         Axis::Recursive {
-            b: (1.0 - (a[0] + a[1] + a[2])) as f32,
-            a: a.map(|v| v as f32),
+            b: 1.0 + a.iter().sum::<f64>(),
+            a,
             margin,
             pad: margin,
         }
@@ -279,21 +362,21 @@ impl Axis {
     fn margin(&self) -> usize {
         match self {
             Axis::Identity => 0,
-            Axis::Direct { radius, .. } => *radius,
-            Axis::Recursive { margin, .. } => *margin,
+            Axis::Direct { margin, .. } | Axis::Recursive { margin, .. } => *margin,
         }
     }
 
     /// Filters along the rows index of the row-major `src` (`rows_in` rows of `width`): output
     /// row `i` (of `rows_out = rows_in - 2 margin`) is the filtered value at source row
-    /// `i + margin`. `work` is resized on first use only.
+    /// `i + margin`, the first and last source rows replicated beyond the ends. `work` is
+    /// resized on first use only.
     fn filter_rows(
         &self,
         src: &[f32],
         width: usize,
         rows_in: usize,
         out: &mut [f32],
-        work: &mut Vec<f32>,
+        work: &mut Vec<f64>,
     ) {
         let margin = self.margin();
         let rows_out = rows_in - 2 * margin;
@@ -301,11 +384,14 @@ impl Axis {
         match self {
             Axis::Identity => out[..rows_out * width]
                 .copy_from_slice(&src[margin * width..(margin + rows_out) * width]),
-            Axis::Direct { weights, radius } => {
+            Axis::Direct {
+                weights, radius, ..
+            } => {
                 for (i, o) in out.chunks_exact_mut(width).take(rows_out).enumerate() {
                     o.fill(0.0);
+                    let centre = i + margin;
                     for (k, &w) in weights.iter().enumerate() {
-                        let s = row(i + margin - radius + k);
+                        let s = row((centre + k).saturating_sub(*radius).min(rows_in - 1));
                         for (o, &s) in o.iter_mut().zip(s) {
                             *o += w * s;
                         }
@@ -313,49 +399,61 @@ impl Axis {
                 }
             }
             Axis::Recursive { b, a, pad, .. } => {
-                let (b, [a1, a2, a3]) = (*b, *a);
+                let b = *b;
                 let total = rows_in + pad;
-                // Rows 0..total: the forward pass; rows total..total + 3: the future of the
-                // backward pass, the steady state of the last forward row.
-                grow(work, (total + 3) * width);
-                let work = &mut work[..(total + 3) * width];
-                // Forwards, the history before row 0 the steady state of a constant row 0.
-                let first = row(0);
+                // Rows 0..ORDER: the history before source row 0 (the steady state of a
+                // constant row 0); ORDER..ORDER + total: the forward pass; then ORDER rows of
+                // the backward pass's future (the steady state of the last forward row).
+                let len = (total + 2 * ORDER) * width;
+                if work.len() < len {
+                    work.resize(len, 0.0);
+                }
+                let work = &mut work[..len];
+                for h in work[..ORDER * width].chunks_exact_mut(width) {
+                    for (h, &x) in h.iter_mut().zip(row(0)) {
+                        *h = f64::from(x);
+                    }
+                }
                 for n in 0..total {
                     let x = row(n.min(rows_in - 1));
-                    let (done, rest) = work.split_at_mut(n * width);
-                    let back = |k: usize| {
-                        if n >= k {
-                            &done[(n - k) * width..(n - k + 1) * width]
-                        } else {
-                            first
-                        }
-                    };
-                    let (p1, p2, p3) = (back(1), back(2), back(3));
+                    let (done, rest) = work.split_at_mut((n + ORDER) * width);
                     let cur = &mut rest[..width];
-                    for ((((c, &x), &p1), &p2), &p3) in
-                        cur.iter_mut().zip(x).zip(p1).zip(p2).zip(p3)
-                    {
-                        *c = b * x + a1 * p1 + a2 * p2 + a3 * p3;
+                    let back = |k: usize| &done[(n + ORDER - k) * width..][..width];
+                    let (p1, p2, p3, p4, p5) = (back(1), back(2), back(3), back(4), back(5));
+                    for j in 0..width {
+                        cur[j] = b * f64::from(x[j])
+                            - a[0] * p1[j]
+                            - a[1] * p2[j]
+                            - a[2] * p3[j]
+                            - a[3] * p4[j]
+                            - a[4] * p5[j];
                     }
                 }
-                let (body, future) = work.split_at_mut(total * width);
+                let (body, future) = work.split_at_mut((total + ORDER) * width);
+                let last = &body[(total + ORDER - 1) * width..];
                 for f in future.chunks_exact_mut(width) {
-                    f.copy_from_slice(&body[(total - 1) * width..]);
+                    f.copy_from_slice(last);
                 }
-                // Backwards, in place.
+                // Backwards, in place: row n of the forward pass becomes row n of the output.
                 for n in (margin..total).rev() {
-                    let (head, tail) = work.split_at_mut((n + 1) * width);
-                    let cur = &mut head[n * width..];
-                    let (f1, rest) = tail.split_at(width);
-                    let (f2, rest) = rest.split_at(width);
-                    let f3 = &rest[..width];
-                    for (((c, &f1), &f2), &f3) in cur.iter_mut().zip(f1).zip(f2).zip(f3) {
-                        *c = b * *c + a1 * f1 + a2 * f2 + a3 * f3;
+                    let h = n + ORDER;
+                    let (head, tail) = work.split_at_mut((h + 1) * width);
+                    let cur = &mut head[h * width..];
+                    let ahead = |k: usize| &tail[(k - 1) * width..][..width];
+                    let (f1, f2, f3, f4, f5) = (ahead(1), ahead(2), ahead(3), ahead(4), ahead(5));
+                    for j in 0..width {
+                        cur[j] = b * cur[j]
+                            - a[0] * f1[j]
+                            - a[1] * f2[j]
+                            - a[2] * f3[j]
+                            - a[3] * f4[j]
+                            - a[4] * f5[j];
                     }
                 }
-                out[..rows_out * width]
-                    .copy_from_slice(&work[margin * width..(margin + rows_out) * width]);
+                let filtered = &work[(margin + ORDER) * width..(margin + ORDER + rows_out) * width];
+                for (o, &v) in out[..rows_out * width].iter_mut().zip(filtered) {
+                    *o = v as f32;
+                }
             }
         }
     }
@@ -376,7 +474,7 @@ fn transpose(src: &[f32], rows: usize, cols: usize, dst: &mut [f32]) {
 }
 
 /// A separable Gaussian blur of one eye's image: sigma along x and along y (px), each axis the
-/// sampled Gaussian for small sigma or the recursive one of Young and van Vliet from
+/// sampled Gaussian for small sigma or the recursive one of van Vliet, Young and Verbeek from
 /// [`RECURSIVE_FROM_SIGMA_PX`] on. It blurs a render that extends [`GaussianBlur::margins`]
 /// pixels beyond the output on each side, so the output's edges are the blur of the scene, not
 /// of a border. Allocation-free after the first call with a given size.
@@ -387,7 +485,7 @@ pub struct GaussianBlur {
     transposed: Vec<f32>,
     filtered: Vec<f32>,
     between: Vec<f32>,
-    work: Vec<f32>,
+    work: Vec<f64>,
 }
 
 impl GaussianBlur {

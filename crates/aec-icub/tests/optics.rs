@@ -93,9 +93,14 @@ fn grating(vertical: bool, period: usize) -> Arc<Texture> {
     Arc::new(Texture::from_pixels(n, n, px).expect("texture"))
 }
 
-/// The exact separable Gaussian (f64, truncated at 6 sigma, normalised) of `src` (`w x h`) at
-/// the centre `ow x oh` region.
-fn reference_blur(src: &[f32], w: usize, h: usize, sx: f64, sy: f64, ow: usize) -> Vec<f64> {
+/// The exact separable Gaussian (f64, truncated at 6 sigma, normalised; the border of `src`
+/// replicated beyond it) of `src` (`w x h`) at its centre `ow x oh` region.
+fn reference_blur(
+    src: &[f32],
+    (w, h): (usize, usize),
+    (sx, sy): (f64, f64),
+    (ow, oh): (usize, usize),
+) -> Vec<f64> {
     let kernel = |s: f64| -> Vec<f64> {
         if s == 0.0 {
             return vec![1.0];
@@ -112,7 +117,7 @@ fn reference_blur(src: &[f32], w: usize, h: usize, sx: f64, sy: f64, ow: usize) 
     let at = |x: i64, y: i64| {
         f64::from(src[(y.clamp(0, h as i64 - 1) as usize) * w + x.clamp(0, w as i64 - 1) as usize])
     };
-    let (x0, y0) = ((w - ow) / 2, (h - ow) / 2);
+    let (x0, y0) = ((w - ow) / 2, (h - oh) / 2);
     let mut rows = vec![0.0; w * h];
     for y in 0..h as i64 {
         for x in 0..w as i64 {
@@ -122,8 +127,8 @@ fn reference_blur(src: &[f32], w: usize, h: usize, sx: f64, sy: f64, ow: usize) 
         }
     }
     let row = |x: usize, y: i64| rows[(y.clamp(0, h as i64 - 1) as usize) * w + x];
-    let mut out = vec![0.0; ow * ow];
-    for y in 0..ow {
+    let mut out = vec![0.0; ow * oh];
+    for y in 0..oh {
         for x in 0..ow {
             let (gx, gy) = (x + x0, (y + y0) as i64);
             out[y * ow + x] = (0..ky.len())
@@ -158,13 +163,23 @@ fn sigma_zero_and_the_papers_normal_leave_the_image_unchanged() {
 
 #[test]
 fn the_blur_matches_the_exact_gaussian() {
-    // A noise image, blurred by the world's filter and by the exact f64 Gaussian.
+    // A noise image (values in [0, 1)), blurred by the world's filter and by the exact f64
+    // Gaussian. The sampled Gaussian (sigma < 2.5) is exact up to f32 rounding; the recursive
+    // one (from 2.5 on) is within 1e-3 of the image's range (it measures 6e-4 at sigma 2.5,
+    // 2e-4 at 33; the third-order filter this replaced was 4e-3 off at 33).
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     for (sx, sy, tolerance) in [
         (1.0, 0.0, 1e-5),
         (0.0, 2.0, 1e-5),
-        (33.0, 0.0, 4e-3),
-        (8.0, 33.0, 4e-3),
+        (2.49, 1.5, 1e-5),
+        (2.5, 0.0, 1e-3),
+        (0.0, 4.0, 1e-3),
+        (12.0, 0.0, 1e-3),
+        (33.0, 0.0, 1e-3),
+        (0.0, 33.0, 1e-3),
+        (8.0, 33.0, 1e-3),
+        (33.0, 33.0, 1e-3),
+        (240.0, 0.0, 1e-3),
     ] {
         let mut blur = GaussianBlur::new(sx, sy);
         let (mx, my) = blur.margins();
@@ -181,21 +196,12 @@ fn the_blur_matches_the_exact_gaussian() {
         blur.apply(&src, w, h, &mut out);
         // The reference over the same source, at the same centre (its wider support reads the
         // replicated border, as the filter does beyond the margin).
-        let reference = {
-            let full = reference_blur(&src, sw, sh, sx, sy, sw.min(sh));
-            let side = sw.min(sh);
-            let (ox, oy) = ((side - w) / 2, (side - h) / 2);
-            (0..h)
-                .flat_map(|y| (0..w).map(move |x| (x, y)))
-                .map(|(x, y)| full[(y + oy) * side + x + ox])
-                .collect::<Vec<f64>>()
-        };
+        let reference = reference_blur(&src, (sw, sh), (sx, sy), (w, h));
         let worst = out
             .iter()
             .zip(&reference)
             .map(|(&a, &b)| (f64::from(a) - b).abs())
             .fold(0.0, f64::max);
-        // The noise's blurred standard deviation, for scale.
         assert!(worst < tolerance, "sigma ({sx}, {sy}): max error {worst}");
     }
 }
@@ -231,7 +237,7 @@ fn the_blurred_window_is_the_blur_of_the_scene_not_of_a_border() {
         .scene()
         .render_roi(&large, roi, &mut src)
         .expect("render");
-    let reference = reference_blur(&src, side, side, sigma, sigma, view);
+    let reference = reference_blur(&src, (side, side), (sigma, sigma), (view, view));
     let (mut worst_edge, mut worst) = (0.0f64, 0.0f64);
     for y in 0..view {
         for x in 0..view {
@@ -255,7 +261,7 @@ fn the_blurred_window_is_the_blur_of_the_scene_not_of_a_border() {
         .scene()
         .render_roi(&camera, camera_roi, &mut bare)
         .expect("render");
-    let padded = reference_blur(&bare, view, view, sigma, sigma, view);
+    let padded = reference_blur(&bare, (view, view), (sigma, sigma), (view, view));
     let bare_edge = (0..view)
         .map(|x| (padded[x] - reference[x]).abs())
         .fold(0.0, f64::max);
@@ -264,7 +270,10 @@ fn the_blurred_window_is_the_blur_of_the_scene_not_of_a_border() {
 
 #[test]
 fn a_vertical_only_blur_keeps_vertical_edges_and_removes_horizontal_ones() {
-    for (sigma_x, sigma_y) in [(0.1, 8.0), (8.0, 0.1)] {
+    // The paper's vertical and horizontal rearing (33 px along one axis, 0.1 px along the
+    // other) on bars of a 60 px period: a Gaussian scales a sinusoid of period P by
+    // exp(-2 pi^2 sigma^2 / P^2), 0.003 at 33 px (at 8 px it would be 0.70: no flattening).
+    for (sigma_x, sigma_y) in [(0.1, 33.0), (33.0, 0.1)] {
         let blur_along_y = sigma_y > sigma_x;
         let optics = both(EyeOptics {
             blur_sigma_x_px: sigma_x,
@@ -289,7 +298,7 @@ fn a_vertical_only_blur_keeps_vertical_edges_and_removes_horizontal_ones() {
                 assert!(ratio > 0.98, "{ratio}");
             } else {
                 assert!(
-                    ratio < 0.1,
+                    ratio < 0.02,
                     "bars across the blur flatten: contrast ratio {ratio}"
                 );
             }
