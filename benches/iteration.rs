@@ -5,6 +5,10 @@
 //! of a rayon pool, as the aec binary runs it: the eyes and the scales in parallel on
 //! `RAYON_NUM_THREADS` threads (default the cores; `RAYON_NUM_THREADS=1` for one core).
 //!
+//! `train_md` and `train_orthogonal` are training iterations under the altered rearing of
+//! Klimmasch et al. (2021), `[world.optics]`: monocular deprivation (right eye isotropic 33 px)
+//! and orthogonal (left 33 px along y, right along x), the blur's margins rendered and blurred.
+//!
 //! `cargo bench --bench iteration` (add `-- --measurement-time 5` for a quick run).
 
 use std::hint::black_box;
@@ -14,19 +18,19 @@ use std::time::Instant;
 use aec::experiment::seed::stream;
 use aec::experiment::textures::TextureSet;
 use aec::experiment::{Agent, ExperimentConfig, IcubEnvironment, Mode, ProtocolEnvironment};
-use aec::icub::World;
+use aec::icub::{EyeOptics, World};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn iteration(c: &mut Criterion) {
     let pool = rayon::ThreadPoolBuilder::new()
         .build()
         .expect("thread pool");
-    let mut config = ExperimentConfig::default();
-    config.textures.train = 4;
-    config.textures.test = 1;
-    let textures = TextureSet::load(&config).expect("procedural textures");
-    let draw = config.draw.check().expect("paper draw");
-    let world = || {
+    let mut plain = ExperimentConfig::default();
+    plain.textures.train = 4;
+    plain.textures.test = 1;
+    let textures = TextureSet::load(&plain).expect("procedural textures");
+    let draw = plain.draw.check().expect("paper draw");
+    let world = |config: &ExperimentConfig| {
         World::new(
             config.world.check().expect("paper world"),
             Arc::clone(&textures.train[0]),
@@ -35,11 +39,26 @@ fn iteration(c: &mut Criterion) {
         )
         .expect("world")
     };
+    let blur = |sigma_x: f64, sigma_y: f64| EyeOptics {
+        blur_sigma_x_px: sigma_x,
+        blur_sigma_y_px: sigma_y,
+        ..EyeOptics::default()
+    };
+    let mut md = plain.clone();
+    md.world.optics.right = blur(33.0, 33.0);
+    let mut orthogonal = plain.clone();
+    orthogonal.world.optics.left = blur(0.1, 33.0);
+    orthogonal.world.optics.right = blur(33.0, 0.1);
 
     let mut group = c.benchmark_group("agent iteration (paper sizes)");
-    for (name, mode) in [("train", Mode::Train), ("test", Mode::Test)] {
+    for (name, mode, config) in [
+        ("train", Mode::Train, &plain),
+        ("test", Mode::Test, &plain),
+        ("train_md", Mode::Train, &md),
+        ("train_orthogonal", Mode::Train, &orthogonal),
+    ] {
         let mut agent = Agent::new(&config.check().expect("valid"), 1).expect("agent");
-        let mut env = IcubEnvironment::new(world(), agent.view());
+        let mut env = IcubEnvironment::new(world(config), agent.view());
         let mut intervals = stream(1, "training/intervals");
         let mut actions = stream(1, "training/actions");
         let mut done = 0u64;
@@ -49,7 +68,7 @@ fn iteration(c: &mut Criterion) {
                 pool.install(|| {
                     let start = Instant::now();
                     for _ in 0..iters {
-                        if done.is_multiple_of(config.training.interval) {
+                        if done.is_multiple_of(plain.training.interval) {
                             let setup = draw
                                 .draw(textures.train.len(), &mut intervals)
                                 .expect("draw");

@@ -57,11 +57,14 @@ pub enum EvaluationEnd {
     Interrupted,
 }
 
-/// The top-level keys an evaluation may change: what the world shows and how it is tested. The
-/// rig, the scales, the coders, the learner and the actions are the trained model's.
-pub const EVALUATION_KEYS: [&str; 5] = [
+/// The top-level keys an evaluation may change: what the world shows, the eyes' optics (e.g. a
+/// normally reared agent tested with induced aniseikonia, Klimmasch et al. 2021, Figure 8C)
+/// and how it is tested. The rig, the scales, the coders, the learner and the actions are the
+/// trained model's.
+pub const EVALUATION_KEYS: [&str; 6] = [
     "world.stimulus",
     "world.background",
+    "world.optics",
     "textures",
     "testing",
     "draw",
@@ -107,8 +110,9 @@ pub fn read_record(dir: &Path) -> Result<Option<EvaluationRecord>> {
 /// on it.
 ///
 /// # Errors
-/// [`ConfigError::Invalid`] naming the first changed key outside [`EVALUATION_KEYS`], or an
-/// invalid result.
+/// [`ConfigError::Invalid`] naming the first changed key outside [`EVALUATION_KEYS`], naming
+/// `world.optics` when its changes do not reach the test trials (they see the optics only with
+/// `world.optics.in_testing = true`), or an invalid result.
 pub fn evaluation_config(
     trained: &ExperimentConfig,
     overrides: &toml::Table,
@@ -128,6 +132,22 @@ pub fn evaluation_config(
             reason: InvalidValue::Rule(format!(
                 "an evaluation tests the trained model as it is: {origin} may change {} only",
                 EVALUATION_KEYS.join(", ")
+            )),
+        }
+        .into());
+    }
+    let tested = |c: &ExperimentConfig| {
+        let optics = &c.world.optics;
+        optics.in_testing.then(|| optics.clone())
+    };
+    if changed.iter().any(|key| key.starts_with("world.optics"))
+        && tested(trained) == tested(&config)
+    {
+        return Err(ConfigError::Invalid {
+            key: "world.optics".into(),
+            reason: InvalidValue::Rule(format!(
+                "{origin} changes the optics, but the test trials see them only with \
+                 world.optics.in_testing = true"
             )),
         }
         .into());

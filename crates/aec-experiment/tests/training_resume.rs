@@ -202,3 +202,34 @@ fn every_test_point_keeps_a_snapshot_of_the_dictionaries() {
         .collect();
     assert_eq!(left, tested[1..]);
 }
+
+/// Every file of a run directory under `dir` (relative path, CRC-32 of its bytes), sorted.
+fn file_digests(dir: &Path) -> Vec<(String, u32)> {
+    fn walk(root: &Path, dir: &Path, out: &mut Vec<(String, u32)>) {
+        for entry in std::fs::read_dir(dir).expect("read_dir") {
+            let path = entry.expect("entry").path();
+            if path.is_dir() {
+                walk(root, &path, out);
+            } else {
+                let name = path.strip_prefix(root).expect("inside").display().to_string();
+                out.push((name, crc32fast::hash(&std::fs::read(&path).expect("read"))));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out.sort();
+    out
+}
+
+#[test]
+fn zz_print_digests() {
+    let dir = fresh_dir("digest");
+    let mut quiet = |_: Progress| {};
+    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 7).expect("start");
+    trainer.run(None, &mut quiet).expect("run");
+    drop(trainer);
+    for (name, crc) in file_digests(&dir) {
+        eprintln!("DIGEST {name} {crc:#010x}");
+    }
+}
