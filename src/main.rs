@@ -69,6 +69,30 @@ enum Command {
         #[arg(long)]
         stop: Option<u64>,
     },
+    /// Start a new run from another run's model (its latest checkpoint: dictionaries, learner
+    /// weights, feature mean) with a changed configuration, e.g. normal input after monocular
+    /// deprivation; `aec resume` continues it like any run.
+    Continue {
+        /// The run whose model the new run starts from.
+        run: PathBuf,
+        /// A configuration file of overrides laid on RUN's configuration; it may not change
+        /// what shapes or initialises the model (scales, atoms, joints, actions, policy, update
+        /// delays, initialisations).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Training iterations of the new run (default: RUN's `training.iterations`).
+        #[arg(long)]
+        iterations: Option<u64>,
+        /// Seed of the new run's random streams (default: RUN's seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Run directory to create.
+        #[arg(long)]
+        out: PathBuf,
+        /// Stop (with a checkpoint) after this many iterations; `aec resume` continues.
+        #[arg(long)]
+        stop: Option<u64>,
+    },
     /// Print the test results of a run or of an evaluation (`aec evaluate`).
     Test {
         /// The run or evaluation directory.
@@ -318,6 +342,17 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
             }
             drive(trainer, stop, cli.quiet, signals)
         }
+        Command::Continue {
+            run,
+            config,
+            iterations,
+            seed,
+            out,
+            stop,
+        } => {
+            let trainer = continue_run(&run, config.as_deref(), iterations, seed, &out, cli.quiet)?;
+            drive(trainer, stop, cli.quiet, signals)
+        }
         Command::Figures {
             runs,
             out,
@@ -409,7 +444,17 @@ fn test_results(run: &Path, by_texture: bool) -> anyhow::Result<ExitCode> {
             );
             print_table(std::slice::from_ref(&record.summary), record.trials);
         }
-        None => print_table(&TrainingState::load(&checkpoint)?.tests, trials),
+        None => {
+            if let Some(from) = aec::experiment::continuation::read_record(run)? {
+                println!(
+                    "continued from {} at iteration {} (fingerprint {}); iterations below count                      from the continuation's start",
+                    from.source.display(),
+                    from.source_iteration,
+                    from.source_fingerprint
+                );
+            }
+            print_table(&TrainingState::load(&checkpoint)?.tests, trials);
+        }
     }
     if by_texture {
         let last = results.tests.last();
@@ -507,6 +552,66 @@ fn evaluate(
             Ok(signals.exit_code())
         }
     }
+}
+
+/// `aec continue`: the continued run's configuration (RUN's with the overrides and the
+/// length), then its start.
+fn continue_run(
+    run: &Path,
+    overrides: Option<&Path>,
+    iterations: Option<u64>,
+    seed: Option<u64>,
+    out: &Path,
+    quiet: bool,
+) -> anyhow::Result<Trainer> {
+    use aec::experiment::continuation;
+    let source = RunDir::open(run)?;
+    let trained = ExperimentConfig::load(&source.config())?;
+    let mut layer = match overrides {
+        Some(path) => aec::experiment::config::read_layer(path)?,
+        None => toml::Table::new(),
+    };
+    if let Some(n) = iterations {
+        let n = i64::try_from(n).context("--iterations is too large")?;
+        let mut training = toml::Table::new();
+        training.insert("iterations".into(), toml::Value::Integer(n));
+        let mut over = toml::Table::new();
+        over.insert("training".into(), toml::Value::Table(training));
+        aec::experiment::config::merge_layer(&mut layer, &over);
+    }
+    let origin = overrides.map_or_else(|| "--iterations".to_owned(), |p| p.display().to_string());
+    let config = continuation::continuation_config(&trained, &layer, &origin)?;
+    let seed = match seed {
+        Some(seed) => seed,
+        None => source.read_seed()?,
+    };
+    if !quiet {
+        let changed = trained.changed_keys(&config)?;
+        eprintln!(
+            "aec continue: the model of {} with {}; {} iterations, seed {seed} -> {}",
+            run.display(),
+            if changed.is_empty() {
+                "its configuration unchanged".to_owned()
+            } else {
+                format!("{} changed", changed.join(", "))
+            },
+            config.training.iterations,
+            out.display()
+        );
+        if let Ok(state) = TrainingState::load(&source.checkpoint())
+            && state.iteration < trained.training.iterations
+        {
+            eprintln!(
+                "note: {} has not finished training (iteration {} of {}): the model continued                  is that of iteration {}",
+                run.display(),
+                state.iteration,
+                trained.training.iterations,
+                state.iteration
+            );
+        }
+    }
+    Trainer::continue_from(run, out, config, seed)
+        .with_context(|| format!("continuing {} into {}", run.display(), out.display()))
 }
 
 /// The first line of `aec train`: which configuration, how long, where.

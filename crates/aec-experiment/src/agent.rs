@@ -319,6 +319,8 @@ pub struct Agent {
     /// never needs a checkpoint: checkpoints are taken at interval starts).
     end_episode_at_next_decision: bool,
     learn_reset_frames: bool,
+    /// `dictionary.frozen`: no dictionary step (eq. 7).
+    frozen_dictionaries: bool,
     vergence_mask: bool,
     /// Which actions the next decision may take (`agent.vergence_mask`), all actors' actions.
     allowed: Vec<bool>,
@@ -452,6 +454,7 @@ impl Agent {
             reset_credit: config.agent.gaze_reset,
             end_episode_at_next_decision: false,
             learn_reset_frames: config.agent.learn_reset_frames,
+            frozen_dictionaries: config.dictionary.frozen,
             vergence_mask: config.agent.vergence_mask,
             allowed: vec![true; config.actions_per_actor().iter().sum()],
             frame_spans_reset: false,
@@ -612,11 +615,15 @@ impl Agent {
         Ok(())
     }
 
-    /// One dictionary-learning step of every scale from the last perception (eq. 7).
+    /// One dictionary-learning step of every scale from the last perception (eq. 7); none
+    /// with `dictionary.frozen`.
     ///
     /// # Errors
     /// From the sparse coders (not expected after a successful perception).
     pub fn learn_dictionaries(&mut self) -> Result<()> {
+        if self.frozen_dictionaries {
+            return Ok(());
+        }
         for coder in &mut self.model.coders {
             coder.learn()?;
         }
@@ -633,8 +640,8 @@ impl Agent {
     }
 
     /// One full iteration in `env`: observe, perceive, decide (and learn in [`Mode::Train`]),
-    /// act. The coders learn from the first frame after a gaze reset only if
-    /// `agent.learn_reset_frames` (the default). After a gaze reset, `agent.gaze_reset` decides:
+    /// act. The coders learn (unless `dictionary.frozen`) from the first frame after a gaze
+    /// reset only if `agent.learn_reset_frames` (the default). After a gaze reset, `agent.gaze_reset` decides:
     /// `end_episode` makes the next training decision a [`Learner::step_ending_episode`] (the
     /// frame the reset produced is credited to the pending decisions, then a new episode
     /// starts), `new_episode` begins a new episode at once, `continue` does nothing.
@@ -652,7 +659,9 @@ impl Agent {
         // The dictionary step needs only this frame's code, and the decision only the features
         // and the reward, so each scale learns right after its encode (in parallel with the
         // other scales) instead of after the decision: the same arithmetic in another order.
-        let learn = mode == Mode::Train && (self.learn_reset_frames || !self.frame_spans_reset);
+        let learn = mode == Mode::Train
+            && !self.frozen_dictionaries
+            && (self.learn_reset_frames || !self.frame_spans_reset);
         self.pipeline
             .perceive(&mut self.model.coders, &self.raw[0], &self.raw[1], learn)?;
         let command = self.decide(env, mode, rng)?;

@@ -275,6 +275,14 @@ pub struct DictionaryConfig {
     /// Ranges of the random Gabor sub-fields (eqs. 3-6); `subfields` and `side` are set from the
     /// scale.
     pub gabor: GaborInit,
+    /// Whether the dictionaries are frozen (ours, for the "critical period over" variant of
+    /// Klimmasch et al. 2021's recovery experiment): no dictionary step (eq. 7) is taken, the
+    /// sparse codes, features and reward are computed as always. Default `false`; a
+    /// configuration that keeps it writes no `frozen` key, so a default run's files stay what
+    /// they were before the key existed. (`sparse.learning_rate = 0` is refused: eq. 7 needs
+    /// `eta > 0`.)
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub frozen: bool,
 }
 
 impl Default for DictionaryConfig {
@@ -282,6 +290,7 @@ impl Default for DictionaryConfig {
         Self {
             init: DictionaryInitKind::Gabor,
             gabor: GaborInit::default(),
+            frozen: false,
         }
     }
 }

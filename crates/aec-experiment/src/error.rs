@@ -152,6 +152,17 @@ pub enum ExperimentError {
         /// Why not.
         reason: String,
     },
+    /// A continued run ([`crate::continuation`]) whose source cannot give the model it starts
+    /// from.
+    #[error("the continued run {path} starts from {source_run}: {reason}")]
+    ContinuationSource {
+        /// The continued run's directory.
+        path: std::path::PathBuf,
+        /// The source run.
+        source_run: std::path::PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
     /// A checkpoint or model that does not match the configuration.
     #[error("model does not match the configuration: {0}")]
     Mismatch(String),

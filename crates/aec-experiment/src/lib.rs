@@ -13,6 +13,7 @@
 pub mod agent;
 pub mod checkpoint;
 pub mod config;
+pub mod continuation;
 pub mod environment;
 pub mod error;
 pub mod evaluation;

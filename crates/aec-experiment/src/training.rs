@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent::{Agent, AgentPolicy, Mode, Model};
 use crate::checkpoint;
 use crate::config::{ExperimentConfig, ValidConfig};
+use crate::continuation;
 use crate::environment::{EnvironmentFactory, IcubFactory, ProtocolEnvironment};
 use crate::error::{ExperimentError, Result};
 use crate::npy::{NpyData, npy_bytes};
@@ -178,10 +179,16 @@ impl<S> TrainingState<S> {
     /// # Errors
     /// Invalid dictionary, coder or learner parameters.
     pub fn fresh(config: &ValidConfig, seed: u64, identity: RunIdentity) -> Result<Self> {
-        Ok(Self {
+        Ok(Self::starting(Model::new(config, seed)?, seed, identity))
+    }
+
+    /// The state of a new run around `model` (a new one, or a continued run's source model):
+    /// fresh streams from `seed`, nothing done.
+    pub fn starting(model: Model, seed: u64, identity: RunIdentity) -> Self {
+        Self {
             seed,
             iteration: 0,
-            model: Model::new(config, seed)?,
+            model,
             world: None,
             interval_rng: stream(seed, "training/intervals"),
             action_rng: stream(seed, "training/actions"),
@@ -189,7 +196,7 @@ impl<S> TrainingState<S> {
             tests: Vec::new(),
             identity: Some(identity),
             rows: Some(RowDigests::default()),
-        })
+        }
     }
 }
 
@@ -524,6 +531,21 @@ impl Trainer<IcubFactory> {
     pub fn resume(root: &std::path::Path) -> Result<Self> {
         Self::resume_with(root, |config| Ok(IcubFactory::new(config)))
     }
+
+    /// Starts a continued run of the simulated iCub world in `root`; see
+    /// [`Trainer::continue_with`].
+    ///
+    /// # Errors
+    /// As [`Trainer::continue_with`].
+    pub fn continue_from(
+        source: &std::path::Path,
+        root: &std::path::Path,
+        config: ExperimentConfig,
+        seed: u64,
+    ) -> Result<Self> {
+        let factory = IcubFactory::new(&config.check()?);
+        Self::continue_with(source, root, config, seed, factory)
+    }
 }
 
 impl<F: EnvironmentFactory> Trainer<F> {
@@ -551,6 +573,32 @@ impl<F: EnvironmentFactory> Trainer<F> {
         Ok(Self::assemble(new.dir, new.lock, config, state, parts, 0.0))
     }
 
+    /// Starts a continued run in `root` (see [`crate::continuation`]): a new run of `config`
+    /// (from [`continuation::continuation_config`]) and `seed` whose model is that of the
+    /// latest checkpoint of the run in `source`, recorded in `continued_from.json`. Like
+    /// [`Trainer::start_with`], a start that fails leaves no run behind.
+    ///
+    /// # Errors
+    /// As [`Trainer::start_with`]; a source without a checkpoint or whose model does not fit
+    /// `config`.
+    pub fn continue_with(
+        source: &std::path::Path,
+        root: &std::path::Path,
+        config: ExperimentConfig,
+        seed: u64,
+        factory: F,
+    ) -> Result<Self> {
+        let config = config.check()?;
+        RunDir::check_free(root)?;
+        config.check_memory()?;
+        let (model, record) = continuation::source_model(source, root, &config)?;
+        let textures = TextureSet::load(&config)?;
+        let state = TrainingState::starting(model, seed, RunIdentity::of(&config, &textures)?);
+        let parts = Parts::build(&config, &state, textures, factory)?;
+        let new = continuation::start_dir(root, seed, &config.to_toml()?, &record)?;
+        Ok(Self::assemble(new.dir, new.lock, config, state, parts, 0.0))
+    }
+
     /// Opens the run in `root` and continues, in the worlds of the factory that `factory` builds
     /// from the run's stored configuration, from its checkpoint (or from the start if it was
     /// killed before the first checkpoint). Takes the run's lock, removes temporary files a
@@ -575,14 +623,19 @@ impl<F: EnvironmentFactory> Trainer<F> {
         let textures = TextureSet::load(&config)?;
         let identity = RunIdentity::of(&config, &textures)?;
         if !run.checkpoint().exists() {
-            // Killed before the first checkpoint: start over.
+            // Killed before the first checkpoint: start over (a continued run from its
+            // source's model).
             for path in [run.metrics(), run.tests()] {
                 if path.exists() {
                     std::fs::remove_file(&path)
                         .map_err(|source| RunDirError::Io { path, source })?;
                 }
             }
-            let state = TrainingState::fresh(&config, seed, identity)?;
+            let model = match continuation::read_record(run.root())? {
+                Some(record) => continuation::restart_model(run.root(), &record, &config)?,
+                None => Model::new(&config, seed)?,
+            };
+            let state = TrainingState::starting(model, seed, identity);
             let parts = Parts::build(&config, &state, textures, factory)?;
             return Ok(Self::assemble(run, lock, config, state, parts, 0.0));
         }

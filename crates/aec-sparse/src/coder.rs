@@ -537,6 +537,30 @@ impl SparseCoder {
         &self.params
     }
 
+    /// Replaces the parameters from the next encode on (a continued run's `[sparse]`); the
+    /// dictionary and the Gram matrix are kept. When the refresh counter has reached the new
+    /// `gram_refresh_interval`, the Gram matrix is recomputed exactly at once.
+    ///
+    /// # Errors
+    /// [`SparseError::TooManyAtoms`] if `atoms_per_patch > K`; on error nothing changes.
+    pub fn set_params(&mut self, params: &SparseCoderValidParams) -> Result<()> {
+        if *params == self.params {
+            return Ok(());
+        }
+        let k = self.dictionary.n_atoms();
+        if params.atoms_per_patch() > k {
+            return Err(SparseError::TooManyAtoms {
+                atoms_per_patch: params.atoms_per_patch(),
+                n_atoms: k,
+            });
+        }
+        self.params = params.clone();
+        if self.steps_since_refresh >= self.params.gram_refresh_interval() {
+            self.refresh_gram();
+        }
+        Ok(())
+    }
+
     /// The dictionary.
     pub fn dictionary(&self) -> &Dictionary {
         &self.dictionary

@@ -330,3 +330,42 @@ fn initialisation_is_seeded_unit_norm_and_independent_per_subfield() {
     };
     assert!(Dictionary::gabor(3, &bad, &mut rng(0)).is_err());
 }
+
+/// `set_params` takes the new learning rate from the next step on (the same steps as a coder
+/// built with it from the same dictionary and Gram matrix), refreshes the Gram matrix at once
+/// when the counter reached the new interval, and refuses more atoms per patch than atoms.
+#[test]
+fn set_params_changes_the_rate_and_refreshes_a_counter_past_the_interval() {
+    let (n, k, p) = (64, 30, 10);
+    let slow = SparseCoderParams::new()
+        .atoms_per_patch(3)
+        .learning_rate(0.1)
+        .gram_refresh_interval(10);
+    let fast = slow.clone().learning_rate(0.4).gram_refresh_interval(4);
+    let mut r = rng(9);
+    let dict = random_dictionary(&mut r, n, k);
+    let batches: Vec<Vec<f32>> = (0..6).map(|_| random_patches(&mut r, n, p)).collect();
+
+    let mut changed = SparseCoder::new(dict.clone(), &slow.check().unwrap()).unwrap();
+    for b in &batches[..5] {
+        changed.encode_and_learn(b, p).unwrap();
+    }
+    assert_eq!(changed.steps_since_gram_refresh(), 5);
+    let before = changed.dictionary().clone();
+    changed.set_params(&fast.check().unwrap()).unwrap();
+    assert_eq!(changed.params().learning_rate(), 0.4);
+    assert_eq!(changed.steps_since_gram_refresh(), 0, "5 steps >= the new interval 4");
+    let mut built = SparseCoder::new(before, &fast.check().unwrap()).unwrap();
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(changed.gram()), bits(built.gram()));
+    changed.encode_and_learn(&batches[5], p).unwrap();
+    built.encode_and_learn(&batches[5], p).unwrap();
+    assert_eq!(
+        bits(changed.dictionary().as_slice()),
+        bits(built.dictionary().as_slice())
+    );
+
+    let too_many = slow.clone().atoms_per_patch(k + 1).check().unwrap();
+    assert!(changed.set_params(&too_many).is_err());
+    assert_eq!(changed.params().learning_rate(), 0.4, "unchanged on error");
+}
