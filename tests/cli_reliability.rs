@@ -634,7 +634,8 @@ fn a_closed_or_full_stdout_ends_quietly() {
 fn late_failing_values_are_refused_at_check_naming_the_key() {
     let dir = fresh_dir("late");
     std::fs::create_dir_all(&dir).expect("dir");
-    let edits: [(&str, fn(&mut ExperimentConfig), &str); 2] = [
+    type Edit = fn(&mut ExperimentConfig);
+    let edits: [(&str, Edit, &str); 2] = [
         (
             "velocity",
             |c| c.testing.velocity_fractions = vec![1e308],

@@ -359,8 +359,10 @@ fn slurm_scripts_quote_what_sbatch_and_bash_would_split_and_refuse_control_chara
     let printed = String::from_utf8_lossy(&written.stdout).into_owned() + &stderr;
     let submit = printed
         .lines()
-        .find(|l| l.contains("Submit with: bash "))
+        .skip_while(|l| !l.contains("Submit with:"))
+        .nth(1)
         .expect("submit line");
+    assert!(submit.trim_start().starts_with("bash "), "{submit}");
     assert!(submit.contains('\''), "{submit}");
     // A newline in a value would write a line of its own into the script: refused, by name.
     let refused = output(&[

@@ -195,7 +195,11 @@ pub(crate) fn source_model(
 /// # Errors
 /// [`ExperimentError::ContinuationSource`] when the source moved on or changed; as
 /// [`source_model`].
-pub(crate) fn restart_model(dir: &Path, record: &ContinuedFrom, config: &ValidConfig) -> Result<Model> {
+pub(crate) fn restart_model(
+    dir: &Path,
+    record: &ContinuedFrom,
+    config: &ValidConfig,
+) -> Result<Model> {
     let (model, now) = source_model(&record.source, dir, config)?;
     if now != *record {
         return Err(ExperimentError::ContinuationSource {

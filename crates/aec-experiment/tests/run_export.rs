@@ -13,6 +13,15 @@ use aec_experiment::{ExperimentConfig, Model};
 
 /// The tiny configuration with 2 training textures, 24 atoms and 80 iterations: two test points
 /// of 8 trials (one texture, velocity fractions {+-1}^3).
+/// The error opening `dir` gives; a run that opens fails the test without printing it (its
+/// Debug form is megabytes).
+fn refusal(dir: &Path, what: &str) -> RunDataError {
+    match TrainedRun::open(dir) {
+        Ok(_) => panic!("{what}: the run opened"),
+        Err(e) => e,
+    }
+}
+
 fn tiny_config() -> ExperimentConfig {
     let mut config = ExperimentConfig::tiny();
     config.textures.train = 2;
@@ -141,7 +150,7 @@ fn damaged_run_directories_give_errors_naming_the_file() {
 
     let dir = copy_run("no-tests");
     std::fs::remove_file(dir.join("tests.csv")).expect("rm");
-    let err = TrainedRun::open(&dir).err().expect("no tests.csv");
+    let err = refusal(&dir, "no tests.csv");
     assert!(
         matches!(&err, RunDataError::Missing { path } if path.ends_with("tests.csv")),
         "{err}"
@@ -154,7 +163,7 @@ fn damaged_run_directories_give_errors_naming_the_file() {
     let (header, rows) = metrics.split_once('\n').expect("header");
     let (_, rest) = rows.split_once(',').expect("a value");
     std::fs::write(dir.join("metrics.csv"), format!("{header}\noops,{rest}")).expect("write");
-    let err = TrainedRun::open(&dir).err().expect("an edited metrics.csv is refused");
+    let err = refusal(&dir, "an edited metrics.csv is refused");
     assert!(
         matches!(&err, RunDataError::RunDir(RunDirError::RowsChanged { path, iteration: 80, .. })
             if path.ends_with("metrics.csv")),
@@ -170,7 +179,7 @@ fn damaged_run_directories_give_errors_naming_the_file() {
     let dir = copy_run("bad-checkpoint");
     let bytes = std::fs::read(dir.join("checkpoint.bin")).expect("read");
     std::fs::write(dir.join("checkpoint.bin"), &bytes[..bytes.len() / 2]).expect("write");
-    let err = TrainedRun::open(&dir).err().expect("a truncated checkpoint");
+    let err = refusal(&dir, "a truncated checkpoint");
     assert!(matches!(err, RunDataError::Checkpoint(_)), "{err}");
     assert!(err.to_string().contains("checkpoint.bin"), "{err}");
     // The results alone are not read past a damaged checkpoint either: it cannot vouch for
@@ -182,7 +191,7 @@ fn damaged_run_directories_give_errors_naming_the_file() {
 
     let dir = copy_run("bad-config");
     std::fs::write(dir.join("config.toml"), "[training]\ninterval = 0\n").expect("write");
-    let err = TrainedRun::open(&dir).err().expect("an invalid config.toml");
+    let err = refusal(&dir, "an invalid config.toml");
     assert!(
         matches!(&err, RunDataError::Config { path, .. } if path.ends_with("config.toml")),
         "{err}"

@@ -211,7 +211,11 @@ fn file_digests(dir: &Path) -> Vec<(String, u32)> {
             if path.is_dir() {
                 walk(root, &path, out);
             } else {
-                let name = path.strip_prefix(root).expect("inside").display().to_string();
+                let name = path
+                    .strip_prefix(root)
+                    .expect("inside")
+                    .display()
+                    .to_string();
                 out.push((name, crc32fast::hash(&std::fs::read(&path).expect("read"))));
             }
         }

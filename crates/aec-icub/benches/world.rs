@@ -30,13 +30,7 @@ fn standard_world() -> World {
 }
 
 fn world_with(params: WorldValidParams) -> World {
-    let mut world = World::new(
-        params,
-        leaves(1),
-        leaves(2),
-        ChaCha8Rng::seed_from_u64(3),
-    )
-    .unwrap();
+    let mut world = World::new(params, leaves(1), leaves(2), ChaCha8Rng::seed_from_u64(3)).unwrap();
     let setup = IntervalSetup {
         texture: 0,
         stimulus: StimulusState {

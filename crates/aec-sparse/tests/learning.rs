@@ -354,7 +354,11 @@ fn set_params_changes_the_rate_and_refreshes_a_counter_past_the_interval() {
     let before = changed.dictionary().clone();
     changed.set_params(&fast.check().unwrap()).unwrap();
     assert_eq!(changed.params().learning_rate(), 0.4);
-    assert_eq!(changed.steps_since_gram_refresh(), 0, "5 steps >= the new interval 4");
+    assert_eq!(
+        changed.steps_since_gram_refresh(),
+        0,
+        "5 steps >= the new interval 4"
+    );
     let mut built = SparseCoder::new(before, &fast.check().unwrap()).unwrap();
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(changed.gram()), bits(built.gram()));
