@@ -736,3 +736,88 @@ fn printed_commands_are_quoted_for_the_shell() {
     );
     std::fs::remove_dir_all(config.parent().expect("dir")).ok();
 }
+
+/// Issue 30: `aec continue RUN --config OVR --iterations N --out DIR` trains on from RUN's
+/// model (the first test point is RUN's last), `aec test` names the source, a key that shapes
+/// the model is refused by name with no directory left, and the continued run resumes.
+#[test]
+fn aec_continue_trains_on_from_a_run_and_refuses_model_keys() {
+    let dir = fresh_dir("continue");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let tiny = dir.join("tiny.toml");
+    std::fs::write(&tiny, ExperimentConfig::tiny().to_toml().expect("toml")).expect("write");
+    let source = dir.join("source");
+    let trained = output(&[
+        "train",
+        "--config",
+        path(&tiny),
+        "--out",
+        path(&source),
+        "--quiet",
+    ]);
+    assert!(trained.status.success(), "{trained:?}");
+    let overrides = dir.join("normal.toml");
+    std::fs::write(&overrides, "[dictionary]\nfrozen = true\n").expect("write");
+    let out = dir.join("continued");
+    let args = [
+        "continue",
+        path(&source),
+        "--config",
+        path(&overrides),
+        "--iterations",
+        "80",
+        "--out",
+        path(&out),
+        "--stop",
+        "40",
+    ];
+    let first = output(&args);
+    assert!(first.status.success(), "{first:?}");
+    let stderr = String::from_utf8_lossy(&first.stderr);
+    assert!(
+        stderr.contains("dictionary.frozen, training.iterations changed"),
+        "{stderr}"
+    );
+    let resumed = output(&["resume", path(&out), "--quiet"]);
+    assert!(resumed.status.success(), "{resumed:?}");
+    let report = output(&["test", path(&out)]);
+    let stdout = String::from_utf8_lossy(&report.stdout);
+    assert!(
+        stdout.contains("continued from") && stdout.contains("at iteration 160"),
+        "{stdout}"
+    );
+    // The source's last test point, as the continued run's first.
+    let row = |text: &str, iteration: &str| {
+        text.lines()
+            .find(|l| l.split_whitespace().next() == Some(iteration))
+            .map(|l| {
+                l.split_whitespace()
+                    .skip(1)
+                    .map(String::from)
+                    .collect::<Vec<_>>()
+            })
+    };
+    let source_report = output(&["test", path(&source)]);
+    assert_eq!(
+        row(&stdout, "0"),
+        row(&String::from_utf8_lossy(&source_report.stdout), "160"),
+        "{stdout}"
+    );
+    let shaping = dir.join("shaping.toml");
+    std::fs::write(&shaping, "[agent]\njoints = [\"vergence\"]\n").expect("write");
+    let refused_dir = dir.join("refused");
+    let stderr = refused(&[
+        "continue",
+        path(&source),
+        "--config",
+        path(&shaping),
+        "--out",
+        path(&refused_dir),
+    ]);
+    assert!(stderr.contains("agent.joints"), "{stderr}");
+    assert!(
+        !refused_dir.exists(),
+        "a refused continuation left a directory"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

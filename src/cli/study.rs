@@ -17,7 +17,9 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use aec::experiment::slurm::{SlurmOptions, shell_quote, slurm_scripts};
-use aec::experiment::study::{Member, MemberEnd, MemberState, Study, StudyError, StudyOptions};
+use aec::experiment::study::{
+    Member, MemberEnd, MemberKind, MemberState, Study, StudyError, StudyOptions,
+};
 use aec::experiment::training::Progress;
 use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -372,7 +374,11 @@ fn status(dir: &Path) -> anyhow::Result<ExitCode> {
         let vergence = s
             .vergence
             .map_or_else(|| "-".to_owned(), |v| format!("{v:.3}"));
-        let kind = if m.trains() { "train" } else { "evaluate" };
+        let kind = match m.kind {
+            MemberKind::Train => "train",
+            MemberKind::Continue { .. } => "continue",
+            MemberKind::Evaluate { .. } => "evaluate",
+        };
         println!(
             "{:<28} {kind:<9} {state:<9} {iterations:>21} {vergence:>16}",
             m.id()
@@ -640,8 +646,8 @@ impl Runner {
             .join(format!("{}-seed-{}.log", m.condition, m.seed))
     }
 
-    /// The next member to run: a test-only member whose trained member is finished (they
-    /// are short), else the next trained member.
+    /// The next member to run: a test-only or continued member whose trained member is
+    /// finished (it was waiting), else the next member trained from scratch.
     fn next_ready(&mut self) -> Option<usize> {
         let ready = |i: usize| {
             let m = &self.study.members[i];
@@ -656,7 +662,7 @@ impl Runner {
         let position = self.pending.iter().position(|&i| ready(i)).or_else(|| {
             self.pending
                 .iter()
-                .position(|&i| self.study.members[i].trains())
+                .position(|&i| self.study.members[i].source_id().is_none())
         })?;
         self.pending.remove(position)
     }
@@ -920,13 +926,14 @@ impl Runner {
 }
 
 fn describe(m: &Member) -> String {
-    if m.trains() {
-        format!("train, {} iterations", m.config.training.iterations)
-    } else {
-        format!(
-            "test only, the model of {}",
-            m.source_id().unwrap_or_default()
-        )
+    let source = m.source_id().unwrap_or_default();
+    match m.kind {
+        MemberKind::Train => format!("train, {} iterations", m.config.training.iterations),
+        MemberKind::Continue { .. } => format!(
+            "continue the model of {source}, {} iterations",
+            m.config.training.iterations
+        ),
+        MemberKind::Evaluate { .. } => format!("test only, the model of {source}"),
     }
 }
 

@@ -22,6 +22,11 @@
 //! name = "sphere"
 //! evaluate = "STD"                 # test-only: STD's trained model of the same seed, tested
 //! presets = ["../configs/sphere.toml"]   # with these changes (world.stimulus, textures, ...)
+//!
+//! [[conditions]]
+//! name = "STD-then-NFS"
+//! continue = "STD"                 # continued training: STD's final model of the same seed,
+//! presets = ["../configs/nfs.toml"]   # trained on with these changes (`aec continue`)
 //! ```
 //!
 //! A condition's configuration is the paper's defaults, then `base`, `config`, its presets,
@@ -45,6 +50,7 @@ use std::sync::atomic::AtomicBool;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{ExperimentConfig, merge_layer, read_layer};
+use crate::continuation;
 use crate::error::{ConfigError, ExperimentError};
 use crate::evaluation::{self, EvaluationEnd};
 use crate::run_dir::{RunDir, RunDirError};
@@ -259,6 +265,8 @@ struct ConditionFile {
     config: toml::Table,
     seeds: Option<SeedsFile>,
     evaluate: Option<String>,
+    #[serde(rename = "continue")]
+    continues: Option<String>,
 }
 
 /// A resolved study: its sections (the study files it is made of) and its members.
@@ -296,6 +304,9 @@ pub struct Condition {
     pub paper: Option<String>,
     /// The trained condition a test-only condition tests.
     pub evaluate: Option<String>,
+    /// The trained condition a continued condition trains on from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub continues: Option<String>,
     /// Its seeds.
     pub seeds: Vec<u64>,
 }
@@ -308,6 +319,12 @@ pub enum MemberKind {
     Train,
     /// Tests the trained model of `source` (a condition) of the same seed.
     Evaluate {
+        /// The trained condition.
+        source: String,
+    },
+    /// Trains on from the final model of `source` (a trained condition) of the same seed
+    /// ([`Trainer::continue_from`]).
+    Continue {
         /// The trained condition.
         source: String,
     },
@@ -338,18 +355,36 @@ impl Member {
             .join(format!("seed-{}", self.seed))
     }
 
-    /// The trained member a test-only member needs (`None` for a trained member).
+    /// The trained member a test-only or continued member starts from (`None` for a member
+    /// trained from scratch).
     pub fn source_id(&self) -> Option<String> {
         match &self.kind {
             MemberKind::Train => None,
-            MemberKind::Evaluate { source } => Some(member_id(source, self.seed)),
+            MemberKind::Evaluate { source } | MemberKind::Continue { source } => {
+                Some(member_id(source, self.seed))
+            }
         }
     }
 
-    /// Whether the member trains.
+    /// Whether the member trains (from scratch or continued).
     pub fn trains(&self) -> bool {
-        self.kind == MemberKind::Train
+        !matches!(self.kind, MemberKind::Evaluate { .. })
     }
+}
+
+/// Sets `training.iterations` of the layer `table` to the study's length.
+fn set_length(table: &mut toml::Table, length: u64) -> Result<(), StudyError> {
+    let training = table
+        .entry("training")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    if let toml::Value::Table(training) = training {
+        let length = i64::try_from(length).map_err(|_| StudyError::Option {
+            option: format!("length {length}"),
+            message: "too large".into(),
+        })?;
+        training.insert("iterations".into(), toml::Value::Integer(length));
+    }
+    Ok(())
 }
 
 fn member_id(condition: &str, seed: u64) -> String {
@@ -511,12 +546,15 @@ impl Loader<'_> {
             section.conditions.push(resolved.condition.clone());
             self.conditions.push(resolved);
         }
-        // Test-only conditions take their source's configuration (of this file or an
-        // included one).
+        // Test-only and continued conditions take their source's configuration (of this
+        // file or an included one).
         for i in first..self.conditions.len() {
-            let MemberKind::Evaluate { source } = self.conditions[i].kind.clone() else {
-                continue;
+            let (source, continued) = match self.conditions[i].kind.clone() {
+                MemberKind::Train => continue,
+                MemberKind::Evaluate { source } => (source, false),
+                MemberKind::Continue { source } => (source, true),
             };
+            let key = if continued { "continue" } else { "evaluate" };
             let name = self.conditions[i].condition.name.clone();
             let fail = |message: String| StudyError::Condition {
                 path: path.to_path_buf(),
@@ -529,18 +567,24 @@ impl Loader<'_> {
                 .find(|r| r.condition.name == source && r.kind == MemberKind::Train)
             else {
                 return Err(fail(format!(
-                    "evaluate = \"{source}\" names no trained condition of this study"
+                    "{key} = \"{source}\" names no trained condition of this study (one trained from scratch)"
                 )));
             };
             // Conditions were resolved in the file's order.
-            let layers = self.layers(path, &dir, &file.conditions[i - first])?;
-            let config = evaluation::evaluation_config(&trained.config, &layers, &name).map_err(
-                |source| StudyError::Config {
-                    path: path.to_path_buf(),
-                    condition: name.clone(),
-                    source: Box::new(source),
-                },
-            )?;
+            let mut layers = self.layers(path, &dir, &file.conditions[i - first])?;
+            let config = if continued {
+                if let Some(length) = self.options.length.or(file.length) {
+                    set_length(&mut layers, length)?;
+                }
+                continuation::continuation_config(&trained.config, &layers, &name)
+            } else {
+                evaluation::evaluation_config(&trained.config, &layers, &name)
+            }
+            .map_err(|source| StudyError::Config {
+                path: path.to_path_buf(),
+                condition: name.clone(),
+                source: Box::new(source),
+            })?;
             let missing: Vec<u64> = self.conditions[i]
                 .condition
                 .seeds
@@ -550,7 +594,8 @@ impl Loader<'_> {
                 .collect();
             if !missing.is_empty() {
                 return Err(fail(format!(
-                    "tests seeds {missing:?} that condition {source} does not train"
+                    "{} seeds {missing:?} that condition {source} does not train",
+                    if continued { "continues" } else { "tests" }
                 )));
             }
             self.conditions[i].config = config;
@@ -626,17 +671,28 @@ impl Loader<'_> {
         if seeds.is_empty() {
             return Err(fail("no seeds".into()));
         }
-        let kind = match &c.evaluate {
-            Some(source) => MemberKind::Evaluate {
+        let kind = match (&c.evaluate, &c.continues) {
+            (Some(_), Some(_)) => {
+                return Err(fail(
+                    "evaluate and continue exclude each other: a condition tests a trained \
+                     model or trains it on"
+                        .into(),
+                ));
+            }
+            (Some(source), None) => MemberKind::Evaluate {
                 source: source.clone(),
             },
-            None => MemberKind::Train,
+            (None, Some(source)) => MemberKind::Continue {
+                source: source.clone(),
+            },
+            (None, None) => MemberKind::Train,
         };
         let condition = Condition {
             name: c.name.clone(),
             label: c.label.clone().unwrap_or_else(|| c.name.clone()),
             paper: c.paper.clone(),
             evaluate: c.evaluate.clone(),
+            continues: c.continues.clone(),
             seeds,
         };
         if !matches!(kind, MemberKind::Train) {
@@ -651,16 +707,7 @@ impl Loader<'_> {
         let mut table = base.clone();
         merge_layer(&mut table, &self.layers(path, dir, c)?);
         if let Some(length) = self.options.length.or(file.length) {
-            let training = table
-                .entry("training")
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-            if let toml::Value::Table(training) = training {
-                let length = i64::try_from(length).map_err(|_| StudyError::Option {
-                    option: format!("length {length}"),
-                    message: "too large".into(),
-                })?;
-                training.insert("iterations".into(), toml::Value::Integer(length));
-            }
+            set_length(&mut table, length)?;
         }
         let config =
             ExperimentConfig::from_table(table, &c.name).map_err(|e| StudyError::Config {
@@ -838,12 +885,13 @@ impl Study {
         self.members.iter().find(|m| m.id() == id)
     }
 
-    /// The trained members, then the test-only ones (the order of a SLURM script's two
-    /// arrays).
-    pub fn members_of_kind(&self, train: bool) -> Vec<&Member> {
+    /// The members trained from scratch (`first`), or those that start from one of them
+    /// (test-only and continued members): a SLURM script's two arrays, the second after the
+    /// first.
+    pub fn members_of_kind(&self, first: bool) -> Vec<&Member> {
         self.members
             .iter()
-            .filter(|m| m.trains() == train)
+            .filter(|m| m.source_id().is_none() == first)
             .collect()
     }
 
@@ -885,6 +933,16 @@ impl Study {
             // Never counted as done: running it names the difference.
             status.state = MemberState::Partial;
             return status;
+        }
+        if member.source_id().is_some() && !dir.join("config.toml").exists() {
+            let source = member
+                .source_id()
+                .and_then(|id| self.member(&id))
+                .map(|s| self.status(root, s).state);
+            if source != Some(MemberState::Finished) {
+                status.state = MemberState::Blocked;
+                return status;
+            }
         }
         if !member.trains() {
             if let Ok(Some(record)) = evaluation::read_record(&dir) {
@@ -993,25 +1051,31 @@ impl Study {
         if self.status(root, member).state == MemberState::Finished {
             return Ok(MemberEnd::AlreadyFinished);
         }
-        if let Some(source_id) = member.source_id() {
-            let source = self
-                .member(&source_id)
-                .ok_or_else(|| StudyError::NoSuchMember {
-                    path: root.to_path_buf(),
-                    member: source_id.clone(),
-                })?;
-            if self.status(root, source).state != MemberState::Finished {
-                return Err(StudyError::SourceNotFinished {
-                    member: id,
-                    source_member: source_id,
-                });
+        let source = match member.source_id() {
+            None => None,
+            Some(source_id) => {
+                let source = self
+                    .member(&source_id)
+                    .ok_or_else(|| StudyError::NoSuchMember {
+                        path: root.to_path_buf(),
+                        member: source_id.clone(),
+                    })?;
+                if self.status(root, source).state != MemberState::Finished {
+                    return Err(StudyError::SourceNotFinished {
+                        member: id,
+                        source_member: source_id,
+                    });
+                }
+                if let Some(parent) = dir.parent() {
+                    std::fs::create_dir_all(parent).map_err(|source| RunDirError::Io {
+                        path: parent.to_path_buf(),
+                        source,
+                    })?;
+                }
+                Some(source)
             }
-            if let Some(parent) = dir.parent() {
-                std::fs::create_dir_all(parent).map_err(|source| RunDirError::Io {
-                    path: parent.to_path_buf(),
-                    source,
-                })?;
-            }
+        };
+        if let (Some(source), MemberKind::Evaluate { .. }) = (source, &member.kind) {
             observer(Progress::TestStarted {
                 iteration: source.config.training.iterations,
                 trials: crate::testing::test_trials(&member.config, member.config.textures.test)
@@ -1042,6 +1106,9 @@ impl Study {
                 });
             }
             Trainer::resume(&dir).map_err(run_err)?
+        } else if let Some(source) = source {
+            Trainer::continue_from(&source.dir(root), &dir, member.config.clone(), member.seed)
+                .map_err(run_err)?
         } else {
             Trainer::start(&dir, member.config.clone(), member.seed).map_err(run_err)?
         };

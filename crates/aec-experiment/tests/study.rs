@@ -201,7 +201,7 @@ fn the_short_form_sets_length_seeds_and_keys_of_every_member() {
 #[test]
 fn bad_study_files_name_the_file_the_condition_and_the_key() {
     let dir = scratch("bad");
-    let cases: [(&str, &str, &[&str]); 8] = [
+    let cases: [(&str, &str, &[&str]); 11] = [
         (
             "unknown",
             "seeds = 2\nbogus = 1\n[[conditions]]\nname = \"A\"\n",
@@ -227,6 +227,25 @@ fn bad_study_files_name_the_file_the_condition_and_the_key() {
             "evaluate_source",
             "[[conditions]]\nname = \"B\"\nevaluate = \"A\"\n",
             &["condition `B`", "names no trained condition"],
+        ),
+        (
+            "continue_scales",
+            "[[conditions]]\nname = \"A\"\n[[conditions]]\nname = \"B\"\ncontinue = \"A\"\npresets = [\"CONFIGS/nfs.toml\"]\n",
+            &["condition `B`", "scales", "may change"],
+        ),
+        (
+            "continue_source",
+            "[[conditions]]\nname = \"B\"\ncontinue = \"A\"\n",
+            &[
+                "condition `B`",
+                "continue = \"A\"",
+                "names no trained condition",
+            ],
+        ),
+        (
+            "continue_and_evaluate",
+            "[[conditions]]\nname = \"A\"\n[[conditions]]\nname = \"B\"\ncontinue = \"A\"\nevaluate = \"A\"\n",
+            &["condition `B`", "exclude each other"],
         ),
         (
             "name",
@@ -508,5 +527,75 @@ fn too_many_seeds_and_endless_files_are_refused_before_any_work() {
             "{name}: {message}"
         );
     }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Issue 30: a `continue = "X"` condition trains on from X's final model of the same seed
+/// (waiting until X is finished), with the study's length and its own changes.
+#[test]
+fn a_continued_condition_trains_on_from_its_sources_model() {
+    let dir = scratch("continue");
+    let path = study_file(
+        &dir,
+        "recovery",
+        "seeds = 1\n\
+         [config]\n\
+         training = { iterations = 80, interval = 20, metrics_window = 20, checkpoint_every = 40, test_points = 1 }\n\
+         testing = { velocity_fractions = [1.0], iterations = 3 }\n\
+         textures = { train = 3, test = 1, size = 128 }\n\
+         scales = [\n\
+         { name = \"coarse\", window = 128, reductions = 2, patch = 8, stride = 4, atoms = 40 },\n\
+         { name = \"fine\", window = 64, reductions = 0, patch = 8, stride = 4, atoms = 40 },\n\
+         ]\n\
+         [[conditions]]\nname = \"MD\"\nconfig = { world = { optics = { right = { blur_sigma_x_px = 8.0, blur_sigma_y_px = 8.0 } } } }\n\
+         [[conditions]]\nname = \"MD-frozen\"\ncontinue = \"MD\"\nconfig = { world = { optics = { right = { blur_sigma_x_px = 0.1, blur_sigma_y_px = 0.1 } } }, dictionary = { frozen = true } }\n",
+    );
+    let root = dir.join("out");
+    let study = Study::load(&path, &StudyOptions::default())
+        .expect("load")
+        .store(&root)
+        .expect("store");
+    let md = study.member("MD/seed-1").expect("MD");
+    let frozen = study.member("MD-frozen/seed-1").expect("continued");
+    assert_eq!(
+        frozen.kind,
+        MemberKind::Continue {
+            source: "MD".into()
+        }
+    );
+    assert!(frozen.trains());
+    assert_eq!(frozen.source_id().as_deref(), Some("MD/seed-1"));
+    assert!(frozen.config.dictionary.frozen);
+    assert_eq!(frozen.config.world.optics.right.blur_sigma_x_px, 0.1);
+    assert_eq!(frozen.config.training.iterations, 80);
+    // The second SLURM array: it starts from a member of the first.
+    assert_eq!(study.members_of_kind(false), vec![frozen]);
+
+    let flag = Arc::new(AtomicBool::new(false));
+    assert_eq!(study.status(&root, frozen).state, MemberState::Blocked);
+    assert!(matches!(
+        study.run_member(&root, frozen, &flag, &mut |_| {}),
+        Err(StudyError::SourceNotFinished { .. })
+    ));
+    study.run_member(&root, md, &flag, &mut |_| {}).expect("MD");
+    assert_eq!(
+        study
+            .run_member(&root, frozen, &flag, &mut |_| {})
+            .expect("continued"),
+        MemberEnd::Finished
+    );
+    assert_eq!(study.status(&root, frozen).state, MemberState::Finished);
+    let record = aec_experiment::continuation::read_record(&frozen.dir(&root))
+        .expect("read")
+        .expect("continued_from.json");
+    assert_eq!(record.source_iteration, 80);
+    let results = RunResults::open(&frozen.dir(&root)).expect("a run");
+    assert_eq!(results.tests.iterations(), vec![0, 80]);
+    let source = RunResults::open(&md.dir(&root)).expect("source");
+    // The optics are off at test: the same model on the same trials (rows name their run's
+    // iteration, 0 here and 80 in the source).
+    let mut first = results.tests.at(0);
+    first.iter_mut().for_each(|row| row.iteration = 80);
+    assert_eq!(first, source.tests.last());
     std::fs::remove_dir_all(&dir).ok();
 }
