@@ -23,3 +23,23 @@ export AEC_REFERENCE_STEPS="$target/debug/examples/reference_steps"
 (cd crates/aec-py && VIRTUAL_ENV="$PWD/../../$venv" PATH="$PWD/../../$venv/bin:$PATH" \
   maturin develop --quiet)
 "$venv/bin/python" -m pytest crates/aec-py/tests -q
+
+# The wheel as a user installs it: built by maturin (an abi3 wheel for CPython >= 3.9; the dev
+# profile here, which reuses the build above; releases use `maturin build --release`), installed
+# into a fresh virtual environment with only its declared dependencies, imported, and one
+# environment step taken, so that a dependency missing from pyproject.toml fails here.
+wheels="$target/wheels-ci"
+rm -rf "$wheels"
+(cd crates/aec-py && "$PWD/../../$venv/bin/maturin" build --quiet --out "$wheels")
+fresh="$target/pyenv-wheel"
+rm -rf "$fresh"
+python3 -m venv "$fresh"
+"$fresh/bin/python" -m pip install --quiet --disable-pip-version-check "$wheels"/aec-*.whl
+(cd / && "$fresh/bin/python" -c '
+import aec, numpy
+env = aec.BinocularEnv()
+obs, info = env.reset(seed=1)
+obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+assert numpy.isfinite(reward), reward
+print("the wheel of aec", aec.__version__, "installs, imports and steps")
+')

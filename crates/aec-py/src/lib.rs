@@ -16,6 +16,7 @@ use pyo3::prelude::*;
 /// The native part of the `aec` package.
 #[pymodule]
 fn _aec(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<sparse::PySparseCoder>()?;
     m.add_class::<nac::PyNaturalActorCritic>()?;
     m.add_class::<world::PyBinocularWorlds>()?;

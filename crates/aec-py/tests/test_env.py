@@ -161,3 +161,12 @@ def test_load_textures_gives_the_runs_textures():
     assert np.array_equal(textures["train"][0], again["train"][0])
     with pytest.raises(ValueError, match="/no/such/folder"):
         aec.load_textures(textures="/no/such/folder")
+
+
+def test_the_version_is_the_workspaces():
+    import pathlib
+    import re
+
+    root = pathlib.Path(__file__).resolve().parents[3] / "Cargo.toml"
+    declared = re.search(r'^version = "([^"]+)"', root.read_text(), re.MULTILINE).group(1)
+    assert aec.__version__ == declared

@@ -11,7 +11,7 @@ The Rust crates do the work; this package is a thin binding (crates/aec-py).
 
 import gymnasium as _gym
 
-from ._aec import NaturalActorCritic, SparseCoder
+from ._aec import NaturalActorCritic, SparseCoder, __version__
 from .env import BinocularEnv, BinocularVectorEnv, config_toml, load_textures
 from .run import load_run
 
