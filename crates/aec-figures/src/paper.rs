@@ -949,9 +949,7 @@ pub fn figure_binocularity(scales: &[ScaleTuning], params: &RearingValidParams) 
         .map(|e| format!("{e}"))
         .collect::<Vec<_>>()
         .join(", ");
-    let x_label = format!(
-        "binocularity (-1 left eye only, 0 both, +1 right eye only); bins drawn equal, edges {edge_text}"
-    );
+    let x_label = "binocularity (-1: left eye only, 0: both, +1: right eye only)".to_owned();
     let series = |fits: bool| -> (Vec<HistogramSeries>, Vec<String>) {
         let mut counted = Vec::new();
         let series = scales
@@ -998,13 +996,13 @@ pub fn figure_binocularity(scales: &[ScaleTuning], params: &RearingValidParams) 
     let panels = vec![
         panel(
             format!(
-                "A  Eq. 11: the dominant eye's fit through both eyes (counted: {})",
+                "A  eq. 11, dominant eye's fit (counted: {})",
                 fits_counted.join(", ")
             ),
             fits,
         ),
         panel(
-            "B  Fit-free: (|s_R| - |s_L|) / (|s_R| + |s_L|), every atom".into(),
+            "B  fit-free (|s_R| - |s_L|) / (|s_R| + |s_L|), every atom".into(),
             norms,
         ),
     ];
@@ -1014,7 +1012,7 @@ pub fn figure_binocularity(scales: &[ScaleTuning], params: &RearingValidParams) 
         540,
         format!(
             "Binocularity of the trained atoms at t (Klimmasch et al. 2021; eq. 11 counts fits \
-             leaving <= {} of the frame's energy)",
+             leaving <= {} of the frame's energy; bins drawn equal, edges {edge_text})",
             p.max_unexplained
         ),
     )
