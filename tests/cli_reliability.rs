@@ -163,6 +163,68 @@ fn signals_checkpoint_refuse_a_second_writer_and_resume_exactly() {
     );
 }
 
+/// Issue 28 item 15: a second `train --out R` beside a running `train` says that another
+/// process writes R and names its PID, as `resume` does (it said "already holds a run", naming
+/// no one), and changes nothing of the running run.
+#[test]
+fn a_second_train_beside_a_running_one_names_the_writer_and_changes_nothing() {
+    let config = config_file("second-train-config");
+    let run = fresh_dir("second-train-run");
+    let mut child = aec(&[
+        "train",
+        "--quiet",
+        "--config",
+        path(&config),
+        "--seed",
+        "4",
+        "--out",
+        path(&run),
+    ])
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped())
+    .spawn()
+    .expect("spawn");
+    wait_for(&mut child, &run, 100);
+    let read = |file: &str| std::fs::read(run.join(file)).expect("read");
+    let before: Vec<Vec<u8>> = ["config.toml", "seed", ".aec-run"]
+        .iter()
+        .map(|f| read(f))
+        .collect();
+    let second = output(&[
+        "train",
+        "--config",
+        path(&config),
+        "--seed",
+        "5",
+        "--out",
+        path(&run),
+    ]);
+    let second_err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(1), "{second_err}");
+    assert!(
+        second_err.contains(&format!(
+            "in use by another aec process (PID {})",
+            child.id()
+        )),
+        "{second_err}"
+    );
+    let after: Vec<Vec<u8>> = ["config.toml", "seed", ".aec-run"]
+        .iter()
+        .map(|f| read(f))
+        .collect();
+    assert!(before == after, "the refused train changed the run's files");
+    // The first run goes on to its end, and its files read as the run it wrote.
+    let (code, stderr) = stderr_of(child);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(
+        std::fs::read_to_string(run.join("seed")).expect("seed"),
+        "4\n"
+    );
+    ok(&["test", path(&run)]);
+    std::fs::remove_dir_all(&run).ok();
+    std::fs::remove_dir_all(config.parent().expect("dir")).ok();
+}
+
 #[test]
 fn a_log_gets_plain_progress_lines_and_the_first_line_says_what_runs() {
     let mut config = ExperimentConfig::tiny();

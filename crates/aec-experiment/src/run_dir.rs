@@ -275,15 +275,11 @@ impl RunDir {
             source,
         })?;
         // The lock on the directory claims it atomically: of two runs started at once into the
-        // same place only one gets it. What a dead start left is taken over.
-        let lock = dir.lock().map_err(|e| match e {
-            RunDirError::Locked { .. } => RunDirError::Exists {
-                path: dir.root.clone(),
-            },
-            other => other,
-        })?;
+        // same place only one gets it, the others are told which process has it. What a dead
+        // start left is taken over.
+        let lock = dir.lock()?;
         // Again under the lock: another start may have made it a run meanwhile.
-        Self::check_free(root)?;
+        Self::check_contents(root)?;
         Ok(NewRun {
             dir,
             lock,
@@ -311,14 +307,27 @@ impl RunDir {
     }
 
     /// Checks, without changing anything, that a new run could be created in `root`: it is no
-    /// file, holds no run yet, and is new, empty, or holds only what a start killed before its
-    /// `config.toml` leaves (`.aec-run`, a `seed` beside it, their `*.tmp`); [`RunDir::create`]
-    /// checks again, holding the lock.
+    /// file, no other process writes it, it holds no run yet, and is new, empty, or holds only
+    /// what a start killed before its `config.toml` leaves (`.aec-run`, a `seed` beside it,
+    /// their `*.tmp`); [`RunDir::create`] checks again, holding the lock.
+    ///
+    /// A directory another process writes is refused as such, naming its PID, before whether it
+    /// holds a run: `train` beside a running `train` says who writes it, as `resume` does.
     ///
     /// # Errors
-    /// [`RunDirError::Exists`], [`RunDirError::NotEmpty`] naming what is in it,
-    /// [`RunDirError::NotADirectory`] or [`RunDirError::Io`].
+    /// [`RunDirError::Locked`] naming the writer's PID, [`RunDirError::Exists`],
+    /// [`RunDirError::NotEmpty`] naming what is in it, [`RunDirError::NotADirectory`] or
+    /// [`RunDirError::Io`].
     pub fn check_free(root: &Path) -> Result<(), RunDirError> {
+        if root.is_dir() {
+            RunLock::check_unlocked(root)?;
+        }
+        Self::check_contents(root)
+    }
+
+    /// [`RunDir::check_free`] without the lock: what `root` holds. [`RunDir::create`] calls it
+    /// holding the lock itself (a probe of the lock would find its own).
+    fn check_contents(root: &Path) -> Result<(), RunDirError> {
         if root.exists() && !root.is_dir() {
             return Err(RunDirError::NotADirectory {
                 path: root.to_path_buf(),
@@ -545,37 +554,76 @@ pub struct RunLock {
 }
 
 impl RunLock {
-    fn acquire(dir: &RunDir) -> Result<Self, RunDirError> {
-        let path = dir.lock_file();
+    /// What the OS lock is taken on: the directory itself (on other systems than Unix,
+    /// `.aec-run`, created if `create`).
+    fn lockable(root: &Path, create: bool) -> Result<Option<fs::File>, RunDirError> {
         #[cfg(unix)]
-        let locked = fs::File::open(&dir.root).map_err(|source| RunDirError::Io {
-            path: dir.root.clone(),
-            source,
-        })?;
+        {
+            let _ = create;
+            fs::File::open(root)
+                .map(Some)
+                .map_err(|source| RunDirError::Io {
+                    path: root.to_path_buf(),
+                    source,
+                })
+        }
         #[cfg(not(unix))]
-        let locked = fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)
-            .map_err(|source| RunDirError::Io {
-                path: path.clone(),
-                source,
-            })?;
+        {
+            let path = root.join(".aec-run");
+            match fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(create)
+                .truncate(false)
+                .open(&path)
+            {
+                Ok(file) => Ok(Some(file)),
+                Err(e) if !create && e.kind() == io::ErrorKind::NotFound => Ok(None),
+                Err(source) => Err(RunDirError::Io { path, source }),
+            }
+        }
+    }
+
+    /// Takes the OS lock of `locked`, or says who holds it.
+    fn try_lock(root: &Path, locked: &fs::File) -> Result<(), RunDirError> {
         match locked.try_lock() {
-            Ok(()) => {}
+            Ok(()) => Ok(()),
             Err(fs::TryLockError::WouldBlock) => {
-                let pid = fs::read_to_string(&path)
+                let pid = fs::read_to_string(root.join(".aec-run"))
                     .ok()
                     .and_then(|text| text.trim().parse().ok());
-                return Err(RunDirError::Locked {
-                    path: dir.root.clone(),
+                Err(RunDirError::Locked {
+                    path: root.to_path_buf(),
                     pid,
-                });
+                })
             }
-            Err(fs::TryLockError::Error(source)) => return Err(RunDirError::Io { path, source }),
+            Err(fs::TryLockError::Error(source)) => Err(RunDirError::Io {
+                path: root.join(".aec-run"),
+                source,
+            }),
         }
+    }
+
+    /// Checks, taking the lock and releasing it at once, that no other process writes the run
+    /// in `root` (a directory); changes nothing. (A writer that starts in that very instant is
+    /// refused as if the directory were in use; flock has no test that takes nothing.)
+    ///
+    /// # Errors
+    /// [`RunDirError::Locked`] naming the holder's PID, [`RunDirError::Io`].
+    fn check_unlocked(root: &Path) -> Result<(), RunDirError> {
+        match Self::lockable(root, false)? {
+            Some(file) => Self::try_lock(root, &file),
+            None => Ok(()),
+        }
+    }
+
+    fn acquire(dir: &RunDir) -> Result<Self, RunDirError> {
+        let path = dir.lock_file();
+        let locked = Self::lockable(&dir.root, true)?.ok_or_else(|| RunDirError::Io {
+            path: path.clone(),
+            source: io::ErrorKind::NotFound.into(),
+        })?;
+        Self::try_lock(&dir.root, &locked)?;
         let io_err = |source| RunDirError::Io {
             path: path.clone(),
             source,
@@ -830,10 +878,12 @@ mod tests {
         fs::create_dir_all(&root).expect("dir");
         fs::write(root.join(".aec-run"), "999999\n").expect("claim");
         let new = RunDir::create(&root).expect("a dead claim is taken over");
-        assert!(matches!(
-            RunDir::create(&root),
-            Err(RunDirError::Exists { .. })
-        ));
+        // A start beside a live one is told who has the directory.
+        let err = RunDir::create(&root).unwrap_err();
+        assert!(
+            matches!(err, RunDirError::Locked { pid: Some(p), .. } if p == std::process::id()),
+            "{err}"
+        );
         drop(new);
     }
 
