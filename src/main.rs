@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::time::Instant;
 
 use aec::experiment::ExperimentConfig;
 use aec::experiment::export::export_run;
@@ -22,6 +21,8 @@ use aec::figures::{
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 
+#[path = "cli/pace.rs"]
+mod pace;
 #[path = "cli/study.rs"]
 mod study;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -803,7 +804,7 @@ fn drive(
     let plain = !quiet && !interactive;
     let first = trainer.iteration();
     let end = stop.map_or(total, |s| trainer.stop_boundary(s));
-    let mut pace = Pace::new(first, end, trainer.test_iterations());
+    let mut pace = pace::RunPace::new(first, end, trainer.test_iterations());
     signals.stop_cleanly();
     let end = trainer.run(stop, &mut |progress| match progress {
         Progress::Training { iteration, .. } => {
@@ -889,7 +890,7 @@ fn drive(
 fn plain_progress(
     iteration: u64,
     total: u64,
-    pace: &Pace,
+    pace: &pace::RunPace,
     window: Option<aec::experiment::training::WindowMeans>,
 ) -> String {
     let mut line = format!(
@@ -905,82 +906,6 @@ fn plain_progress(
         ));
     }
     line
-}
-
-/// Where this process's time goes, training apart from testing: a test point takes as long as
-/// thousands of training iterations, so a rate over both misleads (it said 53 minutes to go
-/// just before a paper run's test point at 5 x 10^4, 1 h 38 min just after). The time left is
-/// the iterations left at the training rate plus the test points left at the mean duration of
-/// those this process timed.
-struct Pace {
-    first: u64,
-    end: u64,
-    points: Vec<u64>,
-    started: Instant,
-    testing: std::time::Duration,
-    tested: u32,
-    test_started: Option<Instant>,
-}
-
-impl Pace {
-    /// A process that starts at iteration `first` and stops at `end`, with test points at
-    /// `points`.
-    fn new(first: u64, end: u64, points: Vec<u64>) -> Self {
-        Self {
-            first,
-            end,
-            points,
-            started: Instant::now(),
-            testing: std::time::Duration::ZERO,
-            tested: 0,
-            test_started: None,
-        }
-    }
-
-    fn test_started(&mut self) {
-        self.test_started = Some(Instant::now());
-    }
-
-    /// Ends the test point under way; its duration.
-    fn test_done(&mut self) -> std::time::Duration {
-        let took = self
-            .test_started
-            .take()
-            .map_or_else(Default::default, |t| t.elapsed());
-        self.testing += took;
-        self.tested += 1;
-        took
-    }
-
-    /// `"250 it/s, eta 6m 35s"`: the training rate and the time left (the test points left
-    /// counted apart while none has been timed).
-    fn describe(&self, iteration: u64) -> String {
-        let training = self
-            .started
-            .elapsed()
-            .saturating_sub(self.testing)
-            .as_secs_f64();
-        let done = iteration.saturating_sub(self.first);
-        if done == 0 || training <= 0.0 {
-            return "eta ?".to_owned();
-        }
-        let rate = done as f64 / training;
-        let left = self.end.saturating_sub(iteration) as f64 / rate;
-        let tests_left = self
-            .points
-            .iter()
-            .filter(|&&p| p > iteration && p <= self.end)
-            .count();
-        let eta = if tests_left == 0 {
-            format_duration(left)
-        } else if self.tested == 0 {
-            format!("{} + {tests_left} test points", format_duration(left))
-        } else {
-            let per_test = self.testing.as_secs_f64() / f64::from(self.tested);
-            format_duration(left + per_test * tests_left as f64)
-        };
-        format!("{rate:.0} it/s, eta {eta}")
-    }
 }
 
 /// `3725.0` s as `1h 02m 05s`.

@@ -22,6 +22,7 @@ use aec::experiment::training::Progress;
 use anyhow::Context;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
+use crate::pace::{Pace, Spent};
 use crate::{Signals, format_duration};
 
 /// Exit code of `aec study member` when another process runs the member.
@@ -499,7 +500,8 @@ struct Said {
     tests_done: u64,
 }
 
-/// A member's work in training iterations, for the study's ETA: a greedy test iteration on all
+/// A member's work in training iterations, for the study's progress bar (the ETA times training
+/// and test points apart, [`crate::pace`]): a greedy test iteration on all
 /// cores costs about a third of a training iteration on one (docs/PERFORMANCE.md: 3.3 ms per
 /// training iteration, 2.3 ms per test iteration and thread).
 #[derive(Debug, Clone, Copy)]
@@ -543,6 +545,15 @@ impl Cost {
     fn done(&self, iteration: u64, tests: u64) -> u64 {
         (iteration.min(self.iterations) + tests.min(self.points) * self.per_point).min(self.total())
     }
+
+    /// The training iterations and test points left to a member at `iteration` with `tests`
+    /// test points done.
+    fn left(&self, iteration: u64, tests: u64) -> (u64, u64) {
+        (
+            self.iterations.saturating_sub(iteration),
+            self.points.saturating_sub(tests),
+        )
+    }
 }
 
 /// A line a member printed on stdout: (member index, line).
@@ -556,6 +567,21 @@ struct Running {
     started: Instant,
     bar: ProgressBar,
     said: Said,
+    /// The member's training and test points timed apart, for the study's ETA.
+    pace: Pace,
+}
+
+impl Running {
+    /// Takes in a line the member printed at `now`.
+    fn hear(&mut self, line: &str, now: Instant) {
+        let (testing, tested) = (self.said.testing.is_some(), self.said.tests_done);
+        apply(&mut self.said, line);
+        if self.said.tests_done > tested {
+            self.pace.test_done(now);
+        } else if self.said.testing.is_some() && !testing {
+            self.pace.test_started(now);
+        }
+    }
 }
 
 /// Runs the members of a study N at a time.
@@ -581,6 +607,10 @@ struct Runner {
     cost: Vec<Cost>,
     work_total: u64,
     work_at_start: u64,
+    /// Where each member was when this process started (iteration, test points done).
+    resumed: Vec<(u64, u64)>,
+    /// The time members that ended in this process spent training and testing.
+    spent_by_ended: Spent,
 }
 
 impl Runner {
@@ -591,6 +621,7 @@ impl Runner {
         let mut pending = VecDeque::new();
         let mut progress = vec![0; n];
         let mut cost = Vec::with_capacity(n);
+        let mut resumed = Vec::with_capacity(n);
         let mut work_total = 0;
         for (i, m) in study.members.iter().enumerate() {
             let s = study.status(&root, m);
@@ -601,6 +632,7 @@ impl Runner {
             } else {
                 c.done(s.iteration, c.points_before(s.iteration))
             };
+            resumed.push((s.iteration, c.points_before(s.iteration)));
             cost.push(c);
             if s.state == MemberState::Finished {
                 finished[i] = true;
@@ -630,7 +662,41 @@ impl Runner {
             progress,
             cost,
             work_total,
+            resumed,
+            spent_by_ended: Spent::default(),
         })
+    }
+
+    /// The study's time left: the training iterations and test points left to the members
+    /// that are running or waiting, at the training rate and the test point duration of the
+    /// members timed in this process, shared by the members run at a time.
+    fn time_left(&self, running: &[Running], now: Instant) -> crate::pace::Left {
+        let spent = running
+            .iter()
+            .map(|r| self.spent(r, now))
+            .fold(self.spent_by_ended, Spent::add);
+        let mut left = (0, 0);
+        let mut members = 0;
+        let waiting = self.pending.iter().map(|&i| (i, self.resumed[i]));
+        let under_way = running
+            .iter()
+            .map(|r| (r.index, (r.said.iteration, r.said.tests_done)));
+        for (i, (iteration, tests)) in waiting.chain(under_way) {
+            let (iterations, points) = self.cost[i].left(iteration, tests);
+            left = (left.0 + iterations, left.1 + points);
+            members += 1;
+        }
+        spent.left(left.0, left.1).shared_by(self.jobs.min(members))
+    }
+
+    /// What a running member spent up to `now`; a test-only member's time outside its test
+    /// point (loading its model) is no training time.
+    fn spent(&self, r: &Running, now: Instant) -> Spent {
+        let mut spent = r.pace.spent(r.said.iteration, now);
+        if !self.study.members[r.index].trains() {
+            spent.training = 0.0;
+        }
+        spent
     }
 
     fn log_path(&self, index: usize) -> PathBuf {
@@ -784,6 +850,7 @@ impl Runner {
                     started: Instant::now(),
                     bar,
                     said,
+                    pace: Pace::new(resumed_at, Instant::now()),
                 });
             }
             if running.is_empty() {
@@ -796,7 +863,7 @@ impl Runner {
                 .chain(std::iter::from_fn(|| rx.try_recv().ok()))
             {
                 if let Some(r) = running.iter_mut().find(|r| r.index == index) {
-                    apply(&mut r.said, &line);
+                    r.hear(&line, Instant::now());
                     update_bar(&r.bar, &r.said);
                     let done = self.cost[index].done(r.said.iteration, r.said.tests_done);
                     self.progress[index] = self.progress[index].max(done);
@@ -819,11 +886,12 @@ impl Runner {
                 }
                 while let Ok((index, line)) = rx.try_recv() {
                     if index == r.index {
-                        apply(&mut r.said, &line);
+                        r.hear(&line, Instant::now());
                     } else if let Some(other) = running.iter_mut().find(|o| o.index == index) {
-                        apply(&mut other.said, &line);
+                        other.hear(&line, Instant::now());
                     }
                 }
+                self.spent_by_ended = self.spent_by_ended.add(self.spent(&r, Instant::now()));
                 r.bar.finish_and_clear();
                 multi.remove(&r.bar);
                 let m = &self.study.members[r.index];
@@ -866,7 +934,7 @@ impl Runner {
             let done = self.finished.iter().filter(|&&f| f).count();
             let position = self.progress.iter().sum::<u64>().min(self.work_total);
             total_bar.set_position(position);
-            let eta = eta(started, self.work_at_start, position, self.work_total);
+            let eta = self.time_left(&running, Instant::now());
             let summary = format!(
                 "{done}/{n} done, {} running, {} waiting; eta {eta}",
                 running.len(),
@@ -964,15 +1032,6 @@ fn update_bar(bar: &ProgressBar, said: &Said) {
         let _ = write!(message, "|vergence| {v:.3} deg at {it}");
     }
     bar.set_message(message);
-}
-
-fn eta(started: Instant, at_start: u64, position: u64, total: u64) -> String {
-    let done = position.saturating_sub(at_start) as f64;
-    let seconds = started.elapsed().as_secs_f64();
-    if done <= 0.0 || seconds < 1.0 {
-        return "?".to_owned();
-    }
-    format_duration(seconds / done * (total.saturating_sub(position)) as f64)
 }
 
 /// The last `n` non-empty lines of a log, joined.
