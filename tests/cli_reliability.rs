@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use aec::experiment::ExperimentConfig;
 use aec::experiment::training::TrainingState;
+use aec::icub::Bounds;
 
 const AEC: &str = env!("CARGO_BIN_EXE_aec");
 
@@ -697,7 +698,7 @@ fn late_failing_values_are_refused_at_check_naming_the_key() {
     let dir = fresh_dir("late");
     std::fs::create_dir_all(&dir).expect("dir");
     type Edit = fn(&mut ExperimentConfig);
-    let edits: [(&str, Edit, &str); 2] = [
+    let edits: [(&str, Edit, &str); 7] = [
         (
             "velocity",
             |c| c.testing.velocity_fractions = vec![1e308],
@@ -707,6 +708,33 @@ fn late_failing_values_are_refused_at_check_naming_the_key() {
             "iterations",
             |c| c.testing.iterations = 200_000,
             "testing.iterations",
+        ),
+        // Derived from several sections (issue 28 item 12): each failed at the first interval
+        // or test trial, with the run directory made (or panicked drawing a velocity).
+        (
+            "fixation",
+            |c| c.draw.fixation_range = Bounds::new(0.01, 3.0),
+            "draw.fixation_range",
+        ),
+        (
+            "distance",
+            |c| c.draw.distance_range = Bounds::new(0.5, 2.5),
+            "draw.distance_range",
+        ),
+        (
+            "centred",
+            |c| c.world.stimulus.azimuth_range_deg = Bounds::new(5.0, 30.0),
+            "world.stimulus.azimuth_range_deg",
+        ),
+        (
+            "wide",
+            |c| c.draw.azimuth_velocity_range = Bounds::new(-1e308, 1e308),
+            "draw.azimuth_velocity_range",
+        ),
+        (
+            "step",
+            |c| c.world.rig.iteration_s = 1e308,
+            "world.rig.iteration_s",
         ),
     ];
     for (name, edit, key) in edits {

@@ -815,6 +815,7 @@ impl ExperimentConfig {
             .whitening
             .check()
             .map_err(|e| section("whitening", e))?;
+        self.check_derived(&world)?;
         let rig = world.rig();
         if self.agent.view == 0 || self.agent.view > rig.width() || self.agent.view > rig.height() {
             return Err(invalid(
@@ -896,6 +897,121 @@ impl ExperimentConfig {
             sparse,
             learner,
         })
+    }
+}
+
+impl ExperimentConfig {
+    /// Checks what the protocols derive from several sections, which no section's own check
+    /// sees and which would otherwise fail at the first interval or test trial, when the run
+    /// directory exists already (issue 28 item 12). Every interval and test trial starts the
+    /// stimulus centred (azimuth and elevation 0) at a distance from `draw.distance_range`,
+    /// with the eyes fixating straight ahead a distance from `draw.fixation_range`; each
+    /// iteration moves the stimulus by its velocity times `world.rig.iteration_s` and reflects
+    /// it at the stimulus ranges, so an interval or a trial of any length stays inside them and
+    /// one iteration's move is what must stay finite. The eyes' velocities need no bound here:
+    /// a joint whose velocity is not finite is out of range, and the gaze resets.
+    fn check_derived(&self, world: &WorldValidParams) -> Result<(), ConfigError> {
+        let invalid = |key: &str, message: String| ConfigError::Invalid {
+            key: key.to_owned(),
+            reason: InvalidValue::Rule(message),
+        };
+        let stimulus = world.stimulus();
+        let rig = world.rig();
+        for (range, key) in [
+            (
+                stimulus.azimuth_range_deg(),
+                "world.stimulus.azimuth_range_deg",
+            ),
+            (
+                stimulus.elevation_range_deg(),
+                "world.stimulus.elevation_range_deg",
+            ),
+        ] {
+            if !range.contains(0.0) {
+                return Err(invalid(
+                    key,
+                    format!(
+                        "must contain 0 (every interval and test trial starts the stimulus \
+                         centred), got [{}, {}]",
+                        range.min, range.max
+                    ),
+                ));
+            }
+        }
+        let distances = stimulus.distance_range();
+        let drawn = self.draw.distance_range;
+        if !(distances.contains(drawn.min) && distances.contains(drawn.max)) {
+            return Err(invalid(
+                "draw.distance_range",
+                format!(
+                    "[{}, {}] m must lie within world.stimulus.distance_range [{}, {}] m",
+                    drawn.min, drawn.max, distances.min, distances.max
+                ),
+            ));
+        }
+        let fixation = self.draw.fixation_range;
+        let vergence = rig.vergence_range_deg();
+        let needed = [fixation.max, fixation.min]
+            .map(|d| aec_icub::fixation_vergence_deg(rig.baseline(), d));
+        if !needed.iter().all(|v| vergence.contains(*v)) {
+            return Err(invalid(
+                "draw.fixation_range",
+                format!(
+                    "fixating [{}, {}] m needs a vergence of [{:.3}, {:.3}] deg, outside \
+                     world.rig.vergence_range_deg [{}, {}]",
+                    fixation.min, fixation.max, needed[0], needed[1], vergence.min, vergence.max
+                ),
+            ));
+        }
+        // The fastest velocity of a direction is that of training or of the largest test
+        // fraction; a step adds it times the iteration to a position, and the reflection
+        // subtracts the range's bound and folds by twice its width: 4 x the largest bound plus
+        // the step bounds every value it computes.
+        let fraction = self
+            .testing
+            .velocity_fractions
+            .iter()
+            .fold(1.0_f64, |a, &f| a.max(f));
+        let dt = rig.iteration_s();
+        for (velocities, key, positions) in [
+            (
+                self.draw.azimuth_velocity_range,
+                "draw.azimuth_velocity_range",
+                stimulus.azimuth_range_deg(),
+            ),
+            (
+                self.draw.elevation_velocity_range,
+                "draw.elevation_velocity_range",
+                stimulus.elevation_range_deg(),
+            ),
+            (
+                self.draw.depth_velocity_range,
+                "draw.depth_velocity_range",
+                stimulus.distance_range(),
+            ),
+        ] {
+            if !velocities.width().is_finite() {
+                return Err(invalid(
+                    key,
+                    format!(
+                        "[{}, {}] is too wide to draw from (max - min is not a finite number)",
+                        velocities.min, velocities.max
+                    ),
+                ));
+            }
+            let fastest = velocities.min.abs().max(velocities.max.abs()) * fraction;
+            let bound = positions.min.abs().max(positions.max.abs());
+            if !(4.0 * bound + fastest * dt).is_finite() {
+                return Err(invalid(
+                    key,
+                    format!(
+                        "a velocity of {fastest:e} for world.rig.iteration_s = {dt:e} s moves \
+                         the stimulus to no finite position"
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
