@@ -483,5 +483,37 @@ fn status_and_report_name_what_is_missing_instead_of_counting_it_finished() {
         md.contains("STD"),
         "the readable members are reported: {md}"
     );
+    // The member without its metrics.csv is named among those left out.
+    assert!(
+        md.lines()
+            .any(|l| l.contains("left out") && l.contains("CAS/seed-1")),
+        "the report does not name the member it leaves out: {md}"
+    );
+
+    // No member finished: the report says so, with no wall time ("-0.0 h" before).
+    for condition in ["STD", "CAS", "sphere"] {
+        std::fs::remove_dir_all(out.join(condition)).expect("remove");
+    }
+    let report = output(&[
+        "study",
+        "report",
+        path(&out),
+        "--fit-starts",
+        "1",
+        "--no-joint-fits",
+    ]);
+    let stderr = String::from_utf8_lossy(&report.stderr);
+    assert!(report.status.success(), "{stderr}");
+    let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(!md.contains("-0.0 h") && !md.contains("wall times"), "{md}");
+    assert!(md.contains("from 0 of 3 members finished"), "{md}");
+    assert!(
+        md.contains("No member of this section has finished"),
+        "{md}"
+    );
+    assert!(
+        md.contains("**Not finished, left out (3):** STD/seed-1, CAS/seed-1, sphere/seed-1."),
+        "{md}"
+    );
     std::fs::remove_dir_all(&out).ok();
 }
