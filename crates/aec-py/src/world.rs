@@ -160,14 +160,29 @@ impl SetupOverride {
             return Ok(out);
         };
         for (key, value) in options.iter() {
-            let key: String = key.extract()?;
+            let key: String = key.extract().map_err(|_| {
+                PyValueError::new_err(format!("reset option names are strings, got {key}"))
+            })?;
             let number = || -> PyResult<f64> {
-                value.extract::<f64>().map_err(|_| {
-                    PyValueError::new_err(format!("reset option {key:?} must be a number"))
-                })
+                value
+                    .extract::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| {
+                        PyValueError::new_err(format!(
+                            "reset option {key:?} must be a finite number, got {value}"
+                        ))
+                    })
             };
             match key.as_str() {
-                "texture" => out.texture = Some(value.extract()?),
+                "texture" => {
+                    out.texture = Some(value.extract::<usize>().map_err(|_| {
+                        PyValueError::new_err(format!(
+                            "reset option \"texture\" must be the index of a training texture \
+                             (an integer from 0), got {value}"
+                        ))
+                    })?);
+                }
                 "stimulus_distance" => out.distance = Some(number()?),
                 "fixation_distance" => out.fixation_distance = Some(number()?),
                 "azimuth_velocity" => out.azimuth_velocity = Some(number()?),

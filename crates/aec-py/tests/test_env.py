@@ -161,3 +161,48 @@ def test_load_textures_gives_the_runs_textures():
     assert np.array_equal(textures["train"][0], again["train"][0])
     with pytest.raises(ValueError, match="/no/such/folder"):
         aec.load_textures(textures="/no/such/folder")
+
+
+# Hostile but realistic arguments (issue 28): each is a ValueError naming what was wrong, never
+# a panic, a TypeError from deep inside or a world left half reset.
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ({"nosuch.key": 1}, "nosuch"),
+        ({"training.nosuchkey": 1}, "nosuchkey"),
+        ({"training.interval": "twenty"}, "training.interval"),
+        ({"training.interval": 2.5}, "training.interval"),
+        ({"testing.velocity_fractions": "fast"}, "testing.velocity_fractions"),
+        ({"testing.velocity_fractions": {"a": 1}}, "testing.velocity_fractions"),
+        ({"training.interval": -5}, "training.interval"),
+        ({"textures.size": 10**30}, "textures.size"),
+        ({"testing.iterations": 10**9}, "testing.iterations"),
+        ({"learner.critic_rate": float("nan")}, "learner"),
+        ({"world.rig.iteration_s": float("inf")}, "iteration_s"),
+        ({"draw.fixation_range": [0.01, 3.0]}, "draw.fixation_range"),
+    ],
+)
+def test_hostile_overrides_are_value_errors_naming_the_key(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        aec.BinocularEnv(overrides=overrides)
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"texture": -1}, "texture"),
+        ({"texture": "first"}, "texture"),
+        ({"texture": 10**30}, "texture"),
+        ({"stimulus_distance": float("nan")}, "distance"),
+        ({"azimuth_velocity": float("inf")}, "azimuth_velocity"),
+        ({"depth_velocity": "fast"}, "depth_velocity"),
+        ({1: 2.0}, "reset option"),
+    ],
+)
+def test_bad_reset_options_of_the_vector_env_are_value_errors_and_it_goes_on(options, message):
+    vector = aec.BinocularVectorEnv(num_envs=2, overrides=SHORT)
+    before, _ = vector.reset(seed=7)
+    with pytest.raises(ValueError, match=message):
+        vector.reset(seed=7, options=options)
+    again, _ = vector.reset(seed=7)
+    assert np.array_equal(before["left"], again["left"])

@@ -168,3 +168,44 @@ def test_features_are_the_mean_squared_coefficients():
             if atom >= 0:
                 expected[atom] += float(coef) ** 2
     np.testing.assert_allclose(coder.features(), expected / P, rtol=1e-5, atol=1e-9)
+
+
+def _with_checksum(header_and_payload):
+    """Bytes whose header states the payload's true length and CRC-32 (a crafted file)."""
+    import struct
+    import zlib
+
+    data = bytearray(header_and_payload)
+    payload = bytes(data[24:])
+    data[12:20] = struct.pack("<Q", len(payload))
+    data[20:24] = struct.pack("<I", zlib.crc32(payload))
+    return bytes(data)
+
+
+def test_hostile_bytes_are_value_errors_in_bounded_memory():
+    import resource
+    import struct
+
+    good = aec.SparseCoder(n_atoms=10, patch_dim=64, init="white_noise").to_bytes()
+    rng = np.random.default_rng(11)
+    cases = [
+        (b"", "not an AEC checkpoint"),
+        (good[:10], "not an AEC checkpoint"),
+        (good[: len(good) // 2], "truncated"),
+        (rng.integers(0, 256, 4096, dtype=np.uint8).tobytes(), "not an AEC checkpoint"),
+        (good[:24] + rng.integers(0, 256, len(good) - 24, dtype=np.uint8).tobytes(), "checksum"),
+        # The header claims 2^62 payload bytes: refused by the file's length, nothing allocated.
+        (good[:12] + struct.pack("<Q", 1 << 62) + good[20:], "truncated"),
+        # A valid header and checksum around a payload that declares a huge length first.
+        (_with_checksum(good[:24] + b"\xfd" + struct.pack("<Q", 1 << 60) + good[24:]), "decode"),
+        # A payload cut short, with a header that matches it.
+        (_with_checksum(good[: len(good) - 100]), "decode"),
+    ]
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    for data, message in cases:
+        with pytest.raises(ValueError, match=message):
+            aec.SparseCoder.from_bytes(data)
+    grown_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
+    assert grown_kib < 256 * 1024, f"from_bytes grew the process by {grown_kib} KiB"
+    with pytest.raises(TypeError):
+        aec.SparseCoder.from_bytes("a string is not bytes")

@@ -56,7 +56,12 @@ def config_toml(
     --set` (``{"training.interval": 20}``); `textures` a folder of photographs (default: the
     embedded procedural textures).
     """
-    assignments = [f"{key}={_toml_value(value)}" for key, value in (overrides or {}).items()]
+    assignments = []
+    for key, value in (overrides or {}).items():
+        try:
+            assignments.append(f"{key}={_toml_value(value)}")
+        except ValueError as error:
+            raise ValueError(f"override {key}: {error}") from None
     if textures is not None:
         assignments.append(f"textures.folder={_toml_value(os.path.abspath(textures))}")
     return _aec.resolve_config(
