@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use aec::experiment::ExperimentConfig;
 use aec::experiment::training::TrainingState;
+use aec::icub::Bounds;
 
 const AEC: &str = env!("CARGO_BIN_EXE_aec");
 
@@ -161,6 +162,68 @@ fn signals_checkpoint_refuse_a_second_writer_and_resume_exactly() {
         table.starts_with("each cell: median [first quartile, third quartile]"),
         "{table}"
     );
+}
+
+/// Issue 28 item 15: a second `train --out R` beside a running `train` says that another
+/// process writes R and names its PID, as `resume` does (it said "already holds a run", naming
+/// no one), and changes nothing of the running run.
+#[test]
+fn a_second_train_beside_a_running_one_names_the_writer_and_changes_nothing() {
+    let config = config_file("second-train-config");
+    let run = fresh_dir("second-train-run");
+    let mut child = aec(&[
+        "train",
+        "--quiet",
+        "--config",
+        path(&config),
+        "--seed",
+        "4",
+        "--out",
+        path(&run),
+    ])
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped())
+    .spawn()
+    .expect("spawn");
+    wait_for(&mut child, &run, 100);
+    let read = |file: &str| std::fs::read(run.join(file)).expect("read");
+    let before: Vec<Vec<u8>> = ["config.toml", "seed", ".aec-run"]
+        .iter()
+        .map(|f| read(f))
+        .collect();
+    let second = output(&[
+        "train",
+        "--config",
+        path(&config),
+        "--seed",
+        "5",
+        "--out",
+        path(&run),
+    ]);
+    let second_err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(1), "{second_err}");
+    assert!(
+        second_err.contains(&format!(
+            "in use by another aec process (PID {})",
+            child.id()
+        )),
+        "{second_err}"
+    );
+    let after: Vec<Vec<u8>> = ["config.toml", "seed", ".aec-run"]
+        .iter()
+        .map(|f| read(f))
+        .collect();
+    assert!(before == after, "the refused train changed the run's files");
+    // The first run goes on to its end, and its files read as the run it wrote.
+    let (code, stderr) = stderr_of(child);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(
+        std::fs::read_to_string(run.join("seed")).expect("seed"),
+        "4\n"
+    );
+    ok(&["test", path(&run)]);
+    std::fs::remove_dir_all(&run).ok();
+    std::fs::remove_dir_all(config.parent().expect("dir")).ok();
 }
 
 #[test]
@@ -635,7 +698,7 @@ fn late_failing_values_are_refused_at_check_naming_the_key() {
     let dir = fresh_dir("late");
     std::fs::create_dir_all(&dir).expect("dir");
     type Edit = fn(&mut ExperimentConfig);
-    let edits: [(&str, Edit, &str); 2] = [
+    let edits: [(&str, Edit, &str); 7] = [
         (
             "velocity",
             |c| c.testing.velocity_fractions = vec![1e308],
@@ -645,6 +708,33 @@ fn late_failing_values_are_refused_at_check_naming_the_key() {
             "iterations",
             |c| c.testing.iterations = 200_000,
             "testing.iterations",
+        ),
+        // Derived from several sections (issue 28 item 12): each failed at the first interval
+        // or test trial, with the run directory made (or panicked drawing a velocity).
+        (
+            "fixation",
+            |c| c.draw.fixation_range = Bounds::new(0.01, 3.0),
+            "draw.fixation_range",
+        ),
+        (
+            "distance",
+            |c| c.draw.distance_range = Bounds::new(0.5, 2.5),
+            "draw.distance_range",
+        ),
+        (
+            "centred",
+            |c| c.world.stimulus.azimuth_range_deg = Bounds::new(5.0, 30.0),
+            "world.stimulus.azimuth_range_deg",
+        ),
+        (
+            "wide",
+            |c| c.draw.azimuth_velocity_range = Bounds::new(-1e308, 1e308),
+            "draw.azimuth_velocity_range",
+        ),
+        (
+            "step",
+            |c| c.world.rig.iteration_s = 1e308,
+            "world.rig.iteration_s",
         ),
     ];
     for (name, edit, key) in edits {
