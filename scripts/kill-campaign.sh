@@ -49,7 +49,9 @@
 # final checkpoint can pass before the signal lands; if the attempt runs to the end (exit 0),
 # its files are compared with the uninterrupted run's (a recovery too), the run directory is
 # put back as it was before the attempt, and the attempt is made again, up to --tries times,
-# then with the kill at the attempt's first event (its first line; SIGKILL: as it starts).
+# then with the kill at the attempt's first event (its first line; SIGKILL: as it starts). A
+# graceful signal to a resume of a run already at its end, which has nothing left to stop,
+# becomes a SIGKILL as it starts.
 #
 # Exit status: 0 every kill recovered and the files identical; 1 a check failed (aec exited
 # wrongly, a resume was refused, a file differs, a kill could not be placed at all); 2 a usage
@@ -660,8 +662,14 @@ for ((k = 1; k <= N; k++)); do
         if [[ $kind == train || $kind == tmp || $kind == ckpt ]] && ((${expect:-0} >= LAST_CK)); then
             kind=test TARGET=$ITERATIONS
         fi
-        # The planned moment missed --tries times: the attempt's first event.
+        # The planned moment missed --tries times: the attempt's first event. A resume of a run
+        # whose checkpoint is at its end has nothing left for a graceful signal to stop (it
+        # rewrites the summary and exits 0 whenever the signal lands): a SIGKILL as it starts
+        # instead, which always lands (stdout is held).
         if ((try > TRIES)); then
+            if [[ $sig != KILL && $MODE == resume && ${expect:-0} -ge $ITERATIONS ]]; then
+                sig=KILL
+            fi
             if [[ $sig == KILL ]]; then kind=spawn; else kind=header; fi
         fi
         [[ $kind == start ]] && pick_start
