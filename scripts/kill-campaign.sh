@@ -60,15 +60,15 @@
 set -euo pipefail
 shopt -s nullglob
 
-# The configuration: ExperimentConfig::tiny() made longer, as tests/kill_resume.rs runs it.
+# The configuration: ExperimentConfig::tiny() made longer, as tests/it/kill_resume.rs runs it.
 readonly ITERATIONS=1200 CHECKPOINT_EVERY=100 TEST_POINTS=2
 readonly MID_TEST=$((ITERATIONS / TEST_POINTS))
 
 print_config() {
     cat <<EOF
 # ExperimentConfig::tiny() with ${ITERATIONS} iterations, a checkpoint every ${CHECKPOINT_EVERY},
-# test points at 0, ${MID_TEST} and ${ITERATIONS} and centred features, as tests/kill_resume.rs
-# runs it (tests/kill_campaign.rs checks that the two agree). Every other key: the paper's value.
+# test points at 0, ${MID_TEST} and ${ITERATIONS} and centred features, as tests/it/kill_resume.rs
+# runs it (tests/it/kill_campaign.rs checks that the two agree). Every other key: the paper's value.
 [training]
 iterations = ${ITERATIONS}
 interval = 20

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A real single-node SLURM on this host, for testing `aec study slurm` (tests/slurm_study.rs,
+# A real single-node SLURM on this host, for testing `aec study slurm` (tests/it/slurm_study.rs,
 # scripts/slurm-study-test.sh). Debian's packages (slurm-wlm 22.05 on Debian 12), the daemons
 # started as plain processes (no systemd: this runs in containers and VMs without it).
 #

@@ -352,6 +352,9 @@ fn run(cli: Cli, signals: &Signals) -> anyhow::Result<ExitCode> {
         Command::Resume { run, stop } => {
             let trainer =
                 Trainer::resume(&run).with_context(|| format!("resuming {}", run.display()))?;
+            // From its first line on, a signal stops the resumed run cleanly (a checkpoint and
+            // the resume command), never at once without a word.
+            signals.stop_cleanly();
             if !cli.quiet {
                 eprintln!(
                     "aec resume: {} at iteration {} of {} (configuration {}, fingerprint {})",
@@ -775,6 +778,7 @@ fn drive(
     quiet: bool,
     signals: &Signals,
 ) -> anyhow::Result<ExitCode> {
+    signals.stop_cleanly();
     trainer.set_interrupt_flag(Arc::clone(&signals.raised));
     let total = trainer.config().training.iterations;
     if let Some(requested) = stop {
@@ -805,7 +809,6 @@ fn drive(
     let first = trainer.iteration();
     let end = stop.map_or(total, |s| trainer.stop_boundary(s));
     let mut pace = pace::RunPace::new(first, end, trainer.test_iterations());
-    signals.stop_cleanly();
     let end = trainer.run(stop, &mut |progress| match progress {
         Progress::Training { iteration, .. } => {
             bar.set_position(iteration);

@@ -17,7 +17,7 @@ fn script() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/kill-campaign.sh")
 }
 
-/// The configuration of tests/kill_resume.rs: the tiny one, 1200 iterations long.
+/// The configuration of tests/it/kill_resume.rs: the tiny one, 1200 iterations long.
 fn expected_config() -> ExperimentConfig {
     let mut config = ExperimentConfig::tiny();
     config.training.iterations = 1200;

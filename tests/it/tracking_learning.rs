@@ -3,7 +3,7 @@
 //! the default suite (about 2.5 minutes in release); run it with
 //!
 //! ```sh
-//! cargo test --release --test tracking_learning -- --ignored --nocapture
+//! cargo test --release --test it tracking_learning -- --ignored --nocapture
 //! ```
 //!
 //! It fails when the pan and tilt actors stop following the slip in the frame pairs, e.g. when

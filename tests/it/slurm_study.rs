@@ -5,7 +5,7 @@
 //! `aec train` of its configuration and seed. The script holds the test; this runs it with the
 //! binary cargo built.
 //!
-//! Out of the default suite: `cargo test --release --test slurm_study -- --ignored`
+//! Out of the default suite: `cargo test --release --test it slurm_study -- --ignored`
 //! (`SLURM_STUDY_ARGS="kill9"` passes arguments on to the script: `kill9` kills the task's aec
 //! process with SIGKILL instead of `scancel`ing the task).
 
@@ -13,7 +13,7 @@ use std::path::Path;
 use std::process::Command;
 
 #[test]
-#[ignore = "needs root and SLURM; run with cargo test --release --test slurm_study -- --ignored"]
+#[ignore = "needs root and SLURM; run with cargo test --release --test it slurm_study -- --ignored"]
 fn a_study_killed_on_slurm_and_resubmitted_matches_an_uninterrupted_run() {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/slurm-study-test.sh");
     let extra = std::env::var("SLURM_STUDY_ARGS").unwrap_or_default();

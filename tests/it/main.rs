@@ -1,0 +1,13 @@
+//! The root crate's integration tests, one module per topic, in one test binary: one link of
+//! the whole workspace instead of eight (issue 29.6, CI time). Run one topic with
+//! `cargo test --test it cli_study::`, an ignored learning test with
+//! `cargo test --release --test it tracking_learning -- --ignored`.
+
+mod cli_reliability;
+mod cli_study;
+mod full_agent_learning;
+mod kill_campaign;
+mod kill_resume;
+mod slurm_study;
+mod tracking_learning;
+mod vergence_learning;
