@@ -1,7 +1,7 @@
 //! The update rule itself: delay bookkeeping with hand-made numbers, the fast path against a
 //! naive f64 reference for every delay, and `zeta = grad log pi` against finite differences.
 
-mod common;
+use crate::common;
 
 use aec_nac::{ActionMode, NacParams, NaturalActorCritic, WeightInit};
 use common::{Decision, Reference, softmax_policy};

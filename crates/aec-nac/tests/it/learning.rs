@@ -2,7 +2,7 @@
 //! task shaped like the vergence problem (d = 2). Each is bounded in steps and fails if the
 //! learning rule is broken (wrong sign of delta, wrong delay, no natural-gradient term).
 
-mod common;
+use crate::common;
 
 use aec_nac::{ActionMode, NacParams, NaturalActorCritic};
 use common::{Bandit, DelayedError, MAX_ERROR, STEPS, one_hot};

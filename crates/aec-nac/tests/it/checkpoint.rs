@@ -2,7 +2,7 @@
 //! middle of a run (history half full, mid-interval) and restored continues exactly as if it had
 //! never stopped. Corrupt checkpoints are typed errors, not panics.
 
-mod common;
+use crate::common;
 
 use aec_nac::{ActionMode, NacError, NacParams, NaturalActorCritic};
 use common::{DelayedError, MAX_ERROR, STEPS};
