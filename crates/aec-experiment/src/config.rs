@@ -1130,6 +1130,33 @@ pub fn read_layer(path: &Path) -> Result<toml::Table, ConfigError> {
     Ok(table)
 }
 
+/// `base` with the layer `overrides` laid on it (`origin` names them in errors), and the keys
+/// it changes: what an evaluation or a continued run makes of its source's configuration.
+///
+/// # Errors
+/// An invalid result.
+pub(crate) fn overlay(
+    base: &ExperimentConfig,
+    overrides: &toml::Table,
+    origin: &str,
+) -> crate::error::Result<(ExperimentConfig, Vec<String>)> {
+    let mut table = base.to_table()?;
+    merge_layer(&mut table, overrides);
+    let config = ExperimentConfig::from_table(table, origin)?;
+    let changed = base.changed_keys(&config)?;
+    Ok((config, changed))
+}
+
+/// The first of the `changed` keys outside `allowed` (dotted prefixes: `"world"` allows
+/// `world.optics.in_testing`).
+pub(crate) fn first_outside<'a>(changed: &'a [String], allowed: &[&str]) -> Option<&'a String> {
+    changed.iter().find(|key| {
+        !allowed
+            .iter()
+            .any(|a| key.as_str() == *a || key.starts_with(&format!("{a}.")))
+    })
+}
+
 /// Lays `over` onto `base`: tables merge key by key, any other value replaces (an array too:
 /// a preset's `[[scales]]` replaces all scales), and so does a table with a `kind` key, which
 /// is one variant of a choice (`shape = { kind = "sphere", diameter = 1.5 }` replaces the plane

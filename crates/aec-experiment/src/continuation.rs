@@ -28,7 +28,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{AgentPolicy, Model};
-use crate::config::{ExperimentConfig, ValidConfig, merge_layer};
+use crate::config::{ExperimentConfig, ValidConfig, first_outside, overlay};
 use crate::error::{ConfigError, ExperimentError, InvalidValue, Result};
 use crate::run_dir::{NewRun, RunDir, RunDirError};
 use crate::training::{RunIdentity, TrainingState};
@@ -104,10 +104,7 @@ pub fn continuation_config(
     overrides: &toml::Table,
     origin: &str,
 ) -> Result<ExperimentConfig> {
-    let mut table = source.to_table()?;
-    merge_layer(&mut table, overrides);
-    let config = ExperimentConfig::from_table(table, origin)?;
-    let changed = source.changed_keys(&config)?;
+    let (config, changed) = overlay(source, overrides, origin)?;
     let refused = |key: &str, why: String| -> ExperimentError {
         ConfigError::Invalid {
             key: key.to_owned(),
@@ -115,11 +112,7 @@ pub fn continuation_config(
         }
         .into()
     };
-    if let Some(key) = changed.iter().find(|key| {
-        !CONTINUATION_KEYS
-            .iter()
-            .any(|allowed| key.as_str() == *allowed || key.starts_with(&format!("{allowed}.")))
-    }) {
+    if let Some(key) = first_outside(&changed, &CONTINUATION_KEYS) {
         return Err(refused(
             key,
             format!(

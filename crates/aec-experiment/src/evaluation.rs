@@ -18,7 +18,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::Agent;
-use crate::config::{ExperimentConfig, merge_layer};
+use crate::config::{ExperimentConfig, first_outside, overlay};
 use crate::environment::IcubFactory;
 use crate::error::{ConfigError, ExperimentError, InvalidValue, Result};
 use crate::run_dir::{FileDigest, RunDir, RunLock};
@@ -118,15 +118,8 @@ pub fn evaluation_config(
     overrides: &toml::Table,
     origin: &str,
 ) -> Result<ExperimentConfig> {
-    let mut table = trained.to_table()?;
-    merge_layer(&mut table, overrides);
-    let config = ExperimentConfig::from_table(table, origin)?;
-    let changed = trained.changed_keys(&config)?;
-    if let Some(key) = changed.iter().find(|key| {
-        !EVALUATION_KEYS
-            .iter()
-            .any(|allowed| key.as_str() == *allowed || key.starts_with(&format!("{allowed}.")))
-    }) {
+    let (config, changed) = overlay(trained, overrides, origin)?;
+    if let Some(key) = first_outside(&changed, &EVALUATION_KEYS) {
         return Err(ConfigError::Invalid {
             key: key.clone(),
             reason: InvalidValue::Rule(format!(
