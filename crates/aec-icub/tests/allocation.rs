@@ -1,5 +1,6 @@
 //! `World::step` and `World::render_roi` allocate nothing (a counting global allocator).
 
+#[path = "it/common/mod.rs"]
 mod common;
 
 use aec_testkit::{CountingAllocator, allocations};

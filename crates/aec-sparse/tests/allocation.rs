@@ -1,6 +1,7 @@
 //! `SparseCoder::encode` and `learn` allocate nothing after a warm-up (a counting global
 //! allocator).
 
+#[path = "it/common/mod.rs"]
 mod common;
 
 use aec_testkit::{CountingAllocator, allocations};

@@ -91,7 +91,22 @@ fn font_size(area: &Area) -> f64 {
     (f64::from(w.min(h)) / 26.0).clamp(11.0, 22.0)
 }
 
+/// Draws `figure` and writes it to `path` as a PNG.
 pub(super) fn save_png(path: &Path, figure: &Figure) -> Result<(), PlotError> {
+    let pixels = render_rgb(figure)?;
+    image::save_buffer_with_format(
+        path,
+        &pixels,
+        figure.width,
+        figure.height,
+        image::ExtendedColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .map_err(PlotError::Write)
+}
+
+/// Draws `figure` into an RGB buffer (`width x height x 3`, row-major).
+pub(super) fn render_rgb(figure: &Figure) -> Result<Vec<u8>, PlotError> {
     let sides = 64..=16384;
     if !sides.contains(&figure.width) || !sides.contains(&figure.height) {
         return Err(PlotError::InvalidFigure(format!(
@@ -113,7 +128,9 @@ pub(super) fn save_png(path: &Path, figure: &Figure) -> Result<(), PlotError> {
         )));
     }
     register_font()?;
-    let root = BitMapBackend::new(path, (figure.width, figure.height)).into_drawing_area();
+    let mut pixels = vec![0u8; figure.width as usize * figure.height as usize * 3];
+    let root = BitMapBackend::with_buffer(&mut pixels, (figure.width, figure.height))
+        .into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
     let body = if figure.title.is_empty() {
         root.clone()
@@ -133,7 +150,11 @@ pub(super) fn save_png(path: &Path, figure: &Figure) -> Result<(), PlotError> {
             Panel::Categories(p) => categories(area, p)?,
         }
     }
-    root.present().map_err(draw_err)
+    root.present().map_err(draw_err)?;
+    drop(cells);
+    drop(body);
+    drop(root);
+    Ok(pixels)
 }
 
 type Chart<'a, 'b> =

@@ -32,7 +32,7 @@ use aec_whiten::BinocularLayout;
 use serde::{Deserialize, Serialize};
 
 /// Errors of the plot primitives.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PlotError {
     /// The figure's size or grid is unusable.
@@ -49,9 +49,12 @@ pub enum PlotError {
     /// The embedded font could not be registered.
     #[error("the embedded font could not be registered")]
     Font,
-    /// Drawing or writing the PNG failed.
+    /// Drawing failed.
     #[error("drawing failed: {0}")]
     Draw(String),
+    /// Encoding or writing the PNG failed.
+    #[error("writing the PNG failed: {0}")]
+    Write(#[source] image::ImageError),
 }
 
 /// An RGB colour.
@@ -341,7 +344,17 @@ impl Figure {
 /// # Errors
 /// [`PlotError::InvalidFigure`] for a size below 64 x 64 px or above 16384 px a side, an empty
 /// grid, or more panels than cells; [`PlotError::InvalidData`] for inconsistent panel data;
-/// [`PlotError::Font`] and [`PlotError::Draw`] from the renderer and the file system.
+/// [`PlotError::Font`] and [`PlotError::Draw`] from the renderer, [`PlotError::Write`] from the
+/// encoder and the file system.
 pub fn save_png(path: &Path, figure: &Figure) -> Result<(), PlotError> {
     draw::save_png(path, figure)
+}
+
+/// Draws a figure into an RGB buffer (`width x height x 3` bytes, row-major), e.g. a frame of
+/// an animation.
+///
+/// # Errors
+/// As [`save_png`], without the writing.
+pub fn render_rgb(figure: &Figure) -> Result<Vec<u8>, PlotError> {
+    draw::render_rgb(figure)
 }

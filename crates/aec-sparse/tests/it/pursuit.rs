@@ -1,12 +1,11 @@
 //! The fast pursuit against a naive matching pursuit, residual monotonicity, typed errors.
 
-mod common;
 
 use aec_sparse::{
     Dictionary, DictionaryError, Encoder, SparseCoder, SparseCoderParams, SparseCoderParamsError,
     SparseError,
 };
-use common::{naive_mp, random_dictionary, random_patches};
+use crate::common::{naive_mp, random_dictionary, random_patches};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -1,7 +1,6 @@
 //! Rendered geometry: what the cameras handed to `aec-render` see. Each test would fail if the
 //! eye kinematics, the camera poses or the stimulus placement were wrong.
 
-mod common;
 
 use std::sync::Arc;
 
@@ -15,7 +14,7 @@ use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use common::{noise_texture, shift, world};
+use crate::common::{noise_texture, shift, world};
 
 const ROI: Roi = Roi {
     x0: 80,

@@ -1,12 +1,11 @@
 //! Dictionary learning (eq. 7), the incremental Gram update, checkpoints, initialisation.
 
-mod common;
 
 use aec_sparse::{
     Dictionary, DictionaryInit, DictionaryLearner, DictionaryParams, Encoder, GaborInit,
     SparseCoder, SparseCoderParams,
 };
-use common::{random_dictionary, random_patches, rng};
+use crate::common::{random_dictionary, random_patches, rng};
 use proptest::prelude::*;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;

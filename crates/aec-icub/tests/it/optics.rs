@@ -1,7 +1,6 @@
 //! The per-eye optics of `[world.optics]`: blur (and its margin), the per-interval schedule,
 //! strabismus, magnification, and the checks of their values.
 
-mod common;
 
 use std::sync::Arc;
 
@@ -25,7 +24,7 @@ fn world_with(optics: OpticsParams, stimulus: Arc<Texture>, stimulus_width: f64)
     let mut world = World::new(
         params.check().expect("valid optics"),
         Arc::clone(&stimulus),
-        common::noise_texture(2, 600, 2),
+        crate::common::noise_texture(2, 600, 2),
         ChaCha8Rng::seed_from_u64(3),
     )
     .expect("world");
@@ -141,7 +140,7 @@ fn reference_blur(
 
 #[test]
 fn sigma_zero_and_the_papers_normal_leave_the_image_unchanged() {
-    let texture = common::noise_texture(1, 600, 2);
+    let texture = crate::common::noise_texture(1, 600, 2);
     let mut plain = world_with(OpticsParams::default(), Arc::clone(&texture), 1.5);
     let (l0, r0) = render(&mut plain, 160);
     for sigma in [0.0, 0.1] {
@@ -216,7 +215,7 @@ fn the_blurred_window_is_the_blur_of_the_scene_not_of_a_border() {
         blur_sigma_y_px: sigma,
         ..EyeOptics::default()
     });
-    let mut world = world_with(optics, common::noise_texture(1, 600, 2), 4.0);
+    let mut world = world_with(optics, crate::common::noise_texture(1, 600, 2), 4.0);
     assert_eq!(world.blur_on(), [false, true]);
     let view = 160;
     let (_, blurred) = render(&mut world, view);
@@ -358,7 +357,7 @@ fn blur_probabilities_and_the_alternating_schedule_do_what_they_say() {
         assert_eq!(alternating.blur_on(3, k), [k % 2 == 0, k % 2 == 1]);
     }
     // The world takes the interval's number from the set-up.
-    let mut world = world_with(alternating, common::noise_texture(1, 600, 2), 1.5);
+    let mut world = world_with(alternating, crate::common::noise_texture(1, 600, 2), 1.5);
     let texture = stimulus_of(&world);
     for k in 0..4u64 {
         let setup = IntervalSetup {
@@ -374,7 +373,7 @@ fn blur_probabilities_and_the_alternating_schedule_do_what_they_say() {
 
 #[test]
 fn strabismus_turns_the_optical_axis_by_its_angles() {
-    let texture = common::noise_texture(1, 600, 2);
+    let texture = crate::common::noise_texture(1, 600, 2);
     let plain = world_with(OpticsParams::default(), Arc::clone(&texture), 1.5);
     let axis = |w: &World, eye| w.camera(eye).pose.rotation * DVec3::Z;
     for (inward, upward) in [(10.0, 0.0), (3.0, 0.0), (0.0, 4.0), (-5.0, -2.0)] {
@@ -405,7 +404,7 @@ fn strabismus_turns_the_optical_axis_by_its_angles() {
 
 #[test]
 fn the_fixation_point_has_zero_disparity_without_optics_and_the_strabismus_angle_with_it() {
-    let texture = common::noise_texture(1, 600, 2);
+    let texture = crate::common::noise_texture(1, 600, 2);
     let plain = world_with(OpticsParams::default(), Arc::clone(&texture), 1.5);
     let point = plain.rig().fixation_point().expect("converging");
     let centre = plain.camera(Eye::Left).principal_point();
@@ -434,7 +433,7 @@ fn the_fixation_point_has_zero_disparity_without_optics_and_the_strabismus_angle
 
 #[test]
 fn magnification_scales_the_image_about_its_centre() {
-    let texture = common::noise_texture(1, 600, 2);
+    let texture = crate::common::noise_texture(1, 600, 2);
     let plain = world_with(OpticsParams::default(), Arc::clone(&texture), 1.5);
     for m in [0.8, 1.1, 1.25] {
         let world = world_with(

@@ -1,0 +1,9 @@
+//! aec-icub's integration tests, one module per topic, in one test binary (issue 29.6: fewer
+//! links in CI; `allocation.rs` stays apart for its counting allocator). One topic:
+//! `cargo test --workspace --test it geometry::`.
+
+mod common;
+mod geometry;
+mod optics;
+mod rig;
+mod stimulus;
