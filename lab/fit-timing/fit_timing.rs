@@ -8,7 +8,7 @@ use aec_analysis::{BinocularLayout, GaborFitParams, atom_tuning, fit_dictionary,
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-#[path = "../../crates/aec-analysis/tests/common/atoms.rs"]
+#[path = "../../crates/aec-analysis/tests/it/common/atoms.rs"]
 mod atoms;
 use atoms::{atom_from, init_gabor, white_noise_atoms};
 
