@@ -15,6 +15,7 @@
 //!   and the comparison of groups of runs ([`draw_comparison`], `aec figures --compare`);
 //! - [`development`]: the section 3.1 numbers over training, from the dictionary snapshots a
 //!   run keeps at its test points;
+//! - [`replay`]: animated replays of test trials (the paper's Videos 1 and 2, `aec replay`);
 //! - [`report`]: the report of a study (`aec study report`), built from the figures above;
 //! - [`error`] and [`progress`]: the error and the progress messages all of them share.
 //!
@@ -28,6 +29,7 @@ pub mod paper;
 pub mod plot;
 pub mod probe;
 pub mod progress;
+pub mod replay;
 pub mod report;
 
 pub use error::{FigureError, Result};

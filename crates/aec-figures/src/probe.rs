@@ -654,7 +654,7 @@ pub struct Reconstructions {
 
 /// Puts the left-eye `t` sub-fields of a `dim x P` batch back into the scale's window,
 /// averaging where patches overlap.
-fn tile(scale: &aec_whiten::Scale, batch: &[f32]) -> Vec<f32> {
+pub(crate) fn tile(scale: &aec_whiten::Scale, batch: &[f32]) -> Vec<f32> {
     let side = scale.reduced_window();
     let p = scale.params().patch;
     let layout = scale.layout();

@@ -19,7 +19,7 @@ type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 /// Family name plotters uses for its default text; the embedded font is registered under it.
 const FONT: &str = "sans-serif";
 
-fn register_font() -> Result<(), PlotError> {
+pub(crate) fn register_font() -> Result<(), PlotError> {
     static DONE: OnceLock<bool> = OnceLock::new();
     let ok = *DONE.get_or_init(|| {
         plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok()
@@ -32,7 +32,7 @@ fn draw_err<E: std::fmt::Display>(e: E) -> PlotError {
     PlotError::Draw(e.to_string())
 }
 
-fn font(size: f64) -> TextStyle<'static> {
+pub(crate) fn font(size: f64) -> TextStyle<'static> {
     TextStyle::from((FONT, size).into_font())
 }
 
@@ -129,8 +129,8 @@ pub(super) fn render_rgb(figure: &Figure) -> Result<Vec<u8>, PlotError> {
     }
     register_font()?;
     let mut pixels = vec![0u8; figure.width as usize * figure.height as usize * 3];
-    let root = BitMapBackend::with_buffer(&mut pixels, (figure.width, figure.height))
-        .into_drawing_area();
+    let root =
+        BitMapBackend::with_buffer(&mut pixels, (figure.width, figure.height)).into_drawing_area();
     root.fill(&WHITE).map_err(draw_err)?;
     let body = if figure.title.is_empty() {
         root.clone()

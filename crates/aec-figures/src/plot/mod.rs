@@ -25,6 +25,7 @@
 //! ```
 
 mod draw;
+pub(crate) use draw::{font, register_font};
 
 use std::path::Path;
 

@@ -1,7 +1,6 @@
 //! Rendered geometry: what the cameras handed to `aec-render` see. Each test would fail if the
 //! eye kinematics, the camera poses or the stimulus placement were wrong.
 
-
 use std::sync::Arc;
 
 use aec_icub::{

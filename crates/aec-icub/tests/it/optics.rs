@@ -1,7 +1,6 @@
 //! The per-eye optics of `[world.optics]`: blur (and its margin), the per-interval schedule,
 //! strabismus, magnification, and the checks of their values.
 
-
 use std::sync::Arc;
 
 use aec_icub::{

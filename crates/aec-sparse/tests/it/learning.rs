@@ -1,11 +1,10 @@
 //! Dictionary learning (eq. 7), the incremental Gram update, checkpoints, initialisation.
 
-
+use crate::common::{random_dictionary, random_patches, rng};
 use aec_sparse::{
     Dictionary, DictionaryInit, DictionaryLearner, DictionaryParams, Encoder, GaborInit,
     SparseCoder, SparseCoderParams,
 };
-use crate::common::{random_dictionary, random_patches, rng};
 use proptest::prelude::*;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;

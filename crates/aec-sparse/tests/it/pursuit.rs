@@ -1,11 +1,10 @@
 //! The fast pursuit against a naive matching pursuit, residual monotonicity, typed errors.
 
-
+use crate::common::{naive_mp, random_dictionary, random_patches};
 use aec_sparse::{
     Dictionary, DictionaryError, Encoder, SparseCoder, SparseCoderParams, SparseCoderParamsError,
     SparseError,
 };
-use crate::common::{naive_mp, random_dictionary, random_patches};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

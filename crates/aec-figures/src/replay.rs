@@ -1,0 +1,694 @@
+//! Replays of test trials, the paper's Videos 1 and 2: what both eyes see, their red/cyan
+//! anaglyph (fused when the vergence is right), each scale's input and reconstruction, and the
+//! errors and actions over the trial, as an animated GIF (`aec replay RUN`).
+//!
+//! [`record_trials`] runs the testing protocol's trials exactly as `aec test` does (the same
+//! world, seeds and greedy decisions), so a replay ends with the errors of `tests.csv`;
+//! [`draw_replay`] lays the recorded frames out and encodes them.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use aec_icub::{EyeCommand, GroundTruth};
+use aec_sparse::Encoder;
+use image::codecs::gif::{GifEncoder, Repeat};
+use image::{Delay, Frame, RgbaImage};
+use plotters::prelude::*;
+use rayon::prelude::*;
+
+use aec_experiment::agent::{Agent, Mode, Model};
+use aec_experiment::config::ValidConfig;
+use aec_experiment::environment::{
+    Environment, EnvironmentFactory, IcubEnvironment, IcubFactory, ProtocolEnvironment,
+};
+use aec_experiment::error::{ExperimentError, Result as ExperimentResult};
+use aec_experiment::seed::stream;
+use aec_experiment::testing::{TestTrial, TrialResult};
+use aec_experiment::textures::TextureSet;
+
+use crate::error::{FigureError, Result};
+use crate::plot::{
+    Figure, LinePlot, Panel, PlotError, Rgb, Series, font, register_font, render_rgb,
+};
+use crate::probe::tile;
+
+/// One scale's window in one frame: the whitened, normalised patches put back together and
+/// their reconstruction by the coder (images `side x side`, the left eye's `t` sub-fields).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScaleFrame {
+    /// Side of the (reduced) window.
+    pub side: usize,
+    /// What the coder was given.
+    pub input: Vec<f32>,
+    /// What it reconstructed.
+    pub reconstruction: Vec<f32>,
+}
+
+/// One iteration of a trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayFrame {
+    /// The left eye's view as rendered (`view x view`, row-major), before whitening.
+    pub left: Vec<f32>,
+    /// The right eye's view.
+    pub right: Vec<f32>,
+    /// Every scale, in the configuration's order.
+    pub scales: Vec<ScaleFrame>,
+    /// The errors when the views were rendered (before this iteration's action).
+    pub truth: GroundTruth,
+    /// The command the agent chose.
+    pub command: EyeCommand,
+}
+
+/// A recorded trial: its frames and its result (the errors after the last action, as
+/// `tests.csv` has them).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayTrial {
+    /// The trial.
+    pub trial: TestTrial,
+    /// One frame per iteration.
+    pub frames: Vec<ReplayFrame>,
+    /// The errors after the last action.
+    pub result: TrialResult,
+    /// The ground truth after the last action.
+    pub end: GroundTruth,
+}
+
+/// The world of a trial seen through the agent's view, keeping a copy of the last views.
+struct Recorder<'a> {
+    env: &'a mut IcubEnvironment,
+    left: Vec<f32>,
+    right: Vec<f32>,
+}
+
+impl Environment for Recorder<'_> {
+    fn observe(&mut self, left: &mut [f32], right: &mut [f32]) -> ExperimentResult<()> {
+        self.env.observe(left, right)?;
+        self.left.clear();
+        self.left.extend_from_slice(left);
+        self.right.clear();
+        self.right.extend_from_slice(right);
+        Ok(())
+    }
+
+    fn act(&mut self, command: EyeCommand) -> ExperimentResult<bool> {
+        self.env.act(command)
+    }
+
+    fn vergence_headroom(&self) -> Option<aec_icub::Bounds> {
+        self.env.vergence_headroom()
+    }
+}
+
+/// Runs `trials` with `model` greedily, as the testing protocol does (`testing::run_trials`: the
+/// trial's own world and action stream), and records every iteration. Parallel over trials.
+///
+/// # Errors
+/// A model that does not fit the configuration, a trial whose texture is not a test texture,
+/// world and rendering errors.
+pub fn record_trials(
+    config: &ValidConfig,
+    textures: &TextureSet,
+    model: &Model,
+    trials: &[TestTrial],
+) -> Result<Vec<ReplayTrial>> {
+    let factory = IcubFactory::new(config);
+    let scales = config
+        .scales
+        .iter()
+        .map(|s| s.params().check(config.agent.view, config.agent.view))
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(ExperimentError::from)?;
+    trials
+        .par_iter()
+        .map(|trial| {
+            let texture = textures.test.get(trial.setup.texture).ok_or_else(|| {
+                ExperimentError::Mismatch(format!(
+                    "trial {} shows test texture {}, the run has {}",
+                    trial.index,
+                    trial.setup.texture,
+                    textures.test.len()
+                ))
+            })?;
+            let mut env =
+                factory.test_trial(trial.index, Arc::clone(texture), &textures.background)?;
+            env.begin_interval(&trial.setup, Arc::clone(texture))?;
+            let mut agent = Agent::with_model(config, model.clone())?;
+            agent.begin_episode();
+            let mut rng = stream(
+                config.testing.seed,
+                &format!("test/actions/{}", trial.index),
+            );
+            let mut frames = Vec::new();
+            for _ in 0..config.testing.iterations {
+                let truth = env.ground_truth();
+                let mut recorder = Recorder {
+                    env: &mut env,
+                    left: Vec::new(),
+                    right: Vec::new(),
+                };
+                let report = agent.iterate(&mut recorder, Mode::Test, &mut rng)?;
+                let (left, right) = (recorder.left, recorder.right);
+                let mut scale_frames = Vec::with_capacity(scales.len());
+                for (k, scale) in scales.iter().enumerate() {
+                    let batch = agent.patches(k).ok_or_else(|| {
+                        ExperimentError::Mismatch(format!("the agent has no scale {k}"))
+                    })?;
+                    let coder = &agent.model().coders[k];
+                    let mut reconstructed = vec![0.0; batch.len()];
+                    coder
+                        .dictionary()
+                        .reconstruct(coder.code(), &mut reconstructed)
+                        .map_err(ExperimentError::from)?;
+                    scale_frames.push(ScaleFrame {
+                        side: scale.reduced_window(),
+                        input: tile(scale, batch),
+                        reconstruction: tile(scale, &reconstructed),
+                    });
+                }
+                frames.push(ReplayFrame {
+                    left,
+                    right,
+                    scales: scale_frames,
+                    truth,
+                    command: report.command,
+                });
+            }
+            let truth = env.ground_truth();
+            let result = TrialResult {
+                trial: *trial,
+                pan_error: truth.pan_velocity_error,
+                tilt_error: truth.tilt_velocity_error,
+                vergence_error: truth.vergence_error_deg,
+                reconstruction_error: agent
+                    .perception()
+                    .errors
+                    .iter()
+                    .map(|&e| f64::from(e))
+                    .sum(),
+            };
+            Ok(ReplayTrial {
+                trial: *trial,
+                frames,
+                result,
+                end: truth,
+            })
+        })
+        .collect()
+}
+
+/// `k` trials spread evenly over `all` (the first, then every `len / k`-th).
+pub fn spread_trials(all: &[TestTrial], k: usize) -> Vec<TestTrial> {
+    let k = k.min(all.len());
+    (0..k).map(|i| all[i * all.len() / k]).collect()
+}
+
+/// One agent of a replay: its label and its recorded trials.
+#[derive(Debug, Clone)]
+pub struct ReplayAgent {
+    /// Shown above its row, e.g. `trained (10^5 iterations)`.
+    pub label: String,
+    /// Its trials, the same trials for every agent of a replay.
+    pub trials: Vec<ReplayTrial>,
+}
+
+/// How a replay is laid out and timed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayOptions {
+    /// Screen pixels per view pixel of the eye images (1 to 4).
+    pub zoom: u32,
+    /// Time a frame is shown (ms).
+    pub frame_ms: u32,
+    /// Extra time the last frame of each trial is held (ms).
+    pub hold_ms: u32,
+    /// Text above every frame (the run).
+    pub title: String,
+    /// Where to write every frame as a PNG as well (`frame-0001.png`, ...).
+    pub frames_dir: Option<PathBuf>,
+}
+
+impl Default for ReplayOptions {
+    fn default() -> Self {
+        Self {
+            zoom: 2,
+            frame_ms: 300,
+            hold_ms: 900,
+            title: String::new(),
+            frames_dir: None,
+        }
+    }
+}
+
+/// What [`draw_replay`] wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayInfo {
+    /// Frames of the animation.
+    pub frames: usize,
+    /// Frame width and height (px).
+    pub size: (u32, u32),
+    /// Size of the GIF file (bytes).
+    pub bytes: u64,
+}
+
+const TITLE_H: u32 = 26;
+const LABEL_H: u32 = 22;
+const FINE_MARK: [u8; 3] = [255, 220, 0];
+const COARSE_MARK: [u8; 3] = [0, 220, 255];
+
+/// An RGB image being composed.
+struct Canvas {
+    width: u32,
+    height: u32,
+    pixels: Vec<u8>,
+}
+
+impl Canvas {
+    fn new(width: u32, height: u32) -> Self {
+        Self {
+            width,
+            height,
+            pixels: vec![255; width as usize * height as usize * 3],
+        }
+    }
+
+    fn put(&mut self, x: u32, y: u32, rgb: [u8; 3]) {
+        if x < self.width && y < self.height {
+            let i = (y as usize * self.width as usize + x as usize) * 3;
+            self.pixels[i..i + 3].copy_from_slice(&rgb);
+        }
+    }
+
+    /// Draws a `side x side` image at `(x0, y0)`, each pixel a `zoom x zoom` block coloured by
+    /// `colour(i)` for pixel `i`.
+    fn image(
+        &mut self,
+        x0: u32,
+        y0: u32,
+        side: usize,
+        zoom: u32,
+        colour: impl Fn(usize) -> [u8; 3],
+    ) {
+        for i in 0..side * side {
+            let (x, y) = ((i % side) as u32 * zoom, (i / side) as u32 * zoom);
+            let rgb = colour(i);
+            for dy in 0..zoom {
+                for dx in 0..zoom {
+                    self.put(x0 + x + dx, y0 + y + dy, rgb);
+                }
+            }
+        }
+    }
+
+    /// A rectangle outline two pixels wide.
+    fn outline(&mut self, x0: u32, y0: u32, w: u32, h: u32, rgb: [u8; 3]) {
+        for t in 0..2 {
+            for x in x0..x0 + w {
+                self.put(x, y0 + t, rgb);
+                self.put(x, y0 + h - 1 - t, rgb);
+            }
+            for y in y0..y0 + h {
+                self.put(x0 + t, y, rgb);
+                self.put(x0 + w - 1 - t, y, rgb);
+            }
+        }
+    }
+
+    /// Copies an RGB buffer of `w x h` to `(x0, y0)`.
+    fn paste(&mut self, x0: u32, y0: u32, w: u32, h: u32, rgb: &[u8]) {
+        for y in 0..h {
+            for x in 0..w {
+                let i = (y as usize * w as usize + x as usize) * 3;
+                self.put(x0 + x, y0 + y, [rgb[i], rgb[i + 1], rgb[i + 2]]);
+            }
+        }
+    }
+}
+
+fn byte(v: f32, lo: f32, hi: f32) -> u8 {
+    if hi > lo {
+        (((v - lo) / (hi - lo)).clamp(0.0, 1.0) * 255.0).round() as u8
+    } else {
+        128
+    }
+}
+
+fn range(images: &[&[f32]]) -> (f32, f32) {
+    images
+        .iter()
+        .flat_map(|im| im.iter().copied())
+        .filter(|v| v.is_finite())
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        })
+}
+
+fn plot_err(path: &Path) -> impl Fn(PlotError) -> FigureError + '_ {
+    move |source| FigureError::Plot {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The frame layout: one row per agent (left eye, anaglyph, right eye, each scale's input and
+/// reconstruction), the traces below.
+struct Layout {
+    view: usize,
+    zoom: u32,
+    cell: u32,
+    width: u32,
+    row_h: u32,
+    traces_h: u32,
+}
+
+impl Layout {
+    fn new(view: usize, zoom: u32) -> Self {
+        let cell = view as u32 * zoom;
+        let width = 4 * cell;
+        let row_h = LABEL_H + cell;
+        let traces_h = (cell * 3 / 4).max(150);
+        Self {
+            view,
+            zoom,
+            cell,
+            width,
+            row_h,
+            traces_h,
+        }
+    }
+
+    fn height(&self, agents: usize) -> u32 {
+        TITLE_H + agents as u32 * self.row_h + self.traces_h
+    }
+}
+
+/// Draws the eye views, the anaglyph and the reconstructions of one agent's frame at `y0`.
+fn draw_row(
+    canvas: &mut Canvas,
+    layout: &Layout,
+    y0: u32,
+    frame: &ReplayFrame,
+    windows: &[(u32, u32, u32, [u8; 3])],
+) {
+    let (view, zoom, cell) = (layout.view, layout.zoom, layout.cell);
+    let (lo, hi) = range(&[&frame.left, &frame.right]);
+    let y = y0 + LABEL_H;
+    canvas.image(0, y, view, zoom, |i| [byte(frame.left[i], lo, hi); 3]);
+    canvas.image(cell, y, view, zoom, |i| {
+        let (l, r) = (byte(frame.left[i], lo, hi), byte(frame.right[i], lo, hi));
+        [l, r, r]
+    });
+    canvas.image(2 * cell, y, view, zoom, |i| {
+        [byte(frame.right[i], lo, hi); 3]
+    });
+    for &(x, wy, side, rgb) in windows {
+        for eye in [0, 2] {
+            canvas.outline(
+                eye * cell + x * zoom,
+                y + wy * zoom,
+                side * zoom,
+                side * zoom,
+                rgb,
+            );
+        }
+    }
+    // Each scale a row of the last cell: its input and its reconstruction side by side.
+    let n = frame.scales.len().max(1) as u32;
+    let slot = cell / n;
+    let half = cell / 2;
+    for (k, s) in frame.scales.iter().enumerate() {
+        let (lo, hi) = range(&[&s.input, &s.reconstruction]);
+        let m = lo.abs().max(hi.abs());
+        let zoom = (slot.min(half) / s.side as u32).max(1);
+        let yk = y + k as u32 * slot;
+        canvas.image(3 * cell, yk, s.side, zoom, |i| [byte(s.input[i], -m, m); 3]);
+        canvas.image(3 * cell + half, yk, s.side, zoom, |i| {
+            [byte(s.reconstruction[i], -m, m); 3]
+        });
+    }
+}
+
+fn joint_text(command: &EyeCommand) -> String {
+    format!(
+        "action: vergence {:+.2} deg, pan {:+.2}, tilt {:+.2}",
+        command.vergence, command.pan, command.tilt
+    )
+}
+
+/// The traces of one trial up to iteration `t`: |vergence error| and the pan and tilt velocity
+/// errors of every agent, the whole trial drawn faintly so the axes do not move.
+fn traces(agents: &[ReplayAgent], trial: usize, t: usize, width: u32, height: u32) -> Figure {
+    const COLOURS: [[Rgb; 2]; 2] = [
+        [Rgb(31, 119, 180), Rgb(120, 180, 230)],
+        [Rgb(230, 110, 10), Rgb(250, 180, 110)],
+    ];
+    let mut vergence = Vec::new();
+    let mut velocity = Vec::new();
+    for (a, agent) in agents.iter().enumerate() {
+        let rt = &agent.trials[trial];
+        let [strong, light] = COLOURS[a % 2];
+        let truths: Vec<GroundTruth> = rt
+            .frames
+            .iter()
+            .map(|f| f.truth)
+            .chain(std::iter::once(rt.end))
+            .collect();
+        let pts = |f: fn(&GroundTruth) -> f64, upto: usize| -> Vec<(f64, f64)> {
+            truths
+                .iter()
+                .take(upto)
+                .enumerate()
+                .map(|(i, g)| (i as f64, f(g)))
+                .collect()
+        };
+        let all = truths.len();
+        let line = |label: String, f: fn(&GroundTruth) -> f64, c: Rgb, out: &mut Vec<Series>| {
+            let mut faint = Series::new("", pts(f, all));
+            faint.color = Some(c);
+            faint.dashed = true;
+            out.push(faint);
+            let mut now = Series::new(label, pts(f, t + 1));
+            now.color = Some(c);
+            out.push(now);
+        };
+        let name = if agents.len() > 1 {
+            format!("{}: ", agent.label)
+        } else {
+            String::new()
+        };
+        line(
+            format!("{name}vergence"),
+            |g| g.vergence_error_deg,
+            strong,
+            &mut vergence,
+        );
+        line(
+            format!("{name}pan"),
+            |g| g.pan_velocity_error,
+            strong,
+            &mut velocity,
+        );
+        line(
+            format!("{name}tilt"),
+            |g| g.tilt_velocity_error,
+            light,
+            &mut velocity,
+        );
+    }
+    Figure {
+        width,
+        height,
+        rows: 1,
+        columns: 2,
+        title: String::new(),
+        panels: vec![
+            Panel::Line(LinePlot {
+                title: "vergence error".into(),
+                x_label: "iteration".into(),
+                y_label: "deg".into(),
+                series: vergence,
+            }),
+            Panel::Line(LinePlot {
+                title: "velocity errors".into(),
+                x_label: "iteration".into(),
+                y_label: "deg / iteration".into(),
+                series: velocity,
+            }),
+        ],
+    }
+}
+
+/// Draws every frame of `agents` (the same trials each) and writes the animation to `gif`.
+///
+/// # Errors
+/// [`FigureError::NoData`] for no agent, no trial, or agents with different trials;
+/// [`FigureError::Plot`] and [`FigureError::Io`] naming the file that could not be written.
+pub fn draw_replay(
+    config: &ValidConfig,
+    agents: &[ReplayAgent],
+    opts: &ReplayOptions,
+    gif: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<ReplayInfo> {
+    let no_data = |what: &str| FigureError::NoData {
+        run: opts.title.clone(),
+        what: what.into(),
+    };
+    let first = agents
+        .first()
+        .ok_or_else(|| no_data("no agent to replay"))?;
+    if first.trials.is_empty() {
+        return Err(no_data("no trial to replay"));
+    }
+    let same = agents.iter().all(|a| {
+        a.trials.len() == first.trials.len()
+            && a.trials
+                .iter()
+                .zip(&first.trials)
+                .all(|(x, y)| x.trial == y.trial && x.frames.len() == y.frames.len())
+    });
+    if !same {
+        return Err(no_data("the agents replayed different trials"));
+    }
+    if !(1..=4).contains(&opts.zoom) {
+        return Err(FigureError::Plot {
+            path: gif.to_path_buf(),
+            source: PlotError::InvalidFigure(format!("zoom {} outside 1..=4", opts.zoom)),
+        });
+    }
+    let view = config.agent.view;
+    let layout = Layout::new(view, opts.zoom);
+    let (width, height) = (layout.width, layout.height(agents.len()));
+    // The smallest window (the fine scale) yellow, the others (the coarse scale) cyan.
+    let smallest = config.scales.iter().map(|s| s.window).min().unwrap_or(0);
+    let windows: Vec<(u32, u32, u32, [u8; 3])> = config
+        .scales
+        .iter()
+        .filter_map(|s| {
+            let (x, y) = s.params().check(view, view).ok()?.window_origin();
+            let rgb = if s.window == smallest && config.scales.len() > 1 {
+                FINE_MARK
+            } else {
+                COARSE_MARK
+            };
+            Some((x as u32, y as u32, s.window as u32, rgb))
+        })
+        .collect();
+
+    if let Some(dir) = &opts.frames_dir {
+        fs::create_dir_all(dir).map_err(|source| FigureError::Io {
+            path: dir.clone(),
+            source,
+        })?;
+    }
+    // Encoded in memory: the encoder writes the GIF's trailer when dropped, where a write error
+    // would be lost.
+    let mut bytes = Vec::new();
+    let mut encoder = GifEncoder::new_with_speed(&mut bytes, 10);
+    let encode_err = |e: image::ImageError| FigureError::Plot {
+        path: gif.to_path_buf(),
+        source: PlotError::Write(e),
+    };
+    encoder.set_repeat(Repeat::Infinite).map_err(encode_err)?;
+    register_font().map_err(plot_err(gif))?;
+
+    let total: usize = first.trials.iter().map(|t| t.frames.len()).sum();
+    let mut n = 0;
+    for (ti, trial) in first.trials.iter().enumerate() {
+        let figure = |t| traces(agents, ti, t, width, layout.traces_h);
+        for t in 0..trial.frames.len() {
+            let mut canvas = Canvas::new(width, height);
+            for (a, agent) in agents.iter().enumerate() {
+                let y0 = TITLE_H + a as u32 * layout.row_h;
+                draw_row(
+                    &mut canvas,
+                    &layout,
+                    y0,
+                    &agent.trials[ti].frames[t],
+                    &windows,
+                );
+            }
+            let chart = render_rgb(&figure(t)).map_err(plot_err(gif))?;
+            canvas.paste(0, height - layout.traces_h, width, layout.traces_h, &chart);
+            let setup = &trial.trial.setup;
+            let title = format!(
+                "{}  trial {} ({} of {}): texture {}, {:.2} m, velocity ({:+.1}, {:+.1}) deg/s, {:+.3} m/s  iteration {}/{}",
+                opts.title,
+                trial.trial.index,
+                ti + 1,
+                first.trials.len(),
+                setup.texture,
+                setup.stimulus.distance,
+                setup.stimulus.azimuth_velocity,
+                setup.stimulus.elevation_velocity,
+                setup.stimulus.depth_velocity,
+                t + 1,
+                trial.frames.len()
+            );
+            let labels: Vec<String> = agents
+                .iter()
+                .map(|agent| {
+                    let f = &agent.trials[ti].frames[t];
+                    format!(
+                        "{}   vergence error {:+.2} deg   {}",
+                        agent.label,
+                        f.truth.vergence_error_deg,
+                        joint_text(&f.command)
+                    )
+                })
+                .collect();
+            {
+                let root = BitMapBackend::with_buffer(&mut canvas.pixels, (width, height))
+                    .into_drawing_area();
+                let text = |s: &str, x: i32, y: i32, size: f64| {
+                    root.draw_text(s, &font(size), (x, y))
+                        .map_err(|e| PlotError::Draw(e.to_string()))
+                };
+                text(&title, 6, 5, 15.0).map_err(plot_err(gif))?;
+                for (a, label) in labels.iter().enumerate() {
+                    let y = (TITLE_H + a as u32 * layout.row_h) as i32 + 3;
+                    text(label, 6, y, 14.0).map_err(plot_err(gif))?;
+                }
+                root.present()
+                    .map_err(|e| plot_err(gif)(PlotError::Draw(e.to_string())))?;
+            }
+            if let Some(dir) = &opts.frames_dir {
+                let path = dir.join(format!("frame-{:04}.png", n + 1));
+                image::save_buffer_with_format(
+                    &path,
+                    &canvas.pixels,
+                    width,
+                    height,
+                    image::ExtendedColorType::Rgb8,
+                    image::ImageFormat::Png,
+                )
+                .map_err(|e| plot_err(&path)(PlotError::Write(e)))?;
+            }
+            let hold = if t + 1 == trial.frames.len() {
+                opts.hold_ms
+            } else {
+                0
+            };
+            let delay = Delay::from_numer_denom_ms(opts.frame_ms + hold, 1);
+            let rgba = RgbaImage::from_fn(width, height, |x, y| {
+                let i = (y as usize * width as usize + x as usize) * 3;
+                let p = &canvas.pixels[i..i + 3];
+                image::Rgba([p[0], p[1], p[2], 255])
+            });
+            encoder
+                .encode_frame(Frame::from_parts(rgba, 0, 0, delay))
+                .map_err(encode_err)?;
+            n += 1;
+            progress(n, total);
+        }
+    }
+    drop(encoder);
+    fs::write(gif, &bytes).map_err(|source| FigureError::Io {
+        path: gif.to_path_buf(),
+        source,
+    })?;
+    Ok(ReplayInfo {
+        frames: n,
+        size: (width, height),
+        bytes: bytes.len() as u64,
+    })
+}
