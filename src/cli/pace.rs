@@ -7,7 +7,15 @@
 use std::fmt;
 use std::time::{Duration, Instant};
 
-use crate::format_duration;
+/// `3725.0` s as `1h 02m 05s`.
+pub fn format_duration(seconds: f64) -> String {
+    let s = seconds.max(0.0).round() as u64;
+    match (s / 3600, s / 60 % 60, s % 60) {
+        (0, 0, sec) => format!("{sec}s"),
+        (0, min, sec) => format!("{min}m {sec:02}s"),
+        (h, min, sec) => format!("{h}h {min:02}m {sec:02}s"),
+    }
+}
 
 /// The time one process (a run, or a study member) spent training and testing, and the work it
 /// did in each.
