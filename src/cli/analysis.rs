@@ -7,7 +7,7 @@ use aec::analysis::{
 
 /// The options of the Gabor fits.
 #[derive(clap::Args, Debug, Clone)]
-pub struct FitArgs {
+pub struct GaborFitArgs {
     /// Levenberg-Marquardt starts per Gabor fit (more: slower, slightly lower residuals).
     #[arg(long, default_value_t = 4)]
     fit_starts: usize,
@@ -17,7 +17,7 @@ pub struct FitArgs {
     no_joint_fits: bool,
 }
 
-impl FitArgs {
+impl GaborFitArgs {
     /// The checked options.
     pub fn check(&self) -> anyhow::Result<GaborFitValidParams> {
         Ok(GaborFitParams {

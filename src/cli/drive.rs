@@ -9,7 +9,7 @@ use aec::experiment::training::{Progress as Event, RunEnd, Trainer, WindowMeans}
 
 use super::Global;
 use super::pace::RunPace;
-use super::progress::{Bar, Progress};
+use super::progress::{Bar, ProgressDisplay};
 use super::test::print_table;
 
 /// Trains until the run ends, stops at the interval boundary of `stop`, or a signal stops it
@@ -18,7 +18,7 @@ pub fn drive(mut trainer: Trainer, stop: Option<u64>, global: &Global) -> anyhow
     let Global { quiet, signals } = *global;
     signals.stop_cleanly();
     trainer.set_interrupt_flag(Arc::clone(&signals.raised));
-    let display = Progress::new(quiet);
+    let display = ProgressDisplay::new(quiet);
     let total = trainer.config().training.iterations;
     if let Some(requested) = stop {
         let boundary = trainer.stop_boundary(requested);

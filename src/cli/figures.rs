@@ -10,8 +10,8 @@ use aec::figures::{
 };
 
 use super::Global;
-use super::analysis::{FitArgs, RearingArgs};
-use super::progress::{Bar, Progress};
+use super::analysis::{GaborFitArgs, RearingArgs};
+use super::progress::{Bar, ProgressDisplay};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -36,7 +36,7 @@ pub struct Args {
     #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     probe_textures: Option<usize>,
     #[command(flatten)]
-    fit: FitArgs,
+    fit: GaborFitArgs,
     #[command(flatten)]
     rearing: RearingArgs,
 }
@@ -110,7 +110,7 @@ fn one_run(
     }
     let control = control.map(|c| TrainedRun::open(&c)).transpose()?;
     let out = out.unwrap_or_else(|| run.join("figures"));
-    let display = Progress::new(quiet);
+    let display = ProgressDisplay::new(quiet);
     let bar = display.bar(Bar::Stages, 0)?;
     let files = draw_run_figures(&data, control.as_ref(), &out, options, &mut |p| match p {
         FigureProgress::Stage(stage) => bar.set_message(stage),

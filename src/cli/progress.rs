@@ -41,12 +41,12 @@ impl Bar {
 }
 
 /// Bars on a terminal, lines in a log: what a person watching the command sees.
-pub struct Progress {
+pub struct ProgressDisplay {
     mode: Mode,
     bars: MultiProgress,
 }
 
-impl Progress {
+impl ProgressDisplay {
     /// The display of a command, `quiet` or not, on this process's stderr.
     pub fn new(quiet: bool) -> Self {
         let mode = if quiet {

@@ -8,10 +8,11 @@ use aec::figures::report::{ReportOptions, ReportProgress, write_study_report};
 use anyhow::Context;
 
 use crate::cli::Global;
-use crate::cli::analysis::{FitArgs, RearingArgs};
-use crate::cli::progress::{Bar, Progress};
+use crate::cli::analysis::{GaborFitArgs, RearingArgs};
+use crate::cli::progress::{Bar, ProgressDisplay};
 
 #[derive(clap::Args)]
+// The fit flags are shared with `aec figures`; here the help says what matters for a study.
 #[command(mut_arg("fit_starts", |a| a.help(
     "Levenberg-Marquardt starts per Gabor fit (the fits are cached per member)"
 )))]
@@ -25,7 +26,7 @@ pub struct Args {
     #[arg(long, default_value = "report.md")]
     file: String,
     #[command(flatten)]
-    fit: FitArgs,
+    fit: GaborFitArgs,
     #[command(flatten)]
     rearing: RearingArgs,
     /// A Markdown file written by hand (the reading of the results), placed after the
@@ -50,7 +51,7 @@ pub fn exec(args: Args, global: &Global) -> anyhow::Result<ExitCode> {
         rearing: args.rearing.check()?,
         preamble,
     };
-    let display = Progress::new(global.quiet);
+    let display = ProgressDisplay::new(global.quiet);
     let bar = display.bar(Bar::Stages, 0)?;
     let files = write_study_report(dir, &study, &out, &args.file, &options, &mut |p| match p {
         ReportProgress::Reading => bar.set_message("reading the members"),

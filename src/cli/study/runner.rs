@@ -17,7 +17,7 @@ use super::member::EXIT_BUSY;
 use super::running::{Running, Said};
 use crate::cli::Signals;
 use crate::cli::pace::{Left, Pace, Spent, format_duration};
-use crate::cli::progress::{Bar, Progress};
+use crate::cli::progress::{Bar, ProgressDisplay};
 
 /// Runs the members of a study N at a time.
 pub struct Runner {
@@ -114,7 +114,7 @@ impl Runner {
 
     /// Runs the members to their ends, or until a signal stops them all with a checkpoint.
     pub fn run(mut self, signals: &Signals) -> anyhow::Result<ExitCode> {
-        let display = Progress::new(self.quiet);
+        let display = ProgressDisplay::new(self.quiet);
         let total_bar = display.bar(Bar::Study, self.work_total.max(1))?;
         total_bar.set_position(self.work_at_start);
         let n = self.study.members.len();
@@ -225,7 +225,7 @@ impl Runner {
         &self,
         index: usize,
         tx: &mpsc::Sender<Heard>,
-        display: &Progress,
+        display: &ProgressDisplay,
     ) -> anyhow::Result<Running> {
         let m = &self.study.members[index];
         let child = Child::spawn(
@@ -249,39 +249,33 @@ impl Runner {
             child,
             started: Instant::now(),
             bar,
-            said: Said {
-                iteration: resumed_at,
-                total: m.config.training.iterations,
-                tests_done: self.cost[index].points_before(resumed_at),
-                ..Said::default()
-            },
+            said: Said::resumed_at(
+                resumed_at,
+                m.config.training.iterations,
+                self.cost[index].points_before(resumed_at),
+            ),
             pace: Pace::new(resumed_at, Instant::now()),
-            garbled: false,
         })
     }
 
     /// Takes in what a running member sent; the first line of it that is no message is
     /// reported.
-    fn take_in(&mut self, running: &mut [Running], (index, heard): Heard, display: &Progress) {
+    fn take_in(
+        &mut self,
+        running: &mut [Running],
+        (index, heard): Heard,
+        display: &ProgressDisplay,
+    ) {
         let Some(r) = running.iter_mut().find(|r| r.index == index) else {
             return;
         };
-        match heard {
-            Ok(message) => {
-                r.hear(message, Instant::now());
-                r.update_bar();
-                let done = self.cost[index].done(r.said.iteration, r.said.tests_done);
-                self.progress[index] = self.progress[index].max(done);
-            }
-            Err(e) if !r.garbled => {
-                r.garbled = true;
-                display.say(format!(
-                    "warning: {}: {e:#}",
-                    self.study.members[index].id()
-                ));
-            }
-            Err(_) => {}
+        if let Some(e) = r.hear(heard, Instant::now()) {
+            let id = self.study.members[index].id();
+            display.say(format!("warning: {id}: {e:#}"));
         }
+        r.update_bar();
+        let done = self.cost[index].done(r.said.iteration, r.said.tests_done);
+        self.progress[index] = self.progress[index].max(done);
     }
 
     /// Books a member that ended with `exit`; the line that says how.
