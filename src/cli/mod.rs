@@ -14,6 +14,7 @@ mod export;
 mod figures;
 mod pace;
 mod progress;
+mod replay;
 mod resume;
 mod signals;
 mod source;
@@ -70,6 +71,11 @@ enum Command {
     /// Write a run's dictionaries (initial and final), test table and metrics as NumPy .npy
     /// files, with a manifest.json naming shapes and columns.
     Export(export::Args),
+    /// Animate test trials of a run as a GIF (the paper's Videos 1 and 2): both eyes' views
+    /// with the scales' windows, their red/cyan anaglyph, each scale's reconstruction, and the
+    /// errors and actions over the trial; --compare puts the untrained agent or another run
+    /// beside it.
+    Replay(replay::Args),
 }
 
 impl Command {
@@ -83,6 +89,7 @@ impl Command {
             Self::Evaluate(args) => evaluate::exec(args, global),
             Self::Study(args) => study::exec(args, global),
             Self::Export(args) => export::exec(args, global),
+            Self::Replay(args) => replay::exec(args, global),
         }
     }
 }

@@ -230,7 +230,7 @@ pub struct ReplayOptions {
 impl Default for ReplayOptions {
     fn default() -> Self {
         Self {
-            zoom: 2,
+            zoom: 1,
             frame_ms: 300,
             hold_ms: 900,
             title: String::new(),
@@ -253,6 +253,11 @@ pub struct ReplayInfo {
 const TITLE_H: u32 = 26;
 const LABEL_H: u32 = 22;
 const FINE_MARK: [u8; 3] = [255, 220, 0];
+/// Per agent: the vergence and pan line, the tilt line.
+const TRACE_COLOURS: [[Rgb; 2]; 2] = [
+    [Rgb(31, 119, 180), Rgb(120, 180, 230)],
+    [Rgb(230, 110, 10), Rgb(250, 180, 110)],
+];
 const COARSE_MARK: [u8; 3] = [0, 220, 255];
 
 /// An RGB image being composed.
@@ -324,11 +329,80 @@ impl Canvas {
     }
 }
 
-fn byte(v: f32, lo: f32, hi: f32) -> u8 {
-    if hi > lo {
-        (((v - lo) / (hi - lo)).clamp(0.0, 1.0) * 255.0).round() as u8
+/// Gray levels of the images and of each eye in the anaglyph: few enough for one GIF palette
+/// (256 colours) to hold them, the anaglyph's pairs and the plots' colours exactly, so that
+/// frames need no per-frame quantisation and compress (`Palette`).
+const GRAYS: u32 = 16;
+const ANAGLYPH_LEVELS: u32 = 10;
+
+/// `v` in `[lo, hi]` as one of `levels` evenly spaced bytes.
+fn level(v: f32, lo: f32, hi: f32, levels: u32) -> u8 {
+    let t = if hi > lo {
+        ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
     } else {
-        128
+        0.5
+    };
+    let k = (t * (levels - 1) as f32).round() as u32;
+    (k * 255 / (levels - 1)) as u8
+}
+
+fn byte(v: f32, lo: f32, hi: f32) -> u8 {
+    level(v, lo, hi, GRAYS)
+}
+
+/// The fixed palette of every frame: the gray levels, the anaglyph's (left, right, right)
+/// pairs, the traces' colours blended with white (plotters anti-aliases), the window marks.
+/// Drawn pixels off the palette (text and line edges) go to the nearest colour in it.
+struct Palette {
+    exact: std::collections::HashMap<[u8; 3], ()>,
+    /// Nearest colour of each 5-bit-per-channel RGB cell.
+    nearest: Vec<[u8; 3]>,
+}
+
+impl Palette {
+    fn new() -> Self {
+        let mut colours: Vec<[u8; 3]> = Vec::new();
+        let step = |levels: u32| (0..levels).map(move |k| (k * 255 / (levels - 1)) as u8);
+        colours.extend(step(GRAYS).map(|g| [g; 3]));
+        for l in step(ANAGLYPH_LEVELS) {
+            colours.extend(step(ANAGLYPH_LEVELS).map(|r| [l, r, r]));
+        }
+        for Rgb(r, g, b) in TRACE_COLOURS.iter().flatten() {
+            for k in 0..6u16 {
+                let mix = |c: u8| ((u16::from(c) * (6 - k) + 255 * k) / 6) as u8;
+                colours.push([mix(*r), mix(*g), mix(*b)]);
+            }
+        }
+        colours.extend([FINE_MARK, COARSE_MARK]);
+        colours.sort_unstable();
+        colours.dedup();
+        debug_assert!(colours.len() < 256, "{} colours", colours.len());
+        let nearest = (0..32 * 32 * 32)
+            .map(|cell: usize| {
+                let centre = [cell >> 10, (cell >> 5) & 31, cell & 31].map(|c| (c * 8 + 4) as i32);
+                *colours
+                    .iter()
+                    .min_by_key(|c| {
+                        (0..3)
+                            .map(|i| (i32::from(c[i]) - centre[i]).pow(2))
+                            .sum::<i32>()
+                    })
+                    .unwrap_or(&[0; 3])
+            })
+            .collect();
+        Self {
+            exact: colours.into_iter().map(|c| (c, ())).collect(),
+            nearest,
+        }
+    }
+
+    fn snap(&self, rgb: [u8; 3]) -> [u8; 3] {
+        if self.exact.contains_key(&rgb) {
+            rgb
+        } else {
+            let [r, g, b] = rgb.map(|c| usize::from(c >> 3));
+            self.nearest[(r << 10) | (g << 5) | b]
+        }
     }
 }
 
@@ -353,6 +427,8 @@ fn plot_err(path: &Path) -> impl Fn(PlotError) -> FigureError + '_ {
 /// reconstruction), the traces below.
 struct Layout {
     view: usize,
+    /// The part of the view shown: origin and side (the largest window: what the coders see).
+    shown: (usize, usize, usize),
     zoom: u32,
     cell: u32,
     width: u32,
@@ -361,13 +437,14 @@ struct Layout {
 }
 
 impl Layout {
-    fn new(view: usize, zoom: u32) -> Self {
-        let cell = view as u32 * zoom;
+    fn new(view: usize, shown: (usize, usize, usize), zoom: u32) -> Self {
+        let cell = shown.2 as u32 * zoom;
         let width = 4 * cell;
         let row_h = LABEL_H + cell;
         let traces_h = (cell * 3 / 4).max(150);
         Self {
             view,
+            shown,
             zoom,
             cell,
             width,
@@ -389,24 +466,32 @@ fn draw_row(
     frame: &ReplayFrame,
     windows: &[(u32, u32, u32, [u8; 3])],
 ) {
-    let (view, zoom, cell) = (layout.view, layout.zoom, layout.cell);
+    let (zoom, cell) = (layout.zoom, layout.cell);
+    let (x0, y0_view, side) = layout.shown;
+    // Pixel `i` of the shown part is pixel `at(i)` of the view.
+    let at = |i: usize| (y0_view + i / side) * layout.view + x0 + i % side;
     let (lo, hi) = range(&[&frame.left, &frame.right]);
     let y = y0 + LABEL_H;
-    canvas.image(0, y, view, zoom, |i| [byte(frame.left[i], lo, hi); 3]);
-    canvas.image(cell, y, view, zoom, |i| {
-        let (l, r) = (byte(frame.left[i], lo, hi), byte(frame.right[i], lo, hi));
+    canvas.image(0, y, side, zoom, |i| [byte(frame.left[at(i)], lo, hi); 3]);
+    canvas.image(cell, y, side, zoom, |i| {
+        let l = level(frame.left[at(i)], lo, hi, ANAGLYPH_LEVELS);
+        let r = level(frame.right[at(i)], lo, hi, ANAGLYPH_LEVELS);
         [l, r, r]
     });
-    canvas.image(2 * cell, y, view, zoom, |i| {
-        [byte(frame.right[i], lo, hi); 3]
+    canvas.image(2 * cell, y, side, zoom, |i| {
+        [byte(frame.right[at(i)], lo, hi); 3]
     });
-    for &(x, wy, side, rgb) in windows {
+    for &(x, wy, w, rgb) in windows {
+        let (x, wy) = (
+            x.saturating_sub(x0 as u32),
+            wy.saturating_sub(y0_view as u32),
+        );
         for eye in [0, 2] {
             canvas.outline(
                 eye * cell + x * zoom,
                 y + wy * zoom,
-                side * zoom,
-                side * zoom,
+                w * zoom,
+                w * zoom,
                 rgb,
             );
         }
@@ -427,25 +512,52 @@ fn draw_row(
     }
 }
 
-fn joint_text(command: &EyeCommand) -> String {
-    format!(
-        "action: vergence {:+.2} deg, pan {:+.2}, tilt {:+.2}",
-        command.vergence, command.pan, command.tilt
-    )
+/// The agent's state and action in a frame, for the joints it moves.
+fn agent_text(label: &str, f: &ReplayFrame, velocities: bool) -> String {
+    let c = &f.command;
+    let mut s = format!(
+        "{label}: vergence {:+.2}°, action {:+.2}°",
+        f.truth.vergence_error_deg, c.vergence
+    );
+    if velocities {
+        s += &format!(", pan {:+.2}, tilt {:+.2}", c.pan, c.tilt);
+    }
+    s
+}
+
+/// What the trial shows.
+fn trial_text(run: &str, trial: &ReplayTrial, ti: usize, n: usize, t: usize) -> String {
+    let st = &trial.trial.setup.stimulus;
+    let mut s = format!(
+        "{run} · trial {} ({}/{n}) · texture {} at {:.2} m",
+        trial.trial.index,
+        ti + 1,
+        trial.trial.setup.texture,
+        st.distance
+    );
+    if st.azimuth_velocity != 0.0 || st.elevation_velocity != 0.0 || st.depth_velocity != 0.0 {
+        s += &format!(
+            " moving ({:+.1}, {:+.1}) deg/s, {:+.2} m/s",
+            st.azimuth_velocity, st.elevation_velocity, st.depth_velocity
+        );
+    }
+    s + &format!(" · iteration {}/{}", t + 1, trial.frames.len())
 }
 
 /// The traces of one trial up to iteration `t`: |vergence error| and the pan and tilt velocity
 /// errors of every agent, the whole trial drawn faintly so the axes do not move.
-fn traces(agents: &[ReplayAgent], trial: usize, t: usize, width: u32, height: u32) -> Figure {
-    const COLOURS: [[Rgb; 2]; 2] = [
-        [Rgb(31, 119, 180), Rgb(120, 180, 230)],
-        [Rgb(230, 110, 10), Rgb(250, 180, 110)],
-    ];
+fn traces(
+    agents: &[ReplayAgent],
+    trial: usize,
+    t: usize,
+    (width, height): (u32, u32),
+    velocities: bool,
+) -> Figure {
     let mut vergence = Vec::new();
     let mut velocity = Vec::new();
     for (a, agent) in agents.iter().enumerate() {
         let rt = &agent.trials[trial];
-        let [strong, light] = COLOURS[a % 2];
+        let [strong, light] = TRACE_COLOURS[a % 2];
         let truths: Vec<GroundTruth> = rt
             .frames
             .iter()
@@ -494,26 +606,27 @@ fn traces(agents: &[ReplayAgent], trial: usize, t: usize, width: u32, height: u3
             &mut velocity,
         );
     }
+    let mut panels = vec![Panel::Line(LinePlot {
+        title: "vergence error".into(),
+        x_label: "iteration".into(),
+        y_label: "deg".into(),
+        series: vergence,
+    })];
+    if velocities {
+        panels.push(Panel::Line(LinePlot {
+            title: "velocity errors".into(),
+            x_label: "iteration".into(),
+            y_label: "deg / iteration".into(),
+            series: velocity,
+        }));
+    }
     Figure {
         width,
         height,
         rows: 1,
-        columns: 2,
+        columns: panels.len(),
         title: String::new(),
-        panels: vec![
-            Panel::Line(LinePlot {
-                title: "vergence error".into(),
-                x_label: "iteration".into(),
-                y_label: "deg".into(),
-                series: vergence,
-            }),
-            Panel::Line(LinePlot {
-                title: "velocity errors".into(),
-                x_label: "iteration".into(),
-                y_label: "deg / iteration".into(),
-                series: velocity,
-            }),
-        ],
+        panels,
     }
 }
 
@@ -556,7 +669,17 @@ pub fn draw_replay(
         });
     }
     let view = config.agent.view;
-    let layout = Layout::new(view, opts.zoom);
+    // The largest window's part of the view (the whitening margin around it is never coded).
+    let shown = config
+        .scales
+        .iter()
+        .filter_map(|s| {
+            let (x, y) = s.params().check(view, view).ok()?.window_origin();
+            Some((x, y, s.window))
+        })
+        .max_by_key(|w| w.2)
+        .unwrap_or((0, 0, view));
+    let layout = Layout::new(view, shown, opts.zoom);
     let (width, height) = (layout.width, layout.height(agents.len()));
     // The smallest window (the fine scale) yellow, the others (the coarse scale) cyan.
     let smallest = config.scales.iter().map(|s| s.window).min().unwrap_or(0);
@@ -592,9 +715,18 @@ pub fn draw_replay(
     register_font().map_err(plot_err(gif))?;
 
     let total: usize = first.trials.iter().map(|t| t.frames.len()).sum();
+    let velocities = config
+        .agent
+        .joints
+        .iter()
+        .any(|&j| j != aec_experiment::config::Joint::Vergence);
+    let palette = Palette::new();
+    // The previous frame as shown: pixels that did not change are sent transparent (the GIF
+    // keeps the frame below), which is most of a frame where the eyes keep still.
+    let mut shown: Option<Vec<u8>> = None;
     let mut n = 0;
     for (ti, trial) in first.trials.iter().enumerate() {
-        let figure = |t| traces(agents, ti, t, width, layout.traces_h);
+        let figure = |t| traces(agents, ti, t, (width, layout.traces_h), velocities);
         for t in 0..trial.frames.len() {
             let mut canvas = Canvas::new(width, height);
             for (a, agent) in agents.iter().enumerate() {
@@ -609,32 +741,10 @@ pub fn draw_replay(
             }
             let chart = render_rgb(&figure(t)).map_err(plot_err(gif))?;
             canvas.paste(0, height - layout.traces_h, width, layout.traces_h, &chart);
-            let setup = &trial.trial.setup;
-            let title = format!(
-                "{}  trial {} ({} of {}): texture {}, {:.2} m, velocity ({:+.1}, {:+.1}) deg/s, {:+.3} m/s  iteration {}/{}",
-                opts.title,
-                trial.trial.index,
-                ti + 1,
-                first.trials.len(),
-                setup.texture,
-                setup.stimulus.distance,
-                setup.stimulus.azimuth_velocity,
-                setup.stimulus.elevation_velocity,
-                setup.stimulus.depth_velocity,
-                t + 1,
-                trial.frames.len()
-            );
+            let title = trial_text(&opts.title, trial, ti, first.trials.len(), t);
             let labels: Vec<String> = agents
                 .iter()
-                .map(|agent| {
-                    let f = &agent.trials[ti].frames[t];
-                    format!(
-                        "{}   vergence error {:+.2} deg   {}",
-                        agent.label,
-                        f.truth.vergence_error_deg,
-                        joint_text(&f.command)
-                    )
-                })
+                .map(|agent| agent_text(&agent.label, &agent.trials[ti].frames[t], velocities))
                 .collect();
             {
                 let root = BitMapBackend::with_buffer(&mut canvas.pixels, (width, height))
@@ -643,10 +753,12 @@ pub fn draw_replay(
                     root.draw_text(s, &font(size), (x, y))
                         .map_err(|e| PlotError::Draw(e.to_string()))
                 };
-                text(&title, 6, 5, 15.0).map_err(plot_err(gif))?;
+                text(&title, 6, 5, 14.0).map_err(plot_err(gif))?;
                 for (a, label) in labels.iter().enumerate() {
-                    let y = (TITLE_H + a as u32 * layout.row_h) as i32 + 3;
-                    text(label, 6, y, 14.0).map_err(plot_err(gif))?;
+                    let y = (TITLE_H + a as u32 * layout.row_h) as i32 + 4;
+                    text(label, 6, y, 13.0).map_err(plot_err(gif))?;
+                    let x = (3 * layout.cell) as i32 + 6;
+                    text("input   coded", x, y, 13.0).map_err(plot_err(gif))?;
                 }
                 root.present()
                     .map_err(|e| plot_err(gif)(PlotError::Draw(e.to_string())))?;
@@ -669,11 +781,17 @@ pub fn draw_replay(
                 0
             };
             let delay = Delay::from_numer_denom_ms(opts.frame_ms + hold, 1);
+            for p in canvas.pixels.chunks_exact_mut(3) {
+                let rgb = palette.snap([p[0], p[1], p[2]]);
+                p.copy_from_slice(&rgb);
+            }
             let rgba = RgbaImage::from_fn(width, height, |x, y| {
                 let i = (y as usize * width as usize + x as usize) * 3;
                 let p = &canvas.pixels[i..i + 3];
-                image::Rgba([p[0], p[1], p[2], 255])
+                let same = shown.as_ref().is_some_and(|s| s[i..i + 3] == *p);
+                image::Rgba([p[0], p[1], p[2], if same { 0 } else { 255 }])
             });
+            shown = Some(canvas.pixels.clone());
             encoder
                 .encode_frame(Frame::from_parts(rgba, 0, 0, delay))
                 .map_err(encode_err)?;
@@ -691,4 +809,111 @@ pub fn draw_replay(
         size: (width, height),
         bytes: bytes.len() as u64,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(
+        view: usize,
+        left: impl Fn(usize) -> f32,
+        right: impl Fn(usize) -> f32,
+    ) -> ReplayFrame {
+        ReplayFrame {
+            left: (0..view * view).map(left).collect(),
+            right: (0..view * view).map(right).collect(),
+            scales: Vec::new(),
+            truth: GroundTruth {
+                object_distance: 1.0,
+                desired_vergence_deg: 3.0,
+                vergence_error_deg: 0.0,
+                pan_velocity_error: 0.0,
+                tilt_velocity_error: 0.0,
+                azimuth_error_deg: 0.0,
+                elevation_error_deg: 0.0,
+            },
+            command: EyeCommand::default(),
+        }
+    }
+
+    fn pixel(c: &Canvas, x: u32, y: u32) -> [u8; 3] {
+        let i = (y as usize * c.width as usize + x as usize) * 3;
+        [c.pixels[i], c.pixels[i + 1], c.pixels[i + 2]]
+    }
+
+    #[test]
+    fn the_anaglyph_is_gray_where_the_eyes_agree_and_red_cyan_where_they_differ() {
+        let (view, zoom) = (8, 2);
+        let layout = Layout::new(view, (0, 0, view), zoom);
+        let mut canvas = Canvas::new(layout.width, layout.row_h);
+        // The same ramp in both eyes, except pixel 0: bright left, dark right.
+        let ramp = |i: usize| i as f32 / 63.0;
+        let f = frame(
+            view,
+            |i| if i == 0 { 1.0 } else { ramp(i) },
+            |i| if i == 0 { 0.0 } else { ramp(i) },
+        );
+        draw_row(&mut canvas, &layout, 0, &f, &[]);
+        let cell = layout.cell;
+        let y = LABEL_H;
+        for i in 1..view * view {
+            let (x, yy) = ((i % view) as u32 * zoom, (i / view) as u32 * zoom);
+            let [r, g, b] = pixel(&canvas, cell + x, y + yy);
+            assert!(r == g && g == b, "pixel {i}: {r} {g} {b}");
+            // The eye views show the same pixel.
+            assert_eq!(pixel(&canvas, x, y + yy), [r, r, r]);
+            assert_eq!(pixel(&canvas, 2 * cell + x + 1, y + yy + 1), [r, r, r]);
+        }
+        assert_eq!(pixel(&canvas, cell, y), [255, 0, 0]);
+    }
+
+    #[test]
+    fn the_windows_are_outlined_on_both_eyes() {
+        let (view, zoom) = (16, 2);
+        let layout = Layout::new(view, (0, 0, view), zoom);
+        let mut canvas = Canvas::new(layout.width, layout.row_h);
+        let f = frame(view, |_| 0.5, |_| 0.5);
+        draw_row(
+            &mut canvas,
+            &layout,
+            0,
+            &f,
+            &[(4, 4, 8, FINE_MARK), (0, 0, 16, COARSE_MARK)],
+        );
+        let y = LABEL_H;
+        for eye in [0, 2 * layout.cell] {
+            assert_eq!(pixel(&canvas, eye + 8, y + 8), FINE_MARK);
+            assert_eq!(pixel(&canvas, eye + 8 + 15, y + 8 + 15), FINE_MARK);
+            assert_eq!(
+                pixel(&canvas, eye + 12, y + 12),
+                [128; 3],
+                "inside the window"
+            );
+            assert_eq!(pixel(&canvas, eye, y), COARSE_MARK);
+        }
+        // Not on the anaglyph.
+        assert_eq!(pixel(&canvas, layout.cell + 8, y + 8), [128; 3]);
+    }
+
+    #[test]
+    fn spread_trials_takes_evenly_spaced_trials_and_at_most_all() {
+        let setup = aec_icub::IntervalSetup {
+            texture: 0,
+            stimulus: aec_icub::StimulusState::at(0.0, 0.0, 1.0),
+            fixation_distance: 1.0,
+            interval: 0,
+        };
+        let all: Vec<TestTrial> = (0..10).map(|index| TestTrial { index, setup }).collect();
+        let idx = |k| {
+            spread_trials(&all, k)
+                .iter()
+                .map(|t| t.index)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(idx(2), [0, 5]);
+        assert_eq!(idx(3), [0, 3, 6]);
+        assert_eq!(idx(20), (0..10).collect::<Vec<_>>());
+        assert!(idx(0).is_empty());
+    }
 }

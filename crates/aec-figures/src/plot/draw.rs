@@ -48,6 +48,16 @@ fn invalid(panel: &str, reason: impl Into<String>) -> PlotError {
     }
 }
 
+/// A tick value, with the rounding residue of a tick at zero (`-1.1e-16` on an axis from -0.6
+/// to 0.4) set to zero.
+fn on_axis(v: f64, (lo, hi): (f64, f64)) -> f64 {
+    if v.abs() <= 1e-9 * (hi - lo).abs() {
+        0.0
+    } else {
+        v
+    }
+}
+
 /// Tick label: short decimals, scientific notation for very large or small magnitudes.
 fn tick(v: &f64) -> String {
     let a = v.abs();
@@ -201,8 +211,8 @@ fn chart_with_labels<'a, 'b>(
         .axis_desc_style(font(fs))
         .x_labels(x_labels)
         .y_labels(y_labels)
-        .x_label_formatter(&tick)
-        .y_label_formatter(&tick)
+        .x_label_formatter(&|v| tick(&on_axis(*v, x)))
+        .y_label_formatter(&|v| tick(&on_axis(*v, y)))
         .light_line_style(RGBColor(235, 235, 235))
         .bold_line_style(RGBColor(210, 210, 210))
         .draw()
@@ -836,6 +846,9 @@ mod tests {
         assert_eq!(tick(&-0.25), "-0.25");
         assert_eq!(tick(&500000.0), "5e5");
         assert_eq!(tick(&0.0001), "1e-4");
+        // A zero tick's rounding residue is zero on its axis, a small value on a small axis not.
+        assert_eq!(tick(&on_axis(-1.1e-16, (-0.6, 0.4))), "0");
+        assert_eq!(tick(&on_axis(2e-7, (0.0, 1e-6))), "2e-7");
     }
 
     #[test]

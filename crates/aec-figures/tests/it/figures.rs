@@ -29,14 +29,14 @@ fn tiny_config() -> ExperimentConfig {
     config
 }
 
-fn temp(name: &str) -> PathBuf {
+pub(crate) fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("aec-figures-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }
 
 /// The tiny run, trained once for all tests of this file.
-fn tiny_run() -> &'static Path {
+pub(crate) fn tiny_run() -> &'static Path {
     static RUN: OnceLock<PathBuf> = OnceLock::new();
     RUN.get_or_init(|| {
         let dir = temp("run");

@@ -3,5 +3,6 @@
 
 mod figures;
 mod plot;
+mod replay;
 mod reward_landscape;
 mod study_report;
