@@ -134,7 +134,7 @@ fn model_of(
     } else {
         (
             run.state.model.clone(),
-            format!("trained, {} it.", run.state.iteration),
+            format!("trained {} it.", run.state.iteration),
         )
     })
 }

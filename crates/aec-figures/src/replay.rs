@@ -516,11 +516,11 @@ fn draw_row(
 fn agent_text(label: &str, f: &ReplayFrame, velocities: bool) -> String {
     let c = &f.command;
     let mut s = format!(
-        "{label}: vergence {:+.2}°, action {:+.2}°",
+        "{label} · vergence {:+.2}° · action {:+.2}°",
         f.truth.vergence_error_deg, c.vergence
     );
     if velocities {
-        s += &format!(", pan {:+.2}, tilt {:+.2}", c.pan, c.tilt);
+        s += &format!(" pan {:+.1} tilt {:+.1}", c.pan, c.tilt);
     }
     s
 }
@@ -529,7 +529,7 @@ fn agent_text(label: &str, f: &ReplayFrame, velocities: bool) -> String {
 fn trial_text(run: &str, trial: &ReplayTrial, ti: usize, n: usize, t: usize) -> String {
     let st = &trial.trial.setup.stimulus;
     let mut s = format!(
-        "{run} · trial {} ({}/{n}) · texture {} at {:.2} m",
+        "{run} · trial {} ({}/{n}) · texture {}, {:.2} m",
         trial.trial.index,
         ti + 1,
         trial.trial.setup.texture,
@@ -537,11 +537,11 @@ fn trial_text(run: &str, trial: &ReplayTrial, ti: usize, n: usize, t: usize) -> 
     );
     if st.azimuth_velocity != 0.0 || st.elevation_velocity != 0.0 || st.depth_velocity != 0.0 {
         s += &format!(
-            " moving ({:+.1}, {:+.1}) deg/s, {:+.2} m/s",
+            ", ({:+.1}, {:+.1}) deg/s, {:+.2} m/s",
             st.azimuth_velocity, st.elevation_velocity, st.depth_velocity
         );
     }
-    s + &format!(" · iteration {}/{}", t + 1, trial.frames.len())
+    s + &format!(" · {}/{}", t + 1, trial.frames.len())
 }
 
 /// The traces of one trial up to iteration `t`: |vergence error| and the pan and tilt velocity
@@ -753,12 +753,10 @@ pub fn draw_replay(
                     root.draw_text(s, &font(size), (x, y))
                         .map_err(|e| PlotError::Draw(e.to_string()))
                 };
-                text(&title, 6, 5, 14.0).map_err(plot_err(gif))?;
+                text(&title, 6, 5, 13.0).map_err(plot_err(gif))?;
                 for (a, label) in labels.iter().enumerate() {
                     let y = (TITLE_H + a as u32 * layout.row_h) as i32 + 4;
-                    text(label, 6, y, 13.0).map_err(plot_err(gif))?;
-                    let x = (3 * layout.cell) as i32 + 6;
-                    text("input   coded", x, y, 13.0).map_err(plot_err(gif))?;
+                    text(label, 6, y, 12.0).map_err(plot_err(gif))?;
                 }
                 root.present()
                     .map_err(|e| plot_err(gif)(PlotError::Draw(e.to_string())))?;
