@@ -127,10 +127,7 @@ fn model_of(
     initial: bool,
 ) -> anyhow::Result<(Model, String)> {
     Ok(if initial {
-        (
-            Model::new(config, run.seed)?,
-            "untrained".to_string(),
-        )
+        (Model::new(config, run.seed)?, "untrained".to_string())
     } else {
         (
             run.state.model.clone(),

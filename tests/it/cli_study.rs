@@ -190,7 +190,49 @@ fn a_stopped_or_killed_study_run_again_equals_an_uninterrupted_one() {
         String::from_utf8_lossy(&again.stderr)
     );
     assert_same_members(&reference, &killed);
-    for dir in [reference, stopped, killed] {
+
+    // SIGKILL of the study alone (docs/studies.md: its members go on alone): the members it
+    // was running train to their end with their parent gone, and a new study run finishes the
+    // rest as if nothing had happened.
+    let orphaned = fresh_dir("orphaned");
+    let mut child = study_run(&orphaned).spawn().expect("study");
+    wait_for_progress(&mut child, &orphaned);
+    signal(child.id(), "STOP");
+    let members = children_of(child.id());
+    assert!(!members.is_empty(), "no member processes");
+    signal(child.id(), "KILL");
+    child.wait().expect("wait");
+    let deadline = Instant::now() + Duration::from_secs(300);
+    while members
+        .iter()
+        .any(|pid| Path::new(&format!("/proc/{pid}")).exists())
+    {
+        assert!(
+            Instant::now() < deadline,
+            "orphaned members still running after 300 s"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let finished = MEMBERS[..4]
+        .iter()
+        .filter(|m| {
+            TrainingState::load(&orphaned.join(m).join("checkpoint.bin"))
+                .is_ok_and(|s| s.iteration == 600)
+        })
+        .count();
+    assert!(
+        finished >= members.len(),
+        "{finished} members at their end, {} were running when the study was killed",
+        members.len()
+    );
+    let again = study_run(&orphaned).output().expect("again");
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert_same_members(&reference, &orphaned);
+    for dir in [reference, stopped, killed, orphaned] {
         std::fs::remove_dir_all(dir).ok();
     }
 }
