@@ -324,6 +324,8 @@ pub struct Agent {
     vergence_mask: bool,
     /// Which actions the next decision may take (`agent.vergence_mask`), all actors' actions.
     allowed: Vec<bool>,
+    /// The last decision: one action index per joint, into its action set.
+    actions: Vec<usize>,
     /// The environment reset the gaze after the last command: the next frame's `t-1` half is
     /// the view before the reset. Set by every command, cleared at an episode start.
     frame_spans_reset: bool,
@@ -457,6 +459,7 @@ impl Agent {
             frozen_dictionaries: config.dictionary.frozen,
             vergence_mask: config.agent.vergence_mask,
             allowed: vec![true; config.actions_per_actor().iter().sum()],
+            actions: vec![0; config.agent.joints.len()],
             frame_spans_reset: false,
             feature_centering: centering as f32,
             state: vec![0.0; n_features],
@@ -492,6 +495,13 @@ impl Agent {
     /// The state vector of the last perception (concatenated features of all scales).
     pub fn features(&self) -> &[f32] {
         &self.pipeline.features
+    }
+
+    /// The actions of the last [`Agent::decide`]: per joint (in the order of
+    /// [`Agent::joints`]) the index of the chosen change in its action set (all zero before
+    /// the first decision).
+    pub fn actions(&self) -> &[usize] {
+        &self.actions
     }
 
     /// The last perception.
@@ -578,6 +588,7 @@ impl Agent {
             (Mode::Test, false) => learner.act(features, ActionMode::Greedy, rng)?,
         };
         self.end_episode_at_next_decision = false;
+        self.actions.copy_from_slice(actions);
         let mut command = EyeCommand::default();
         for ((joint, values), &action) in self.joints.iter().zip(&self.action_values).zip(actions) {
             let value = values[action];

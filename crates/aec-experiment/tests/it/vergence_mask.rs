@@ -68,3 +68,34 @@ fn masked_vergence_never_leaves_its_range() {
     // actions do.
     assert!(resets(false, Mode::Train) > 20);
 }
+
+#[test]
+fn the_actions_of_a_decision_index_its_command() {
+    use aec_experiment::config::Joint;
+    let config = ExperimentConfig::tiny();
+    let mut agent = Agent::new(&config.check().unwrap(), 1).unwrap();
+    let mut world = VergenceWorld {
+        rng: stream(1, "noise"),
+        vergence: 2.0,
+        resets: 0,
+    };
+    let mut rng = stream(1, "actions");
+    agent.begin_episode();
+    let mut chosen = std::collections::BTreeSet::new();
+    for mode in [Mode::Train, Mode::Test] {
+        for _ in 0..20 {
+            let command = agent.iterate(&mut world, mode, &mut rng).unwrap().command;
+            for (&joint, &action) in agent.joints().iter().zip(agent.actions()) {
+                let sent = match joint {
+                    Joint::Pan => command.pan,
+                    Joint::Tilt => command.tilt,
+                    Joint::Vergence => command.vergence,
+                };
+                assert_eq!(config.actions.of(joint)[action], sent, "{joint:?}");
+                chosen.insert((joint.name(), action));
+            }
+        }
+    }
+    // Sampled training actions vary: the indices are the decisions', not a constant.
+    assert!(chosen.len() > config.agent.joints.len(), "{chosen:?}");
+}
