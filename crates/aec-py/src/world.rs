@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, Weak};
 
-use aec_experiment::agent::Model;
+use aec_experiment::agent::{AgentPolicy, Model};
 use aec_experiment::config::Joint;
 use aec_experiment::environment::{
     EnvironmentFactory, IcubEnvironment, IcubFactory, ProtocolEnvironment,
@@ -14,7 +14,7 @@ use aec_experiment::run_data::{RunResults, TrainedRun};
 use aec_experiment::seed::{RunRng, stream};
 use aec_experiment::study::StudyOptions;
 use aec_experiment::textures::TextureSet;
-use aec_experiment::{Agent, Environment, ExperimentConfig, ValidConfig};
+use aec_experiment::{Agent, Environment, ExperimentConfig, Mode, ValidConfig};
 use aec_icub::{EyeCommand, GroundTruth, IntervalSetup};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -333,6 +333,25 @@ impl World {
         self.perceive()
     }
 
+    /// The actions the agent takes now in testing (`aec test`): each actor's greedy action for
+    /// the current state (the features minus the model's running mean with
+    /// `agent.feature_centering`), vergence within its joint range with `agent.vergence_mask`.
+    fn greedy(&mut self) -> WorldResult<&[usize]> {
+        if matches!(self.agent.model().policy, AgentPolicy::Random(_)) {
+            return Err(
+                "the agent's policy is the random control (agent.policy = \"random\"): \
+                        it has no greedy action; sample the action space instead"
+                    .to_owned(),
+            );
+        }
+        // A greedy decision draws nothing from its random stream (as `aec figures`' probes).
+        let mut unused = stream(0, "python/greedy");
+        self.agent
+            .decide(&self.env, Mode::Test, &mut unused)
+            .map_err(text)?;
+        Ok(self.agent.actions())
+    }
+
     fn truncated(&self) -> bool {
         self.step >= self.config.training.interval
     }
@@ -573,6 +592,24 @@ impl PyBinocularWorlds {
                 w.advance(commands[i])
             }
         })
+    }
+
+    /// Per world, the actions the agent's learner takes for the current observation in testing
+    /// (`aec test`): greedy, on the features centred by the model's running mean
+    /// (`agent.feature_centering`), the vergence actor restricted to changes within the joint
+    /// range (`agent.vergence_mask`). Indices into `action_sets`, int64 `(n, joints)`. Nothing
+    /// learns; the learner is the trained run's, or the seed's untrained one without `run`.
+    fn greedy_actions<'py>(
+        &mut self,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, numpy::PyArray2<i64>>> {
+        let (n, joints) = (self.worlds.len(), self.joints().len());
+        let mut actions = Vec::with_capacity(n * joints);
+        for (i, world) in self.worlds.iter_mut().enumerate() {
+            let chosen = world.greedy().map_err(|e| worlds_error(i, e))?;
+            actions.extend(chosen.iter().map(|&a| a as i64));
+        }
+        PyArray1::from_vec(py, actions).reshape([n, joints])
     }
 
     /// The observations of every world after the last reset or step, batched on the first

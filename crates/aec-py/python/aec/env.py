@@ -162,6 +162,14 @@ class _Worlds:
     def observations(self) -> dict:
         return dict(self.native.observations(**self.options))
 
+    def greedy(self) -> np.ndarray:
+        """Every world's greedy actions (the native `greedy_actions`), as actions of the space."""
+        indices = self.native.greedy_actions()
+        if self.action_type == "discrete":
+            return indices
+        values = [values[indices[:, k]] for k, values in enumerate(self.action_values)]
+        return np.stack(values, axis=1).astype(np.float32)
+
     def rewards(self, status: dict) -> np.ndarray:
         if self.reward == "aec":
             return status["reward"]
@@ -217,6 +225,9 @@ class BinocularEnv(gym.Env):
     ``fixation_distance``, ``azimuth_velocity``, ``elevation_velocity``, ``depth_velocity``.
     A seeded reset reseeds the world, the coders' initial dictionaries and the interval draws
     exactly as ``aec train --seed`` does.
+
+    ``run=`` starts the agent from a trained run (its configuration, coders and learner);
+    `greedy_action` is then what that agent does in ``aec test``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -271,6 +282,20 @@ class BinocularEnv(gym.Env):
         obs, status = self._observe()
         reward = float(self._worlds.rewards(status)[0])
         return obs, reward, False, bool(status["truncated"][0]), _info(status, 0)
+
+    def greedy_action(self) -> np.ndarray:
+        """The action the agent takes now in testing (``aec test``), for the last observation.
+
+        Each actor's most preferred action (the argmax of eq. 11's logits) for the current
+        state: the features, minus the model's running feature mean when the configuration
+        centres them (``agent.feature_centering``), the vergence actor choosing only changes
+        that keep the vergence within its joint range (``agent.vergence_mask``). Nothing
+        learns. With ``run=`` the learner is the trained run's; without, the seed's untrained
+        one (test point 0). An action of `action_space`: indices (int64, one per joint) or,
+        with ``action_type="continuous"``, the chosen changes. A run of the random control
+        (``agent.policy = "random"``) has no greedy action: ``ValueError``.
+        """
+        return self._worlds.greedy()[0]
 
     def render(self):
         if self.render_mode != "rgb_array" or self._views is None:
@@ -328,6 +353,10 @@ class BinocularVectorEnv(VectorEnv):
         self._autoreset[:] = False
         status = self._worlds.native.status()
         return self._worlds.observations(), _infos(status)
+
+    def greedy_actions(self) -> np.ndarray:
+        """Every world's `BinocularEnv.greedy_action`, batched: ``(num_envs, joints)``."""
+        return self._worlds.greedy()
 
     def step(self, actions):
         commands = self._worlds.commands(actions, self.num_envs)
