@@ -499,6 +499,19 @@ impl PyBinocularWorlds {
             .collect()
     }
 
+    /// Per scale: its name and its window in the view, `(x, y, side)` px (top-left corner).
+    fn windows(&self) -> Vec<(String, usize, usize, usize)> {
+        self.config
+            .scales()
+            .iter()
+            .zip(&self.config.scales)
+            .map(|(scale, c)| {
+                let (x, y) = scale.window_origin();
+                (c.name.clone(), x, y, scale.params().window)
+            })
+            .collect()
+    }
+
     /// The length of the AEC feature vector (all scales' atoms).
     #[getter]
     fn n_features(&self) -> usize {

@@ -21,6 +21,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _aec
+from .render import binocular_frame
 
 __all__ = ["BinocularEnv", "BinocularVectorEnv", "config_toml", "load_textures"]
 
@@ -227,7 +228,9 @@ class BinocularEnv(gym.Env):
     exactly as ``aec train --seed`` does.
 
     ``run=`` starts the agent from a trained run (its configuration, coders and learner);
-    `greedy_action` is then what that agent does in ``aec test``.
+    `greedy_action` is then what that agent does in ``aec test``. ``render_mode="rgb_array"``:
+    `render` returns the left view, the red/cyan anaglyph and the right view side by side, the
+    scales' windows outlined (`aec.render.binocular_frame`).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -259,6 +262,8 @@ class BinocularEnv(gym.Env):
         self.joints = self._worlds.joints
         self.interval = self._worlds.native.interval
         self.action_values = self._worlds.action_values
+        # Per scale (name, x, y, side): its window in the view, px.
+        self.windows = [tuple(w) for w in self._worlds.native.windows()]
         self._views = None
 
     def _observe(self):
@@ -298,11 +303,12 @@ class BinocularEnv(gym.Env):
         return self._worlds.greedy()[0]
 
     def render(self):
+        """The frame of the last observation (``render_mode="rgb_array"``): uint8
+        ``(view, 3 view, 3)``, the left view, the red/cyan anaglyph and the right view, the
+        fine window outlined in yellow and the coarse in cyan (`aec.render.binocular_frame`)."""
         if self.render_mode != "rgb_array" or self._views is None:
             return None
-        pair = np.concatenate([self._views["left"][0], self._views["right"][0]], axis=1)
-        gray = (np.clip(pair, 0.0, 1.0) * 255).astype(np.uint8)
-        return np.repeat(gray[:, :, None], 3, axis=2)
+        return binocular_frame(self._views["left"][0], self._views["right"][0], self.windows)
 
 
 class BinocularVectorEnv(VectorEnv):
