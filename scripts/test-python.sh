@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The Python binding's tests: build `import aec` (crates/aec-py) into a virtual environment in
 # target/pyenv with maturin, then run its pytest suite. Needs python3 (>= 3.9) with venv and
-# the PyPI registry (maturin, numpy, gymnasium, pytest); part of the README's test command.
+# the PyPI registry (maturin, numpy, gymnasium, pytest, and matplotlib for the tutorial
+# notebook's test, about 6 s of pip from its cache); part of the README's test command.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -10,7 +11,7 @@ if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check \
-  "maturin>=1.7,<2" "numpy>=1.21" "gymnasium>=1.0" pytest
+  "maturin>=1.7,<2" "numpy>=1.21" "gymnasium>=1.0" pytest matplotlib
 # The Rust programs the tests run (the aec binary for a tiny trained run, the sparse coder's
 # reference steps): after `cargo test --workspace` they are built already (the dev and test
 # profiles are the same, Cargo.toml), so this is a no-op there.
