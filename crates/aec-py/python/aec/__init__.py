@@ -5,6 +5,8 @@
 - `BinocularEnv` / `BinocularVectorEnv`: the binocular iCub world as Gymnasium environments
   (registered as ``aec/Binocular-v0``), with the paper's reconstruction-error reward.
 - `load_run`: a trained run's configuration, metrics, tests and dictionaries as arrays.
+- `render.binocular_frame`: the picture of the two eyes (left view, anaglyph, right view) that
+  ``BinocularEnv(render_mode="rgb_array").render()`` returns.
 
 The Rust crates do the work; this package is a thin binding (crates/aec-py).
 """
