@@ -62,10 +62,15 @@ def test_when_both_eyes_see_the_same_the_anaglyph_is_the_eye_view():
     assert np.array_equal(marked[:, 160:320], frame[:, :160]), "the anaglyph is not marked"
 
 
-def test_a_scale_of_another_name_is_outlined_in_magenta():
-    frame = binocular_frame(np.zeros((20, 20)), np.zeros((20, 20)), [("medium", 2, 3, 10)])
-    assert tuple(frame[3, 2]) == (255, 0, 255) and tuple(frame[12, 11]) == (255, 0, 255)
-    assert tuple(frame[4, 3]) == (0, 0, 0)
+def test_the_smallest_of_several_windows_is_yellow_and_a_lone_window_cyan():
+    """As aec replay marks them: by size, not by name (a lone scale is the coarse one of the
+    paper's no-fine-scale ablation)."""
+    views = np.zeros((20, 20)), np.zeros((20, 20))
+    frame = binocular_frame(*views, [("wide", 0, 0, 20), ("narrow", 2, 3, 10)])
+    assert tuple(frame[3, 2]) == YELLOW and tuple(frame[12, 11]) == YELLOW
+    assert tuple(frame[0, 0]) == CYAN and tuple(frame[4, 3]) == (0, 0, 0)
+    alone = binocular_frame(*views, [("fine", 2, 3, 10)])
+    assert tuple(alone[3, 2]) == CYAN
 
 
 @pytest.mark.parametrize("left, right, windows, message", [

@@ -3,9 +3,9 @@
 Three panels side by side, each the size of a view: the left eye's view, a red/cyan anaglyph of
 the two eyes (the left eye in red, the right eye in green and blue: where the eyes see the
 same thing it is gray, so a fused stimulus looks gray and a disparity shows as red and cyan
-fringes), and the right eye's view. On the eye views each scale's window is outlined: the fine
-scale in yellow, the coarse in cyan (any other scale in magenta). The `aec replay` GIFs have the
-same top row.
+fringes), and the right eye's view. On the eye views each scale's window is outlined: the
+smallest window of several (the fine scale's) in yellow, the others (the coarse scale's) in
+cyan, as in the top row of the `aec replay` GIFs.
 """
 
 from __future__ import annotations
@@ -14,11 +14,10 @@ from typing import Sequence, Tuple
 
 import numpy as np
 
-__all__ = ["WINDOW_COLOURS", "binocular_frame"]
+__all__ = ["COARSE", "FINE", "binocular_frame"]
 
-# Outline colour of a scale's window, by the scale's name; other names get `OTHER_WINDOW`.
-WINDOW_COLOURS = {"fine": (255, 255, 0), "coarse": (0, 255, 255)}
-OTHER_WINDOW = (255, 0, 255)
+# Outline colours: the smallest window of several (the fine scale's), and every other one.
+FINE, COARSE = (255, 255, 0), (0, 255, 255)
 
 
 def _gray(view: np.ndarray) -> np.ndarray:
@@ -42,7 +41,8 @@ def binocular_frame(
     """The uint8 ``(H, 3 W, 3)`` frame of two ``(H, W)`` views in [0, 1] (values outside clip).
 
     `windows` lists ``(scale name, x, y, side)`` in view pixels (top-left corner), as
-    ``BinocularEnv.windows``; they are outlined on the two eye views, larger windows first.
+    ``BinocularEnv.windows``; they are outlined on the two eye views, the smallest of several
+    in yellow (`FINE`) and the others in cyan (`COARSE`), smaller ones drawn over larger ones.
     """
     left, right = np.asarray(left), np.asarray(right)
     if left.ndim != 2 or left.shape != right.shape:
@@ -58,8 +58,9 @@ def binocular_frame(
             )
     gray_left, gray_right = _gray(left), _gray(right)
     eyes = [np.repeat(gray[:, :, None], 3, axis=2) for gray in (gray_left, gray_right)]
+    smallest = min((side for *_, side in windows), default=0)
     for name, x, y, side in sorted(windows, key=lambda w: -w[3]):
-        colour = WINDOW_COLOURS.get(name, OTHER_WINDOW)
+        colour = FINE if side == smallest and len(windows) > 1 else COARSE
         for panel in eyes:
             _outline(panel, x, y, side, colour)
     anaglyph = np.stack([gray_left, gray_right, gray_right], axis=2)
