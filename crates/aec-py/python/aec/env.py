@@ -21,6 +21,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _aec
+from .render import binocular_frame
 
 __all__ = ["BinocularEnv", "BinocularVectorEnv", "config_toml", "load_textures"]
 
@@ -162,6 +163,14 @@ class _Worlds:
     def observations(self) -> dict:
         return dict(self.native.observations(**self.options))
 
+    def greedy(self) -> np.ndarray:
+        """Every world's greedy actions (the native `greedy_actions`), as actions of the space."""
+        indices = self.native.greedy_actions()
+        if self.action_type == "discrete":
+            return indices
+        values = [values[indices[:, k]] for k, values in enumerate(self.action_values)]
+        return np.stack(values, axis=1).astype(np.float32)
+
     def rewards(self, status: dict) -> np.ndarray:
         if self.reward == "aec":
             return status["reward"]
@@ -217,6 +226,11 @@ class BinocularEnv(gym.Env):
     ``fixation_distance``, ``azimuth_velocity``, ``elevation_velocity``, ``depth_velocity``.
     A seeded reset reseeds the world, the coders' initial dictionaries and the interval draws
     exactly as ``aec train --seed`` does.
+
+    ``run=`` starts the agent from a trained run (its configuration, coders and learner);
+    `greedy_action` is then what that agent does in ``aec test``. ``render_mode="rgb_array"``:
+    `render` returns the left view, the red/cyan anaglyph and the right view side by side, the
+    scales' windows outlined (`aec.render.binocular_frame`).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -248,6 +262,8 @@ class BinocularEnv(gym.Env):
         self.joints = self._worlds.joints
         self.interval = self._worlds.native.interval
         self.action_values = self._worlds.action_values
+        # Per scale (name, x, y, side): its window in the view, px.
+        self.windows = [tuple(w) for w in self._worlds.native.windows()]
         self._views = None
 
     def _observe(self):
@@ -272,12 +288,27 @@ class BinocularEnv(gym.Env):
         reward = float(self._worlds.rewards(status)[0])
         return obs, reward, False, bool(status["truncated"][0]), _info(status, 0)
 
+    def greedy_action(self) -> np.ndarray:
+        """The action the agent takes now in testing (``aec test``), for the last observation.
+
+        Each actor's most preferred action (the argmax of eq. 11's logits) for the current
+        state: the features, minus the model's running feature mean when the configuration
+        centres them (``agent.feature_centering``), the vergence actor choosing only changes
+        that keep the vergence within its joint range (``agent.vergence_mask``). Nothing
+        learns. With ``run=`` the learner is the trained run's; without, the seed's untrained
+        one (test point 0). An action of `action_space`: indices (int64, one per joint) or,
+        with ``action_type="continuous"``, the chosen changes. A run of the random control
+        (``agent.policy = "random"``) has no greedy action: ``ValueError``.
+        """
+        return self._worlds.greedy()[0]
+
     def render(self):
+        """The frame of the last observation (``render_mode="rgb_array"``): uint8
+        ``(view, 3 view, 3)``, the left view, the red/cyan anaglyph and the right view, the
+        fine window outlined in yellow and the coarse in cyan (`aec.render.binocular_frame`)."""
         if self.render_mode != "rgb_array" or self._views is None:
             return None
-        pair = np.concatenate([self._views["left"][0], self._views["right"][0]], axis=1)
-        gray = (np.clip(pair, 0.0, 1.0) * 255).astype(np.uint8)
-        return np.repeat(gray[:, :, None], 3, axis=2)
+        return binocular_frame(self._views["left"][0], self._views["right"][0], self.windows)
 
 
 class BinocularVectorEnv(VectorEnv):
@@ -328,6 +359,10 @@ class BinocularVectorEnv(VectorEnv):
         self._autoreset[:] = False
         status = self._worlds.native.status()
         return self._worlds.observations(), _infos(status)
+
+    def greedy_actions(self) -> np.ndarray:
+        """Every world's `BinocularEnv.greedy_action`, batched: ``(num_envs, joints)``."""
+        return self._worlds.greedy()
 
     def step(self, actions):
         commands = self._worlds.commands(actions, self.num_envs)
