@@ -859,9 +859,11 @@ mod tests {
             let (x, yy) = ((i % view) as u32 * zoom, (i / view) as u32 * zoom);
             let [r, g, b] = pixel(&canvas, cell + x, y + yy);
             assert!(r == g && g == b, "pixel {i}: {r} {g} {b}");
-            // The eye views show the same pixel.
-            assert_eq!(pixel(&canvas, x, y + yy), [r, r, r]);
-            assert_eq!(pixel(&canvas, 2 * cell + x + 1, y + yy + 1), [r, r, r]);
+            assert_eq!(r, level(ramp(i), 0.0, 1.0, ANAGLYPH_LEVELS));
+            // The eye views show the same pixel, in their own gray levels.
+            let eye = [byte(ramp(i), 0.0, 1.0); 3];
+            assert_eq!(pixel(&canvas, x, y + yy), eye);
+            assert_eq!(pixel(&canvas, 2 * cell + x + 1, y + yy + 1), eye);
         }
         assert_eq!(pixel(&canvas, cell, y), [255, 0, 0]);
     }
@@ -885,13 +887,14 @@ mod tests {
             assert_eq!(pixel(&canvas, eye + 8 + 15, y + 8 + 15), FINE_MARK);
             assert_eq!(
                 pixel(&canvas, eye + 12, y + 12),
-                [128; 3],
+                [byte(0.5, 0.5, 0.5); 3],
                 "inside the window"
             );
             assert_eq!(pixel(&canvas, eye, y), COARSE_MARK);
         }
         // Not on the anaglyph.
-        assert_eq!(pixel(&canvas, layout.cell + 8, y + 8), [128; 3]);
+        let gray = [level(0.5, 0.5, 0.5, ANAGLYPH_LEVELS); 3];
+        assert_eq!(pixel(&canvas, layout.cell + 8, y + 8), gray);
     }
 
     #[test]
