@@ -12,8 +12,6 @@ use std::sync::Arc;
 
 use aec_icub::{EyeCommand, GroundTruth};
 use aec_sparse::Encoder;
-use image::codecs::gif::{GifEncoder, Repeat};
-use image::{Delay, Frame, RgbaImage};
 use plotters::prelude::*;
 use rayon::prelude::*;
 
@@ -706,12 +704,22 @@ pub fn draw_replay(
     // Encoded in memory: the encoder writes the GIF's trailer when dropped, where a write error
     // would be lost.
     let mut bytes = Vec::new();
-    let mut encoder = GifEncoder::new_with_speed(&mut bytes, 10);
-    let encode_err = |e: image::ImageError| FigureError::Plot {
+    let encode_err = |e: ::gif::EncodingError| FigureError::Plot {
         path: gif.to_path_buf(),
-        source: PlotError::Write(e),
+        source: PlotError::Gif(e),
     };
-    encoder.set_repeat(Repeat::Infinite).map_err(encode_err)?;
+    let too_large = || FigureError::Plot {
+        path: gif.to_path_buf(),
+        source: PlotError::InvalidFigure(format!("{width} x {height} px is too large for a GIF")),
+    };
+    let (w16, h16) = (
+        u16::try_from(width).map_err(|_| too_large())?,
+        u16::try_from(height).map_err(|_| too_large())?,
+    );
+    let mut encoder = ::gif::Encoder::new(&mut bytes, w16, h16, &[]).map_err(encode_err)?;
+    encoder
+        .set_repeat(::gif::Repeat::Infinite)
+        .map_err(encode_err)?;
     register_font().map_err(plot_err(gif))?;
 
     let total: usize = first.trials.iter().map(|t| t.frames.len()).sum();
@@ -761,6 +769,11 @@ pub fn draw_replay(
                 root.present()
                     .map_err(|e| plot_err(gif)(PlotError::Draw(e.to_string())))?;
             }
+            // The frame in the GIF's palette, the PNGs the same frame.
+            for p in canvas.pixels.chunks_exact_mut(3) {
+                let rgb = palette.snap([p[0], p[1], p[2]]);
+                p.copy_from_slice(&rgb);
+            }
             if let Some(dir) = &opts.frames_dir {
                 let path = dir.join(format!("frame-{:04}.png", n + 1));
                 image::save_buffer_with_format(
@@ -778,21 +791,18 @@ pub fn draw_replay(
             } else {
                 0
             };
-            let delay = Delay::from_numer_denom_ms(opts.frame_ms + hold, 1);
-            for p in canvas.pixels.chunks_exact_mut(3) {
-                let rgb = palette.snap([p[0], p[1], p[2]]);
-                p.copy_from_slice(&rgb);
+            let mut rgba: Vec<u8> = Vec::with_capacity(canvas.pixels.len() / 3 * 4);
+            for (i, p) in canvas.pixels.chunks_exact(3).enumerate() {
+                let same = shown.as_ref().is_some_and(|s| s[3 * i..3 * i + 3] == *p);
+                rgba.extend_from_slice(&[p[0], p[1], p[2], if same { 0 } else { 255 }]);
             }
-            let rgba = RgbaImage::from_fn(width, height, |x, y| {
-                let i = (y as usize * width as usize + x as usize) * 3;
-                let p = &canvas.pixels[i..i + 3];
-                let same = shown.as_ref().is_some_and(|s| s[i..i + 3] == *p);
-                image::Rgba([p[0], p[1], p[2], if same { 0 } else { 255 }])
-            });
             shown = Some(canvas.pixels.clone());
-            encoder
-                .encode_frame(Frame::from_parts(rgba, 0, 0, delay))
-                .map_err(encode_err)?;
+            // At most 256 colours (the palette): an exact palette, no quantisation.
+            let mut frame = ::gif::Frame::from_rgba_speed(w16, h16, &mut rgba, 10);
+            frame.delay = u16::try_from((opts.frame_ms + hold) / 10).unwrap_or(u16::MAX);
+            // Keep this frame under the next one, whose unchanged pixels are transparent.
+            frame.dispose = ::gif::DisposalMethod::Keep;
+            encoder.write_frame(&frame).map_err(encode_err)?;
             n += 1;
             progress(n, total);
         }

@@ -56,6 +56,9 @@ pub enum PlotError {
     /// Encoding or writing the PNG failed.
     #[error("writing the PNG failed: {0}")]
     Write(#[source] image::ImageError),
+    /// Encoding the GIF failed.
+    #[error("encoding the GIF failed: {0}")]
+    Gif(#[source] gif::EncodingError),
 }
 
 /// An RGB colour.

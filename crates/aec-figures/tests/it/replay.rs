@@ -85,8 +85,8 @@ fn a_replay_ends_each_trial_with_the_errors_of_tests_csv() {
     assert_eq!(frames.len(), n);
     assert_eq!(frames[0].buffer().dimensions(), info.size);
     // Every frame as a whole (unchanged pixels are sent transparent and the GIF keeps the
-    // frame below) is the PNG of that frame, up to the anti-aliased edges of text and lines
-    // that the GIF's fixed palette moves to their nearest colour.
+    // frame below) is the PNG of that frame, pixel for pixel: one fixed palette holds every
+    // colour drawn, so nothing is quantised.
     for (k, frame) in frames.iter().enumerate() {
         let png = image::open(dir.join("frames").join(format!("frame-{:04}.png", k + 1)))
             .expect("png")
@@ -97,8 +97,8 @@ fn a_replay_ends_each_trial_with_the_errors_of_tests_csv() {
             .zip(frame.buffer().pixels())
             .filter(|(p, g)| p.0 == [g.0[0], g.0[1], g.0[2]])
             .count();
-        let share = same as f64 / f64::from(png.width() * png.height());
-        assert!(share > 0.95, "frame {k}: {share} of the pixels as drawn");
+        let all = (png.width() * png.height()) as usize;
+        assert_eq!(same, all, "frame {k}: {same} of {all} pixels as drawn");
     }
     // One row more for the second agent than for one.
     let single = draw_replay(
