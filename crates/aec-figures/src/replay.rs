@@ -250,13 +250,13 @@ pub struct ReplayInfo {
 
 const TITLE_H: u32 = 26;
 const LABEL_H: u32 = 22;
-const FINE_MARK: [u8; 3] = [255, 220, 0];
+const FINE_MARK: [u8; 3] = [255, 255, 0];
 /// Per agent: the vergence and pan line, the tilt line.
 const TRACE_COLOURS: [[Rgb; 2]; 2] = [
     [Rgb(31, 119, 180), Rgb(120, 180, 230)],
     [Rgb(230, 110, 10), Rgb(250, 180, 110)],
 ];
-const COARSE_MARK: [u8; 3] = [0, 220, 255];
+const COARSE_MARK: [u8; 3] = [0, 255, 255];
 
 /// An RGB image being composed.
 struct Canvas {
