@@ -10,7 +10,7 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use aec_icub::{Bounds, IntervalSetup, StimulusState};
+use aec_icub::{Bounds, GroundTruth, IntervalSetup, StimulusState};
 use aec_render::Texture;
 use rand::RngExt;
 use rayon::prelude::*;
@@ -20,7 +20,7 @@ use crate::agent::{Agent, Mode};
 use crate::config::{ExperimentConfig, ValidConfig};
 use crate::environment::{EnvironmentFactory, ProtocolEnvironment};
 use crate::error::{ExperimentError, Result};
-use crate::seed::stream;
+use crate::seed::{RunRng, stream};
 use crate::summary::{Quartiles, quartiles};
 
 /// One test trial: which test texture and how the stimulus and the eyes start.
@@ -157,15 +157,20 @@ pub fn run_trials<F: EnvironmentFactory>(
     Ok(results.into_iter().collect())
 }
 
-fn run_trial<F: EnvironmentFactory>(
+/// Starts test trial `trial` as the testing protocol does: its own world (from `factory`,
+/// showing its test texture), its set-up, a new episode of `agent`, and its own action stream.
+/// [`run_trials`] and replays of trials share it, so a replay is the protocol's trial.
+///
+/// # Errors
+/// A trial whose texture is not among `textures`; world errors.
+pub fn begin_trial<F: EnvironmentFactory>(
     factory: &F,
     config: &ExperimentConfig,
     agent: &mut Agent,
     trial: &TestTrial,
     textures: &[Arc<Texture>],
     background: &Arc<Texture>,
-    interrupt: &AtomicBool,
-) -> Result<Option<TrialResult>> {
+) -> Result<(F::Env, RunRng)> {
     let texture = textures.get(trial.setup.texture).ok_or_else(|| {
         ExperimentError::Mismatch(format!(
             "trial {} uses test texture {} of {}",
@@ -177,18 +182,17 @@ fn run_trial<F: EnvironmentFactory>(
     let mut env = factory.test_trial(trial.index, Arc::clone(texture), background)?;
     env.begin_interval(&trial.setup, Arc::clone(texture))?;
     agent.begin_episode();
-    let mut rng = stream(
+    let rng = stream(
         config.testing.seed,
         &format!("test/actions/{}", trial.index),
     );
-    for _ in 0..config.testing.iterations {
-        if interrupt.load(Ordering::Relaxed) {
-            return Ok(None);
-        }
-        agent.iterate(&mut env, Mode::Test, &mut rng)?;
-    }
-    let truth = env.ground_truth();
-    Ok(Some(TrialResult {
+    Ok((env, rng))
+}
+
+/// The result of `trial` once its iterations are done: the world's errors and the agent's
+/// reconstruction error, summed over the scales, at the last iteration.
+pub fn trial_result(trial: &TestTrial, truth: &GroundTruth, agent: &Agent) -> TrialResult {
+    TrialResult {
         trial: *trial,
         pan_error: truth.pan_velocity_error,
         tilt_error: truth.tilt_velocity_error,
@@ -199,7 +203,26 @@ fn run_trial<F: EnvironmentFactory>(
             .iter()
             .map(|&e| f64::from(e))
             .sum(),
-    }))
+    }
+}
+
+fn run_trial<F: EnvironmentFactory>(
+    factory: &F,
+    config: &ExperimentConfig,
+    agent: &mut Agent,
+    trial: &TestTrial,
+    textures: &[Arc<Texture>],
+    background: &Arc<Texture>,
+    interrupt: &AtomicBool,
+) -> Result<Option<TrialResult>> {
+    let (mut env, mut rng) = begin_trial(factory, config, agent, trial, textures, background)?;
+    for _ in 0..config.testing.iterations {
+        if interrupt.load(Ordering::Relaxed) {
+            return Ok(None);
+        }
+        agent.iterate(&mut env, Mode::Test, &mut rng)?;
+    }
+    Ok(Some(trial_result(trial, &env.ground_truth(), agent)))
 }
 
 /// Medians and quartiles of the absolute errors.

@@ -8,7 +8,6 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use aec_icub::{EyeCommand, GroundTruth};
 use aec_sparse::Encoder;
@@ -17,12 +16,9 @@ use rayon::prelude::*;
 
 use aec_experiment::agent::{Agent, Mode, Model};
 use aec_experiment::config::ValidConfig;
-use aec_experiment::environment::{
-    Environment, EnvironmentFactory, IcubEnvironment, IcubFactory, ProtocolEnvironment,
-};
+use aec_experiment::environment::{Environment, IcubEnvironment, IcubFactory, ProtocolEnvironment};
 use aec_experiment::error::{ExperimentError, Result as ExperimentResult};
-use aec_experiment::seed::stream;
-use aec_experiment::testing::{TestTrial, TrialResult};
+use aec_experiment::testing::{TestTrial, TrialResult, begin_trial, trial_result};
 use aec_experiment::textures::TextureSet;
 
 use crate::error::{FigureError, Result};
@@ -120,23 +116,15 @@ pub fn record_trials(
     trials
         .par_iter()
         .map(|trial| {
-            let texture = textures.test.get(trial.setup.texture).ok_or_else(|| {
-                ExperimentError::Mismatch(format!(
-                    "trial {} shows test texture {}, the run has {}",
-                    trial.index,
-                    trial.setup.texture,
-                    textures.test.len()
-                ))
-            })?;
-            let mut env =
-                factory.test_trial(trial.index, Arc::clone(texture), &textures.background)?;
-            env.begin_interval(&trial.setup, Arc::clone(texture))?;
             let mut agent = Agent::with_model(config, model.clone())?;
-            agent.begin_episode();
-            let mut rng = stream(
-                config.testing.seed,
-                &format!("test/actions/{}", trial.index),
-            );
+            let (mut env, mut rng) = begin_trial(
+                &factory,
+                config,
+                &mut agent,
+                trial,
+                &textures.test,
+                &textures.background,
+            )?;
             let mut frames = Vec::new();
             for _ in 0..config.testing.iterations {
                 let truth = env.ground_truth();
@@ -173,18 +161,7 @@ pub fn record_trials(
                 });
             }
             let truth = env.ground_truth();
-            let result = TrialResult {
-                trial: *trial,
-                pan_error: truth.pan_velocity_error,
-                tilt_error: truth.tilt_velocity_error,
-                vergence_error: truth.vergence_error_deg,
-                reconstruction_error: agent
-                    .perception()
-                    .errors
-                    .iter()
-                    .map(|&e| f64::from(e))
-                    .sum(),
-            };
+            let result = trial_result(trial, &truth, &agent);
             Ok(ReplayTrial {
                 trial: *trial,
                 frames,
@@ -667,19 +644,8 @@ pub fn draw_replay(
         });
     }
     let view = config.agent.view;
-    // The largest window's part of the view (the whitening margin around it is never coded).
-    let shown = config
-        .scales
-        .iter()
-        .filter_map(|s| {
-            let (x, y) = s.params().check(view, view).ok()?.window_origin();
-            Some((x, y, s.window))
-        })
-        .max_by_key(|w| w.2)
-        .unwrap_or((0, 0, view));
-    let layout = Layout::new(view, shown, opts.zoom);
-    let (width, height) = (layout.width, layout.height(agents.len()));
-    // The smallest window (the fine scale) yellow, the others (the coarse scale) cyan.
+    // Every scale's window in the view: the smallest (the fine scale) marked yellow, the others
+    // (the coarse scale) cyan.
     let smallest = config.scales.iter().map(|s| s.window).min().unwrap_or(0);
     let windows: Vec<(u32, u32, u32, [u8; 3])> = config
         .scales
@@ -694,6 +660,15 @@ pub fn draw_replay(
             Some((x as u32, y as u32, s.window as u32, rgb))
         })
         .collect();
+    // The largest window's part of the view is shown (the whitening margin is never coded).
+    let shown = windows
+        .iter()
+        .max_by_key(|w| w.2)
+        .map_or((0, 0, view), |&(x, y, side, _)| {
+            (x as usize, y as usize, side as usize)
+        });
+    let layout = Layout::new(view, shown, opts.zoom);
+    let (width, height) = (layout.width, layout.height(agents.len()));
 
     if let Some(dir) = &opts.frames_dir {
         fs::create_dir_all(dir).map_err(|source| FigureError::Io {
