@@ -5,8 +5,60 @@
 use std::path::PathBuf;
 
 use aec_render::{DeadLeavesParams, ImageLoader, Texture};
-use rustfft::FftPlanner;
-use rustfft::num_complex::Complex;
+
+/// A complex number as (re, im).
+type Complex = (f64, f64);
+
+/// The discrete Fourier transform of `x` (any length), by recursive Cooley-Tukey decimation in
+/// time over the smallest prime factor: O(n * sum of the prime factors). A test-only transform
+/// (rustfft's planner, instantiated for the test alone, cost 20 s of compile time in CI).
+fn dft(x: &[Complex]) -> Vec<Complex> {
+    let n = x.len();
+    if n <= 1 {
+        return x.to_vec();
+    }
+    let p = (2..=n).find(|p| n % p == 0).unwrap_or(n);
+    let m = n / p;
+    let subs: Vec<Vec<Complex>> = (0..p)
+        .map(|r| dft(&x.iter().skip(r).step_by(p).copied().collect::<Vec<_>>()))
+        .collect();
+    let twiddles: Vec<Complex> = (0..n)
+        .map(|j| {
+            let angle = -2.0 * std::f64::consts::PI * j as f64 / n as f64;
+            (angle.cos(), angle.sin())
+        })
+        .collect();
+    (0..n)
+        .map(|k| {
+            subs.iter().enumerate().fold((0.0, 0.0), |acc, (r, sub)| {
+                let (c, s) = twiddles[(r * k) % n];
+                let (a, b) = sub[k % m];
+                (acc.0 + a * c - b * s, acc.1 + a * s + b * c)
+            })
+        })
+        .collect()
+}
+
+#[test]
+fn the_test_transform_is_the_dft() {
+    for n in [1, 2, 7, 12, 30] {
+        let x: Vec<Complex> = (0..n)
+            .map(|i| ((i as f64 * 0.7).sin(), (i as f64 * 1.3).cos()))
+            .collect();
+        let fast = dft(&x);
+        for (k, &(re, im)) in fast.iter().enumerate() {
+            let naive = x.iter().enumerate().fold((0.0, 0.0), |acc, (j, &(a, b))| {
+                let angle = -2.0 * std::f64::consts::PI * (j * k) as f64 / n as f64;
+                let (c, s) = (angle.cos(), angle.sin());
+                (acc.0 + a * c - b * s, acc.1 + a * s + b * c)
+            });
+            assert!(
+                (re - naive.0).abs() < 1e-9 && (im - naive.1).abs() < 1e-9,
+                "n = {n}, k = {k}: {re}, {im} against {naive:?}"
+            );
+        }
+    }
+}
 
 /// Log-log slope of the radially averaged amplitude spectrum of a square image over
 /// `[0.02, 0.2]` cycles/pixel (mean removed, Hann window against edge leakage; least-squares
@@ -15,21 +67,17 @@ fn amplitude_slope(n: usize, px: &[f32]) -> f64 {
     let mean = px.iter().map(|&v| v as f64).sum::<f64>() / px.len() as f64;
     let hann =
         |i: usize| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * (i as f64 + 0.5) / n as f64).cos();
-    let mut data: Vec<Complex<f64>> = (0..n * n)
-        .map(|i| Complex::new((px[i] as f64 - mean) * hann(i % n) * hann(i / n), 0.0))
+    let mut data: Vec<Complex> = (0..n * n)
+        .map(|i| ((px[i] as f64 - mean) * hann(i % n) * hann(i / n), 0.0))
         .collect();
-    let fft = FftPlanner::new().plan_fft_forward(n);
     for row in data.chunks_exact_mut(n) {
-        fft.process(row);
+        let transformed = dft(row);
+        row.copy_from_slice(&transformed);
     }
-    let mut col = vec![Complex::new(0.0, 0.0); n];
     for x in 0..n {
-        for y in 0..n {
-            col[y] = data[y * n + x];
-        }
-        fft.process(&mut col);
-        for y in 0..n {
-            data[y * n + x] = col[y];
+        let col: Vec<Complex> = (0..n).map(|y| data[y * n + x]).collect();
+        for (y, v) in dft(&col).into_iter().enumerate() {
+            data[y * n + x] = v;
         }
     }
     let mut sum = vec![0.0f64; n];
@@ -48,7 +96,7 @@ fn amplitude_slope(n: usize, px: &[f32]) -> f64 {
             };
             let k = (kx * kx + ky * ky).sqrt().round() as usize;
             if k < n {
-                sum[k] += data[y * n + x].norm();
+                sum[k] += data[y * n + x].0.hypot(data[y * n + x].1);
                 count[k] += 1;
             }
         }
