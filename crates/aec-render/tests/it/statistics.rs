@@ -17,7 +17,7 @@ fn dft(x: &[Complex]) -> Vec<Complex> {
     if n <= 1 {
         return x.to_vec();
     }
-    let p = (2..=n).find(|p| n % p == 0).unwrap_or(n);
+    let p = (2..=n).find(|&p| n.is_multiple_of(p)).unwrap_or(n);
     let m = n / p;
     let subs: Vec<Vec<Complex>> = (0..p)
         .map(|r| dft(&x.iter().skip(r).step_by(p).copied().collect::<Vec<_>>()))
