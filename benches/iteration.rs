@@ -15,7 +15,7 @@ use std::hint::black_box;
 use std::sync::Arc;
 use std::time::Instant;
 
-use aec::experiment::seed::stream;
+use aec::experiment::seed::{names, stream};
 use aec::experiment::textures::TextureSet;
 use aec::experiment::{Agent, ExperimentConfig, IcubEnvironment, Mode, ProtocolEnvironment};
 use aec::icub::{EyeOptics, World};
@@ -28,14 +28,14 @@ fn iteration(c: &mut Criterion) {
     let mut plain = ExperimentConfig::default();
     plain.textures.train = 4;
     plain.textures.test = 1;
-    let textures = TextureSet::load(&plain).expect("procedural textures");
+    let textures = TextureSet::load(&plain.check().expect("valid")).expect("procedural textures");
     let draw = plain.draw.check().expect("paper draw");
     let world = |config: &ExperimentConfig| {
         World::new(
             config.world.check().expect("paper world"),
             Arc::clone(&textures.train[0]),
             Arc::clone(&textures.background),
-            stream(1, "world/resets"),
+            stream(1, names::WORLD_RESETS),
         )
         .expect("world")
     };
@@ -59,8 +59,8 @@ fn iteration(c: &mut Criterion) {
     ] {
         let mut agent = Agent::new(&config.check().expect("valid"), 1).expect("agent");
         let mut env = IcubEnvironment::new(world(config), agent.view());
-        let mut intervals = stream(1, "training/intervals");
-        let mut actions = stream(1, "training/actions");
+        let mut intervals = stream(1, names::TRAINING_INTERVALS);
+        let mut actions = stream(1, names::TRAINING_ACTIONS);
         let mut done = 0u64;
         group.bench_function(name, |b| {
             // Each batch of iterations runs on a pool worker (criterion's state stays here).

@@ -35,7 +35,7 @@
 use aec::experiment::config::Joint;
 use aec::experiment::textures::TextureSet;
 use aec::experiment::training::{Progress, Trainer};
-use aec::experiment::{Agent, ExperimentConfig};
+use aec::experiment::{Agent, ExperimentConfig, ValidConfig};
 use aec::figures::probe::{ProbeParams, ProbeWorld, probe_policy, reward_landscape};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -55,7 +55,7 @@ fn run() -> anyhow::Result<()> {
         .transpose()?;
     let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/vergence_only.toml");
     let path = args.next().unwrap_or_else(|| preset.to_owned());
-    let mut config = ExperimentConfig::load(std::path::Path::new(&path))?;
+    let mut config = ExperimentConfig::read(std::path::Path::new(&path))?;
     if let Some(iterations) = iterations {
         config.training.iterations = iterations;
     }
@@ -68,6 +68,7 @@ fn run() -> anyhow::Result<()> {
         .transpose()?
         .unwrap_or(1);
     config.training.test_points = 1;
+    let config = config.check()?;
     let stamp = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)?
         .as_secs();
@@ -77,7 +78,7 @@ fn run() -> anyhow::Result<()> {
     ));
 
     let mut trainer = Trainer::start(&root, config.clone(), seed)?;
-    let bar = ProgressBar::new(config.training.iterations);
+    let bar = ProgressBar::new(config.config().training.iterations);
     bar.set_style(
         ProgressStyle::with_template(
             "{elapsed_precise} [{bar:40}] {pos}/{len} it ({per_sec}, eta {eta}) {msg}",
@@ -96,7 +97,7 @@ fn run() -> anyhow::Result<()> {
 
     println!(
         "training trace (means over {} iterations):",
-        config.training.metrics_window
+        config.config().training.metrics_window
     );
     println!(
         "{:>10}  {:>18}  {:>11}",
@@ -145,7 +146,7 @@ fn run() -> anyhow::Result<()> {
 /// Prints the greedy policy table; returns the shares of probes whose greedy action is the ideal
 /// one and whose action improves on keeping still.
 fn print_policy(
-    config: &ExperimentConfig,
+    config: &ValidConfig,
     trained: &Agent,
     textures: &TextureSet,
 ) -> anyhow::Result<(f64, f64)> {

@@ -33,7 +33,8 @@
 //! # let _ = std::fs::remove_dir_all(&dir);
 //! let mut config = ExperimentConfig::tiny(); // 160 iterations, a test point before and after
 //! config.training.iterations = 400;
-//! let mut trainer = Trainer::start(&dir, config, 1)?; // seed 1: the run is a function of both
+//! // checked once, here: everything that runs takes the checked configuration
+//! let mut trainer = Trainer::start(&dir, config.check()?, 1)?; // seed 1: a function of both
 //! trainer.run(None, &mut |_progress| {})?; // writes config.toml, CSVs and checkpoints to dir
 //!
 //! let run = RunResults::open(&dir)?; // what `aec test`, `figures` and `export` read

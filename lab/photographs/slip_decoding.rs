@@ -60,12 +60,13 @@ fn main() -> anyhow::Result<()> {
         Some(other) => anyhow::bail!("the joint must be pan or tilt, got {other:?}"),
     };
     let run = TrainedRun::open(Path::new(&run_dir))?;
-    let mut config = run.config.clone();
+    let mut config = run.config.config().clone();
     if let Some(path) = args.next() {
-        config.textures = ExperimentConfig::load(Path::new(&path))?.textures;
+        config.textures = ExperimentConfig::read(Path::new(&path))?.textures;
     }
-    let config = &config;
+    let config = &config.check()?;
     let actor = config
+        .config()
         .agent
         .joints
         .iter()
@@ -75,7 +76,7 @@ fn main() -> anyhow::Result<()> {
         anyhow::bail!("the run has no learner (random control)");
     };
     let rows = nac.actor_rows(actor)?;
-    let actions = config.actions.of(joint);
+    let actions = config.config().actions.of(joint);
     let textures = TextureSet::load(config)?;
     let slips: Vec<f64> = (-16..=16).map(|i| f64::from(i) * 0.5).collect();
 
@@ -84,7 +85,7 @@ fn main() -> anyhow::Result<()> {
         textures: &textures.test,
         background: &textures.background,
     };
-    let mut agent = Agent::with_model(&config.check()?, run.state.model.clone())?;
+    let mut agent = Agent::with_model(config, run.state.model.clone())?;
     let view = agent.view();
     let mut probabilities = vec![0.0f32; nac.actions_per_actor().iter().sum()];
     let mut probes = Vec::new();

@@ -35,7 +35,7 @@ fn main() -> anyhow::Result<()> {
         .ok_or_else(|| anyhow::anyhow!("usage: vergence_steps RUN"))?;
     let run = TrainedRun::open(Path::new(&run_dir))?;
     let config = &run.config;
-    if !config.agent.joints.contains(&Joint::Vergence) {
+    if !config.config().agent.joints.contains(&Joint::Vergence) {
         anyhow::bail!("the run has no vergence actor");
     }
     let textures = TextureSet::load(config)?;
@@ -44,9 +44,9 @@ fn main() -> anyhow::Result<()> {
         textures: &textures.test,
         background: &textures.background,
     };
-    let mut agent = Agent::with_model(&config.check()?, run.state.model.clone())?;
+    let mut agent = Agent::with_model(config, run.state.model.clone())?;
     let view = agent.view();
-    let fixated = fixation_vergence_deg(config.world.rig.baseline, DISTANCE);
+    let fixated = fixation_vergence_deg(config.config().world.rig.baseline, DISTANCE);
     let (mut left, mut right) = (vec![0.0; view * view], vec![0.0; view * view]);
 
     println!(

@@ -63,7 +63,7 @@ pub fn exec(args: Args, global: &Global) -> anyhow::Result<ExitCode> {
         None => source.dir.read_seed()?,
     };
     if !global.quiet {
-        let changed = source.config.changed_keys(&config)?;
+        let changed = source.config.config().changed_keys(config.config())?;
         eprintln!(
             "aec continue: the model of {} with {}; {} iterations, seed {seed} -> {}",
             run.display(),
@@ -72,7 +72,7 @@ pub fn exec(args: Args, global: &Global) -> anyhow::Result<ExitCode> {
             } else {
                 format!("{} changed", changed.join(", "))
             },
-            config.training.iterations,
+            config.config().training.iterations,
             out.display()
         );
         if let Some(note) = source.unfinished_note("continued") {

@@ -47,7 +47,7 @@ pub fn exec(args: Args, global: &Global) -> anyhow::Result<ExitCode> {
         .as_deref()
         .map_or_else(|| "--textures".to_owned(), |p| p.display().to_string());
     let config = evaluation::evaluation_config(&source.config, &layer, &origin)?;
-    let trials = testing::test_trials(&config, config.textures.test).len();
+    let trials = testing::trial_count(&config, config.config().textures.test);
     if !quiet {
         eprintln!(
             "aec evaluate: the model of {} tested with {origin}: {trials} trials -> {}",

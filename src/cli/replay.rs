@@ -138,48 +138,46 @@ fn model_of(
 
 pub fn exec(args: Args, global: &Global) -> anyhow::Result<ExitCode> {
     let run = TrainedRun::open(&args.run)?;
-    let config = run.config.check()?;
-    let textures = TextureSet::load(&run.config)?;
-    let trials = choose_trials(&args, &config, &textures)?;
+    let config = &run.config;
+    let textures = TextureSet::load(config)?;
+    let trials = choose_trials(&args, config, &textures)?;
     let display = ProgressDisplay::new(global.quiet);
 
-    let (model, label) = model_of(&run, &config, args.initial)?;
+    let (model, label) = model_of(&run, config, args.initial)?;
     let bar = display.bar(Bar::Stages, 0)?;
     bar.set_message("recording the trials");
     let mut agents = vec![ReplayAgent {
         label,
-        trials: record_trials(&config, &textures, &model, &trials)?,
+        trials: record_trials(config, &textures, &model, &trials)?,
     }];
     match args.compare.as_deref() {
         None => {}
         Some("initial") => {
-            let (model, label) = model_of(&run, &config, true)?;
+            let (model, label) = model_of(&run, config, true)?;
             agents.push(ReplayAgent {
                 label,
-                trials: record_trials(&config, &textures, &model, &trials)?,
+                trials: record_trials(config, &textures, &model, &trials)?,
             });
         }
         Some(other) => {
             let second = TrainedRun::open(other.as_ref())?;
-            let second_config = second.config.check()?;
-            if second_config.agent.view != config.agent.view
-                || second_config.scales.len() != config.scales.len()
-            {
+            let (ours, theirs) = (config.config(), second.config.config());
+            if theirs.agent.view != ours.agent.view || theirs.scales.len() != ours.scales.len() {
                 anyhow::bail!(
                     "--compare {other}: its agent sees {} px through {} scales, {} sees {} px \
                      through {}: the frames cannot be laid side by side",
-                    second_config.agent.view,
-                    second_config.scales.len(),
+                    theirs.agent.view,
+                    theirs.scales.len(),
                     args.run.display(),
-                    config.agent.view,
-                    config.scales.len()
+                    ours.agent.view,
+                    ours.scales.len()
                 );
             }
             let second_textures = TextureSet::load(&second.config)?;
-            let (model, label) = model_of(&second, &second_config, false)?;
+            let (model, label) = model_of(&second, &second.config, false)?;
             agents.push(ReplayAgent {
                 label: format!("{other} {label}"),
-                trials: record_trials(&second_config, &second_textures, &model, &trials)?,
+                trials: record_trials(&second.config, &second_textures, &model, &trials)?,
             });
         }
     }
@@ -195,7 +193,7 @@ pub fn exec(args: Args, global: &Global) -> anyhow::Result<ExitCode> {
         ),
         frames_dir: args.frames.clone(),
     };
-    let info = draw_replay(&config, &agents, &options, &args.out, &mut |done, total| {
+    let info = draw_replay(config, &agents, &options, &args.out, &mut |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;

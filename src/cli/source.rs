@@ -3,10 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
-use aec::experiment::ExperimentConfig;
 use aec::experiment::config::{merge_layer, read_layer};
 use aec::experiment::run_dir::RunDir;
 use aec::experiment::training::TrainingState;
+use aec::experiment::{ExperimentConfig, ValidConfig};
 use anyhow::Context;
 
 /// A trained run opened as the source of a new run or an evaluation.
@@ -15,8 +15,8 @@ pub struct SourceRun {
     pub path: PathBuf,
     /// Its files.
     pub dir: RunDir,
-    /// Its configuration.
-    pub config: ExperimentConfig,
+    /// Its configuration, checked.
+    pub config: ValidConfig,
 }
 
 impl SourceRun {
@@ -35,7 +35,7 @@ impl SourceRun {
     /// (`"continued"`, `"tested"`).
     pub fn unfinished_note(&self, done_with_model: &str) -> Option<String> {
         let state = TrainingState::load(&self.dir.checkpoint()).ok()?;
-        let total = self.config.training.iterations;
+        let total = self.config.config().training.iterations;
         (state.iteration < total).then(|| {
             format!(
                 "note: {} has not finished training (iteration {} of {total}): the model \

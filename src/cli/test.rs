@@ -35,7 +35,7 @@ pub fn exec(Args { run, by_texture }: Args, _: &Global) -> anyhow::Result<ExitCo
         );
     }
     let results = RunResults::open(&run)?;
-    let trials = testing::test_trials(&results.config, results.config.textures.test).len();
+    let trials = testing::trial_count(&results.config, results.config.config().textures.test);
     match &results.evaluation {
         Some(record) => {
             println!(

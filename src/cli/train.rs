@@ -3,9 +3,9 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use aec::experiment::ExperimentConfig;
 use aec::experiment::testing;
 use aec::experiment::training::Trainer;
+use aec::experiment::{ExperimentConfig, ValidConfig};
 use anyhow::Context;
 
 use super::Global;
@@ -41,7 +41,7 @@ pub fn exec(args: Args, global: &Global) -> anyhow::Result<ExitCode> {
         textures,
     } = args;
     let (mut config, origin) = match &config {
-        Some(path) => (ExperimentConfig::load(path)?, path.display().to_string()),
+        Some(path) => (ExperimentConfig::read(path)?, path.display().to_string()),
         None => (
             ExperimentConfig::default(),
             "no --config: the paper's defaults".to_owned(),
@@ -50,6 +50,7 @@ pub fn exec(args: Args, global: &Global) -> anyhow::Result<ExitCode> {
     if let Some(folder) = textures {
         config.textures.folder = Some(absolute_folder(&folder)?);
     }
+    let config = config.check()?;
     if !global.quiet {
         eprintln!("{}", describe_start(&config, &origin, seed, &out));
     }
@@ -59,7 +60,8 @@ pub fn exec(args: Args, global: &Global) -> anyhow::Result<ExitCode> {
 }
 
 /// The first line of `aec train`: which configuration, how long, where.
-fn describe_start(config: &ExperimentConfig, origin: &str, seed: u64, out: &Path) -> String {
+fn describe_start(valid: &ValidConfig, origin: &str, seed: u64, out: &Path) -> String {
+    let config = valid.config();
     let t = &config.training;
     let paper = if *config == ExperimentConfig::default() {
         " (every value the paper's default)"
@@ -76,7 +78,7 @@ fn describe_start(config: &ExperimentConfig, origin: &str, seed: u64, out: &Path
         t.iterations,
         t.interval,
         t.test_points + 1,
-        testing::test_trials(config, config.textures.test).len(),
+        testing::trial_count(valid, config.textures.test),
         config.textures.train,
         config.textures.test,
         out.display()

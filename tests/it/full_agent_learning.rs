@@ -38,7 +38,7 @@ fn full_agent_verges_without_resetting() {
     config.testing.max_textures = Some(1);
     let run = std::env::temp_dir().join(format!("aec-full-learning-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&run);
-    let mut trainer = Trainer::start(&run, config, 1).expect("start");
+    let mut trainer = Trainer::start(&run, config.check().expect("valid"), 1).expect("start");
     trainer.run(None, &mut |_: Progress| {}).expect("train");
 
     let windows = columns(&run, &["vergence_error", "gaze_resets"]);

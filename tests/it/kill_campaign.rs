@@ -42,7 +42,7 @@ fn the_scripts_configuration_is_the_rust_tests_one() {
     );
     let text = String::from_utf8(out.stdout).expect("utf-8 config");
     let config =
-        ExperimentConfig::from_toml(&text, "kill-campaign.sh --print-config").expect("config");
+        ExperimentConfig::parse_toml(&text, "kill-campaign.sh --print-config").expect("config");
     assert_eq!(
         config,
         expected_config(),

@@ -30,7 +30,7 @@ fn pan_and_tilt_actors_learn_to_track() {
     config.textures.test = 10;
     let run = std::env::temp_dir().join(format!("aec-tracking-learning-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&run);
-    let mut trainer = Trainer::start(&run, config, 1).expect("start");
+    let mut trainer = Trainer::start(&run, config.check().expect("valid"), 1).expect("start");
     trainer.run(None, &mut |_: Progress| {}).expect("train");
 
     let data = TrainedRun::open(&run).expect("run data");

@@ -31,13 +31,13 @@ fn vergence_windows(run: &std::path::Path) -> Vec<f64> {
 #[test]
 fn vergence_only_agent_reduces_its_vergence_error() {
     let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/vergence_only.toml");
-    let mut config = ExperimentConfig::load(std::path::Path::new(preset)).expect("preset");
+    let mut config = ExperimentConfig::read(std::path::Path::new(preset)).expect("preset");
     config.training.iterations = ITERATIONS;
     config.training.test_points = 0;
     config.testing.max_textures = Some(1);
     let run = std::env::temp_dir().join(format!("aec-vergence-learning-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&run);
-    let mut trainer = Trainer::start(&run, config, 1).expect("start");
+    let mut trainer = Trainer::start(&run, config.check().expect("valid"), 1).expect("start");
     trainer.run(None, &mut |_: Progress| {}).expect("train");
 
     let windows = vergence_windows(&run);

@@ -12,12 +12,11 @@ use aec_whiten::{BinocularLayout, MonocularPatches, Scale, WhiteningFilter};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{
-    DictionaryInitKind, ExperimentConfig, GazeResetCredit, Joint, PolicyKind, RewardScale,
-    ValidConfig,
+    DictionaryInitKind, GazeResetCredit, Joint, PolicyKind, RewardScale, ValidConfig,
 };
 use crate::environment::Environment;
 use crate::error::{ExperimentError, Result};
-use crate::seed::{RunRng, stream};
+use crate::seed::{RunRng, names, stream};
 
 /// The policy of an agent: the learner of section 2.5 or the random control.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -92,7 +91,8 @@ impl Model {
     ///
     /// # Errors
     /// [`ExperimentError::Mismatch`] naming what differs.
-    pub fn check_fits(&self, config: &ExperimentConfig) -> Result<()> {
+    pub fn check_fits(&self, valid: &ValidConfig) -> Result<()> {
+        let config = valid.config();
         if self.coders.len() != config.scales.len() {
             return Err(ExperimentError::Mismatch(format!(
                 "{} sparse coders for {} scales",
@@ -145,7 +145,8 @@ impl Model {
     ///
     /// # Errors
     /// A dictionary that cannot be built, `sparse.atoms_per_patch` above a scale's atoms.
-    pub fn new(config: &ValidConfig, seed: u64) -> Result<Self> {
+    pub fn new(valid: &ValidConfig, seed: u64) -> Result<Self> {
+        let config = valid.config();
         let mut coders = Vec::with_capacity(config.scales.len());
         for scale in &config.scales {
             let layout = BinocularLayout::new(scale.patch);
@@ -161,15 +162,14 @@ impl Model {
                 n_atoms: scale.atoms,
                 init,
             };
-            let dictionary =
-                params.build(&mut stream(seed, &format!("dictionary/{}", scale.name)))?;
-            coders.push(SparseCoder::new(dictionary, config.sparse())?);
+            let dictionary = params.build(&mut stream(seed, &names::dictionary(&scale.name)))?;
+            coders.push(SparseCoder::new(dictionary, valid.sparse())?);
         }
         let n_features = coders.iter().map(|c| c.n_features()).sum();
         let actions = config.actions_per_actor();
         let policy = match config.agent.policy {
             PolicyKind::Nac => {
-                let params = config.learner();
+                let params = valid.learner();
                 let delays: Vec<usize> = config
                     .agent
                     .joints
@@ -181,7 +181,7 @@ impl Model {
                     n_features,
                     &actions,
                     &delays,
-                    &mut stream(seed, "learner/init"),
+                    &mut stream(seed, names::LEARNER_INIT),
                 )?))
             }
             PolicyKind::Random => {
@@ -406,11 +406,12 @@ impl Agent {
     ///
     /// # Errors
     /// [`ExperimentError::Mismatch`] if the model does not fit the configuration.
-    pub fn with_model(config: &ValidConfig, model: Model) -> Result<Self> {
-        model.check_fits(config)?;
+    pub fn with_model(valid: &ValidConfig, model: Model) -> Result<Self> {
+        model.check_fits(valid)?;
+        let config = valid.config();
         let view = config.agent.view;
         let mut channels = Vec::with_capacity(config.scales.len());
-        for scale in config.scales() {
+        for scale in valid.scales() {
             let scale = scale.clone();
             let layout = scale.layout();
             let patches = || [scale.new_patches(), scale.new_patches()];
@@ -428,8 +429,8 @@ impl Agent {
         let pixels = view * view;
         let pipeline = Pipeline {
             whitening: [
-                WhiteningFilter::new(config.whitening(), view, view)?,
-                WhiteningFilter::new(config.whitening(), view, view)?,
+                WhiteningFilter::new(valid.whitening(), view, view)?,
+                WhiteningFilter::new(valid.whitening(), view, view)?,
             ],
             white: [vec![0.0; pixels], vec![0.0; pixels]],
             perception: Perception {

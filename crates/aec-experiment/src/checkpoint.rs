@@ -36,7 +36,7 @@ pub const FORMAT_VERSION: u32 = 6;
 /// Largest payload a checkpoint may have (512 MiB). By the estimate of
 /// [`crate::ExperimentConfig::memory_need`], a paper-sized agent serialises to about 5 MiB and
 /// one with 4000 atoms per scale to about 130 MiB (dominated by the two K x K Gram matrices).
-/// [`crate::ExperimentConfig::check_memory`] refuses a configuration whose model would exceed it.
+/// [`crate::ValidConfig::check_memory`] refuses a configuration whose model would exceed it.
 pub const MAX_PAYLOAD: usize = 512 << 20;
 const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 

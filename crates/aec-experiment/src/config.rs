@@ -546,36 +546,48 @@ impl ExperimentConfig {
             .collect()
     }
 
-    /// Parses a configuration from TOML text; `origin` names the source in errors.
+    /// Parses and checks a configuration from TOML text; `origin` names the source in errors.
     ///
     /// # Errors
     /// [`ConfigError::Parse`] (syntax, unknown key, wrong type; the message names the key and
     /// line) or [`ConfigError::Invalid`] (a value out of range, naming the key).
-    pub fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let config: Self = toml::from_str(text).map_err(|source| ConfigError::Parse {
+    pub fn from_toml(text: &str, origin: &str) -> Result<ValidConfig, ConfigError> {
+        Self::parse_toml(text, origin)?.check()
+    }
+
+    /// Parses a configuration from TOML text without checking its values (for a caller that
+    /// changes some before [`ExperimentConfig::check`]); `origin` names the source in errors.
+    ///
+    /// # Errors
+    /// [`ConfigError::Parse`] (syntax, unknown key, wrong type).
+    pub fn parse_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let mut config: Self = toml::from_str(text).map_err(|source| ConfigError::Parse {
             origin: origin.to_owned(),
             message: source.to_string(),
         })?;
-        config.normalised_and_checked()
+        config.textures.drop_empty_folder();
+        Ok(config)
     }
 
-    /// `folder = ""` read as no folder, then every value checked: the end of every parse.
-    fn normalised_and_checked(mut self) -> Result<Self, ConfigError> {
-        self.textures.drop_empty_folder();
-        self.check()?;
-        Ok(self)
-    }
-
-    /// Reads and validates a configuration file.
+    /// Reads, parses and checks a configuration file.
     ///
     /// # Errors
-    /// [`ConfigError::Read`], or those of [`ExperimentConfig::from_toml`].
+    /// Those of [`ExperimentConfig::read`] and of [`ExperimentConfig::check`].
+    pub fn load(path: &Path) -> Result<ValidConfig, ConfigError> {
+        Self::read(path)?.check()
+    }
+
+    /// Reads and parses a configuration file without checking its values (for a caller that
+    /// changes some before [`ExperimentConfig::check`]).
     ///
     /// A relative `textures.folder` is taken relative to the file's directory and made absolute,
     /// so the resolved configuration a run stores works from any working directory.
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+    ///
+    /// # Errors
+    /// [`ConfigError::Read`], [`ConfigError::TooLarge`] or [`ConfigError::Parse`].
+    pub fn read(path: &Path) -> Result<Self, ConfigError> {
         let text = read_config_text(path)?;
-        let mut config = Self::from_toml(&text, &path.display().to_string())?;
+        let mut config = Self::parse_toml(&text, &path.display().to_string())?;
         if let Some(folder) = &config.textures.folder {
             config.textures.folder = Some(absolute_folder(path, folder)?);
         }
@@ -587,15 +599,16 @@ impl ExperimentConfig {
     ///
     /// # Errors
     /// [`ConfigError::Parse`] (a key of the wrong type) or [`ConfigError::Invalid`].
-    pub fn from_table(table: toml::Table, origin: &str) -> Result<Self, ConfigError> {
-        let config: Self =
+    pub fn from_table(table: toml::Table, origin: &str) -> Result<ValidConfig, ConfigError> {
+        let mut config: Self =
             toml::Value::Table(table)
                 .try_into()
                 .map_err(|source: toml::de::Error| ConfigError::Parse {
                     origin: origin.to_owned(),
                     message: source.to_string(),
                 })?;
-        config.normalised_and_checked()
+        config.textures.drop_empty_folder();
+        config.check()
     }
 
     /// The configuration as a TOML table, every value written out (the first layer of an
@@ -1017,8 +1030,14 @@ impl ExperimentConfig {
 
 /// A configuration whose every value has been checked ([`ExperimentConfig::check`]), with the
 /// checked parameters of the crates it configures. The agent, the worlds and the protocols are
-/// built from it; it dereferences to the [`ExperimentConfig`] it was checked from.
-#[derive(Debug, Clone)]
+/// built from it, and every function that needs a checked configuration takes it: the type, not
+/// discipline, makes a command check its configuration once. [`ValidConfig::config`] reads the
+/// values it was checked from.
+///
+/// It serialises as its configuration and deserialises through [`ExperimentConfig::check`], so a
+/// stored one (a study's members) is checked as it is read.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(try_from = "ExperimentConfig", into = "ExperimentConfig")]
 pub struct ValidConfig {
     config: ExperimentConfig,
     world: WorldValidParams,
@@ -1029,11 +1048,25 @@ pub struct ValidConfig {
     learner: NacValidParams,
 }
 
-impl std::ops::Deref for ValidConfig {
-    type Target = ExperimentConfig;
+impl TryFrom<ExperimentConfig> for ValidConfig {
+    type Error = ConfigError;
 
-    fn deref(&self) -> &ExperimentConfig {
-        &self.config
+    fn try_from(config: ExperimentConfig) -> Result<Self, ConfigError> {
+        config.check()
+    }
+}
+
+impl From<ValidConfig> for ExperimentConfig {
+    fn from(valid: ValidConfig) -> Self {
+        valid.config
+    }
+}
+
+/// Two checked configurations are equal when the configurations they were checked from are
+/// (everything else is derived from those).
+impl PartialEq for ValidConfig {
+    fn eq(&self, other: &Self) -> bool {
+        self.config == other.config
     }
 }
 
@@ -1136,14 +1169,14 @@ pub fn read_layer(path: &Path) -> Result<toml::Table, ConfigError> {
 /// # Errors
 /// An invalid result.
 pub(crate) fn overlay(
-    base: &ExperimentConfig,
+    base: &ValidConfig,
     overrides: &toml::Table,
     origin: &str,
-) -> crate::error::Result<(ExperimentConfig, Vec<String>)> {
-    let mut table = base.to_table()?;
+) -> crate::error::Result<(ValidConfig, Vec<String>)> {
+    let mut table = base.config().to_table()?;
     merge_layer(&mut table, overrides);
     let config = ExperimentConfig::from_table(table, origin)?;
-    let changed = base.changed_keys(&config)?;
+    let changed = base.config().changed_keys(config.config())?;
     Ok((config, changed))
 }
 

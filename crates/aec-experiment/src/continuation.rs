@@ -28,7 +28,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{AgentPolicy, Model};
-use crate::config::{ExperimentConfig, ValidConfig, first_outside, overlay};
+use crate::config::{ValidConfig, first_outside, overlay};
 use crate::error::{ConfigError, ExperimentError, InvalidValue, Result};
 use crate::run_dir::{NewRun, RunDir, RunDirError};
 use crate::training::{RunIdentity, TrainingState};
@@ -80,13 +80,13 @@ pub fn record_path(dir: &Path) -> PathBuf {
 /// Reads `continued_from.json` of the run in `dir`; `None` for a run that is not continued.
 ///
 /// # Errors
-/// [`ExperimentError::Mismatch`] for a file that is not such a record, I/O errors.
+/// [`ExperimentError::Json`] for a file that is not such a record, I/O errors.
 pub fn read_record(dir: &Path) -> Result<Option<ContinuedFrom>> {
     let path = record_path(dir);
     match std::fs::read_to_string(&path) {
         Ok(text) => serde_json::from_str(&text)
             .map(Some)
-            .map_err(|e| ExperimentError::Mismatch(format!("{}: {e}", path.display()))),
+            .map_err(|source| ExperimentError::Json { path, source }),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
         Err(source) => Err(RunDirError::Io { path, source }.into()),
     }
@@ -100,10 +100,10 @@ pub fn read_record(dir: &Path) -> Result<Option<ContinuedFrom>> {
 /// `agent.feature_centering` turned on or off (the model's feature mean exists only with it
 /// on); an invalid result.
 pub fn continuation_config(
-    source: &ExperimentConfig,
+    source: &ValidConfig,
     overrides: &toml::Table,
     origin: &str,
-) -> Result<ExperimentConfig> {
+) -> Result<ValidConfig> {
     let (config, changed) = overlay(source, overrides, origin)?;
     let refused = |key: &str, why: String| -> ExperimentError {
         ConfigError::Invalid {
@@ -123,8 +123,8 @@ pub fn continuation_config(
         ));
     }
     let (before, after) = (
-        source.agent.feature_centering,
-        config.agent.feature_centering,
+        source.config().agent.feature_centering,
+        config.config().agent.feature_centering,
     );
     if (before > 0.0) != (after > 0.0) {
         return Err(refused(
@@ -224,8 +224,10 @@ pub(crate) fn start_dir(
     config_toml: &str,
     record: &ContinuedFrom,
 ) -> Result<NewRun> {
-    let json = serde_json::to_string_pretty(record)
-        .map_err(|e| ExperimentError::Mismatch(e.to_string()))?;
+    let json = serde_json::to_string_pretty(record).map_err(|source| ExperimentError::Json {
+        path: record_path(root),
+        source,
+    })?;
     let new = RunDir::create(root)?;
     let written = RunDir::write_atomic(&new.dir.seed(), format!("{seed}\n").as_bytes())
         .and_then(|()| RunDir::write_atomic(&record_path(root), json.as_bytes()))

@@ -20,7 +20,7 @@ use serde::de::DeserializeOwned;
 
 use crate::config::ValidConfig;
 use crate::error::Result;
-use crate::seed::stream;
+use crate::seed::{names, stream};
 
 /// A world the agent can look at and move its eyes in.
 ///
@@ -129,8 +129,8 @@ impl IcubFactory {
         Self {
             params,
             test_params,
-            view: config.agent.view,
-            test_seed: config.testing.seed,
+            view: config.config().agent.view,
+            test_seed: config.config().testing.seed,
         }
     }
 }
@@ -167,8 +167,8 @@ impl EnvironmentFactory for IcubFactory {
             &self.params,
             texture,
             background,
-            stream(seed, "world/resets"),
-            || stream(seed, "world/optics"),
+            stream(seed, names::WORLD_RESETS),
+            || stream(seed, names::WORLD_OPTICS),
         )
     }
 
@@ -178,9 +178,9 @@ impl EnvironmentFactory for IcubFactory {
         texture: Arc<Texture>,
         background: &Arc<Texture>,
     ) -> Result<IcubEnvironment> {
-        let resets = stream(self.test_seed, &format!("test/resets/{trial}"));
+        let resets = stream(self.test_seed, &names::test_resets(trial));
         self.world(&self.test_params, texture, background, resets, || {
-            stream(self.test_seed, "test/optics")
+            stream(self.test_seed, names::TEST_OPTICS)
         })
     }
 }

@@ -107,9 +107,21 @@ pub enum ExperimentError {
     /// From the world's parameters.
     #[error("world: {0}")]
     IcubParams(#[from] aec_icub::IcubParamsError),
-    /// Textures that cannot be generated or loaded (the message names the file).
+    /// Procedural textures that cannot be generated.
     #[error("textures: {0}")]
-    Textures(String),
+    TextureParams(#[from] aec_render::DeadLeavesParamsError),
+    /// Image files that cannot be loaded as textures (the error names the file).
+    #[error("textures: {0}")]
+    Images(#[from] aec_render::ImageFileError),
+    /// A JSON record of a run (an evaluation's or a continuation's record, a study's state)
+    /// that cannot be read or written.
+    #[error("{}: {source}", path.display())]
+    Json {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What serde_json said.
+        source: serde_json::Error,
+    },
     /// From a checkpoint.
     #[error(transparent)]
     Checkpoint(#[from] crate::checkpoint::CheckpointError),

@@ -18,7 +18,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::Agent;
-use crate::config::{ExperimentConfig, first_outside, overlay};
+use crate::config::{ExperimentConfig, ValidConfig, first_outside, overlay};
 use crate::environment::IcubFactory;
 use crate::error::{ConfigError, ExperimentError, InvalidValue, Result};
 use crate::run_dir::{FileDigest, RunDir, RunLock};
@@ -94,13 +94,13 @@ pub fn pending_source(dir: &Path) -> Option<PathBuf> {
 /// Reads `evaluation.json` of a finished evaluation; `None` if there is none.
 ///
 /// # Errors
-/// [`ExperimentError::Mismatch`] for a file that is not an evaluation record.
+/// [`ExperimentError::Json`] for a file that is not an evaluation record.
 pub fn read_record(dir: &Path) -> Result<Option<EvaluationRecord>> {
     let path = record_path(dir);
     match std::fs::read_to_string(&path) {
         Ok(text) => serde_json::from_str(&text)
             .map(Some)
-            .map_err(|e| ExperimentError::Mismatch(format!("{}: {e}", path.display()))),
+            .map_err(|source| ExperimentError::Json { path, source }),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
         Err(source) => Err(crate::run_dir::RunDirError::Io { path, source }.into()),
     }
@@ -114,10 +114,10 @@ pub fn read_record(dir: &Path) -> Result<Option<EvaluationRecord>> {
 /// `world.optics` when its changes do not reach the test trials (they see the optics only with
 /// `world.optics.in_testing = true`), or an invalid result.
 pub fn evaluation_config(
-    trained: &ExperimentConfig,
+    trained: &ValidConfig,
     overrides: &toml::Table,
     origin: &str,
-) -> Result<ExperimentConfig> {
+) -> Result<ValidConfig> {
     let (config, changed) = overlay(trained, overrides, origin)?;
     if let Some(key) = first_outside(&changed, &EVALUATION_KEYS) {
         return Err(ConfigError::Invalid {
@@ -129,8 +129,8 @@ pub fn evaluation_config(
         }
         .into());
     }
-    let tested = |c: &ExperimentConfig| {
-        let optics = &c.world.optics;
+    let tested = |c: &ValidConfig| {
+        let optics = &c.config().world.optics;
         optics.in_testing.then(|| optics.clone())
     };
     if changed.iter().any(|key| key.starts_with("world.optics"))
@@ -158,11 +158,10 @@ pub fn evaluation_config(
 /// is in use, textures that cannot be loaded, I/O errors.
 pub fn evaluate(
     source: &Path,
-    config: ExperimentConfig,
+    config: ValidConfig,
     out: &Path,
     interrupt: &AtomicBool,
 ) -> Result<EvaluationEnd> {
-    let config = config.check()?;
     let trained = RunDir::open(source)?;
     let seed = trained.read_seed()?;
     let state = TrainingState::load(&trained.checkpoint())?;
@@ -217,8 +216,10 @@ pub fn evaluate(
         wall_seconds: started.elapsed().as_secs_f64(),
         tests_digest: Some(FileDigest::of(tests.as_bytes())),
     };
-    let json = serde_json::to_string_pretty(&record)
-        .map_err(|e| ExperimentError::Mismatch(e.to_string()))?;
+    let json = serde_json::to_string_pretty(&record).map_err(|source| ExperimentError::Json {
+        path: record_path(dir.root()),
+        source,
+    })?;
     RunDir::write_atomic(&record_path(dir.root()), json.as_bytes())?;
     Ok(EvaluationEnd::Finished(Box::new(record)))
 }
@@ -226,7 +227,7 @@ pub fn evaluate(
 /// Creates the evaluation directory `out`, or takes over an evaluation of the same
 /// configuration there; a trained run there, or an evaluation of another configuration, is
 /// refused.
-fn claim(out: &Path, config: &ExperimentConfig, seed: u64) -> Result<(RunDir, RunLock)> {
+fn claim(out: &Path, config: &ValidConfig, seed: u64) -> Result<(RunDir, RunLock)> {
     if out.join("config.toml").exists() {
         let dir = RunDir::open(out)?;
         let is_evaluation = record_path(out).exists() || pending_path(out).exists();
@@ -241,7 +242,7 @@ fn claim(out: &Path, config: &ExperimentConfig, seed: u64) -> Result<(RunDir, Ru
         let lock = dir.lock()?;
         dir.remove_stale_temporaries(&lock)?;
         let stored = ExperimentConfig::load(&dir.config())?;
-        let keys = stored.changed_keys(config)?;
+        let keys = stored.config().changed_keys(config.config())?;
         if !keys.is_empty() {
             return Err(ExperimentError::EvaluationOut {
                 path: out.to_path_buf(),
@@ -253,6 +254,6 @@ fn claim(out: &Path, config: &ExperimentConfig, seed: u64) -> Result<(RunDir, Ru
         }
         return Ok((dir, lock));
     }
-    let new = RunDir::start(out, seed, &config.to_toml()?)?;
+    let new = RunDir::start(out, seed, &config.config().to_toml()?)?;
     Ok((new.dir, new.lock))
 }

@@ -70,11 +70,7 @@ pub fn export_run(run: &TrainedRun, out: &Path) -> Result<Vec<ExportedArray>, Ex
         path: out.to_path_buf(),
         source,
     })?;
-    let config = run
-        .config
-        .check()
-        .map_err(crate::error::ExperimentError::from)?;
-    let initial = Model::new(&config, run.seed)?;
+    let initial = Model::new(&run.config, run.seed)?;
     let mut arrays = Vec::new();
     let mut write = |file: String,
                      shape: Vec<usize>,
@@ -93,7 +89,7 @@ pub fn export_run(run: &TrainedRun, out: &Path) -> Result<Vec<ExportedArray>, Ex
         Ok(())
     };
     for (stage, model) in [("init", &initial), ("final", &run.state.model)] {
-        for (scale, coder) in run.config.scales.iter().zip(&model.coders) {
+        for (scale, coder) in run.config.config().scales.iter().zip(&model.coders) {
             let d = coder.dictionary();
             write(
                 format!("dictionary_{}_{stage}.npy", scale.name),

@@ -1,14 +1,15 @@
 //! What a run needs in memory, checked before anything is allocated.
 //!
 //! A configuration can ask for more than any machine has (`textures.size = 100000` is 40 GB per
-//! texture, `atoms = 10^8` a 40 PB Gram matrix). [`ExperimentConfig::check_memory`] estimates
+//! texture, `atoms = 10^8` a 40 PB Gram matrix). [`ExperimentConfig::memory_need`] estimates
 //! the largest allocations of a run from the configuration alone — the textures with their
-//! mip-maps, and one model per test thread plus the training one — and refuses a run that
+//! mip-maps, and one model per test thread plus the training one — and
+//! [`ValidConfig::check_memory`] refuses a run that
 //! exceeds this machine's physical memory or whose model would not fit a checkpoint, naming the
 //! key that dominates.
 
 use crate::checkpoint::MAX_PAYLOAD;
-use crate::config::ExperimentConfig;
+use crate::config::{ExperimentConfig, ValidConfig};
 use crate::error::{ConfigError, InvalidValue};
 
 /// The estimated peak memory of a run, by what it holds (bytes).
@@ -90,17 +91,23 @@ impl ExperimentConfig {
             checkpoint: serialised + learner,
         }
     }
+}
 
+impl ValidConfig {
     /// Refuses a run that would not fit this machine's memory, or whose model would not fit a
-    /// checkpoint ([`MAX_PAYLOAD`]), before anything is allocated.
+    /// checkpoint ([`MAX_PAYLOAD`]), before anything is allocated. Not part of
+    /// [`ExperimentConfig::check`]: it depends on the machine (its memory and thread count), and
+    /// a run's configuration stays readable on a smaller machine than the one that trained it.
     ///
     /// # Errors
     /// [`ConfigError::Invalid`] naming the key that dominates the need, the estimate and the
     /// bound.
     pub fn check_memory(&self) -> Result<(), ConfigError> {
-        let need = self.memory_need(rayon::current_num_threads());
+        let config = self.config();
+        let need = config.memory_need(rayon::current_num_threads());
         let atoms_key = || {
-            self.scales
+            config
+                .scales
                 .iter()
                 .enumerate()
                 .max_by_key(|(_, s)| s.atoms)
@@ -139,9 +146,9 @@ impl ExperimentConfig {
                      than the {} this machine can give it (90 % of its {})",
                     human_bytes(need.total()),
                     human_bytes(need.textures),
-                    self.textures.train + self.textures.test + 1,
-                    self.textures.size,
-                    self.textures.size,
+                    config.textures.train + config.textures.test + 1,
+                    config.textures.size,
+                    config.textures.size,
                     need.models,
                     human_bytes(need.model),
                     need.models - 1,
@@ -168,17 +175,21 @@ mod tests {
             need.model < 50e6 && need.checkpoint < MAX_PAYLOAD as f64,
             "{need:?}"
         );
-        paper.check_memory().expect("the paper's run fits");
+        paper
+            .check()
+            .expect("valid")
+            .check_memory()
+            .expect("the paper's run fits");
 
         let mut big = ExperimentConfig::default();
         big.textures.size = 16384;
-        let err = big.check_memory().unwrap_err();
+        let err = big.check().expect("valid").check_memory().unwrap_err();
         assert!(err.to_string().contains("textures.size"), "{err}");
         assert!(err.to_string().contains("GiB"), "{err}");
 
         let mut atoms = ExperimentConfig::default();
         atoms.scales[1].atoms = 100_000_000;
-        let err = atoms.check_memory().unwrap_err();
+        let err = atoms.check().expect("valid").check_memory().unwrap_err();
         assert!(err.to_string().contains("scales[1] (fine).atoms"), "{err}");
     }
 

@@ -14,7 +14,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use crate::checkpoint::CheckpointError;
-use crate::config::ExperimentConfig;
+use crate::config::{ExperimentConfig, ValidConfig};
 use crate::error::ConfigError;
 use crate::evaluation::{self, EvaluationRecord};
 use crate::run_dir::{FileDigest, RunDir, RunDirError};
@@ -362,8 +362,8 @@ pub struct RunResults {
     pub name: String,
     /// The run directory.
     pub dir: RunDir,
-    /// The resolved configuration.
-    pub config: ExperimentConfig,
+    /// The resolved configuration, checked.
+    pub config: ValidConfig,
     /// The run seed.
     pub seed: u64,
     /// `metrics.csv`.
@@ -468,7 +468,7 @@ impl RunResults {
             }
             if let Some(identity) = &state.identity {
                 let keys = identity
-                    .changed_keys(&config)
+                    .changed_keys(config.config())
                     .map_err(|e| RunDataError::Evaluation(e.to_string()))?;
                 if !keys.is_empty() {
                     return Err(RunDataError::ConfigChanged {
@@ -486,6 +486,7 @@ impl RunResults {
                 "{:08x}",
                 crc32fast::hash(
                     config
+                        .config()
                         .to_toml()
                         .map_err(|e| RunDataError::Evaluation(e.to_string()))?
                         .as_bytes()
@@ -645,12 +646,13 @@ impl TrainedRun {
     /// [`RunDataError::ModelMismatch`] for a snapshot whose shape is not the scale's.
     pub fn dictionary_snapshots(&self) -> Result<Vec<DictionarySnapshot>, RunDataError> {
         let mut snapshots = Vec::new();
-        for iteration in crate::training::test_iterations(&self.config.training) {
+        for iteration in crate::training::test_iterations(&self.config.config().training) {
             if iteration > self.state.iteration {
                 break;
             }
             let paths: Vec<PathBuf> = self
                 .config
+                .config()
                 .scales
                 .iter()
                 .map(|scale| self.model_dir.dictionary_snapshot(&scale.name, iteration))

@@ -32,6 +32,41 @@ pub fn stream(seed: u64, name: &str) -> RunRng {
     rng
 }
 
+/// The names of the streams of a run, in one place: a name used in two places (the trainer and
+/// the Python environment draw intervals from the same stream) is one constant, and a renamed
+/// stream is a changed run.
+pub mod names {
+    /// The interval draws of training (texture, stimulus, fixation).
+    pub const TRAINING_INTERVALS: &str = "training/intervals";
+    /// The actions sampled in training.
+    pub const TRAINING_ACTIONS: &str = "training/actions";
+    /// The learner's initial weights.
+    pub const LEARNER_INIT: &str = "learner/init";
+    /// The gaze resets of the training world.
+    pub const WORLD_RESETS: &str = "world/resets";
+    /// The optics' draws (which eye's filter is on) of the training world.
+    pub const WORLD_OPTICS: &str = "world/optics";
+    /// The set-ups (stimulus and fixation distances) of the test trials, from the test seed.
+    pub const TEST_TRIALS: &str = "test/trials";
+    /// The optics' draws of the test worlds, from the test seed.
+    pub const TEST_OPTICS: &str = "test/optics";
+
+    /// The initial dictionary of the scale named `scale`.
+    pub fn dictionary(scale: &str) -> String {
+        format!("dictionary/{scale}")
+    }
+
+    /// The actions of test trial `trial`, from the test seed.
+    pub fn test_actions(trial: usize) -> String {
+        format!("test/actions/{trial}")
+    }
+
+    /// The gaze resets of test trial `trial`, from the test seed.
+    pub fn test_resets(trial: usize) -> String {
+        format!("test/resets/{trial}")
+    }
+}
+
 /// 64-bit FNV-1a hash: stable across platforms and Rust versions (unlike `DefaultHasher`).
 fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |hash, &byte| {

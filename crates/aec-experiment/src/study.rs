@@ -49,7 +49,7 @@ use std::sync::atomic::AtomicBool;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ExperimentConfig, merge_layer, read_layer};
+use crate::config::{ExperimentConfig, ValidConfig, merge_layer, read_layer};
 use crate::continuation;
 use crate::error::{ConfigError, ExperimentError};
 use crate::evaluation::{self, EvaluationEnd};
@@ -339,8 +339,8 @@ pub struct Member {
     pub seed: u64,
     /// Train or test only.
     pub kind: MemberKind,
-    /// The resolved configuration.
-    pub config: ExperimentConfig,
+    /// The resolved configuration, checked.
+    pub config: ValidConfig,
 }
 
 impl Member {
@@ -479,7 +479,17 @@ struct Resolved {
     file: PathBuf,
     condition: Condition,
     kind: MemberKind,
-    config: ExperimentConfig,
+    /// `None` until the trained condition it evaluates or continues is resolved.
+    config: Option<ValidConfig>,
+}
+
+/// The keys in which two resolved conditions' configurations differ (none when either is
+/// unresolved).
+fn changed_keys(a: Option<&ValidConfig>, b: Option<&ValidConfig>) -> Vec<String> {
+    match (a, b) {
+        (Some(a), Some(b)) => a.config().changed_keys(b.config()).unwrap_or_default(),
+        _ => Vec::new(),
+    }
 }
 
 /// Loads a study file and what it includes.
@@ -561,10 +571,11 @@ impl Loader<'_> {
                 condition: name.clone(),
                 message,
             };
-            let Some(trained) = self
+            let Some((trained, Some(trained_config))) = self
                 .conditions
                 .iter()
                 .find(|r| r.condition.name == source && r.kind == MemberKind::Train)
+                .map(|r| (r, r.config.as_ref()))
             else {
                 return Err(fail(format!(
                     "{key} = \"{source}\" names no trained condition of this study (one trained from scratch)"
@@ -576,9 +587,9 @@ impl Loader<'_> {
                 if let Some(length) = self.options.length.or(file.length) {
                     set_length(&mut layers, length)?;
                 }
-                continuation::continuation_config(&trained.config, &layers, &name)
+                continuation::continuation_config(trained_config, &layers, &name)
             } else {
-                evaluation::evaluation_config(&trained.config, &layers, &name)
+                evaluation::evaluation_config(trained_config, &layers, &name)
             }
             .map_err(|source| StudyError::Config {
                 path: path.to_path_buf(),
@@ -598,7 +609,7 @@ impl Loader<'_> {
                     if continued { "continues" } else { "tests" }
                 )));
             }
-            self.conditions[i].config = config;
+            self.conditions[i].config = Some(config);
         }
         self.sections.push(section);
         Ok(())
@@ -701,7 +712,7 @@ impl Loader<'_> {
                 file: path.to_path_buf(),
                 condition,
                 kind,
-                config: ExperimentConfig::default(),
+                config: None,
             });
         }
         let mut table = base.clone();
@@ -724,7 +735,7 @@ impl Loader<'_> {
             file: path.to_path_buf(),
             condition,
             kind,
-            config,
+            config: Some(config),
         })
     }
 }
@@ -752,7 +763,7 @@ impl Study {
                 .find(|d| d.condition.name == r.condition.name)
             {
                 if other.kind != r.kind || other.config != r.config {
-                    let keys = other.config.changed_keys(&r.config).unwrap_or_default();
+                    let keys = changed_keys(other.config.as_ref(), r.config.as_ref());
                     return Err(StudyError::Condition {
                         path: r.file.clone(),
                         condition: r.condition.name.clone(),
@@ -781,11 +792,18 @@ impl Study {
                         message: format!("more than the {MAX_MEMBERS} members a study may have"),
                     });
                 }
+                let Some(config) = r.config.clone() else {
+                    return Err(StudyError::Condition {
+                        path: r.file.clone(),
+                        condition: r.condition.name.clone(),
+                        message: "its trained condition was never resolved".into(),
+                    });
+                };
                 members.push(Member {
                     condition: r.condition.name.clone(),
                     seed,
                     kind: r.kind.clone(),
-                    config: r.config.clone(),
+                    config,
                 });
             }
         }
@@ -814,17 +832,11 @@ impl Study {
                 }
             }
         })?;
-        let study: Self = serde_json::from_str(&text).map_err(|e| StudyError::Stored {
+        // Every member's configuration is checked as it is read (`ValidConfig`'s serde form).
+        serde_json::from_str(&text).map_err(|e| StudyError::Stored {
             path: path.clone(),
             message: e.to_string(),
-        })?;
-        for member in &study.members {
-            member.config.check().map_err(|e| StudyError::Stored {
-                path: path.clone(),
-                message: format!("member {}: {e}", member.id()),
-            })?;
-        }
-        Ok(study)
+        })
     }
 
     /// Writes the study into the study directory `root` (created if needed). If `root` holds a
@@ -843,7 +855,11 @@ impl Study {
             for member in &self.members {
                 match stored.members.iter().find(|m| m.id() == member.id()) {
                     Some(old) if old.kind != member.kind || old.config != member.config => {
-                        let keys = old.config.changed_keys(&member.config).unwrap_or_default();
+                        let keys = old
+                            .config
+                            .config()
+                            .changed_keys(member.config.config())
+                            .unwrap_or_default();
                         return Err(StudyError::MemberChanged {
                             path: root.to_path_buf(),
                             member: member.id(),
@@ -919,7 +935,7 @@ impl Study {
     pub fn status(&self, root: &Path, member: &Member) -> MemberStatus {
         let dir = member.dir(root);
         let total = if member.trains() {
-            member.config.training.iterations
+            member.config.config().training.iterations
         } else {
             0
         };
@@ -967,7 +983,7 @@ impl Study {
         if let Some(summary) = read_summary(&dir) {
             status.iteration = summary.iterations_done;
             status.vergence = summary.tests.last().map(|t| t.vergence.median);
-            let points = test_iterations(&member.config.training).len();
+            let points = test_iterations(&member.config.config().training).len();
             // The summary says so, and the files the readers need are there (a deleted
             // `metrics.csv` leaves the member partial: resuming it names what is missing).
             let files = ["metrics.csv", "tests.csv", "checkpoint.bin"];
@@ -993,7 +1009,7 @@ impl Study {
             Ok(config) => config,
             Err(e) => return Some(format!("its config.toml cannot be read ({e})")),
         };
-        match stored.changed_keys(&member.config) {
+        match stored.config().changed_keys(member.config.config()) {
             Ok(keys) if !keys.is_empty() => {
                 return Some(format!(
                     "its config.toml differs from the study's in {}",
@@ -1077,9 +1093,11 @@ impl Study {
         };
         if let (Some(source), MemberKind::Evaluate { .. }) = (source, &member.kind) {
             observer(Progress::TestStarted {
-                iteration: source.config.training.iterations,
-                trials: crate::testing::test_trials(&member.config, member.config.textures.test)
-                    .len(),
+                iteration: source.config.config().training.iterations,
+                trials: crate::testing::trial_count(
+                    &member.config,
+                    member.config.config().textures.test,
+                ),
             });
             let end =
                 evaluation::evaluate(&source.dir(root), member.config.clone(), &dir, interrupt)
@@ -1096,7 +1114,8 @@ impl Study {
             let stored = ExperimentConfig::load(&dir.join("config.toml"))
                 .map_err(|e| run_err(ExperimentError::Config(e)))?;
             let keys = stored
-                .changed_keys(&member.config)
+                .config()
+                .changed_keys(member.config.config())
                 .map_err(|e: ConfigError| run_err(e.into()))?;
             if !keys.is_empty() {
                 return Err(StudyError::MemberChanged {

@@ -20,7 +20,7 @@ use crate::agent::{Agent, Mode};
 use crate::config::{ExperimentConfig, ValidConfig};
 use crate::environment::{EnvironmentFactory, ProtocolEnvironment};
 use crate::error::{ExperimentError, Result};
-use crate::seed::{RunRng, stream};
+use crate::seed::{RunRng, names, stream};
 use crate::summary::{Quartiles, quartiles};
 
 /// One test trial: which test texture and how the stimulus and the eyes start.
@@ -69,7 +69,8 @@ fn max_abs(range: Bounds) -> f64 {
 /// The trial list of the testing protocol: for every test texture, every combination of the
 /// signed velocity fractions in the horizontal, vertical and depth direction (`6^3` with the
 /// paper's fractions), with stimulus and fixation distances drawn from the test seed.
-pub fn test_trials(config: &ExperimentConfig, n_textures: usize) -> Vec<TestTrial> {
+pub fn test_trials(config: &ValidConfig, n_textures: usize) -> Vec<TestTrial> {
+    let config = config.config();
     let d = &config.draw;
     let signed: Vec<f64> = config
         .testing
@@ -78,11 +79,8 @@ pub fn test_trials(config: &ExperimentConfig, n_textures: usize) -> Vec<TestTria
         .flat_map(|&f| [-f, f])
         .collect();
     let speeds = |range| signed.iter().map(move |f| f * max_abs(range));
-    let n_textures = config
-        .testing
-        .max_textures
-        .map_or(n_textures, |m| m.min(n_textures));
-    let mut rng = stream(config.testing.seed, "test/trials");
+    let n_textures = tested_textures(config, n_textures);
+    let mut rng = stream(config.testing.seed, names::TEST_TRIALS);
     let mut trials = Vec::new();
     for texture in 0..n_textures {
         for azimuth_velocity in speeds(d.azimuth_velocity_range) {
@@ -112,6 +110,22 @@ pub fn test_trials(config: &ExperimentConfig, n_textures: usize) -> Vec<TestTria
         }
     }
     trials
+}
+
+/// The number of trials [`test_trials`] gives for `n_textures` test textures, without drawing
+/// them.
+pub fn trial_count(config: &ValidConfig, n_textures: usize) -> usize {
+    let config = config.config();
+    let per_direction = 2 * config.testing.velocity_fractions.len();
+    tested_textures(config, n_textures) * per_direction.pow(3)
+}
+
+/// The test textures the trials use: `n_textures`, at most `testing.max_textures`.
+fn tested_textures(config: &ExperimentConfig, n_textures: usize) -> usize {
+    config
+        .testing
+        .max_textures
+        .map_or(n_textures, |m| m.min(n_textures))
 }
 
 fn uniform(rng: &mut impl RngExt, range: Bounds) -> f64 {
@@ -165,7 +179,7 @@ pub fn run_trials<F: EnvironmentFactory>(
 /// A trial whose texture is not among `textures`; world errors.
 pub fn begin_trial<F: EnvironmentFactory>(
     factory: &F,
-    config: &ExperimentConfig,
+    config: &ValidConfig,
     agent: &mut Agent,
     trial: &TestTrial,
     textures: &[Arc<Texture>],
@@ -183,8 +197,8 @@ pub fn begin_trial<F: EnvironmentFactory>(
     env.begin_interval(&trial.setup, Arc::clone(texture))?;
     agent.begin_episode();
     let rng = stream(
-        config.testing.seed,
-        &format!("test/actions/{}", trial.index),
+        config.config().testing.seed,
+        &names::test_actions(trial.index),
     );
     Ok((env, rng))
 }
@@ -208,7 +222,7 @@ pub fn trial_result(trial: &TestTrial, truth: &GroundTruth, agent: &Agent) -> Tr
 
 fn run_trial<F: EnvironmentFactory>(
     factory: &F,
-    config: &ExperimentConfig,
+    config: &ValidConfig,
     agent: &mut Agent,
     trial: &TestTrial,
     textures: &[Arc<Texture>],
@@ -216,7 +230,7 @@ fn run_trial<F: EnvironmentFactory>(
     interrupt: &AtomicBool,
 ) -> Result<Option<TrialResult>> {
     let (mut env, mut rng) = begin_trial(factory, config, agent, trial, textures, background)?;
-    for _ in 0..config.testing.iterations {
+    for _ in 0..config.config().testing.iterations {
         if interrupt.load(Ordering::Relaxed) {
             return Ok(None);
         }

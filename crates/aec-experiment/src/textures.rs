@@ -12,8 +12,8 @@ use std::sync::Arc;
 
 use aec_render::{DeadLeavesParams, ImageLoader, SplitSizes, Texture, TextureSplit};
 
-use crate::config::ExperimentConfig;
-use crate::error::{ExperimentError, Result};
+use crate::config::ValidConfig;
+use crate::error::{ConfigError, InvalidValue, Result};
 
 /// The textures of a run.
 #[derive(Debug, Clone)]
@@ -36,38 +36,37 @@ impl TextureSet {
     /// # Errors
     /// Bad generator parameters; for a folder, every file problem as a typed error naming the
     /// file (unreadable, unsupported, too small, not enough images).
-    pub fn load(config: &ExperimentConfig) -> Result<Self> {
-        let t = &config.textures;
+    pub fn load(config: &ValidConfig) -> Result<Self> {
+        let t = &config.config().textures;
         let size = t.size;
         let split: TextureSplit = match &t.folder {
             None => DeadLeavesParams::man_made()
                 .size(size)
                 .seed(t.seed)
-                .check()
-                .map_err(|e| ExperimentError::Textures(e.to_string()))?
+                .check()?
                 .split(t.train, t.test),
             Some(folder) => {
-                let side = u32::try_from(size).map_err(|_| {
-                    ExperimentError::Textures(format!("texture size {size} too large"))
+                let side = u32::try_from(size).map_err(|_| ConfigError::Invalid {
+                    key: "textures.size".into(),
+                    reason: InvalidValue::Rule(format!(
+                        "images are loaded at most {} px wide, got {size}",
+                        u32::MAX
+                    )),
                 })?;
-                ImageLoader::new(side)
-                    .map_err(|e| ExperimentError::Textures(e.to_string()))?
-                    .load_split(
-                        folder,
-                        SplitSizes::Counts {
-                            train: t.train,
-                            test: t.test,
-                        },
-                        t.seed,
-                    )
-                    .map_err(|e| ExperimentError::Textures(e.to_string()))?
+                ImageLoader::new(side)?.load_split(
+                    folder,
+                    SplitSizes::Counts {
+                        train: t.train,
+                        test: t.test,
+                    },
+                    t.seed,
+                )?
             }
         };
         let background = DeadLeavesParams::natural()
             .size(size)
             .seed(t.seed ^ 0x6261_636b_6772_6f75)
-            .check()
-            .map_err(|e| ExperimentError::Textures(e.to_string()))?
+            .check()?
             .generate();
         Ok(Self {
             train_names: split.train.iter().map(|t| t.name.clone()).collect(),

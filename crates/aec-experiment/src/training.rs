@@ -27,7 +27,7 @@ use crate::environment::{EnvironmentFactory, IcubFactory, ProtocolEnvironment};
 use crate::error::{ExperimentError, Result};
 use crate::npy::{NpyData, npy_bytes};
 use crate::run_dir::{CsvLog, FileDigest, RunDir, RunDirError, RunLock};
-use crate::seed::{RunRng, stream};
+use crate::seed::{RunRng, names, stream};
 use crate::testing::{self, TestSummary, TestTrial};
 use crate::textures::TextureSet;
 
@@ -190,8 +190,8 @@ impl<S> TrainingState<S> {
             iteration: 0,
             model,
             world: None,
-            interval_rng: stream(seed, "training/intervals"),
-            action_rng: stream(seed, "training/actions"),
+            interval_rng: stream(seed, names::TRAINING_INTERVALS),
+            action_rng: stream(seed, names::TRAINING_ACTIONS),
             window: MetricsWindow::default(),
             tests: Vec::new(),
             identity: Some(identity),
@@ -215,7 +215,7 @@ impl RunIdentity {
     ///
     /// # Errors
     /// [`crate::ConfigError::Serialize`] (not expected for a valid configuration).
-    pub fn of(config: &ExperimentConfig, textures: &TextureSet) -> Result<Self> {
+    pub fn of(config: &ValidConfig, textures: &TextureSet) -> Result<Self> {
         let mut hasher = crc32fast::Hasher::new();
         for texture in textures
             .train
@@ -233,7 +233,7 @@ impl RunIdentity {
             hasher.update(&bytes);
         }
         Ok(Self {
-            config: config.to_toml()?,
+            config: config.config().to_toml()?,
             textures: hasher.finalize(),
         })
     }
@@ -293,7 +293,8 @@ pub struct MetricsWindow {
 
 impl MetricsWindow {
     /// The column names of `metrics.csv` for `config`.
-    pub fn columns(config: &ExperimentConfig) -> Vec<String> {
+    pub fn columns(config: &ValidConfig) -> Vec<String> {
+        let config = config.config();
         let mut columns = vec!["iteration".to_owned()];
         columns.extend(
             config
@@ -519,8 +520,8 @@ impl Trainer<IcubFactory> {
     ///
     /// # Errors
     /// As [`Trainer::start_with`].
-    pub fn start(root: &std::path::Path, config: ExperimentConfig, seed: u64) -> Result<Self> {
-        let factory = IcubFactory::new(&config.check()?);
+    pub fn start(root: &std::path::Path, config: ValidConfig, seed: u64) -> Result<Self> {
+        let factory = IcubFactory::new(&config);
         Self::start_with(root, config, seed, factory)
     }
 
@@ -540,18 +541,17 @@ impl Trainer<IcubFactory> {
     pub fn continue_from(
         source: &std::path::Path,
         root: &std::path::Path,
-        config: ExperimentConfig,
+        config: ValidConfig,
         seed: u64,
     ) -> Result<Self> {
-        let factory = IcubFactory::new(&config.check()?);
+        let factory = IcubFactory::new(&config);
         Self::continue_with(source, root, config, seed, factory)
     }
 }
 
 impl<F: EnvironmentFactory> Trainer<F> {
     /// Starts a new run in `root` (which must not hold one yet) in the worlds `factory` builds:
-    /// checks the configuration and
-    /// the memory it needs, builds the textures and a fresh agent from `seed`, and only then
+    /// checks the memory the configuration needs, builds the textures and a fresh agent from `seed`, and only then
     /// creates the run directory and writes the resolved config. A start that fails leaves no
     /// run behind.
     ///
@@ -559,17 +559,16 @@ impl<F: EnvironmentFactory> Trainer<F> {
     /// An invalid configuration, an existing or locked run, unreadable textures, I/O errors.
     pub fn start_with(
         root: &std::path::Path,
-        config: ExperimentConfig,
+        config: ValidConfig,
         seed: u64,
         factory: F,
     ) -> Result<Self> {
-        let config = config.check()?;
         RunDir::check_free(root)?;
         config.check_memory()?;
         let textures = TextureSet::load(&config)?;
         let state = TrainingState::fresh(&config, seed, RunIdentity::of(&config, &textures)?)?;
         let parts = Parts::build(&config, &state, textures, factory)?;
-        let new = RunDir::start(root, seed, &config.to_toml()?)?;
+        let new = RunDir::start(root, seed, &config.config().to_toml()?)?;
         Ok(Self::assemble(new.dir, new.lock, config, state, parts, 0.0))
     }
 
@@ -584,18 +583,17 @@ impl<F: EnvironmentFactory> Trainer<F> {
     pub fn continue_with(
         source: &std::path::Path,
         root: &std::path::Path,
-        config: ExperimentConfig,
+        config: ValidConfig,
         seed: u64,
         factory: F,
     ) -> Result<Self> {
-        let config = config.check()?;
         RunDir::check_free(root)?;
         config.check_memory()?;
         let (model, record) = continuation::source_model(source, root, &config)?;
         let textures = TextureSet::load(&config)?;
         let state = TrainingState::starting(model, seed, RunIdentity::of(&config, &textures)?);
         let parts = Parts::build(&config, &state, textures, factory)?;
-        let new = continuation::start_dir(root, seed, &config.to_toml()?, &record)?;
+        let new = continuation::start_dir(root, seed, &config.config().to_toml()?, &record)?;
         Ok(Self::assemble(new.dir, new.lock, config, state, parts, 0.0))
     }
 
@@ -616,7 +614,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
         let run = RunDir::open(root)?;
         let lock = run.lock()?;
         run.remove_stale_temporaries(&lock)?;
-        let config = ExperimentConfig::load(&run.config())?.check()?;
+        let config = ExperimentConfig::load(&run.config())?;
         let factory = factory(&config)?;
         config.check_memory()?;
         let seed = run.read_seed()?;
@@ -648,7 +646,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
         }
         match &state.identity {
             Some(stored) => {
-                let keys = stored.changed_keys(&config)?;
+                let keys = stored.changed_keys(config.config())?;
                 if !keys.is_empty() {
                     return Err(ExperimentError::ConfigChanged {
                         path: run.config(),
@@ -729,7 +727,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
             (
                 &self.metrics,
                 metrics,
-                it / self.config.training.metrics_window,
+                it / self.config.config().training.metrics_window,
             ),
             (
                 &self.tests,
@@ -852,13 +850,13 @@ impl<F: EnvironmentFactory> Trainer<F> {
     /// The iterations at which the testing protocol runs: before training and at
     /// `test_points` evenly spaced interval boundaries up to the end.
     pub fn test_iterations(&self) -> Vec<u64> {
-        test_iterations(&self.config.training)
+        test_iterations(&self.config.config().training)
     }
 
     /// The interval boundary at which `run(Some(stop))` stops: `stop` rounded up to a whole
     /// interval, at most the end of training.
     pub fn stop_boundary(&self, stop: u64) -> u64 {
-        let t = &self.config.training;
+        let t = &self.config.config().training;
         stop.div_ceil(t.interval)
             .saturating_mul(t.interval)
             .min(t.iterations)
@@ -886,7 +884,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
         stop: Option<u64>,
         observer: &mut dyn FnMut(Progress),
     ) -> Result<RunEnd> {
-        let t = self.config.training.clone();
+        let t = self.config.config().training.clone();
         let end = t.iterations;
         let stop = stop.map_or(end, |s| self.stop_boundary(s));
         let tests = self.test_iterations();
@@ -937,7 +935,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
                 self.pending_metrics.push(
                     self.state
                         .window
-                        .row(iteration, self.config.agent.joints.len()),
+                        .row(iteration, self.config.config().agent.joints.len()),
                 );
                 self.last_window = Some(self.state.window.means(iteration));
                 self.state.window = MetricsWindow::default();
@@ -952,10 +950,13 @@ impl<F: EnvironmentFactory> Trainer<F> {
     }
 
     fn train_iteration(&mut self) -> Result<()> {
-        if let Some(annealing) = self.config.training.learner_annealing
+        if let Some(annealing) = self.config.config().training.learner_annealing
             && let AgentPolicy::Nac(nac) = &mut self.agent.model_mut().policy
         {
-            let scale = annealing.scale_at(self.state.iteration, self.config.training.iterations);
+            let scale = annealing.scale_at(
+                self.state.iteration,
+                self.config.config().training.iterations,
+            );
             nac.set_params(self.learner.with_rates_scaled(scale)?)?;
         }
         let report = self
@@ -1031,7 +1032,13 @@ impl<F: EnvironmentFactory> Trainer<F> {
             path: folder.clone(),
             source,
         })?;
-        for (scale, coder) in self.config.scales.iter().zip(&self.agent.model().coders) {
+        for (scale, coder) in self
+            .config
+            .config()
+            .scales
+            .iter()
+            .zip(&self.agent.model().coders)
+        {
             let d = coder.dictionary();
             let path = self.run.dictionary_snapshot(&scale.name, it);
             let bytes = npy_bytes(&path, &[d.n_atoms(), d.dim()], NpyData::F32(d.as_slice()))?;
@@ -1055,7 +1062,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
         self.write_summary(self.wall_before + started.elapsed().as_secs_f64())?;
         observer(Progress::Checkpoint {
             iteration: self.state.iteration,
-            total: self.config.training.iterations,
+            total: self.config.config().training.iterations,
             window: self.last_window,
         });
         Ok(())
@@ -1069,12 +1076,15 @@ impl<F: EnvironmentFactory> Trainer<F> {
             "seed": self.state.seed,
             "fingerprint": self.fingerprint(),
             "iterations_done": self.state.iteration,
-            "iterations_total": self.config.training.iterations,
+            "iterations_total": self.config.config().training.iterations,
             "wall_seconds": wall_seconds,
             "tests": self.state.tests,
         });
-        let text = serde_json::to_string_pretty(&summary)
-            .map_err(|e| ExperimentError::Mismatch(e.to_string()))?;
+        let text =
+            serde_json::to_string_pretty(&summary).map_err(|source| ExperimentError::Json {
+                path: self.run.summary(),
+                source,
+            })?;
         Ok(RunDir::write_atomic(&self.run.summary(), text.as_bytes())?)
     }
 }

@@ -125,7 +125,9 @@ fn seed_run() -> &'static SeedRun {
     static RUN: OnceLock<SeedRun> = OnceLock::new();
     RUN.get_or_init(|| {
         let root = scratch_dir("seed-run").join("run");
-        let mut trainer = Trainer::start(&root, ExperimentConfig::tiny(), 3).expect("start");
+        let mut trainer =
+            Trainer::start(&root, ExperimentConfig::tiny().check().expect("valid"), 3)
+                .expect("start");
         trainer.run(None, &mut |_| {}).expect("run");
         let read = |file: &str| std::fs::read(root.join(file)).expect(file);
         let text = |file: &str| String::from_utf8(read(file)).expect(file);
@@ -586,7 +588,7 @@ proptest! {
         let (parsed, peak) = peak_allocation(|| ExperimentConfig::from_toml(&text, "mutated"));
         prop_assert!(peak < CONFIG_PEAK_LIMIT, "parsing allocated {} bytes", peak);
         if let Ok(config) = parsed {
-            let written = config.to_toml();
+            let written = config.config().to_toml();
             prop_assert!(written.is_ok(), "accepted config cannot be written: {:?}", written);
             let reread = ExperimentConfig::from_toml(&written.unwrap_or_default(), "written");
             prop_assert!(reread.is_ok(), "written config is refused: {:?}", reread);

@@ -18,7 +18,9 @@ fn run_in_pool(threads: usize) -> (Vec<u8>, String, String) {
         .build()
         .expect("pool");
     let model = pool.install(|| {
-        let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 11).expect("start");
+        let mut trainer =
+            Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 11)
+                .expect("start");
         trainer.run(None, &mut |_: Progress| {}).expect("run");
         bincode::serde::encode_to_vec(trainer.agent().model(), bincode::config::standard())
             .expect("encode")

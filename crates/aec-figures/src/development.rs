@@ -71,14 +71,18 @@ pub fn tune_snapshots(
     }
     let total: usize = snapshots
         .iter()
-        .flat_map(|s| s.dictionaries.iter().zip(&run.config.scales))
+        .flat_map(|s| s.dictionaries.iter().zip(&run.config.config().scales))
         .map(|(d, scale)| d.len() / BinocularLayout::new(scale.patch).dim().max(1))
         .sum();
     let mut done = 0;
     let mut out = Vec::with_capacity(snapshots.len());
     for snapshot in &snapshots {
         let mut scales = Vec::new();
-        for (atoms, scale) in snapshot.dictionaries.iter().zip(&run.config.scales) {
+        for (atoms, scale) in snapshot
+            .dictionaries
+            .iter()
+            .zip(&run.config.config().scales)
+        {
             let layout = BinocularLayout::new(scale.patch);
             let dim = layout.dim();
             let mut tunings = Vec::with_capacity(atoms.len() / dim.max(1));

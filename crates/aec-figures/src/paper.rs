@@ -43,8 +43,7 @@ use aec_analysis::{
     RearingValidParams, TuningSummary, atom_tuning, fit_dictionary, rearing_summary, summarize,
 };
 use aec_experiment::agent::Model;
-use aec_experiment::config::{ExperimentConfig, Joint};
-use aec_experiment::error::ExperimentError;
+use aec_experiment::config::{Joint, ValidConfig};
 use aec_experiment::run_data::{RunResults, TestRow, TrainedRun};
 use aec_experiment::summary::{self, Quartiles};
 use aec_experiment::textures::TextureSet;
@@ -95,8 +94,8 @@ pub struct ScaleTuning {
 
 /// Degrees per pixel of a scale's sub-fields: the camera's `fov / width` (the paper's
 /// 0.281 deg for 90 deg over 320 px) times `2^reductions` (1.125 deg for the coarse scale).
-pub fn deg_per_px(config: &ExperimentConfig, reductions: u32) -> f64 {
-    let rig = &config.world.rig;
+pub fn deg_per_px(config: &ValidConfig, reductions: u32) -> f64 {
+    let rig = &config.config().world.rig;
     rig.horizontal_fov_deg / rig.width as f64 * f64::from(1u32 << reductions.min(16))
 }
 
@@ -131,10 +130,8 @@ fn joint_label(joint: Joint) -> &'static str {
 }
 
 /// Patches per scale, from the configuration (to turn `E_S` into a mean per patch).
-pub(crate) fn patch_count(config: &ExperimentConfig, scale: usize) -> f64 {
-    let s = &config.scales[scale];
-    let side = (s.window >> s.reductions).saturating_sub(s.patch) / s.stride.max(1) + 1;
-    (side * side) as f64
+pub(crate) fn patch_count(config: &ValidConfig, scale: usize) -> f64 {
+    config.scales()[scale].patch_count() as f64
 }
 
 /// A figure of one row of panels, each `panel_width x height` px.
@@ -156,7 +153,7 @@ fn row_figure(panels: Vec<Panel>, panel_width: u32, height: u32, title: String) 
 /// [`FigureError::NoData`] when `metrics.csv` has no rows or no reconstruction column.
 pub fn figure_3a(run: &TrainedRun, control: Option<&TrainedRun>) -> Result<Figure> {
     let mut series = Vec::new();
-    for (k, scale) in run.config.scales.iter().enumerate() {
+    for (k, scale) in run.config.config().scales.iter().enumerate() {
         for (r, dashed) in std::iter::once((run, false)).chain(control.map(|c| (c, true))) {
             let column = format!("reconstruction_{}", scale.name);
             let (Some(x), Some(y)) = (r.metrics.column("iteration"), r.metrics.column(&column))
@@ -169,7 +166,7 @@ pub fn figure_3a(run: &TrainedRun, control: Option<&TrainedRun>) -> Result<Figur
                     what: format!("metrics.csv has no column {column}"),
                 });
             };
-            let p = patch_count(&r.config, k.min(r.config.scales.len() - 1));
+            let p = patch_count(&r.config, k.min(r.config.config().scales.len() - 1));
             let points: Vec<(f64, f64)> = x
                 .iter()
                 .zip(&y)
@@ -213,7 +210,7 @@ pub fn policy_entropy(run: &TrainedRun) -> Option<Figure> {
     let x = run.metrics.column("iteration")?;
     let mut series = Vec::new();
     let mut last = 0.0f64;
-    for (k, &joint) in run.config.agent.joints.iter().enumerate() {
+    for (k, &joint) in run.config.config().agent.joints.iter().enumerate() {
         let Some(y) = run.metrics.column(&format!("entropy_{}", joint.name())) else {
             continue;
         };
@@ -239,6 +236,7 @@ pub fn policy_entropy(run: &TrainedRun) -> Option<Figure> {
     }
     let most = run
         .config
+        .config()
         .actions_per_actor()
         .into_iter()
         .max()
@@ -269,7 +267,7 @@ fn spread(k: usize, n: usize) -> Vec<usize> {
 /// evenly spread over the dictionary), each as its four sub-fields.
 pub fn figure_3b(run: &TrainedRun, initial: &Model) -> Figure {
     let mut panels = Vec::new();
-    for (k, scale) in run.config.scales.iter().enumerate() {
+    for (k, scale) in run.config.config().scales.iter().enumerate() {
         for (stage, model) in [
             ("initialisation".to_owned(), initial),
             (
@@ -290,7 +288,7 @@ pub fn figure_3b(run: &TrainedRun, initial: &Model) -> Figure {
             }));
         }
     }
-    let rows = run.config.scales.len();
+    let rows = run.config.config().scales.len();
     Figure {
         width: 1400,
         height: 420 * rows as u32,
@@ -332,7 +330,8 @@ pub fn figure_5a(run: &TrainedRun) -> Result<Figure> {
         &[group],
         format!(
             "Test errors at the last of {} iterations per trial ({}, {trials} trials per test point)",
-            run.config.testing.iterations, run.name,
+            run.config.config().testing.iterations,
+            run.name,
         ),
     )
 }
@@ -357,7 +356,7 @@ pub fn figure_5a_groups(groups: &[RunGroup<'_>], title: String) -> Result<Figure
                     what: "tests.csv has no test point".into(),
                 });
             }
-            let dt = first.config.world.rig.iteration_s;
+            let dt = first.config.config().world.rig.iteration_s;
             let mut points = Vec::new();
             let mut band = Vec::new();
             for &it in &its {
@@ -612,12 +611,12 @@ pub fn figure_reward_landscape(
 
 /// Figure 4: per scale, the whitened window, the preprocessed input (normalised patches put
 /// back together) and its reconstructions at initialisation and after training.
-pub fn figure_4(rec: &Reconstructions, config: &ExperimentConfig, iteration: u64) -> Figure {
+pub fn figure_4(rec: &Reconstructions, config: &ValidConfig, iteration: u64) -> Figure {
     let view = rec.view;
     let panels = rec
         .scales
         .iter()
-        .zip(&config.scales)
+        .zip(&config.config().scales)
         .map(|(s, sc)| {
             let w = sc.window.min(view);
             let o = (view - w) / 2;
@@ -687,7 +686,7 @@ pub fn tune_scales(
         .sum();
     let mut done = 0;
     let mut tune = |model: &Model, k: usize| -> Result<Vec<AtomTuning>> {
-        let layout = BinocularLayout::new(run.config.scales[k].patch);
+        let layout = BinocularLayout::new(run.config.config().scales[k].patch);
         let d = model.coders[k].dictionary();
         let mut out = Vec::with_capacity(d.n_atoms());
         for chunk in d.as_slice().chunks(16 * d.dim()) {
@@ -698,7 +697,7 @@ pub fn tune_scales(
         Ok(out)
     };
     let mut scales = Vec::new();
-    for (k, scale) in run.config.scales.iter().enumerate() {
+    for (k, scale) in run.config.config().scales.iter().enumerate() {
         let init = tune(initial, k)?;
         let trained = tune(&run.state.model, k)?;
         scales.push(ScaleTuning {
@@ -732,8 +731,8 @@ fn nice_limit(values: &[f64], share: f64, floor: f64) -> f64 {
 
 /// Figure 9: histograms of the orientation (deg), disparity at t (deg) and velocity (deg/s)
 /// preferences of the trained atoms, one colour per scale, in percent of each scale's atoms.
-pub fn figure_9(scales: &[ScaleTuning], config: &ExperimentConfig) -> Figure {
-    let per_s = 1.0 / config.world.rig.iteration_s;
+pub fn figure_9(scales: &[ScaleTuning], config: &ValidConfig) -> Figure {
+    let per_s = 1.0 / config.config().world.rig.iteration_s;
     let series = |f: &dyn Fn(&AtomTuning, f64) -> f64| -> Vec<HistogramSeries> {
         scales
             .iter()
@@ -1212,10 +1211,7 @@ pub fn draw_run_figures(
         source,
     })?;
     let mut files = Vec::new();
-    let initial = Model::new(
-        &run.config.check().map_err(ExperimentError::from)?,
-        run.seed,
-    )?;
+    let initial = Model::new(&run.config, run.seed)?;
 
     if run.evaluation.is_some() {
         // An evaluation has no training of its own: its test errors are one test point.
@@ -1274,7 +1270,7 @@ pub fn draw_run_figures(
     let path = out.join("probes.json");
     write_json(&path, &probes)?;
     files.push(path);
-    if run.config.agent.joints.contains(&Joint::Vergence) {
+    if run.config.config().agent.joints.contains(&Joint::Vergence) {
         let errors = &opts.probe.vergence_errors;
         let trained = reward_landscape(world, &run.state.model, errors, opts.probe.textures)?;
         let at_start = reward_landscape(world, &initial, errors, opts.probe.textures)?;
@@ -1361,23 +1357,25 @@ pub fn draw_run_figures(
 }
 
 /// A one-line description of a run's configuration for the comparison table.
-fn describe(config: &ExperimentConfig) -> String {
+fn describe(config: &ValidConfig) -> String {
     let scales: Vec<String> = config
+        .config()
         .scales
         .iter()
         .map(|s| format!("{} K={}", s.name, s.atoms))
         .collect();
     let actions: Vec<String> = config
+        .config()
         .agent
         .joints
         .iter()
-        .map(|&j| format!("{} {}", j.name(), config.actions.of(j).len()))
+        .map(|&j| format!("{} {}", j.name(), config.config().actions.of(j).len()))
         .collect();
     format!(
         "{}; actions: {}; policy {:?}",
         scales.join(" + "),
         actions.join(", "),
-        config.agent.policy
+        config.config().agent.policy
     )
 }
 
@@ -1520,7 +1518,9 @@ pub fn compare_groups(groups: &[RunGroup<'_>]) -> Result<Vec<ComparisonRow>> {
         let samples: Vec<Vec<f64>> = groups
             .iter()
             .zip(&finals)
-            .map(|(g, (_, rows))| joint_errors(rows, joint, g.runs[0].config.world.rig.iteration_s))
+            .map(|(g, (_, rows))| {
+                joint_errors(rows, joint, g.runs[0].config.config().world.rig.iteration_s)
+            })
             .collect();
         for (i, ((it, _), x)) in finals.iter().zip(&samples).enumerate() {
             let against_first = (i > 0)
@@ -1629,7 +1629,9 @@ mod tests {
 
     #[test]
     fn deg_per_px_matches_the_papers_values() {
-        let c = ExperimentConfig::default();
+        let c = aec_experiment::ExperimentConfig::default()
+            .check()
+            .expect("valid");
         assert!((deg_per_px(&c, 2) - 1.125).abs() < 1e-12);
         assert!((deg_per_px(&c, 0) - 0.28125).abs() < 1e-12);
         // 7 x 7 coarse and 15 x 15 fine patches (section 2.3).

@@ -24,7 +24,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use aec_experiment::agent::{Agent, Mode, Model};
-use aec_experiment::config::{ExperimentConfig, Joint};
+use aec_experiment::config::{Joint, ValidConfig};
 use aec_experiment::environment::{Environment, IcubEnvironment, ProtocolEnvironment};
 use aec_experiment::error::{ExperimentError, Result};
 use aec_experiment::seed::stream;
@@ -150,7 +150,7 @@ fn nearest(values: &[f64], x: f64) -> usize {
 #[derive(Debug, Clone, Copy)]
 pub struct ProbeWorld<'a> {
     /// The run's configuration.
-    pub config: &'a ExperimentConfig,
+    pub config: &'a ValidConfig,
     /// Stimulus textures to probe with (the run's test textures).
     pub textures: &'a [Arc<Texture>],
     /// The background texture.
@@ -170,10 +170,10 @@ impl ProbeWorld<'_> {
         name: &str,
     ) -> Result<IcubEnvironment> {
         let world = World::new(
-            self.config.world.check()?,
+            self.config.world().clone(),
             Arc::clone(texture),
             Arc::clone(self.background),
-            stream(self.config.testing.seed, name),
+            stream(self.config.config().testing.seed, name),
         )?;
         Ok(IcubEnvironment::new(world, view))
     }
@@ -194,8 +194,8 @@ impl ProbeWorld<'_> {
 
 /// The distance at which texture `t` of `n` is probed: the textures evenly spread over the
 /// stimulus distance range of the training draws.
-fn probe_distance(config: &ExperimentConfig, t: usize, n: usize) -> f64 {
-    let range = config.draw.distance_range;
+fn probe_distance(config: &ValidConfig, t: usize, n: usize) -> f64 {
+    let range = config.config().draw.distance_range;
     range.min + (range.max - range.min) * (t as f64 + 0.5) / n as f64
 }
 
@@ -283,11 +283,11 @@ pub fn probe_policy(
     model: &Model,
     params: &ProbeParams,
 ) -> Result<Vec<PolicyProbe>> {
-    let config = &world.config.check().map_err(ExperimentError::from)?;
+    let config = world.config;
     let n = params
         .textures
         .map_or(world.textures.len(), |t| t.min(world.textures.len()));
-    let joints = config.agent.joints.clone();
+    let joints = config.config().agent.joints.clone();
     let grid = |joint: Joint| match joint {
         Joint::Pan => &params.pan_errors,
         Joint::Tilt => &params.tilt_errors,
@@ -304,7 +304,7 @@ pub fn probe_policy(
             let distance = probe_distance(config, t, n);
             let mut out = Vec::with_capacity(joints.len());
             for &joint in &joints {
-                let actions = config.actions.of(joint);
+                let actions = config.config().actions.of(joint);
                 let mut column = Vec::new();
                 for &error in grid(joint) {
                     let mut stimulus = fixate_centred_stimulus(&mut env, t, texture, distance)?;
@@ -327,13 +327,13 @@ pub fn probe_policy(
             Ok(out)
         })
         .collect::<Result<_>>()?;
-    let gain = config.world.rig.pan_tilt_gain;
+    let gain = config.config().world.rig.pan_tilt_gain;
     Ok(joints
         .iter()
         .enumerate()
         .map(|(j, &joint)| {
             let errors = grid(joint).clone();
-            let actions = config.actions.of(joint).to_vec();
+            let actions = config.config().actions.of(joint).to_vec();
             let mut counts = vec![0usize; actions.len() * errors.len()];
             let mut probes = vec![0usize; errors.len()];
             for texture in &per_texture {
@@ -419,9 +419,9 @@ pub fn reward_landscape(
     errors: &[f64],
     textures: Option<usize>,
 ) -> Result<RewardLandscape> {
-    let config = &world.config.check().map_err(ExperimentError::from)?;
+    let config = world.config;
     let n = textures.map_or(world.textures.len(), |t| t.min(world.textures.len()));
-    let scales = config.scales.len();
+    let scales = config.config().scales.len();
     // Per texture and error: the scales' E_S and the reward (None: not probed).
     type Probe = Option<(Vec<f64>, f64)>;
     let per_texture: Vec<Vec<Probe>> = (0..n)
@@ -449,11 +449,11 @@ pub fn reward_landscape(
             Ok(out)
         })
         .collect::<Result<_>>()?;
-    let mut patches = Vec::with_capacity(scales);
-    for scale in &config.scales {
-        let view = config.agent.view;
-        patches.push(scale.params().check(view, view)?.patch_count() as f64);
-    }
+    let patches: Vec<f64> = config
+        .scales()
+        .iter()
+        .map(|scale| scale.patch_count() as f64)
+        .collect();
     let m = errors.len();
     let (mut sums, mut reward, mut probes) = (vec![0.0; scales * m], vec![0.0; m], vec![0usize; m]);
     for texture in &per_texture {
@@ -476,7 +476,12 @@ pub fn reward_landscape(
     };
     Ok(RewardLandscape {
         errors: errors.to_vec(),
-        scales: config.scales.iter().map(|s| s.name.clone()).collect(),
+        scales: config
+            .config()
+            .scales
+            .iter()
+            .map(|s| s.name.clone())
+            .collect(),
         scale_errors: sums
             .iter()
             .enumerate()
@@ -550,12 +555,13 @@ pub fn trajectories(
     model: &Model,
     params: &TrajectoryParams,
 ) -> Result<Vec<Trajectory>> {
-    let config = &world.config.check().map_err(ExperimentError::from)?;
-    let range = config.draw.distance_range;
+    let config = world.config;
+    let range = config.config().draw.distance_range;
     let distance = params.distance.unwrap_or(0.5 * (range.min + range.max));
     let texture = world.texture(params.texture)?;
-    let baseline = config.world.rig.baseline;
+    let baseline = config.config().world.rig.baseline;
     config
+        .config()
         .agent
         .joints
         .par_iter()
@@ -691,21 +697,21 @@ pub fn reconstructions(
     distance: Option<f64>,
 ) -> Result<Reconstructions> {
     let config = world.config;
-    let view = config.agent.view;
-    let range = config.draw.distance_range;
+    let view = config.config().agent.view;
+    let range = config.config().draw.distance_range;
     let distance = distance.unwrap_or(0.5 * (range.min + range.max));
     let tex = world.texture(texture)?;
     let mut env = world.environment(tex, view, "reconstruction")?;
     fixate_centred_stimulus(&mut env, texture, tex, distance)?;
     let (mut left, mut right) = (vec![0.0; view * view], vec![0.0; view * view]);
     env.observe(&mut left, &mut right)?;
-    let mut whitening = WhiteningFilter::new(config.whitening, view, view)?;
+    let mut whitening = WhiteningFilter::new(config.whitening(), view, view)?;
     let mut white = [vec![0.0; view * view], vec![0.0; view * view]];
     whitening.apply(&left, &mut white[0])?;
     whitening.apply(&right, &mut white[1])?;
-    let mut scales = Vec::with_capacity(config.scales.len());
-    for (k, scale_config) in config.scales.iter().enumerate() {
-        let mut scale = scale_config.params().check(view, view)?;
+    let mut scales = Vec::with_capacity(config.scales().len());
+    for (k, scale) in config.scales().iter().enumerate() {
+        let mut scale = scale.clone();
         let (mut l, mut r) = (scale.new_patches(), scale.new_patches());
         scale.extract(&white[0], &mut l)?;
         scale.extract(&white[1], &mut r)?;
@@ -730,7 +736,7 @@ pub fn reconstructions(
         let (initial_image, initial_error) = reconstruct(initial)?;
         let (trained_image, trained_error) = reconstruct(trained)?;
         scales.push(ScaleReconstruction {
-            scale: scale_config.name.clone(),
+            scale: config.config().scales[k].name.clone(),
             side: scale.reduced_window(),
             input: tile(&scale, &batch),
             initial: initial_image,

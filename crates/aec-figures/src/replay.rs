@@ -107,12 +107,7 @@ pub fn record_trials(
     trials: &[TestTrial],
 ) -> Result<Vec<ReplayTrial>> {
     let factory = IcubFactory::new(config);
-    let scales = config
-        .scales
-        .iter()
-        .map(|s| s.params().check(config.agent.view, config.agent.view))
-        .collect::<std::result::Result<Vec<_>, _>>()
-        .map_err(ExperimentError::from)?;
+    let scales = config.scales();
     trials
         .par_iter()
         .map(|trial| {
@@ -126,7 +121,7 @@ pub fn record_trials(
                 &textures.background,
             )?;
             let mut frames = Vec::new();
-            for _ in 0..config.testing.iterations {
+            for _ in 0..config.config().testing.iterations {
                 let truth = env.ground_truth();
                 let mut recorder = Recorder {
                     env: &mut env,
@@ -643,21 +638,29 @@ pub fn draw_replay(
             source: PlotError::InvalidFigure(format!("zoom {} outside 1..=4", opts.zoom)),
         });
     }
-    let view = config.agent.view;
+    let view = config.config().agent.view;
     // Every scale's window in the view: the smallest (the fine scale) marked yellow, the others
     // (the coarse scale) cyan.
-    let smallest = config.scales.iter().map(|s| s.window).min().unwrap_or(0);
-    let windows: Vec<(u32, u32, u32, [u8; 3])> = config
+    let smallest = config
+        .config()
         .scales
         .iter()
-        .filter_map(|s| {
-            let (x, y) = s.params().check(view, view).ok()?.window_origin();
-            let rgb = if s.window == smallest && config.scales.len() > 1 {
+        .map(|s| s.window)
+        .min()
+        .unwrap_or(0);
+    let windows: Vec<(u32, u32, u32, [u8; 3])> = config
+        .config()
+        .scales
+        .iter()
+        .zip(config.scales())
+        .map(|(s, scale)| {
+            let (x, y) = scale.window_origin();
+            let rgb = if s.window == smallest && config.config().scales.len() > 1 {
                 FINE_MARK
             } else {
                 COARSE_MARK
             };
-            Some((x as u32, y as u32, s.window as u32, rgb))
+            (x as u32, y as u32, s.window as u32, rgb)
         })
         .collect();
     // The largest window's part of the view is shown (the whitening margin is never coded).
@@ -699,6 +702,7 @@ pub fn draw_replay(
 
     let total: usize = first.trials.iter().map(|t| t.frames.len()).sum();
     let velocities = config
+        .config()
         .agent
         .joints
         .iter()

@@ -22,7 +22,6 @@ use aec_analysis::{
 };
 use aec_experiment::agent::Model;
 use aec_experiment::config::{Joint, PolicyKind};
-use aec_experiment::error::ExperimentError;
 use aec_experiment::run_data::{RunResults, TrainedRun};
 use aec_experiment::study::{Member, MemberState, Study};
 
@@ -88,10 +87,7 @@ fn member_tuning(
     {
         return Ok(scales);
     }
-    let initial = Model::new(
-        &run.config.check().map_err(ExperimentError::from)?,
-        run.seed,
-    )?;
+    let initial = Model::new(&run.config, run.seed)?;
     let scales = tune_scales(run, &initial, fit, progress)?;
     fs::create_dir_all(run.dir.figures()).map_err(io_err(&cache))?;
     let text = serde_json::to_string(&(key, &scales)).map_err(|e| FigureError::NoData {
@@ -373,7 +369,7 @@ pub fn write_study_report(
         let random = conditions.iter().find(|c| {
             c.finished
                 .first()
-                .is_some_and(|r| r.config.agent.policy == PolicyKind::Random)
+                .is_some_and(|r| r.config.config().agent.policy == PolicyKind::Random)
         });
         if let (Some(random), Some(first)) = (random, conditions.first())
             && let (Some(r), Some(f)) = (random.finished.first(), first.finished.first())
@@ -446,7 +442,7 @@ fn sensory_part(
                 }
             })?);
             let mut row = Vec::new();
-            for (k, scale) in run.config.scales.iter().enumerate() {
+            for (k, scale) in run.config.config().scales.iter().enumerate() {
                 let column = run
                     .metrics
                     .column(&format!("reconstruction_{}", scale.name))

@@ -38,7 +38,7 @@ pub fn load_run_native<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'p
     out.set_item("seed", results.seed)?;
     out.set_item(
         "config_toml",
-        results.config.to_toml().map_err(value_error)?,
+        results.config.config().to_toml().map_err(value_error)?,
     )?;
     out.set_item("metrics", columns(py, &results.metrics)?)?;
     let tests = NumericTable {
@@ -71,7 +71,13 @@ pub fn load_run_native<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'p
         Err(e) => return Err(value_error(e)),
     };
     out.set_item("iteration", run.state.iteration)?;
-    let names: Vec<&str> = run.config.scales.iter().map(|s| s.name.as_str()).collect();
+    let names: Vec<&str> = run
+        .config
+        .config()
+        .scales
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
     let dictionaries = PyDict::new(py);
     for (name, coder) in names.iter().zip(&run.state.model.coders) {
         let d = coder.dictionary();

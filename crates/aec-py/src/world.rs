@@ -11,7 +11,7 @@ use aec_experiment::environment::{
     EnvironmentFactory, IcubEnvironment, IcubFactory, ProtocolEnvironment,
 };
 use aec_experiment::run_data::{RunResults, TrainedRun};
-use aec_experiment::seed::{RunRng, stream};
+use aec_experiment::seed::{RunRng, names, stream};
 use aec_experiment::study::StudyOptions;
 use aec_experiment::textures::TextureSet;
 use aec_experiment::{Agent, Environment, ExperimentConfig, Mode, ValidConfig};
@@ -35,6 +35,7 @@ pub fn resolve_config(
     run: Option<PathBuf>,
 ) -> PyResult<String> {
     config_of(path, &overrides, run.as_deref())?
+        .config()
         .to_toml()
         .map_err(value_error)
 }
@@ -43,7 +44,7 @@ fn config_of(
     path: Option<PathBuf>,
     overrides: &[String],
     run: Option<&std::path::Path>,
-) -> PyResult<ExperimentConfig> {
+) -> PyResult<ValidConfig> {
     let base = match (path, run) {
         (Some(_), Some(_)) => {
             return Err(PyValueError::new_err(
@@ -53,7 +54,7 @@ fn config_of(
         }
         (Some(path), None) => ExperimentConfig::load(&path).map_err(value_error)?,
         (None, Some(run)) => RunResults::open(run).map_err(value_error)?.config,
-        (None, None) => ExperimentConfig::default(),
+        (None, None) => ExperimentConfig::default().check().map_err(value_error)?,
     };
     if overrides.is_empty() {
         return Ok(base);
@@ -62,7 +63,7 @@ fn config_of(
     for assignment in overrides {
         options.set_key(assignment).map_err(value_error)?;
     }
-    let mut table = base.to_table().map_err(value_error)?;
+    let mut table = base.config().to_table().map_err(value_error)?;
     aec_experiment::config::merge_layer(&mut table, &options.set);
     ExperimentConfig::from_table(table, "the environment's overrides").map_err(value_error)
 }
@@ -100,11 +101,11 @@ pub fn load_textures<'py>(py: Python<'py>, config_toml: &str) -> PyResult<Bound<
 /// every time (their files may change).
 static PROCEDURAL: Mutex<Vec<(String, Weak<TextureSet>)>> = Mutex::new(Vec::new());
 
-fn shared_textures(config: &ExperimentConfig) -> aec_experiment::Result<Arc<TextureSet>> {
-    if config.textures.folder.is_some() {
+fn shared_textures(config: &ValidConfig) -> aec_experiment::Result<Arc<TextureSet>> {
+    if config.config().textures.folder.is_some() {
         return TextureSet::load(config).map(Arc::new);
     }
-    let key = format!("{:?}", config.textures);
+    let key = format!("{:?}", config.config().textures);
     let mut cache = PROCEDURAL
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
@@ -240,7 +241,7 @@ impl World {
     ) -> WorldResult<Self> {
         let (env, agent, intervals) =
             Self::seeded(&config, &textures, base_model.as_deref(), seed)?;
-        let pixels = config.agent.view * config.agent.view;
+        let pixels = config.config().agent.view * config.config().agent.view;
         Ok(Self {
             config,
             textures,
@@ -275,7 +276,7 @@ impl World {
             None => Agent::new(config, seed),
         }
         .map_err(text)?;
-        Ok((env, agent, stream(seed, "training/intervals")))
+        Ok((env, agent, stream(seed, names::TRAINING_INTERVALS)))
     }
 
     fn reseed(&mut self, seed: u64) -> WorldResult<()> {
@@ -323,7 +324,8 @@ impl World {
     /// One iteration: the coders learn from the last frame (if learning; as `Agent::iterate`),
     /// the command moves the eyes, the world advances, the new frame is encoded.
     fn advance(&mut self, command: EyeCommand) -> WorldResult<()> {
-        if self.learn && (self.config.agent.learn_reset_frames || !self.frame_spans_reset) {
+        if self.learn && (self.config.config().agent.learn_reset_frames || !self.frame_spans_reset)
+        {
             self.agent.learn_dictionaries().map_err(text)?;
         }
         self.agent.end_iteration();
@@ -353,7 +355,7 @@ impl World {
     }
 
     fn truncated(&self) -> bool {
-        self.step >= self.config.training.interval
+        self.step >= self.config.config().training.interval
     }
 
     fn ground_truth(&self) -> GroundTruth {
@@ -395,7 +397,7 @@ impl PyBinocularWorlds {
     }
 
     fn joints(&self) -> &[Joint] {
-        &self.config.agent.joints
+        &self.config.config().agent.joints
     }
 
     fn command(&self, actions: impl IntoIterator<Item = f64>) -> EyeCommand {
@@ -431,21 +433,22 @@ impl PyBinocularWorlds {
                  its own agent, ~10 MB)"
             )));
         }
-        let config = ExperimentConfig::from_toml(config_toml, "the environment's configuration")
-            .map_err(value_error)?;
+        let valid = Arc::new(
+            ExperimentConfig::from_toml(config_toml, "the environment's configuration")
+                .map_err(value_error)?,
+        );
         let base_model = match run {
             Some(run) => {
                 let trained = TrainedRun::open(&run).map_err(value_error)?;
                 trained
                     .state
                     .model
-                    .check_fits(&config)
+                    .check_fits(&valid)
                     .map_err(value_error)?;
                 Some(Arc::new(trained.state.model))
             }
             None => None,
         };
-        let valid = Arc::new(config.check().map_err(value_error)?);
         let textures = py.detach(|| shared_textures(&valid)).map_err(value_error)?;
         let worlds = py.detach(|| {
             (0..n)
@@ -479,14 +482,19 @@ impl PyBinocularWorlds {
     fn action_sets(&self) -> Vec<(String, Vec<f64>)> {
         self.joints()
             .iter()
-            .map(|&j| (j.name().to_owned(), self.config.actions.of(j).to_vec()))
+            .map(|&j| {
+                (
+                    j.name().to_owned(),
+                    self.config.config().actions.of(j).to_vec(),
+                )
+            })
             .collect()
     }
 
     /// Side of the square views (px).
     #[getter]
     fn view(&self) -> usize {
-        self.config.agent.view
+        self.config.config().agent.view
     }
 
     /// Per scale: its name, patches per frame and patch dimension.
@@ -494,7 +502,7 @@ impl PyBinocularWorlds {
         self.config
             .scales()
             .iter()
-            .zip(&self.config.scales)
+            .zip(&self.config.config().scales)
             .map(|(scale, c)| (c.name.clone(), scale.patch_count(), scale.layout().dim()))
             .collect()
     }
@@ -504,7 +512,7 @@ impl PyBinocularWorlds {
         self.config
             .scales()
             .iter()
-            .zip(&self.config.scales)
+            .zip(&self.config.config().scales)
             .map(|(scale, c)| {
                 let (x, y) = scale.window_origin();
                 (c.name.clone(), x, y, scale.params().window)
@@ -521,7 +529,7 @@ impl PyBinocularWorlds {
     /// Iterations per interval (an episode ends, truncated, after this many steps).
     #[getter]
     fn interval(&self) -> u64 {
-        self.config.training.interval
+        self.config.config().training.interval
     }
 
     /// Training textures to draw from.
@@ -638,7 +646,7 @@ impl PyBinocularWorlds {
         features: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let n = self.worlds.len();
-        let view = self.config.agent.view;
+        let view = self.config.config().agent.view;
         let out = PyDict::new(py);
         for (eye, name) in ["left", "right"].into_iter().enumerate() {
             let mut data = Vec::with_capacity(n * view * view);
@@ -695,7 +703,7 @@ impl PyBinocularWorlds {
             "reward",
             PyArray1::from_vec(py, column(&|w| w.agent.perception().reward)),
         )?;
-        let scales = self.config.scales.len();
+        let scales = self.config.config().scales.len();
         let errors: Vec<f32> = self
             .worlds
             .iter()

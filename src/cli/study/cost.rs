@@ -1,7 +1,7 @@
 //! A member's work in training iterations, for the study's progress bar.
 
 use aec::experiment::study::Member;
-use aec::experiment::testing::test_trials;
+use aec::experiment::testing::trial_count;
 use aec::experiment::training::test_iterations;
 
 /// A member's work in training iterations (the ETA times training and test points apart,
@@ -18,12 +18,12 @@ pub struct Cost {
 impl Cost {
     /// The cost of a member.
     pub fn of(m: &Member) -> Self {
-        let trials = test_trials(&m.config, m.config.textures.test).len();
-        let per_point = (trials as u64 * m.config.testing.iterations) / 3;
+        let trials = trial_count(&m.config, m.config.config().textures.test);
+        let per_point = (trials as u64 * m.config.config().testing.iterations) / 3;
         if m.trains() {
             Self {
-                iterations: m.config.training.iterations,
-                points: test_iterations(&m.config.training).len() as u64,
+                iterations: m.config.config().training.iterations,
+                points: test_iterations(&m.config.config().training).len() as u64,
                 per_point,
             }
         } else {

@@ -236,7 +236,7 @@ impl Runner {
             self.member_threads,
             tx,
         )?;
-        let bar = display.bar(Bar::Member, m.config.training.iterations.max(1))?;
+        let bar = display.bar(Bar::Member, m.config.config().training.iterations.max(1))?;
         bar.set_prefix(m.id());
         if !m.trains() {
             bar.set_length(1);
@@ -251,7 +251,7 @@ impl Runner {
             bar,
             said: Said::resumed_at(
                 resumed_at,
-                m.config.training.iterations,
+                m.config.config().training.iterations,
                 self.cost[index].points_before(resumed_at),
             ),
             pace: Pace::new(resumed_at, Instant::now()),
@@ -393,10 +393,13 @@ impl Runner {
 fn describe(m: &Member) -> String {
     let source = m.source_id().unwrap_or_default();
     match m.kind {
-        MemberKind::Train => format!("train, {} iterations", m.config.training.iterations),
+        MemberKind::Train => format!(
+            "train, {} iterations",
+            m.config.config().training.iterations
+        ),
         MemberKind::Continue { .. } => format!(
             "continue the model of {source}, {} iterations",
-            m.config.training.iterations
+            m.config.config().training.iterations
         ),
         MemberKind::Evaluate { .. } => format!("test only, the model of {source}"),
     }

@@ -15,11 +15,15 @@ fn the_default_is_the_paper_and_survives_a_round_trip() {
     assert_eq!(config.actions.vergence.len(), 13);
     let text = config.to_toml().expect("to toml");
     assert_eq!(
-        ExperimentConfig::from_toml(&text, "round trip").expect("parse"),
+        ExperimentConfig::from_toml(&text, "round trip")
+            .expect("parse")
+            .into_config(),
         config
     );
     assert_eq!(
-        ExperimentConfig::from_toml("", "empty").expect("parse"),
+        ExperimentConfig::from_toml("", "empty")
+            .expect("parse")
+            .into_config(),
         config
     );
 }
@@ -112,7 +116,9 @@ fn every_shipped_preset_is_valid() {
     for entry in std::fs::read_dir(&dir).expect("configs/") {
         let path = entry.expect("entry").path();
         if path.extension().is_some_and(|e| e == "toml") {
-            ExperimentConfig::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            ExperimentConfig::load(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+                .into_config();
             seen += 1;
         }
     }
@@ -145,9 +151,13 @@ fn an_empty_texture_folder_is_the_procedural_textures() {
     let mut table = base.to_table().expect("table");
     let over: toml::Table = toml::from_str("[textures]\nfolder = \"\"\n").expect("toml");
     aec_experiment::config::merge_layer(&mut table, &over);
-    let config = ExperimentConfig::from_table(table, "layers").expect("valid");
+    let config = ExperimentConfig::from_table(table, "layers")
+        .expect("valid")
+        .into_config();
     assert_eq!(config.textures.folder, None);
-    let direct = ExperimentConfig::from_toml("[textures]\nfolder = \"\"\n", "t").expect("valid");
+    let direct = ExperimentConfig::from_toml("[textures]\nfolder = \"\"\n", "t")
+        .expect("valid")
+        .into_config();
     assert_eq!(direct, ExperimentConfig::default());
 }
 
@@ -196,7 +206,9 @@ fn optics_keys_are_checked_and_stay_out_of_a_default_config() {
             .contains("optics")
     );
     let paper = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/paper.toml");
-    let paper = ExperimentConfig::load(&paper).expect("paper.toml");
+    let paper = ExperimentConfig::load(&paper)
+        .expect("paper.toml")
+        .into_config();
     assert_eq!(
         paper.world.optics,
         Default::default(),
@@ -205,10 +217,13 @@ fn optics_keys_are_checked_and_stay_out_of_a_default_config() {
     let text = "[world.optics]\nschedule = \"alternating\"\nin_testing = true\n\
                 [world.optics.right]\nblur_sigma_x_px = 33.0\nblur_sigma_y_px = 33.0\n\
                 inward_deg = 10.0\nmagnification = 1.25\n";
-    let config = ExperimentConfig::from_toml(text, "test").expect("valid");
+    let config = ExperimentConfig::from_toml(text, "test")
+        .expect("valid")
+        .into_config();
     assert_eq!(config.world.optics.right.blur_sigma_x_px, 33.0);
-    let again =
-        ExperimentConfig::from_toml(&config.to_toml().expect("toml"), "again").expect("parse");
+    let again = ExperimentConfig::from_toml(&config.to_toml().expect("toml"), "again")
+        .expect("parse")
+        .into_config();
     assert_eq!(again, config);
 }
 
@@ -231,5 +246,28 @@ fn the_testing_key_decides_whether_test_trials_see_the_optics() {
             .expect("test world");
         assert!(train.world().optics().is_active());
         assert_eq!(test.world().optics().is_active(), in_testing);
+    }
+}
+
+/// Counting a protocol's trials gives the number of trials it draws, for every shape of the
+/// protocol: fractions, textures, and the `max_textures` cap.
+#[test]
+fn the_trial_count_is_the_number_of_trials_drawn() {
+    for (fractions, max_textures, textures) in [
+        (vec![0.0, 0.5, 1.0], None, 10),
+        (vec![1.0], Some(3), 10),
+        (vec![0.25, 0.75], Some(20), 4),
+        (vec![0.0], None, 0),
+    ] {
+        let mut config = ExperimentConfig::default();
+        config.testing.velocity_fractions = fractions;
+        config.testing.max_textures = max_textures;
+        let config = config.check().expect("valid");
+        assert_eq!(
+            aec_experiment::testing::trial_count(&config, textures),
+            aec_experiment::testing::test_trials(&config, textures).len(),
+            "{:?}",
+            config.config().testing
+        );
     }
 }

@@ -42,7 +42,8 @@ fn dictionaries(trainer: &Trainer) -> Vec<Vec<u32>> {
 /// A finished tiny source run (seed 3).
 fn source(name: &str) -> (PathBuf, Vec<u8>) {
     let dir = fresh_dir(&format!("{name}-source"));
-    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 3).expect("start");
+    let mut trainer =
+        Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 3).expect("start");
     trainer.run(None, &mut quiet).expect("train");
     let model = model_bytes(&trainer);
     (dir, model)
@@ -55,7 +56,7 @@ fn overrides(text: &str) -> toml::Table {
 #[test]
 fn a_continued_run_starts_from_the_source_model_and_resumes_exactly() {
     let (src, source_model) = source("exact");
-    let base = ExperimentConfig::tiny();
+    let base = ExperimentConfig::tiny().check().expect("valid");
     let config = continuation_config(
         &base,
         &overrides("[training]\niterations = 120\n[world.optics.right]\nblur_sigma_x_px = 3.0\n"),
@@ -119,7 +120,7 @@ fn a_continued_run_starts_from_the_source_model_and_resumes_exactly() {
 fn the_first_test_point_of_an_unchanged_continuation_is_the_sources_last() {
     let (src, _) = source("same");
     let config = continuation_config(
-        &ExperimentConfig::tiny(),
+        &ExperimentConfig::tiny().check().expect("valid"),
         &overrides("[training]\niterations = 40\n"),
         "test",
     )
@@ -143,7 +144,7 @@ fn the_first_test_point_of_an_unchanged_continuation_is_the_sources_last() {
 fn frozen_dictionaries_stay_as_the_source_left_them_while_the_learner_learns() {
     let (src, _) = source("frozen");
     let config = continuation_config(
-        &ExperimentConfig::tiny(),
+        &ExperimentConfig::tiny().check().expect("valid"),
         &overrides("[training]\niterations = 80\n[dictionary]\nfrozen = true\n"),
         "test",
     )
@@ -160,7 +161,7 @@ fn frozen_dictionaries_stay_as_the_source_left_them_while_the_learner_learns() {
 
 #[test]
 fn keys_that_shape_the_model_are_refused_naming_the_key() {
-    let base = ExperimentConfig::tiny();
+    let base = ExperimentConfig::tiny().check().expect("valid");
     for (text, key) in [
         ("[agent]\njoints = [\"vergence\"]\n", "agent.joints"),
         ("[learner]\nupdate_delay = 3\n", "learner.update_delay"),

@@ -185,7 +185,9 @@ fn factory() -> ShiftFactory {
 fn the_protocols_train_test_and_resume_an_agent_in_another_world() {
     let mut quiet = |_: Progress| {};
     let straight = fresh_dir("straight");
-    let mut trainer = Trainer::start_with(&straight, config(), 2, factory()).expect("start");
+    let mut trainer =
+        Trainer::start_with(&straight, config().check().expect("valid"), 2, factory())
+            .expect("start");
     assert_eq!(
         trainer.run(None, &mut quiet).expect("run"),
         RunEnd::Finished
@@ -209,7 +211,8 @@ fn the_protocols_train_test_and_resume_an_agent_in_another_world() {
     // Stopped and resumed, the run in this world ends as the uninterrupted one: its snapshot
     // went through the checkpoint.
     let split = fresh_dir("split");
-    let mut first = Trainer::start_with(&split, config(), 2, factory()).expect("start");
+    let mut first =
+        Trainer::start_with(&split, config().check().expect("valid"), 2, factory()).expect("start");
     first.run(Some(80), &mut quiet).expect("first half");
     drop(first);
     let mut second = Trainer::resume_with(&split, |_| Ok(factory())).expect("resume");

@@ -17,7 +17,7 @@ fn fresh_dir(name: &str) -> PathBuf {
 /// The `entropy_<joint>` columns of every metrics window of a run of `config`.
 fn entropies(config: ExperimentConfig, name: &str) -> Vec<Vec<f64>> {
     let dir = fresh_dir(name);
-    let mut trainer = Trainer::start(&dir, config, 3).expect("start");
+    let mut trainer = Trainer::start(&dir, config.check().expect("valid"), 3).expect("start");
     trainer.run(None, &mut |_: Progress| {}).expect("run");
     let text = std::fs::read_to_string(Path::new(&dir).join("metrics.csv")).expect("metrics.csv");
     let mut lines = text.lines();

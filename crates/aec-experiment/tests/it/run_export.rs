@@ -43,7 +43,8 @@ fn tiny_run() -> &'static Path {
     static RUN: OnceLock<PathBuf> = OnceLock::new();
     RUN.get_or_init(|| {
         let dir = temp("run");
-        let mut trainer = Trainer::start(&dir, tiny_config(), 3).expect("start");
+        let mut trainer =
+            Trainer::start(&dir, tiny_config().check().expect("valid"), 3).expect("start");
         trainer.run(None, &mut |_| {}).expect("train");
         dir
     })
@@ -81,7 +82,7 @@ fn export_writes_npy_files_that_hold_the_run_exactly() {
     let out = temp("export");
     let arrays = export_run(&run, &out).expect("export");
     assert_eq!(arrays.len(), 2 * 2 + 2, "4 dictionaries, tests, metrics");
-    let initial = Model::new(&run.config.check().expect("valid"), run.seed).expect("initial model");
+    let initial = Model::new(&run.config, run.seed).expect("initial model");
     for (stage, model) in [("init", &initial), ("final", &run.state.model)] {
         for (k, scale) in ["coarse", "fine"].iter().enumerate() {
             let bytes =

@@ -30,7 +30,8 @@ fn quiet(_: Progress) {}
 /// A tiny run stopped at iteration 80 (of 160), its trainer dropped.
 fn half_run(name: &str) -> PathBuf {
     let dir = fresh_dir(name);
-    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 5).expect("start");
+    let mut trainer =
+        Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 5).expect("start");
     let end = trainer.run(Some(80), &mut quiet).expect("run");
     assert_eq!(end, RunEnd::Stopped { iteration: 80 });
     dir
@@ -39,7 +40,8 @@ fn half_run(name: &str) -> PathBuf {
 #[test]
 fn a_second_writer_is_refused_while_the_first_holds_the_run() {
     let dir = fresh_dir("writers");
-    let trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 1).expect("start");
+    let trainer =
+        Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 1).expect("start");
     let err = Trainer::resume(&dir).expect_err("a second writer must be refused");
     assert!(
         matches!(err, ExperimentError::RunDir(RunDirError::Locked { pid: Some(p), .. }) if p == std::process::id()),
@@ -54,7 +56,7 @@ fn an_edited_config_is_refused_on_resume_naming_the_keys() {
     let dir = half_run("edited");
     let path = dir.join("config.toml");
     let original = read(&dir, "config.toml");
-    let mut config = ExperimentConfig::load(&path).expect("load");
+    let mut config = ExperimentConfig::read(&path).expect("read");
     config.learner = config.learner.critic_rate(0.2);
     config.testing.velocity_fractions = vec![0.5];
     std::fs::write(&path, config.to_toml().expect("toml")).expect("write");
@@ -77,7 +79,7 @@ fn a_checkpoint_of_another_run_with_the_same_shapes_is_refused() {
     let theirs = fresh_dir("theirs");
     let mut config = ExperimentConfig::tiny();
     config.learner = config.learner.actor_rate(0.1);
-    let mut other = Trainer::start(&theirs, config, 5).expect("start");
+    let mut other = Trainer::start(&theirs, config.check().expect("valid"), 5).expect("start");
     other.run(Some(80), &mut quiet).expect("run");
     drop(other);
     std::fs::copy(theirs.join("checkpoint.bin"), ours.join("checkpoint.bin")).expect("copy");
@@ -117,13 +119,15 @@ fn a_failed_start_leaves_nothing_behind() {
     let dir = fresh_dir("failed-start");
     let mut config = ExperimentConfig::tiny();
     config.textures.folder = Some(dir.with_extension("no-such-folder"));
-    let err = Trainer::start(&dir, config, 1).expect_err("no such texture folder");
-    assert!(matches!(err, ExperimentError::Textures(_)), "{err}");
+    let err = Trainer::start(&dir, config.check().expect("valid"), 1)
+        .expect_err("no such texture folder");
+    assert!(matches!(err, ExperimentError::Images(_)), "{err}");
     assert!(
         !dir.exists(),
         "a failed start must not create the run directory"
     );
-    Trainer::start(&dir, ExperimentConfig::tiny(), 1).expect("the directory is still free");
+    Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 1)
+        .expect("the directory is still free");
 }
 
 #[test]
@@ -144,7 +148,7 @@ fn a_relative_texture_folder_is_resolved_against_the_config_file() {
     std::fs::create_dir_all(dir.join("study")).expect("dir");
     let path = dir.join("study").join("run.toml");
     std::fs::write(&path, "[textures]\nfolder = \"../images\"\n").expect("write");
-    let config = ExperimentConfig::load(&path).expect("load");
+    let config = ExperimentConfig::load(&path).expect("load").into_config();
     let folder = config.textures.folder.expect("folder");
     assert!(folder.is_absolute(), "{}", folder.display());
     assert_eq!(
@@ -177,7 +181,7 @@ fn a_run_is_refused_before_anything_is_allocated_when_it_cannot_fit_memory() {
     let dir = fresh_dir("memory");
     let mut config = ExperimentConfig::tiny();
     config.scales[0].atoms = 100_000_000;
-    let err = Trainer::start(&dir, config, 1).expect_err("too large");
+    let err = Trainer::start(&dir, config.check().expect("valid"), 1).expect_err("too large");
     assert!(
         err.to_string().contains("scales[0] (coarse).atoms"),
         "{err}"
@@ -191,7 +195,12 @@ fn a_run_is_refused_before_anything_is_allocated_when_it_cannot_fit_memory() {
 #[test]
 fn an_interrupted_run_checkpoints_and_resumes_exactly() {
     let straight = fresh_dir("straight");
-    let mut trainer = Trainer::start(&straight, ExperimentConfig::tiny(), 9).expect("start");
+    let mut trainer = Trainer::start(
+        &straight,
+        ExperimentConfig::tiny().check().expect("valid"),
+        9,
+    )
+    .expect("start");
     assert_eq!(
         trainer.run(None, &mut quiet).expect("run"),
         RunEnd::Finished
@@ -199,7 +208,8 @@ fn an_interrupted_run_checkpoints_and_resumes_exactly() {
     drop(trainer);
 
     let broken = fresh_dir("broken");
-    let mut trainer = Trainer::start(&broken, ExperimentConfig::tiny(), 9).expect("start");
+    let mut trainer = Trainer::start(&broken, ExperimentConfig::tiny().check().expect("valid"), 9)
+        .expect("start");
     let flag = trainer.interrupt_flag();
     flag.store(true, Ordering::Relaxed);
     assert_eq!(
@@ -261,7 +271,7 @@ fn an_interrupted_run_checkpoints_and_resumes_exactly() {
 fn a_checkpoint_that_does_not_fit_its_config_is_a_typed_error_for_the_analysis() {
     let dir = half_run("misfit");
     let path = dir.join("config.toml");
-    let mut config = ExperimentConfig::load(&path).expect("load");
+    let mut config = ExperimentConfig::read(&path).expect("read");
     config.scales.truncate(1);
     std::fs::write(&path, config.to_toml().expect("toml")).expect("write");
     // The checkpoint's configuration names the change first (as `resume` does) ...
@@ -288,7 +298,8 @@ fn a_start_killed_before_its_config_is_taken_over_by_the_next_start() {
     std::fs::create_dir_all(&dir).expect("dir");
     std::fs::write(dir.join(".aec-run"), "999999\n").expect("claim");
     std::fs::write(dir.join("seed"), "5\n").expect("seed");
-    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 5).expect("taken over");
+    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 5)
+        .expect("taken over");
     assert_eq!(
         trainer.run(Some(40), &mut quiet).expect("run"),
         RunEnd::Stopped { iteration: 40 }
@@ -322,12 +333,18 @@ fn a_summary_left_behind_by_a_kill_is_rewritten_on_resume() {
 #[test]
 fn rows_of_a_repeated_test_point_that_its_checkpoint_lacks_are_dropped() {
     let straight = fresh_dir("retest-straight");
-    let mut trainer = Trainer::start(&straight, ExperimentConfig::tiny(), 6).expect("start");
+    let mut trainer = Trainer::start(
+        &straight,
+        ExperimentConfig::tiny().check().expect("valid"),
+        6,
+    )
+    .expect("start");
     trainer.run(None, &mut quiet).expect("run");
     drop(trainer);
 
     let dir = fresh_dir("retest");
-    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 6).expect("start");
+    let mut trainer =
+        Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 6).expect("start");
     trainer.interrupt_flag().store(true, Ordering::Relaxed);
     assert_eq!(
         trainer.run(None, &mut quiet).expect("run"),
@@ -408,7 +425,12 @@ fn write_format_4(path: &Path) {
 fn a_format_4_checkpoint_is_read_and_its_run_resumes_exactly() {
     use aec_experiment::training::TrainingState;
     let straight = fresh_dir("v4-straight");
-    let mut trainer = Trainer::start(&straight, ExperimentConfig::tiny(), 5).expect("start");
+    let mut trainer = Trainer::start(
+        &straight,
+        ExperimentConfig::tiny().check().expect("valid"),
+        5,
+    )
+    .expect("start");
     trainer.run(None, &mut quiet).expect("run");
     drop(trainer);
 
@@ -454,7 +476,12 @@ fn a_format_5_checkpoint_is_read_and_its_run_resumes_exactly() {
     use aec_experiment::checkpoint;
     use aec_experiment::training::TrainingState;
     let straight = fresh_dir("v5-straight");
-    let mut trainer = Trainer::start(&straight, ExperimentConfig::tiny(), 5).expect("start");
+    let mut trainer = Trainer::start(
+        &straight,
+        ExperimentConfig::tiny().check().expect("valid"),
+        5,
+    )
+    .expect("start");
     trainer.run(None, &mut quiet).expect("run");
     drop(trainer);
 
@@ -513,7 +540,8 @@ fn a_directory_holding_other_files_than_an_aborted_start_is_refused_naming_them(
     std::fs::remove_file(dir.join("config.toml")).expect("rm");
     let checkpoint = bytes(&dir, "checkpoint.bin");
     let metrics = bytes(&dir, "metrics.csv");
-    let err = Trainer::start(&dir, ExperimentConfig::tiny(), 2).expect_err("must be refused");
+    let err = Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 2)
+        .expect_err("must be refused");
     let ExperimentError::RunDir(RunDirError::NotEmpty { entries, .. }) = &err else {
         panic!("expected NotEmpty, got {err}");
     };
@@ -529,7 +557,8 @@ fn a_directory_holding_other_files_than_an_aborted_start_is_refused_naming_them(
     let user = fresh_dir("not-empty-user");
     std::fs::create_dir_all(&user).expect("dir");
     std::fs::write(user.join("seed"), "7\n").expect("write");
-    let err = Trainer::start(&user, ExperimentConfig::tiny(), 2).expect_err("refused");
+    let err = Trainer::start(&user, ExperimentConfig::tiny().check().expect("valid"), 2)
+        .expect_err("refused");
     assert!(
         matches!(&err, ExperimentError::RunDir(RunDirError::NotEmpty { entries, .. }) if entries == &["seed"]),
         "{err}"
@@ -537,10 +566,16 @@ fn a_directory_holding_other_files_than_an_aborted_start_is_refused_naming_them(
     // What a start killed before its config leaves is taken over; an empty directory is used.
     std::fs::write(user.join(".aec-run"), "999999\n").expect("claim");
     std::fs::write(user.join("config.toml.tmp"), "half").expect("tmp");
-    drop(Trainer::start(&user, ExperimentConfig::tiny(), 2).expect("a dead start is taken over"));
+    drop(
+        Trainer::start(&user, ExperimentConfig::tiny().check().expect("valid"), 2)
+            .expect("a dead start is taken over"),
+    );
     let empty = fresh_dir("not-empty-empty");
     std::fs::create_dir_all(&empty).expect("dir");
-    drop(Trainer::start(&empty, ExperimentConfig::tiny(), 2).expect("an empty directory"));
+    drop(
+        Trainer::start(&empty, ExperimentConfig::tiny().check().expect("valid"), 2)
+            .expect("an empty directory"),
+    );
 }
 
 /// Issue 28 item 2: the lock is on the directory itself, so deleting `.aec-run` (a stale-lock
@@ -548,7 +583,8 @@ fn a_directory_holding_other_files_than_an_aborted_start_is_refused_naming_them(
 #[test]
 fn deleting_the_lock_file_does_not_let_a_second_writer_in() {
     let dir = fresh_dir("unlinked-lock");
-    let trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 1).expect("start");
+    let trainer =
+        Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 1).expect("start");
     std::fs::remove_file(dir.join(".aec-run")).expect("rm .aec-run");
     let err = Trainer::resume(&dir).expect_err("a second writer must be refused");
     assert!(
@@ -565,7 +601,8 @@ fn deleting_the_lock_file_does_not_let_a_second_writer_in() {
 fn a_foreign_checkpoint_copied_with_its_seed_is_refused() {
     let ours = half_run("foreign-ours");
     let theirs = fresh_dir("foreign-theirs");
-    let mut other = Trainer::start(&theirs, ExperimentConfig::tiny(), 6).expect("start");
+    let mut other = Trainer::start(&theirs, ExperimentConfig::tiny().check().expect("valid"), 6)
+        .expect("start");
     other.run(Some(80), &mut quiet).expect("run");
     drop(other);
     for file in ["checkpoint.bin", "seed"] {
@@ -632,7 +669,7 @@ fn an_edited_csv_value_is_refused_by_resume_and_the_readers() {
 fn every_reader_refuses_an_edited_config_naming_the_key() {
     let dir = half_run("reader-config");
     let path = dir.join("config.toml");
-    let mut config = ExperimentConfig::load(&path).expect("load");
+    let mut config = ExperimentConfig::read(&path).expect("read");
     config.textures.seed = 601;
     std::fs::write(&path, config.to_toml().expect("toml")).expect("write");
     for err in [

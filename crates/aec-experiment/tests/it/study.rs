@@ -96,7 +96,9 @@ fn every_study_and_config_of_the_lab_loads() {
             assert!(!study.members.is_empty(), "{}", path.display());
             studies += 1;
         } else {
-            ExperimentConfig::load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            ExperimentConfig::load(path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+                .into_config();
             configs += 1;
         }
     }
@@ -142,9 +144,9 @@ fn paper_all_is_the_union_of_the_paper_studies_without_duplicates() {
     }
     assert_eq!(all.sections.len(), expected);
     // Figure 5B's K = 600 is the standard agent itself; the ablations change what they say.
-    let std = &all.condition_members("STD")[0].config;
+    let std = all.condition_members("STD")[0].config.config();
     assert_eq!(std.scales[0].atoms, 600);
-    let nfs = &all.condition_members("NFS")[0].config;
+    let nfs = all.condition_members("NFS")[0].config.config();
     assert_eq!(nfs.scales.len(), 1);
     assert_eq!(std.changed_keys(nfs).expect("diff"), vec!["scales"]);
     let sphere = all.condition_members("sphere")[0];
@@ -155,7 +157,7 @@ fn paper_all_is_the_union_of_the_paper_studies_without_duplicates() {
         }
     );
     assert_eq!(
-        std.changed_keys(&sphere.config).expect("diff"),
+        std.changed_keys(sphere.config.config()).expect("diff"),
         vec![
             "world.stimulus.shape.diameter",
             "world.stimulus.shape.kind",
@@ -177,9 +179,9 @@ fn the_short_form_sets_length_seeds_and_keys_of_every_member() {
     assert_eq!(study.members.len(), 4 * 2);
     for m in &study.members {
         assert!(m.seed <= 2);
-        assert_eq!(m.config.textures.test, 10, "{}", m.id());
-        assert_eq!(m.config.training.iterations, 100_000);
-        assert_eq!(m.config.training.test_points, 2);
+        assert_eq!(m.config.config().textures.test, 10, "{}", m.id());
+        assert_eq!(m.config.config().training.iterations, 100_000);
+        assert_eq!(m.config.config().training.test_points, 2);
     }
     for bad in ["textures.test", "=3", "a..b=1"] {
         let err = StudyOptions::default().set_key(bad).unwrap_err();
@@ -400,14 +402,20 @@ fn an_evaluation_of_the_unchanged_world_repeats_the_last_test_point() {
         Ok(EvaluationEnd::Finished(_))
     ));
     assert_eq!(std::fs::read(out.join("tests.csv")).expect("tests"), before);
-    let mut sphere = config;
+    let mut sphere = config.into_config();
     sphere.world.stimulus.shape =
         toml::from_str::<toml::Table>("shape = { kind = \"sphere\", diameter = 1.5 }")
             .ok()
             .and_then(|t| t.get("shape").cloned())
             .and_then(|v| v.try_into().ok())
             .expect("shape");
-    let err = evaluation::evaluate(&trained.dir(&root), sphere, &out, &flag).unwrap_err();
+    let err = evaluation::evaluate(
+        &trained.dir(&root),
+        sphere.check().expect("valid"),
+        &out,
+        &flag,
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("world.stimulus.shape"), "{err}");
     // Overrides outside the testing conditions are refused, naming the key.
     let overrides: toml::Table = toml::from_str("[sparse]\nlearning_rate = 0.1\n").expect("toml");
@@ -565,9 +573,12 @@ fn a_continued_condition_trains_on_from_its_sources_model() {
     );
     assert!(frozen.trains());
     assert_eq!(frozen.source_id().as_deref(), Some("MD/seed-1"));
-    assert!(frozen.config.dictionary.frozen);
-    assert_eq!(frozen.config.world.optics.right.blur_sigma_x_px, 0.1);
-    assert_eq!(frozen.config.training.iterations, 80);
+    assert!(frozen.config.config().dictionary.frozen);
+    assert_eq!(
+        frozen.config.config().world.optics.right.blur_sigma_x_px,
+        0.1
+    );
+    assert_eq!(frozen.config.config().training.iterations, 80);
     // The second SLURM array: it starts from a member of the first.
     assert_eq!(study.members_of_kind(false), vec![frozen]);
 

@@ -68,14 +68,15 @@ fn check_resume_is_exact(config: &ExperimentConfig, name: &str) -> Vec<u8> {
     let mut quiet = |_: Progress| {};
 
     let straight = fresh_dir(&format!("{name}-straight"));
-    let mut trainer = Trainer::start(&straight, config.clone(), 7).expect("start");
+    let mut trainer =
+        Trainer::start(&straight, config.clone().check().expect("valid"), 7).expect("start");
     trainer.run(None, &mut quiet).expect("run");
     let straight_model =
         bincode::serde::encode_to_vec(trainer.agent().model(), bincode::config::standard())
             .expect("encode");
 
     let split = fresh_dir(&format!("{name}-split"));
-    let mut first = Trainer::start(&split, config, 7).expect("start");
+    let mut first = Trainer::start(&split, config.check().expect("valid"), 7).expect("start");
     first.run(Some(80), &mut quiet).expect("first half");
     assert_eq!(first.iteration(), 80);
     drop(first);
@@ -133,7 +134,8 @@ fn check_resume_is_exact(config: &ExperimentConfig, name: &str) -> Vec<u8> {
 fn rows_written_after_the_last_checkpoint_are_dropped_on_resume() {
     let dir = fresh_dir("killed");
     let mut quiet = |_: Progress| {};
-    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 3).expect("start");
+    let mut trainer =
+        Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 3).expect("start");
     trainer.run(Some(40), &mut quiet).expect("run");
     drop(trainer);
     // A run killed after appending rows but before replacing the checkpoint.
@@ -153,8 +155,9 @@ fn rows_written_after_the_last_checkpoint_are_dropped_on_resume() {
 fn a_new_run_refuses_an_existing_run_directory() {
     let dir = fresh_dir("exists");
     let config = ExperimentConfig::tiny();
-    Trainer::start(&dir, config.clone(), 1).expect("start");
-    let err = Trainer::start(&dir, config, 1).expect_err("second start must fail");
+    Trainer::start(&dir, config.clone().check().expect("valid"), 1).expect("start");
+    let err = Trainer::start(&dir, config.check().expect("valid"), 1)
+        .expect_err("second start must fail");
     assert!(err.to_string().contains("already holds a run"), "{err}");
 }
 
@@ -163,7 +166,8 @@ fn every_test_point_keeps_a_snapshot_of_the_dictionaries() {
     let dir = fresh_dir("snapshots");
     let config = ExperimentConfig::tiny();
     let mut quiet = |_: Progress| {};
-    let mut trainer = Trainer::start(&dir, config.clone(), 5).expect("start");
+    let mut trainer =
+        Trainer::start(&dir, config.clone().check().expect("valid"), 5).expect("start");
     trainer.run(None, &mut quiet).expect("run");
     let tested = trainer.test_iterations();
     drop(trainer);
@@ -230,7 +234,8 @@ fn file_digests(dir: &Path) -> Vec<(String, u32)> {
 fn zz_print_digests() {
     let dir = fresh_dir("digest");
     let mut quiet = |_: Progress| {};
-    let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny(), 7).expect("start");
+    let mut trainer =
+        Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 7).expect("start");
     trainer.run(None, &mut quiet).expect("run");
     drop(trainer);
     for (name, crc) in file_digests(&dir) {

@@ -40,7 +40,8 @@ pub(crate) fn tiny_run() -> &'static Path {
     static RUN: OnceLock<PathBuf> = OnceLock::new();
     RUN.get_or_init(|| {
         let dir = temp("run");
-        let mut trainer = Trainer::start(&dir, tiny_config(), 3).expect("start");
+        let mut trainer =
+            Trainer::start(&dir, tiny_config().check().expect("valid"), 3).expect("start");
         trainer.run(None, &mut |_| {}).expect("train");
         dir
     })
@@ -267,7 +268,9 @@ fn pooling_joins_the_seeds_of_one_configuration_only() {
     let (a, mut b, mut c) = (open(), open(), open());
     b.seed += 1;
     b.name = "second-seed".into();
-    c.config.agent.vergence_mask = !c.config.agent.vergence_mask;
+    let mut other = c.config.config().clone();
+    other.agent.vergence_mask = !other.agent.vergence_mask;
+    c.config = other.check().expect("valid");
     c.name = "other-config".into();
     let runs = [a, b, c];
     let groups = pool_by_config(&runs).expect("pool");

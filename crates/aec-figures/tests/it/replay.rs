@@ -17,18 +17,18 @@ use crate::figures::{temp, tiny_run};
 #[test]
 fn a_replay_ends_each_trial_with_the_errors_of_tests_csv() {
     let run = TrainedRun::open(tiny_run()).expect("open");
-    let config = run.config.check().expect("config");
-    let textures = TextureSet::load(&run.config).expect("textures");
-    let all = test_trials(&config, textures.test.len());
+    let config = &run.config;
+    let textures = TextureSet::load(config).expect("textures");
+    let all = test_trials(config, textures.test.len());
     let trials = spread_trials(&all, 3);
     assert_eq!(trials.len(), 3);
     assert_eq!(trials[0].index, 0);
     assert!(trials.windows(2).all(|w| w[0].index < w[1].index));
 
-    let recorded = record_trials(&config, &textures, &run.state.model, &trials).expect("record");
+    let recorded = record_trials(config, &textures, &run.state.model, &trials).expect("record");
     let csv = fs::read_to_string(tiny_run().join("tests.csv")).expect("tests.csv");
     for r in &recorded {
-        assert_eq!(r.frames.len() as u64, config.testing.iterations);
+        assert_eq!(r.frames.len() as u64, config.config().testing.iterations);
         let row = csv_row(run.state.iteration, &r.result);
         assert!(
             csv.lines().any(|line| line == row),
@@ -37,9 +37,12 @@ fn a_replay_ends_each_trial_with_the_errors_of_tests_csv() {
         );
         // What the eyes saw is an image, and every scale has its input and reconstruction.
         let f = &r.frames[0];
-        assert_eq!(f.left.len(), config.agent.view * config.agent.view);
+        assert_eq!(
+            f.left.len(),
+            config.config().agent.view * config.config().agent.view
+        );
         assert!(f.left.iter().any(|&v| v != f.left[0]));
-        assert_eq!(f.scales.len(), config.scales.len());
+        assert_eq!(f.scales.len(), config.config().scales.len());
         for s in &f.scales {
             assert_eq!(s.input.len(), s.side * s.side);
             assert_eq!(s.reconstruction.len(), s.side * s.side);
@@ -48,8 +51,8 @@ fn a_replay_ends_each_trial_with_the_errors_of_tests_csv() {
     }
     // The untrained agent starts where the trained one started (the first frame's views and
     // errors are the world's), and the trained one is not the untrained one.
-    let initial = Model::new(&config, run.seed).expect("initial model");
-    let untrained = record_trials(&config, &textures, &initial, &trials).expect("record");
+    let initial = Model::new(config, run.seed).expect("initial model");
+    let untrained = record_trials(config, &textures, &initial, &trials).expect("record");
     assert_eq!(untrained[0].frames[0].left, recorded[0].frames[0].left);
     assert_eq!(untrained[0].frames[0].truth, recorded[0].frames[0].truth);
 
@@ -72,8 +75,8 @@ fn a_replay_ends_each_trial_with_the_errors_of_tests_csv() {
         ..ReplayOptions::default()
     };
     let mut calls = 0;
-    let info = draw_replay(&config, &agents, &options, &gif, &mut |_, _| calls += 1).expect("draw");
-    let n = 3 * config.testing.iterations as usize;
+    let info = draw_replay(config, &agents, &options, &gif, &mut |_, _| calls += 1).expect("draw");
+    let n = 3 * config.config().testing.iterations as usize;
     assert_eq!(info.frames, n);
     assert_eq!(calls, n);
     assert_eq!(info.bytes, fs::metadata(&gif).expect("gif").len());
@@ -102,7 +105,7 @@ fn a_replay_ends_each_trial_with_the_errors_of_tests_csv() {
     }
     // One row more for the second agent than for one.
     let single = draw_replay(
-        &config,
+        config,
         &agents[..1],
         &options,
         &dir.join("one.gif"),
@@ -117,7 +120,7 @@ fn a_replay_ends_each_trial_with_the_errors_of_tests_csv() {
     other.trials.pop();
     assert!(
         draw_replay(
-            &config,
+            config,
             &[agents[0].clone(), other],
             &options,
             &gif,

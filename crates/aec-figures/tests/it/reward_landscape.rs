@@ -29,9 +29,9 @@ fn dictionaries_that_learned_fixated_stimuli_make_the_reward_peak_at_zero_vergen
     let mut config = ExperimentConfig::tiny();
     config.textures.test = 2;
     let valid = config.check().expect("config");
-    let textures = TextureSet::load(&config).expect("textures");
+    let textures = TextureSet::load(&valid).expect("textures");
     let world = ProbeWorld {
-        config: &config,
+        config: &valid,
         textures: &textures.test,
         background: &textures.background,
     };
