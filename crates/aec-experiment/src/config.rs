@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use aec_icub::{TrainingDrawParams, TrainingDrawValidParams, WorldParams, WorldValidParams};
 use aec_nac::{NacParams, NacValidParams};
 use aec_sparse::{GaborInit, SparseCoderParams, SparseCoderValidParams};
-use aec_whiten::{Scale, ScaleParams, WhiteningParams};
+use aec_whiten::{Scale, ScaleParams, WhiteningParams, WhiteningValidParams};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ConfigError, InvalidValue};
@@ -563,7 +563,7 @@ impl ExperimentConfig {
     pub fn parse_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
         let mut config: Self = toml::from_str(text).map_err(|source| ConfigError::Parse {
             origin: origin.to_owned(),
-            message: source.to_string(),
+            source: Box::new(source),
         })?;
         config.textures.drop_empty_folder();
         Ok(config)
@@ -605,7 +605,7 @@ impl ExperimentConfig {
                 .try_into()
                 .map_err(|source: toml::de::Error| ConfigError::Parse {
                     origin: origin.to_owned(),
-                    message: source.to_string(),
+                    source: Box::new(source),
                 })?;
         config.textures.drop_empty_folder();
         config.check()
@@ -617,9 +617,7 @@ impl ExperimentConfig {
     /// # Errors
     /// [`ConfigError::Serialize`] (not expected for a valid configuration).
     pub fn to_table(&self) -> Result<toml::Table, ConfigError> {
-        toml::Table::try_from(self).map_err(|source| ConfigError::Serialize {
-            message: source.to_string(),
-        })
+        toml::Table::try_from(self).map_err(|source| ConfigError::Serialize { source })
     }
 
     /// The keys (dotted TOML paths, `scales[1].atoms`) whose values differ between `self` and
@@ -636,9 +634,7 @@ impl ExperimentConfig {
     /// # Errors
     /// [`ConfigError::Serialize`] (not expected for a valid configuration).
     pub fn to_toml(&self) -> Result<String, ConfigError> {
-        toml::to_string_pretty(self).map_err(|source| ConfigError::Serialize {
-            message: source.to_string(),
-        })
+        toml::to_string_pretty(self).map_err(|source| ConfigError::Serialize { source })
     }
 
     /// Checks every value, and that the sections fit together, and returns the configuration
@@ -1042,7 +1038,7 @@ pub struct ValidConfig {
     config: ExperimentConfig,
     world: WorldValidParams,
     draw: TrainingDrawValidParams,
-    whitening: WhiteningParams,
+    whitening: WhiteningValidParams,
     scales: Vec<Scale>,
     sparse: SparseCoderValidParams,
     learner: NacValidParams,
@@ -1088,7 +1084,7 @@ impl ValidConfig {
         &self.draw
     }
     /// `[whitening]`, checked.
-    pub fn whitening(&self) -> WhiteningParams {
+    pub fn whitening(&self) -> WhiteningValidParams {
         self.whitening
     }
     /// The `[[scales]]`, checked against the agent's view.
@@ -1142,7 +1138,7 @@ pub fn read_layer(path: &Path) -> Result<toml::Table, ConfigError> {
     let text = read_config_text(path)?;
     let parse_err = |source: toml::de::Error| ConfigError::Parse {
         origin: path.display().to_string(),
-        message: source.to_string(),
+        source: Box::new(source),
     };
     toml::from_str::<ExperimentConfig>(&text).map_err(parse_err)?;
     let mut table: toml::Table = toml::from_str(&text).map_err(parse_err)?;

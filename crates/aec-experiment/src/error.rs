@@ -27,12 +27,12 @@ pub enum ConfigError {
         limit: u64,
     },
     /// The text is not a valid configuration (syntax, unknown key, wrong type).
-    #[error("config {origin}: {message}")]
+    #[error("config {origin}: {source}")]
     Parse {
         /// File name or other origin of the text.
         origin: String,
-        /// What the TOML parser said (names the key and the line).
-        message: String,
+        /// What the TOML parser said (names the key and the line; boxed: it is large).
+        source: Box<toml::de::Error>,
     },
     /// A value is out of range or inconsistent with another.
     #[error("config key `{key}`: {reason}")]
@@ -45,10 +45,10 @@ pub enum ConfigError {
         reason: InvalidValue,
     },
     /// The configuration could not be written as TOML.
-    #[error("cannot write config as TOML: {message}")]
+    #[error("cannot write config as TOML: {source}")]
     Serialize {
         /// What the serialiser said.
-        message: String,
+        source: toml::ser::Error,
     },
 }
 

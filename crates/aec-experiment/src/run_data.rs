@@ -131,9 +131,10 @@ pub enum RunDataError {
         /// What happened to the source.
         reason: String,
     },
-    /// `evaluation.json` cannot be read.
+    /// `evaluation.json` cannot be read, or the run's identity cannot be compared with its
+    /// configuration.
     #[error("{0}")]
-    Evaluation(String),
+    Evaluation(#[source] Box<crate::ExperimentError>),
     /// The checkpoint belongs to another seed than the run's `seed` file.
     #[error("{path} holds seed {found}, the run's seed file says {expected}")]
     SeedMismatch {
@@ -442,7 +443,7 @@ impl RunResults {
             })?;
         let seed = dir.read_seed()?;
         let evaluation =
-            evaluation::read_record(root).map_err(|e| RunDataError::Evaluation(e.to_string()))?;
+            evaluation::read_record(root).map_err(|e| RunDataError::Evaluation(Box::new(e)))?;
         // The checkpoint first: a writer appends rows before it replaces the checkpoint, so the
         // files read after it hold at least the rows it covers.
         let checkpoint_path = dir.checkpoint();
@@ -469,7 +470,7 @@ impl RunResults {
             if let Some(identity) = &state.identity {
                 let keys = identity
                     .changed_keys(config.config())
-                    .map_err(|e| RunDataError::Evaluation(e.to_string()))?;
+                    .map_err(|e| RunDataError::Evaluation(Box::new(e)))?;
                 if !keys.is_empty() {
                     return Err(RunDataError::ConfigChanged {
                         path: config_path,
@@ -488,7 +489,7 @@ impl RunResults {
                     config
                         .config()
                         .to_toml()
-                        .map_err(|e| RunDataError::Evaluation(e.to_string()))?
+                        .map_err(|e| RunDataError::Evaluation(Box::new(e.into())))?
                         .as_bytes()
                 )
             );

@@ -253,12 +253,12 @@ impl RunIdentity {
         let ours: toml::Table =
             toml::from_str(&self.config).map_err(|e| crate::ConfigError::Parse {
                 origin: "the checkpoint's configuration".into(),
-                message: e.to_string(),
+                source: Box::new(e),
             })?;
         let theirs: toml::Table =
             toml::from_str(&config.to_toml()?).map_err(|e| crate::ConfigError::Parse {
                 origin: "config.toml".into(),
-                message: e.to_string(),
+                source: Box::new(e),
             })?;
         Ok(crate::config::table_diff(&ours, &theirs))
     }

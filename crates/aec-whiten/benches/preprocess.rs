@@ -6,9 +6,7 @@
 
 use std::hint::black_box;
 
-use aec_whiten::{
-    MonocularPatches, RECOMMENDED_MARGIN, ScaleParams, WhiteningFilter, WhiteningParams,
-};
+use aec_whiten::{MonocularPatches, RECOMMENDED_MARGIN, ScaleParams, WhiteningParams};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -23,7 +21,7 @@ fn roi(seed: u64) -> Vec<f32> {
 fn bench(c: &mut Criterion) {
     let left = roi(1);
     let right = roi(2);
-    let mut filter = WhiteningFilter::new(WhiteningParams::paper(), ROI, ROI).unwrap();
+    let mut filter = WhiteningParams::paper().plan(ROI, ROI).unwrap();
     let mut white = [vec![0.0; ROI * ROI], vec![0.0; ROI * ROI]];
     let mut scales =
         [ScaleParams::coarse(), ScaleParams::fine()].map(|p| p.check(ROI, ROI).unwrap());

@@ -48,7 +48,7 @@
 //! };
 //! let (left, right) = (image(0.0), image(2.0)); // the right eye sees a 2 px disparity
 //!
-//! let mut filter = WhiteningFilter::new(WhiteningParams::paper(), side, side)?;
+//! let mut filter = WhiteningParams::paper().plan(side, side)?;
 //! let mut white_left = vec![0.0; side * side];
 //! let mut white_right = vec![0.0; side * side];
 //! filter.apply(&left, &mut white_left)?;
@@ -89,4 +89,4 @@ pub use layout::{BinocularLayout, SubField};
 pub use patches::MonocularPatches;
 pub use pyramid::{reduce, reduce_into, reduced_len};
 pub use scale::{Scale, ScaleParams, normalise_patch};
-pub use whitening::{RECOMMENDED_MARGIN, WhiteningFilter, WhiteningParams};
+pub use whitening::{RECOMMENDED_MARGIN, WhiteningFilter, WhiteningParams, WhiteningValidParams};

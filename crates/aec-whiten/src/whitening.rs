@@ -68,12 +68,12 @@ impl WhiteningParams {
         self
     }
 
-    /// Checks the parameters.
+    /// Checks the parameters: what a [`WhiteningFilter`] is planned from.
     ///
     /// # Errors
     /// [`WhiteningParamsError::Cutoff`], [`WhiteningParamsError::CutoffAboveNyquist`] or
     /// [`WhiteningParamsError::Steepness`] naming the bad value.
-    pub fn check(&self) -> Result<Self, WhiteningParamsError> {
+    pub fn check(&self) -> Result<WhiteningValidParams, WhiteningParamsError> {
         if !(self.cutoff.is_finite() && self.cutoff > 0.0) {
             return Err(WhiteningParamsError::Cutoff(self.cutoff));
         }
@@ -83,7 +83,7 @@ impl WhiteningParams {
         if !(self.steepness.is_finite() && self.steepness > 0.0) {
             return Err(WhiteningParamsError::Steepness(self.steepness));
         }
-        Ok(*self)
+        Ok(WhiteningValidParams(*self))
     }
 
     /// The frequency response `R(f) = f exp(-(f/f0)^n)` at radial frequency `f`
@@ -98,7 +98,18 @@ impl WhiteningParams {
     /// # Errors
     /// Invalid parameters or an empty image ([`WhiteningParamsError`]).
     pub fn plan(self, width: usize, height: usize) -> Result<WhiteningFilter> {
-        WhiteningFilter::new(self, width, height)
+        WhiteningFilter::new(self.check()?, width, height)
+    }
+}
+
+/// Whitening parameters that passed [`WhiteningParams::check`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WhiteningValidParams(WhiteningParams);
+
+impl WhiteningValidParams {
+    /// The parameters.
+    pub fn params(&self) -> WhiteningParams {
+        self.0
     }
 }
 
@@ -286,12 +297,13 @@ impl std::fmt::Debug for WhiteningFilter {
 pub const RECOMMENDED_MARGIN: usize = 16;
 
 impl WhiteningFilter {
-    /// Checks `params` and plans the filter for `width x height` images.
+    /// Plans the filter of `params` for `width x height` images ([`WhiteningParams::plan`]
+    /// checks and plans in one step).
     ///
     /// # Errors
-    /// Invalid parameters or a zero side ([`WhiteningParamsError`]).
-    pub fn new(params: WhiteningParams, width: usize, height: usize) -> Result<Self> {
-        let params = params.check()?;
+    /// A zero side ([`WhiteningParamsError::EmptyImage`]).
+    pub fn new(params: WhiteningValidParams, width: usize, height: usize) -> Result<Self> {
+        let params = params.params();
         if width == 0 || height == 0 {
             return Err(WhiteningParamsError::EmptyImage { width, height }.into());
         }
@@ -551,7 +563,7 @@ mod tests {
         for (w, h) in [(6, 5), (7, 4), (1, 3), (8, 8), (5, 7), (3, 1)] {
             let x = random_image(w, h, (w * 31 + h) as u64);
             let params = WhiteningParams::paper();
-            let mut filter = WhiteningFilter::new(params, w, h).unwrap();
+            let mut filter = params.plan(w, h).unwrap();
             let mut out = vec![0.0; w * h];
             filter.apply(&x, &mut out).unwrap();
             let reference = mirrored_reference(&x, w, h, params);
@@ -566,7 +578,7 @@ mod tests {
 
     #[test]
     fn constant_image_whitens_to_zero() {
-        let mut filter = WhiteningFilter::new(WhiteningParams::paper(), 20, 12).unwrap();
+        let mut filter = WhiteningParams::paper().plan(20, 12).unwrap();
         let mut out = vec![1.0; 240];
         filter.apply(&[3.5; 240], &mut out).unwrap();
         assert!(out.iter().all(|v| v.abs() < 1e-5), "{out:?}");
@@ -574,7 +586,7 @@ mod tests {
 
     #[test]
     fn wrong_buffer_lengths_are_errors() {
-        let mut filter = WhiteningFilter::new(WhiteningParams::paper(), 4, 3).unwrap();
+        let mut filter = WhiteningParams::paper().plan(4, 3).unwrap();
         let mut out = vec![0.0; 12];
         assert!(matches!(
             filter.apply(&[0.0; 11], &mut out),
@@ -618,7 +630,7 @@ mod tests {
             Err(WhiteningParamsError::Steepness(f32::INFINITY))
         );
         assert!(matches!(
-            WhiteningFilter::new(p, 0, 5),
+            p.plan(0, 5),
             Err(crate::Error::WhiteningParams(
                 WhiteningParamsError::EmptyImage {
                     width: 0,
@@ -626,6 +638,9 @@ mod tests {
                 }
             ))
         ));
-        assert_eq!(p.with_cutoff(0.5).check(), Ok(p.with_cutoff(0.5)));
+        assert_eq!(
+            p.with_cutoff(0.5).check().map(|v| v.params()),
+            Ok(p.with_cutoff(0.5))
+        );
     }
 }

@@ -3,7 +3,7 @@
 
 use std::f64::consts::PI;
 
-use aec_whiten::{RECOMMENDED_MARGIN, WhiteningFilter, WhiteningParams};
+use aec_whiten::{RECOMMENDED_MARGIN, WhiteningParams};
 
 #[path = "common/roi.rs"]
 mod roi;
@@ -23,7 +23,7 @@ fn grating_error(size: usize, f: f64, angle_deg: f64, phase: f64, border: usize)
     let input: Vec<f32> = (0..size * size)
         .map(|i| grating(i % size, i / size) as f32)
         .collect();
-    let mut filter = WhiteningFilter::new(params, size, size).unwrap();
+    let mut filter = params.plan(size, size).unwrap();
     let mut output = vec![0.0; size * size];
     filter.apply(&input, &mut output).unwrap();
     let gain = params.response(f);

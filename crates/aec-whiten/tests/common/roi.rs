@@ -2,7 +2,7 @@
 //! shared by the test `whitening_the_roi_equals_whitening_the_frame_in_the_window` and the
 //! example `whitening_margins` (the margin table of docs/preprocessing.md).
 
-use aec_whiten::{ScaleParams, WhiteningFilter, WhiteningParams};
+use aec_whiten::{ScaleParams, WhiteningParams};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -63,7 +63,8 @@ pub fn roi_vs_full_frame(margin: usize, seed: u64) -> RoiError {
     let frame = dead_leaves(fw, fh, seed);
     let params = WhiteningParams::paper();
     let mut full_white = vec![0.0; fw * fh];
-    WhiteningFilter::new(params, fw, fh)
+    params
+        .plan(fw, fh)
         .unwrap()
         .apply(&frame, &mut full_white)
         .unwrap();
@@ -71,7 +72,8 @@ pub fn roi_vs_full_frame(margin: usize, seed: u64) -> RoiError {
     let (rx, ry) = ((fw - side) / 2, (fh - side) / 2);
     let roi = crop(&frame, fw, rx, ry, side, side);
     let mut roi_white = vec![0.0; side * side];
-    WhiteningFilter::new(params, side, side)
+    params
+        .plan(side, side)
         .unwrap()
         .apply(&roi, &mut roi_white)
         .unwrap();
