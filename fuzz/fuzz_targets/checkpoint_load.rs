@@ -5,11 +5,11 @@
 
 use aec_experiment::checkpoint::{self, MAX_PAYLOAD};
 use aec_experiment::training::TrainingState;
-use aec_fuzz::{Counting, SmallState, peak_allocation, scratch_file, sealed_checkpoint};
+use aec_fuzz::{PeakAllocator, SmallState, peak_allocation, scratch_file, sealed_checkpoint};
 use libfuzzer_sys::fuzz_target;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: PeakAllocator = PeakAllocator;
 
 fuzz_target!(|data: &[u8]| {
     let Some((&mode, body)) = data.split_first() else {

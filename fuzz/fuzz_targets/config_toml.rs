@@ -3,11 +3,11 @@
 #![no_main]
 
 use aec_experiment::ExperimentConfig;
-use aec_fuzz::{Counting, peak_allocation};
+use aec_fuzz::{PeakAllocator, peak_allocation};
 use libfuzzer_sys::fuzz_target;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: PeakAllocator = PeakAllocator;
 
 /// Parsing and validating needs well under this plus the TOML parser's ~100 bytes per input
 /// byte (measured on deeply nested input).
@@ -22,7 +22,10 @@ fuzz_target!(|data: &[u8]| {
         "from_toml had {peak} bytes live (limit {limit})"
     );
     if let Ok(config) = parsed {
-        let written = config.to_toml().expect("an accepted config can be written");
+        let written = config
+            .config()
+            .to_toml()
+            .expect("an accepted config can be written");
         ExperimentConfig::from_toml(&written, "written").expect("a written config is read back");
     }
 });

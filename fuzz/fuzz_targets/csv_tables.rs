@@ -8,11 +8,11 @@ use std::path::Path;
 use aec_experiment::run_data::{NumericTable, TestTable};
 use aec_experiment::run_dir::CsvLog;
 use aec_experiment::testing::CSV_COLUMNS;
-use aec_fuzz::{Counting, peak_allocation, scratch_file};
+use aec_fuzz::{PeakAllocator, peak_allocation, scratch_file};
 use libfuzzer_sys::fuzz_target;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: PeakAllocator = PeakAllocator;
 
 fuzz_target!(|data: &[u8]| {
     if data.len() < 9 {

@@ -12,69 +12,12 @@
 //!   endian), the rest the CSV text. Mode bit 0: the log's columns are those of `tests.csv`
 //!   (`1`) or the first line of the text (`0`, so the header matches and the rows are reached).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-/// A global allocator that counts the bytes live on the measuring thread.
-pub struct Counting;
-
-thread_local! {
-    static MEASURING: Cell<bool> = const { Cell::new(false) };
-    static LIVE: Cell<isize> = const { Cell::new(0) };
-    static PEAK: Cell<isize> = const { Cell::new(0) };
-}
-
-fn account(delta: isize) {
-    let _ = MEASURING.try_with(|measuring| {
-        if measuring.get() {
-            let live = LIVE.with(|l| {
-                l.set(l.get() + delta);
-                l.get()
-            });
-            PEAK.with(|p| p.set(p.get().max(live)));
-        }
-    });
-}
-
-// SAFETY: delegates to the system allocator unchanged; only counts sizes in thread-locals
-// whose access does not allocate (const-initialised `Cell`s without destructors).
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        account(layout.size() as isize);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        account(layout.size() as isize);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        account(-(layout.size() as isize));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        // The old and the new block are counted as live together for a moment.
-        account(new_size as isize);
-        account(-(layout.size() as isize));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-/// Runs `f`; returns its result and the peak of the bytes it had live at once on this thread.
-pub fn peak_allocation<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    LIVE.with(|l| l.set(0));
-    PEAK.with(|p| p.set(0));
-    MEASURING.with(|m| m.set(true));
-    let result = f();
-    MEASURING.with(|m| m.set(false));
-    (result, PEAK.with(Cell::get).max(0) as usize)
-}
+/// The measuring allocator and its measurement, shared with the input-mutation tests.
+pub use aec_testkit::{PeakAllocator, peak_allocation};
 
 /// A file of this process's scratch folder (the fuzzers run one input at a time).
 pub fn scratch_file(name: &str) -> PathBuf {

@@ -9,12 +9,10 @@
 //! `tests.csv` of a tiny training run made at test time (so a new checkpoint format version is
 //! picked up; no binary seed is committed).
 //!
-//! A counting global allocator measures the peak of the bytes live on the calling thread during
+//! `aec_testkit::PeakAllocator` measures the peak of the bytes live on the calling thread during
 //! each call. `PROPTEST_CASES` raises the case counts for a longer campaign; the cargo-fuzz
 //! targets in `fuzz/` run the same entry points (`docs/fuzzing.md`).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -23,75 +21,13 @@ use aec_experiment::checkpoint::{self, MAX_PAYLOAD};
 use aec_experiment::run_data::{NumericTable, TestTable};
 use aec_experiment::run_dir::CsvLog;
 use aec_experiment::training::{Trainer, TrainingState};
+use aec_testkit::{PeakAllocator, peak_allocation};
 use proptest::prelude::*;
 use proptest::sample::Index;
 use serde::{Deserialize, Serialize};
 
-// ---------------------------------------------------------------------------------------------
-// Allocation measurement: bytes live on the measuring thread, and their peak.
-
-struct Counting;
-
-thread_local! {
-    static MEASURING: Cell<bool> = const { Cell::new(false) };
-    static LIVE: Cell<isize> = const { Cell::new(0) };
-    static PEAK: Cell<isize> = const { Cell::new(0) };
-}
-
-fn account(delta: isize) {
-    // `try_with`: a thread being torn down may still free memory.
-    let _ = MEASURING.try_with(|measuring| {
-        if measuring.get() {
-            let live = LIVE.with(|l| {
-                l.set(l.get() + delta);
-                l.get()
-            });
-            PEAK.with(|p| p.set(p.get().max(live)));
-        }
-    });
-}
-
-// SAFETY: delegates to the system allocator unchanged; only counts sizes in thread-locals
-// whose access does not allocate (const-initialised `Cell`s without destructors).
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        account(layout.size() as isize);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        account(layout.size() as isize);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        account(-(layout.size() as isize));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        // Counted as the old and the new block both live for a moment (a moving realloc).
-        account(new_size as isize);
-        account(-(layout.size() as isize));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Runs `f` and returns its result with the peak of the bytes it had live at once (on this
-/// thread, above what was live when it started).
-fn peak_allocation<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    LIVE.with(|l| l.set(0));
-    PEAK.with(|p| p.set(0));
-    MEASURING.with(|m| m.set(true));
-    let result = f();
-    MEASURING.with(|m| m.set(false));
-    let peak = PEAK.with(Cell::get).max(0) as usize;
-    (result, peak)
-}
+static GLOBAL: PeakAllocator = PeakAllocator;
 
 /// The bound the checkpoint reader promises: the payload buffer plus at most as much again.
 const CHECKPOINT_PEAK_LIMIT: usize = 2 * MAX_PAYLOAD;

@@ -10,11 +10,30 @@ use crate::error::{Error, Result, check_len};
 ///
 /// The agent keeps the set of the previous iteration and reuses it as the `t-1` half of the
 /// binocular patches (swap the current and previous sets instead of copying).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
 pub struct MonocularPatches {
     count: usize,
     len: usize,
     data: Vec<f32>,
+}
+
+impl Clone for MonocularPatches {
+    fn clone(&self) -> Self {
+        Self {
+            count: self.count,
+            len: self.len,
+            data: self.data.clone(),
+        }
+    }
+
+    /// Copies `source` into this set's buffer, allocating only if it is too small (a derived
+    /// `clone_from` would allocate a new one: the agent copies a frame's patches into the
+    /// previous frame's at every episode start).
+    fn clone_from(&mut self, source: &Self) {
+        self.count = source.count;
+        self.len = source.len;
+        self.data.clone_from(&source.data);
+    }
 }
 
 impl MonocularPatches {
