@@ -10,12 +10,10 @@ use aec::experiment::ExperimentConfig;
 use aec::experiment::training::TrainingState;
 use aec::icub::Bounds;
 
-const AEC: &str = env!("CARGO_BIN_EXE_aec");
+use crate::support::{aec, output, path, signal};
 
 fn fresh_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("aec-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+    crate::support::fresh_dir("cli", name)
 }
 
 /// The tiny configuration, 1200 iterations long with a checkpoint every 100, as a file.
@@ -29,20 +27,6 @@ fn config_file(name: &str) -> PathBuf {
     let path = dir.join("tiny.toml");
     std::fs::write(&path, config.to_toml().expect("toml")).expect("write");
     path
-}
-
-fn aec(args: &[&str]) -> Command {
-    let mut command = Command::new(AEC);
-    command.args(args).stdin(Stdio::null());
-    command
-}
-
-fn output(args: &[&str]) -> Output {
-    aec(args).output().expect("spawn aec")
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
 }
 
 fn done(run: &Path) -> u64 {
@@ -60,14 +44,6 @@ fn wait_for(child: &mut Child, run: &Path, iteration: u64) {
         );
         std::thread::sleep(Duration::from_millis(5));
     }
-}
-
-fn signal(child: &Child, name: &str) {
-    let status = Command::new("kill")
-        .args([&format!("-{name}"), &child.id().to_string()])
-        .status()
-        .expect("kill");
-    assert!(status.success());
 }
 
 fn stderr_of(child: Child) -> (Option<i32>, String) {
@@ -123,7 +99,7 @@ fn signals_checkpoint_refuse_a_second_writer_and_resume_exactly() {
         )),
         "{second_err}"
     );
-    signal(&child, "INT");
+    signal(child.id(), "INT");
     let (code, stderr) = stderr_of(child);
     assert_eq!(code, Some(130), "{stderr}");
     assert!(
@@ -139,7 +115,7 @@ fn signals_checkpoint_refuse_a_second_writer_and_resume_exactly() {
         .spawn()
         .expect("spawn");
     wait_for(&mut child, &run, at_int);
-    signal(&child, "TERM");
+    signal(child.id(), "TERM");
     let (code, stderr) = stderr_of(child);
     assert_eq!(code, Some(143), "{stderr}");
 
@@ -630,7 +606,7 @@ fn a_fifo_config_never_hangs_and_the_first_signal_ends_the_process() {
     .spawn()
     .expect("spawn");
     std::thread::sleep(Duration::from_millis(500));
-    signal(&blocked, "TERM");
+    signal(blocked.id(), "TERM");
     let out = ends_within(
         blocked,
         Duration::from_secs(10),
@@ -776,7 +752,7 @@ fn sigterm_inside_a_long_test_trial_ends_the_run_promptly() {
         std::thread::sleep(Duration::from_millis(10));
     }
     std::thread::sleep(Duration::from_millis(500));
-    signal(&child, "TERM");
+    signal(child.id(), "TERM");
     let signalled = Instant::now();
     let out = ends_within(child, Duration::from_secs(20), "SIGTERM in a test trial");
     let stderr = String::from_utf8_lossy(&out.stderr);

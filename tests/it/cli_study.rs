@@ -3,25 +3,19 @@
 //! `status` tells finished from unfinished; `slurm` writes job arrays; `evaluate` tests a run.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use aec::experiment::training::TrainingState;
 
-const AEC: &str = env!("CARGO_BIN_EXE_aec");
+use crate::support::{AEC, output, path, signal};
 
 fn smoke() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/smoke.toml")
 }
 
 fn fresh_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("aec-cli-study-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn path(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
+    crate::support::fresh_dir("cli-study", name)
 }
 
 /// `aec study run` of the smoke study, 600 iterations a member (a few seconds each).
@@ -34,14 +28,6 @@ fn study_run(out: &Path) -> Command {
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
     command
-}
-
-fn output(args: &[&str]) -> Output {
-    Command::new(AEC)
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("spawn aec")
 }
 
 const MEMBERS: [&str; 6] = [
@@ -127,14 +113,6 @@ fn children_of(parent: u32) -> Vec<u32> {
         }
     }
     pids
-}
-
-fn signal(pid: u32, name: &str) {
-    let status = Command::new("kill")
-        .args([&format!("-{name}"), &pid.to_string()])
-        .status()
-        .expect("kill");
-    assert!(status.success());
 }
 
 #[test]

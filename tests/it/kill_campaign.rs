@@ -11,7 +11,7 @@ use std::process::Command;
 
 use aec::experiment::ExperimentConfig;
 
-const AEC: &str = env!("CARGO_BIN_EXE_aec");
+use crate::support::AEC;
 
 fn script() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/kill-campaign.sh")

@@ -9,8 +9,6 @@ use aec::experiment::ExperimentConfig;
 use aec::experiment::checkpoint;
 use aec::experiment::training::TrainingState;
 
-const AEC: &str = env!("CARGO_BIN_EXE_aec");
-
 /// The tiny configuration, longer (1200 iterations, a checkpoint every 100, test points at 0,
 /// 600 and 1200): a few seconds, long enough to be killed in the middle.
 fn config() -> ExperimentConfig {
@@ -24,15 +22,13 @@ fn config() -> ExperimentConfig {
 }
 
 fn fresh_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("aec-kill-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+    crate::support::fresh_dir("kill", name)
 }
 
+/// `aec ARGS --quiet`, its errors shown in the test's output.
 fn aec(args: &[&str]) -> Command {
-    let mut command = Command::new(AEC);
+    let mut command = crate::support::aec(args);
     command
-        .args(args)
         .arg("--quiet")
         .stdout(Stdio::null())
         .stderr(Stdio::inherit());

@@ -9,5 +9,6 @@ mod full_agent_learning;
 mod kill_campaign;
 mod kill_resume;
 mod slurm_study;
+mod support;
 mod tracking_learning;
 mod vergence_learning;

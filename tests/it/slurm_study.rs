@@ -20,7 +20,7 @@ fn a_study_killed_on_slurm_and_resubmitted_matches_an_uninterrupted_run() {
     let status = Command::new("bash")
         .arg(script)
         .args(extra.split_whitespace())
-        .env("AEC", env!("CARGO_BIN_EXE_aec"))
+        .env("AEC", crate::support::AEC)
         .status()
         .expect("run bash");
     assert!(
