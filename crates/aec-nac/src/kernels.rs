@@ -2,10 +2,14 @@
 //! (independent lanes, fixed reduction order, no fused multiply-add) and so that the result is the
 //! same bit pattern on every machine and build.
 //!
-//! On x86-64 the two reductions also have an AVX2 version, picked at run time.
-//! Each lane does the same IEEE operations in the same order whatever the vector width (16
-//! independent accumulators, a fixed final tree, separate multiply and add), so every path gives
-//! the same bits; a test checks it.
+//! The two reductions also have a pulp version, run at the [`Level`] detected once per process
+//! (AVX2 on x86-64; see aec-simd). Each lane does the same IEEE operations in the same order
+//! whatever the vector width (16 independent accumulators, a fixed final tree, separate
+//! multiply and add), so every path gives the same bits; a test checks it on every level this
+//! CPU runs.
+
+use aec_simd::Level;
+use pulp::{Simd, WithSimd};
 
 /// Number of independent accumulators (lanes) of the reductions.
 const LANES: usize = 16;
@@ -27,14 +31,16 @@ fn reduce(acc: [f32; LANES]) -> f32 {
 /// `<a, b>` over the common length.
 #[inline]
 pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { x86::dot_avx2(a, b) };
-        }
+    dot_at(Level::detected(), a, b)
+}
+
+/// [`dot`] at `level`.
+#[inline]
+fn dot_at(level: Level, a: &[f32], b: &[f32]) -> f32 {
+    match level {
+        Level::Portable => dot_portable(a, b),
+        _ => level.vectorize(Dot { a, b }),
     }
-    dot_portable(a, b)
 }
 
 /// The portable body of [`dot`].
@@ -75,14 +81,16 @@ pub(crate) fn advantage_actor_row(
     eta: f32,
     keep: f32,
 ) -> f32 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { x86::advantage_actor_row_avx2(w, theta, s_old, s_new, g, eta, keep) };
-        }
-    }
-    advantage_actor_row_portable(w, theta, s_old, s_new, g, eta, keep)
+    let row = ActorRow {
+        w,
+        theta,
+        s_old,
+        s_new,
+        g,
+        eta,
+        keep,
+    };
+    row.at(Level::detected())
 }
 
 /// The portable body of [`advantage_actor_row`].
@@ -130,96 +138,119 @@ fn advantage_actor_row_portable(
     reduce(acc) + tail
 }
 
-/// AVX2 versions of the reductions: lanes `0..8` and `8..16` of the portable code's 16
-/// accumulators are two 256-bit registers, with the same separate multiply and add per lane, the
-/// same final tree and the same scalar tail, hence the same bits.
-#[cfg(target_arch = "x86_64")]
-mod x86 {
-    use std::arch::x86_64::{
-        __m256, _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps, _mm256_setzero_ps,
-        _mm256_storeu_ps,
-    };
+/// The pulp kernel of [`dot`]: the portable code's 16 accumulators are `16 / lanes` vectors,
+/// with the same separate multiply and add per lane, the same final tree and the same scalar
+/// tail, hence the same bits.
+struct Dot<'a> {
+    a: &'a [f32],
+    b: &'a [f32],
+}
 
-    use super::{LANES, reduce};
+impl WithSimd for Dot<'_> {
+    type Output = f32;
 
-    /// Spills two 8-lane accumulators into the portable layout.
-    #[target_feature(enable = "avx2")]
-    fn spill(lo: __m256, hi: __m256) -> [f32; LANES] {
-        let mut acc = [0.0f32; LANES];
-        let (first, second) = acc.split_at_mut(8);
-        // SAFETY: each half holds exactly 8 f32 (unaligned stores are allowed).
-        unsafe {
-            _mm256_storeu_ps(first.as_mut_ptr(), lo);
-            _mm256_storeu_ps(second.as_mut_ptr(), hi);
-        }
-        acc
-    }
-
-    #[target_feature(enable = "avx2")]
-    pub(super) fn dot_avx2(a: &[f32], b: &[f32]) -> f32 {
-        let n = a.len().min(b.len());
-        let (a_chunks, a_tail) = a[..n].as_chunks::<LANES>();
-        let (b_chunks, b_tail) = b[..n].as_chunks::<LANES>();
-        let (mut lo, mut hi) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) -> f32 {
+        let n = self.a.len().min(self.b.len());
+        let (a_chunks, a_tail) = self.a[..n].as_chunks::<LANES>();
+        let (b_chunks, b_tail) = self.b[..n].as_chunks::<LANES>();
+        let mut acc = [simd.splat_f32s(0.0); LANES];
+        let acc = &mut acc[..LANES / S::F32_LANES];
         for (x, y) in a_chunks.iter().zip(b_chunks) {
-            // SAFETY: every chunk holds exactly 16 f32, read as two unaligned halves of 8.
-            unsafe {
-                let p = _mm256_mul_ps(_mm256_loadu_ps(x.as_ptr()), _mm256_loadu_ps(y.as_ptr()));
-                lo = _mm256_add_ps(lo, p);
-                let p = _mm256_mul_ps(
-                    _mm256_loadu_ps(x.as_ptr().add(8)),
-                    _mm256_loadu_ps(y.as_ptr().add(8)),
-                );
-                hi = _mm256_add_ps(hi, p);
+            let (x, _) = S::as_simd_f32s(x);
+            let (y, _) = S::as_simd_f32s(y);
+            for ((acc, &x), &y) in acc.iter_mut().zip(x).zip(y) {
+                *acc = simd.add_f32s(*acc, simd.mul_f32s(x, y));
             }
         }
         let tail: f32 = a_tail.iter().zip(b_tail).map(|(x, y)| x * y).sum();
-        reduce(spill(lo, hi)) + tail
+        reduce(spill::<S>(acc)) + tail
     }
+}
 
-    #[target_feature(enable = "avx2")]
-    pub(super) fn advantage_actor_row_avx2(
-        w: &mut [f32],
-        theta: &mut [f32],
-        s_old: &[f32],
-        s_new: &[f32],
-        g: f32,
-        eta: f32,
-        keep: f32,
-    ) -> f32 {
+/// The vector accumulators of a pulp kernel in the portable layout (vector `j` holds lanes
+/// `j * lanes..`).
+#[inline(always)]
+fn spill<S: Simd>(acc: &[S::f32s]) -> [f32; LANES] {
+    let mut lanes = [0.0f32; LANES];
+    S::as_mut_simd_f32s(&mut lanes).0.copy_from_slice(acc);
+    lanes
+}
+
+/// The arguments of [`advantage_actor_row`]; also its pulp kernel, which keeps the portable
+/// code's lanes and operation order as [`Dot`] does.
+struct ActorRow<'a> {
+    w: &'a mut [f32],
+    theta: &'a mut [f32],
+    s_old: &'a [f32],
+    s_new: &'a [f32],
+    g: f32,
+    eta: f32,
+    keep: f32,
+}
+
+impl ActorRow<'_> {
+    /// The row at `level`.
+    #[inline]
+    fn at(self, level: Level) -> f32 {
+        match level {
+            Level::Portable => {
+                let Self {
+                    w,
+                    theta,
+                    s_old,
+                    s_new,
+                    g,
+                    eta,
+                    keep,
+                } = self;
+                advantage_actor_row_portable(w, theta, s_old, s_new, g, eta, keep)
+            }
+            _ => level.vectorize(self),
+        }
+    }
+}
+
+impl WithSimd for ActorRow<'_> {
+    type Output = f32;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) -> f32 {
+        let Self {
+            w,
+            theta,
+            s_old,
+            s_new,
+            g,
+            eta,
+            keep,
+        } = self;
         let n = w.len().min(theta.len()).min(s_old.len()).min(s_new.len());
         let (w_chunks, w_tail) = w[..n].as_chunks_mut::<LANES>();
         let (theta_chunks, theta_tail) = theta[..n].as_chunks_mut::<LANES>();
         let (old_chunks, old_tail) = s_old[..n].as_chunks::<LANES>();
         let (new_chunks, new_tail) = s_new[..n].as_chunks::<LANES>();
-        let (gv, etav, keepv) = (_mm256_set1_ps(g), _mm256_set1_ps(eta), _mm256_set1_ps(keep));
-        let mut acc = [_mm256_setzero_ps(), _mm256_setzero_ps()];
+        let (gv, etav, keepv) = (
+            simd.splat_f32s(g),
+            simd.splat_f32s(eta),
+            simd.splat_f32s(keep),
+        );
+        let mut acc = [simd.splat_f32s(0.0); LANES];
+        let acc = &mut acc[..LANES / S::F32_LANES];
         for (((wb, tb), ob), nb) in w_chunks
             .iter_mut()
             .zip(theta_chunks.iter_mut())
             .zip(old_chunks)
             .zip(new_chunks)
         {
-            for (half, acc) in acc.iter_mut().enumerate() {
-                let k = 8 * half;
-                // SAFETY: every chunk holds exactly 16 f32; `k + 8 <= 16`. Unaligned loads and
-                // stores are allowed, and `wb`, `tb` are distinct `&mut` chunks.
-                unsafe {
-                    let wp = wb.as_mut_ptr().add(k);
-                    let tp = tb.as_mut_ptr().add(k);
-                    let wv = _mm256_add_ps(
-                        _mm256_loadu_ps(wp),
-                        _mm256_mul_ps(gv, _mm256_loadu_ps(ob.as_ptr().add(k))),
-                    );
-                    _mm256_storeu_ps(wp, wv);
-                    let tv = _mm256_add_ps(
-                        _mm256_mul_ps(_mm256_loadu_ps(tp), keepv),
-                        _mm256_mul_ps(etav, wv),
-                    );
-                    _mm256_storeu_ps(tp, tv);
-                    *acc =
-                        _mm256_add_ps(*acc, _mm256_mul_ps(tv, _mm256_loadu_ps(nb.as_ptr().add(k))));
-                }
+            let (wb, _) = S::as_mut_simd_f32s(wb);
+            let (tb, _) = S::as_mut_simd_f32s(tb);
+            let (ob, _) = S::as_simd_f32s(ob);
+            let (nb, _) = S::as_simd_f32s(nb);
+            for ((((acc, wv), tv), &ov), &nv) in acc.iter_mut().zip(wb).zip(tb).zip(ob).zip(nb) {
+                *wv = simd.add_f32s(*wv, simd.mul_f32s(gv, ov));
+                *tv = simd.add_f32s(simd.mul_f32s(*tv, keepv), simd.mul_f32s(etav, *wv));
+                *acc = simd.add_f32s(*acc, simd.mul_f32s(*tv, nv));
             }
         }
         let mut tail = 0.0f32;
@@ -233,7 +264,7 @@ mod x86 {
             *ti = *ti * keep + eta * *wi;
             tail += *ti * ni;
         }
-        reduce(spill(acc[0], acc[1])) + tail
+        reduce(spill::<S>(acc)) + tail
     }
 }
 
@@ -315,20 +346,32 @@ mod tests {
         }
     }
 
-    /// Every vector width gives the same bits as the portable code.
+    /// Every level this CPU runs gives the same bits as the portable code.
     #[test]
-    fn dispatched_kernels_are_bit_identical_to_portable_ones() {
-        for n in [1usize, 7, 16, 33, 1200] {
-            let a: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin() * 1e-3).collect();
-            let b: Vec<f32> = (0..n).map(|i| (i as f32 * 0.11).cos()).collect();
-            assert_eq!(dot(&a, &b).to_bits(), dot_portable(&a, &b).to_bits());
-            let (mut w1, mut t1) = (b.clone(), a.clone());
-            let (mut w2, mut t2) = (b.clone(), a.clone());
-            let z1 = advantage_actor_row(&mut w1, &mut t1, &a, &b, 0.3, 0.4, 0.99);
-            let z2 = advantage_actor_row_portable(&mut w2, &mut t2, &a, &b, 0.3, 0.4, 0.99);
-            assert_eq!(z1.to_bits(), z2.to_bits());
-            assert_eq!(w1, w2);
-            assert_eq!(t1, t2);
+    fn every_level_is_bit_identical_to_the_portable_code() {
+        for level in aec_simd::levels_in_test("every_level_is_bit_identical_to_the_portable_code") {
+            for n in [1usize, 7, 16, 33, 1200] {
+                let a: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin() * 1e-3).collect();
+                let b: Vec<f32> = (0..n).map(|i| (i as f32 * 0.11).cos()).collect();
+                let d = dot_at(level, &a, &b);
+                assert_eq!(d.to_bits(), dot_portable(&a, &b).to_bits(), "{level}");
+                let (mut w1, mut t1) = (b.clone(), a.clone());
+                let (mut w2, mut t2) = (b.clone(), a.clone());
+                let row = ActorRow {
+                    w: &mut w1,
+                    theta: &mut t1,
+                    s_old: &a,
+                    s_new: &b,
+                    g: 0.3,
+                    eta: 0.4,
+                    keep: 0.99,
+                };
+                let z1 = row.at(level);
+                let z2 = advantage_actor_row_portable(&mut w2, &mut t2, &a, &b, 0.3, 0.4, 0.99);
+                assert_eq!(z1.to_bits(), z2.to_bits(), "{level}");
+                assert_eq!(w1, w2, "{level}");
+                assert_eq!(t1, t2, "{level}");
+            }
         }
     }
 
