@@ -6,7 +6,7 @@
 use std::hint::black_box;
 use std::sync::Arc;
 
-use aec_render::{Camera, DeadLeavesParams, Kernels, Pose, Roi, Scene, TexturedRect};
+use aec_render::{Camera, DeadLeavesParams, Level, Pose, Roi, Scene, TexturedRect};
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::{DQuat, DVec3};
 
@@ -59,11 +59,11 @@ fn bench_render(c: &mut Criterion) {
     // The same with each kernel level this CPU has (same bits, different speed).
     let mut group = c.benchmark_group("two_eye_roi_160x160_kernels");
     for (name, k) in [
-        ("portable", Kernels::Portable),
-        ("avx2", Kernels::Avx2),
-        ("avx512", Kernels::Avx512),
+        ("portable", Level::Portable),
+        ("avx2", Level::Avx2),
+        ("avx512", Level::Avx512),
     ] {
-        if k > Kernels::detected() {
+        if k > Level::detected() {
             continue;
         }
         group.bench_function(name, |b| {

@@ -12,7 +12,7 @@
 
 use std::sync::Arc;
 
-use aec_render::{Camera, DeadLeavesParams, Kernels, Pose, Roi, Scene, TexturedRect};
+use aec_render::{Camera, DeadLeavesParams, Level, Pose, Roi, Scene, TexturedRect};
 use glam::{DQuat, DVec3};
 
 fn two_eye_scene() -> (Scene, [Camera; 2]) {
@@ -75,10 +75,10 @@ fn main() {
         .nth(1)
         .map_or(300, |a| a.parse().expect("iterations"));
     let kernels = match std::env::args().nth(3).as_deref() {
-        None => Kernels::detected(),
-        Some("portable") => Kernels::Portable,
-        Some("avx2") => Kernels::Avx2,
-        Some("avx512") => Kernels::Avx512,
+        None => Level::detected(),
+        Some("portable") => Level::Portable,
+        Some("avx2") => Level::Avx2,
+        Some("avx512") => Level::Avx512,
         Some(other) => panic!("unknown kernels {other:?}: portable, avx2 or avx512"),
     };
     let (scene, eyes) = two_eye_scene();

@@ -105,8 +105,8 @@
 //! Everything above is implemented and tested (fast path against the ray-cast reference, ROI
 //! against the full frame, checkerboard anti-aliasing, spectra, file errors). Silhouette edges
 //! are not anti-aliased and the filtering is isotropic (see `docs/rendering.md`). The fast path
-//! has portable, AVX2 and AVX-512 kernels ([`Kernels`], chosen at run time, all with the same
-//! bits); rendering both eyes' 160 x 160 ROI takes about 0.22 ms of CPU time with AVX-512 and
+//! has portable, AVX2 and AVX-512 kernels (a [`Level`] from aec-simd, chosen at run time, all
+//! with the same bits); rendering both eyes' 160 x 160 ROI takes about 0.22 ms of CPU time with AVX-512 and
 //! 0.48 ms with AVX2 on the (loaded) Intel development machine, 0.47-0.54 ms with AVX2 on an AMD
 //! Zen 3 one, for a 0.5 ms target (`docs/PERFORMANCE.md`).
 #![warn(missing_docs)]
@@ -133,7 +133,9 @@ pub use procedural::{DeadLeaves, DeadLeavesParams, LeafShape};
 pub use ray::Ray;
 pub use rect::TexturedRect;
 pub use roi::Roi;
-pub use scene::{Kernels, MAX_FAST_PLANES, Scene, SurfaceId};
+#[allow(deprecated)]
+pub use scene::Kernels;
+pub use scene::{Level, MAX_FAST_PLANES, Scene, SurfaceId};
 pub use sphere::TexturedSphere;
 pub use surface::{PlanarMap, Surface, SurfaceHit, T_MIN};
 pub use texture::{Address, Texture};

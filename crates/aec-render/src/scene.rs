@@ -7,11 +7,14 @@ use glam::DVec2;
 
 use crate::camera::Camera;
 use crate::error::RenderError;
+#[allow(deprecated)]
+pub use crate::raster::Kernels;
+pub use crate::raster::MAX_FAST_PLANES;
 use crate::raster::{CHUNK, CameraFrame, Chunk, FastPlanes, NONE, Raster};
-pub use crate::raster::{Kernels, MAX_FAST_PLANES};
 use crate::ray::Ray;
 use crate::roi::Roi;
 use crate::surface::{Surface, SurfaceHit};
+pub use aec_simd::Level;
 
 /// Handle of a surface in a [`Scene`] (its insertion index).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -123,7 +126,7 @@ impl Scene {
     /// arithmetic depends only on the absolute pixel coordinates). Planar surfaces (up to
     /// [`MAX_FAST_PLANES`]) go through a per-frame pixel-to-texture homography; other surfaces
     /// through [`Surface::cast_ray`] with ray differentials. Allocation-free. Uses the widest
-    /// [`Kernels`] the CPU supports.
+    /// [`Level`] of kernels the CPU supports.
     ///
     /// # Errors
     /// [`RenderError::RoiOutOfFrame`], [`RenderError::BufferLength`].
@@ -133,13 +136,13 @@ impl Scene {
         roi: Roi,
         out: &mut [f32],
     ) -> Result<(), RenderError> {
-        self.render_roi_with(camera, roi, out, Kernels::detected())
+        self.render_roi_with(camera, roi, out, Level::detected())
             .map(|_| ())
     }
 
-    /// [`Scene::render_roi`] with kernels no wider than `kernels` (to compare or time them:
-    /// every choice gives the same bits). Returns the kernels used: narrower than asked if the
-    /// CPU lacks them or a texture is too large for 32-bit gather indices.
+    /// [`Scene::render_roi`] with kernels no wider than `level` (to compare or time them: every
+    /// level gives the same bits). Returns the level used: narrower than asked if the CPU lacks
+    /// it or a texture is too large for 32-bit gather indices.
     ///
     /// # Errors
     /// [`RenderError::RoiOutOfFrame`], [`RenderError::BufferLength`].
@@ -148,13 +151,13 @@ impl Scene {
         camera: &Camera,
         roi: Roi,
         out: &mut [f32],
-        kernels: Kernels,
-    ) -> Result<Kernels, RenderError> {
+        level: Level,
+    ) -> Result<Level, RenderError> {
         check_roi(camera, roi, out)?;
         let frame = CameraFrame::new(camera);
         let planes = FastPlanes::new(&self.surfaces, &frame, roi);
         let has_general = self.surfaces.len() > planes.len();
-        let raster = Raster::new(&planes, kernels);
+        let raster = Raster::new(&planes, level);
 
         // Two passes per chunk of a row (see `raster`): first the geometry (nearest plane hit,
         // texture coordinates, level of detail), then the texture reads; in between, the
@@ -208,7 +211,7 @@ impl Scene {
                 }
             }
         }
-        Ok(raster.kernels())
+        Ok(raster.level())
     }
 
     /// Renders `roi` by the general path only: one [`Scene::cast_ray`] per pixel and the

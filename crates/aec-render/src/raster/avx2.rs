@@ -1,7 +1,7 @@
 //! The AVX2 passes: the geometry pass 4 pixels per instruction in `f64` (two groups per step)
 //! and the texture pass 8 pixels per instruction in `f32` (gathers). Both give the portable
 //! passes' bits. Every function needs AVX2 at run time: [`super::Raster`] calls them only for
-//! [`Kernels::Avx2`](super::Kernels::Avx2) on a CPU that has it.
+//! `Level::Avx2` on a CPU that has it.
 
 use std::arch::x86_64::*;
 

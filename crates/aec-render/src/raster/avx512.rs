@@ -1,7 +1,7 @@
 //! The AVX-512 passes (F, BW, VL, and AVX2): the geometry pass 8 pixels per instruction in
 //! `f64` and the texture pass 16 pixels per instruction in `f32` (masked gathers and stores).
 //! Both give the portable passes' bits. Every function needs those instruction sets at run
-//! time: [`super::Raster`] calls them only for [`Kernels::Avx512`](super::Kernels::Avx512) on
+//! time: [`super::Raster`] calls them only for `Level::Avx512` on
 //! a CPU that has them.
 
 use std::arch::x86_64::*;
@@ -17,7 +17,7 @@ use crate::texture::{Address, LevelTables, Texture};
 /// instead of vector masks. The chunk's length is a multiple of 8.
 ///
 /// # Safety
-/// The CPU must support AVX-512 F, BW, VL and AVX2 (`Kernels::Avx512`).
+/// The CPU must support AVX-512 F, BW, VL and AVX2 (`Level::Avx512`).
 #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx2")]
 pub(super) unsafe fn geometry(planes: &FastPlanes<'_>, chunk: &mut Chunk) {
     let (x_start, py, n) = (chunk.x_start, chunk.py, chunk.len);
@@ -152,7 +152,7 @@ pub(super) unsafe fn geometry(planes: &FastPlanes<'_>, chunk: &mut Chunk) {
 /// [`super::avx2::sample`] (same contract and results), 16 pixels at a time.
 ///
 /// # Safety
-/// The CPU must support AVX-512 F, BW, VL and AVX2 (`Kernels::Avx512`).
+/// The CPU must support AVX-512 F, BW, VL and AVX2 (`Level::Avx512`).
 ///
 /// # Panics
 /// If `texture` has no SIMD tables (its indices do not fit 32 bits).

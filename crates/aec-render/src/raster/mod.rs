@@ -8,18 +8,18 @@
 //! texture-read loop, so the reads of neighbouring pixels overlap (measured: 1.6x faster than
 //! one pass), and lets each pass run 4 (geometry, `f64`) or 8 (texture, `f32`) pixels per AVX2
 //! instruction, 8 and 16 with AVX-512. The passes hand their per-pixel values over in a
-//! [`Chunk`]. Every level of [`Kernels`] gives the same bits (tested in `tests.rs`).
+//! [`Chunk`]. Every [`Level`] (portable, AVX2, AVX-512; see aec-simd) gives the same bits (tested in
+//! `tests.rs`).
 //!
 //! # Layout
 //!
-//! This file holds the choice of the kernels ([`Kernels`], [`Raster`]: run-time detection and
-//! dispatch), the buffer of the passes ([`Chunk`]) and the per-frame geometry they share
+//! This file holds the choice of the kernels ([`Raster`]: the level and the dispatch), the buffer of the passes ([`Chunk`]) and the per-frame geometry they share
 //! ([`CameraFrame`], [`PlaneFrame`], [`FastPlanes`]). Each instruction set's two passes are in
 //! their own file: `scalar.rs` (portable, the reference of the bits), `avx2.rs` and
 //! `avx512.rs`, all called only from here.
 
+use aec_simd::Level;
 use glam::DVec3;
-use serde::{Deserialize, Serialize};
 
 use crate::camera::Camera;
 use crate::roi::Roi;
@@ -41,50 +41,10 @@ mod tests;
 /// path instead of the homography fast path (keeps the fast path allocation-free).
 pub const MAX_FAST_PLANES: usize = 8;
 
-/// The kernels of [`Scene::render_roi`](crate::Scene::render_roi)'s fast path (its geometry
-/// and texture passes), in increasing order of width. All give the same bits (tested); they
-/// differ in speed only.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[non_exhaustive]
-pub enum Kernels {
-    /// Scalar code, any CPU.
-    Portable,
-    /// AVX2 (x86-64): geometry 4 pixels per instruction in `f64`, texture 8 in `f32`.
-    Avx2,
-    /// AVX-512 F, BW and VL (x86-64): geometry 8 pixels per instruction, texture 16, masked
-    /// gathers and stores.
-    Avx512,
-}
-
-impl Kernels {
-    /// The widest kernels this CPU supports (detected at run time).
-    pub fn detected() -> Self {
-        [Self::Avx512, Self::Avx2]
-            .into_iter()
-            .find(|k| k.runs_here())
-            .unwrap_or(Self::Portable)
-    }
-
-    /// Whether this CPU has the instruction sets of the kernels' `target_feature`s (run-time
-    /// detection; never for the SIMD kernels off x86-64). The dispatch of [`Raster`] relies on
-    /// it.
-    fn runs_here(self) -> bool {
-        match self {
-            Self::Portable => true,
-            #[cfg(target_arch = "x86_64")]
-            Self::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
-            #[cfg(target_arch = "x86_64")]
-            Self::Avx512 => {
-                std::arch::is_x86_feature_detected!("avx512f")
-                    && std::arch::is_x86_feature_detected!("avx512bw")
-                    && std::arch::is_x86_feature_detected!("avx512vl")
-                    && std::arch::is_x86_feature_detected!("avx2")
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => false,
-        }
-    }
-}
+/// The former name of [`Level`], the kernels of
+/// [`Scene::render_roi`](crate::Scene::render_roi)'s fast path.
+#[deprecated(note = "use `Level` (re-exported from aec-simd)")]
+pub type Kernels = Level;
 
 /// "No fast-path plane" in the per-pixel plane index.
 pub(crate) const NONE: u8 = u8::MAX;
@@ -238,34 +198,34 @@ impl<'a> FastPlanes<'a> {
 /// checks the CPU, so that its passes can call the SIMD kernels safely.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Raster {
-    kernels: Kernels,
+    level: Level,
 }
 
 impl Raster {
     /// The widest kernels, no wider than `wanted`, that can render `planes` on this CPU (the
     /// SIMD samplers need a texture small enough for 32-bit gather indices).
-    pub(crate) fn new(planes: &FastPlanes<'_>, wanted: Kernels) -> Self {
+    pub(crate) fn new(planes: &FastPlanes<'_>, wanted: Level) -> Self {
         let simd_textures = planes
             .planes()
             .iter()
             .flatten()
             .all(|p| p.texture.simd_tables().is_some());
-        let kernels = [Kernels::Avx512, Kernels::Avx2]
+        let level = [Level::Avx512, Level::Avx2]
             .into_iter()
             .find(|&k| wanted >= k && simd_textures && k.runs_here())
-            .unwrap_or(Kernels::Portable);
-        Self { kernels }
+            .unwrap_or(Level::Portable);
+        Self { level }
     }
 
-    /// The kernels used.
-    pub(crate) fn kernels(self) -> Kernels {
-        self.kernels
+    /// The level of the kernels used.
+    pub(crate) fn level(self) -> Level {
+        self.level
     }
 
     /// Starts the chunk of the `n` pixels `(x_start + k + 0.5, py)` (`n <= CHUNK`): the passes
     /// will compute `n` pixels, rounded up to a multiple of 8 for the SIMD kernels.
     pub(crate) fn begin(self, chunk: &mut Chunk, x_start: usize, py: f64, n: usize) {
-        let len = if self.kernels == Kernels::Portable {
+        let len = if self.level == Level::Portable {
             n
         } else {
             n.next_multiple_of(8)
@@ -279,16 +239,15 @@ impl Raster {
     /// The geometry pass over the chunk: per pixel the nearest of `planes`, its ray
     /// parameter, texture coordinates and level of detail (see [`Chunk`]).
     pub(crate) fn geometry(self, planes: &FastPlanes<'_>, chunk: &mut Chunk) {
-        match self.kernels {
-            Kernels::Portable => scalar::geometry(planes, chunk),
+        match self.level {
+            Level::Portable => scalar::geometry(planes, chunk),
             // SAFETY: `Raster::new` chose these kernels only if the CPU runs them.
             #[cfg(target_arch = "x86_64")]
-            Kernels::Avx2 => unsafe { avx2::geometry(planes, chunk) },
+            Level::Avx2 => unsafe { avx2::geometry(planes, chunk) },
             // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
-            Kernels::Avx512 => unsafe { avx512::geometry(planes, chunk) },
-            // `Raster::new` never chooses SIMD kernels off x86-64.
-            #[cfg(not(target_arch = "x86_64"))]
+            Level::Avx512 => unsafe { avx512::geometry(planes, chunk) },
+            // `Raster::new` never chooses SIMD kernels off x86-64 (nor a later level).
             _ => scalar::geometry(planes, chunk),
         }
     }
@@ -311,16 +270,15 @@ impl Raster {
     /// With SIMD kernels, if `texture` has no SIMD tables (`Raster::new` checked the planes'
     /// textures).
     fn sample(self, texture: &Texture, address: Address, id: u8, chunk: &mut Chunk) {
-        match self.kernels {
-            Kernels::Portable => scalar::sample(texture, address, id, chunk),
+        match self.level {
+            Level::Portable => scalar::sample(texture, address, id, chunk),
             // SAFETY: `Raster::new` chose these kernels only if the CPU runs them.
             #[cfg(target_arch = "x86_64")]
-            Kernels::Avx2 => unsafe { avx2::sample(texture, address, id, chunk) },
+            Level::Avx2 => unsafe { avx2::sample(texture, address, id, chunk) },
             // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
-            Kernels::Avx512 => unsafe { avx512::sample(texture, address, id, chunk) },
-            // `Raster::new` never chooses SIMD kernels off x86-64.
-            #[cfg(not(target_arch = "x86_64"))]
+            Level::Avx512 => unsafe { avx512::sample(texture, address, id, chunk) },
+            // `Raster::new` never chooses SIMD kernels off x86-64 (nor a later level).
             _ => scalar::sample(texture, address, id, chunk),
         }
     }

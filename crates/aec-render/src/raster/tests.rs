@@ -1,4 +1,4 @@
-//! Every level of [`Kernels`] this CPU runs against the portable one, bit for bit: the
+//! Every [`Level`] this CPU runs against the portable one, bit for bit: the
 //! texture pass alone on hostile input, both passes over whole frames, and whole renders.
 //! The levels a CPU cannot run are reported on stderr (`cargo test -- --nocapture`).
 
@@ -9,38 +9,7 @@ use glam::{DQuat, DVec3};
 use super::*;
 use crate::{DeadLeavesParams, Pose, Scene, TexturedRect, TexturedSphere};
 
-/// Every level of [`Kernels`], narrowest first.
-const ALL: [Kernels; 3] = [Kernels::Portable, Kernels::Avx2, Kernels::Avx512];
-
-/// The levels that `test` can run on this CPU (portable included). Each other level is
-/// reported on stderr, so that a skipped level is never taken for a tested one; if the
-/// environment variable `AEC_REQUIRE_SIMD` (comma-separated names, e.g. `avx2,avx512`) names
-/// it, the test panics instead (for a machine that must run it).
-fn levels_in_test(test: &str) -> Vec<Kernels> {
-    ALL.into_iter()
-        .filter(|&k| {
-            if k.runs_here() {
-                return true;
-            }
-            let (name, needs) = match k {
-                Kernels::Avx2 => ("avx2", "avx2"),
-                _ => ("avx512", "all of avx512f, avx512bw, avx512vl and avx2"),
-            };
-            let why = if cfg!(target_arch = "x86_64") {
-                format!("this CPU does not have {needs}")
-            } else {
-                "not compiled for this target".to_string()
-            };
-            let message =
-                format!("{test}: SKIPPED the {name} kernels: {why}, so they are NOT tested here");
-            let required = std::env::var("AEC_REQUIRE_SIMD")
-                .is_ok_and(|v| v.split(',').any(|s| s.trim().eq_ignore_ascii_case(name)));
-            assert!(!required, "{message} (AEC_REQUIRE_SIMD requires them)");
-            eprintln!("{message}");
-            false
-        })
-        .collect()
-}
+use aec_simd::levels_in_test;
 
 /// Stimulus (clamped, slanted), tiled background (mirrored), optionally a sphere (general
 /// path), and a small checkerboard-textured plane whose odd-sized texture has levels that
@@ -112,9 +81,9 @@ fn simd_kernels_give_the_portable_bits() {
             ] {
                 let mut portable = vec![0.0f32; roi.len()];
                 let used = s
-                    .render_roi_with(cam, roi, &mut portable, Kernels::Portable)
+                    .render_roi_with(cam, roi, &mut portable, Level::Portable)
                     .unwrap();
-                assert_eq!(used, Kernels::Portable);
+                assert_eq!(used, Level::Portable);
                 for &k in &levels {
                     let mut simd = vec![0.0f32; roi.len()];
                     // Each level really runs (the scene's textures fit 32-bit indices).
@@ -131,45 +100,15 @@ fn simd_kernels_give_the_portable_bits() {
     }
 }
 
-/// `Kernels::detected` agrees with the CPU flags the kernel reports, so the bit-identity
-/// tests run every kernel this machine has (they would silently test fewer if the
-/// detection were broken).
-#[cfg(all(target_arch = "x86_64", target_os = "linux"))]
-#[test]
-fn detection_matches_the_cpu_flags() {
-    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap();
-    let flags: Vec<&str> = info
-        .lines()
-        .find(|l| l.starts_with("flags"))
-        .unwrap()
-        .split_whitespace()
-        .collect();
-    let has = |f: &str| flags.contains(&f);
-    let expected = if ["avx512f", "avx512bw", "avx512vl", "avx2"]
-        .iter()
-        .all(|f| has(f))
-    {
-        Kernels::Avx512
-    } else if has("avx2") {
-        Kernels::Avx2
-    } else {
-        Kernels::Portable
-    };
-    assert_eq!(Kernels::detected(), expected);
-}
-
 #[test]
 fn render_roi_with_never_uses_wider_kernels_than_asked() {
     let s = scene(false);
     let cam = Camera::new(320, 240, 90f64.to_radians(), Pose::default()).unwrap();
     let roi = Roi::new(80, 40, 160, 160);
     let mut out = vec![0.0f32; roi.len()];
-    for k in [Kernels::Portable, Kernels::Avx2, Kernels::Avx512] {
+    for k in Level::ALL {
         let used = s.render_roi_with(&cam, roi, &mut out, k).unwrap();
-        assert!(
-            used <= k && used <= Kernels::detected(),
-            "{k:?} -> {used:?}"
-        );
+        assert!(used <= k && used <= Level::detected(), "{k:?} -> {used:?}");
     }
 }
 
@@ -261,7 +200,7 @@ fn simd_samplers_give_the_scalar_bits() {
             // The SIMD samplers can read every one of these textures.
             assert!(t.simd_tables().is_some());
             for &k in &levels {
-                let raster = Raster { kernels: k };
+                let raster = Raster { level: k };
                 let mut chunk = Chunk::new();
                 chunk.len = n;
                 chunk.which[..n].copy_from_slice(&which);
@@ -305,16 +244,12 @@ fn simd_passes_give_the_portable_bits() {
             let frame = CameraFrame::new(&cam);
             let planes = FastPlanes::new(s.surfaces(), &frame, roi);
             assert_eq!(planes.len(), 3);
-            let portable = Raster::new(&planes, Kernels::Portable);
-            assert_eq!(portable.kernels(), Kernels::Portable);
+            let portable = Raster::new(&planes, Level::Portable);
+            assert_eq!(portable.level(), Level::Portable);
             let (mut reference, mut got) = (Chunk::new(), Chunk::new());
             for &k in &levels {
                 let raster = Raster::new(&planes, k);
-                assert_eq!(
-                    raster.kernels(),
-                    k,
-                    "the scene's textures fit 32-bit indices"
-                );
+                assert_eq!(raster.level(), k, "the scene's textures fit 32-bit indices");
                 for row in 0..cam.height() {
                     let py = row as f64 + 0.5;
                     for x_start in (0..cam.width()).step_by(CHUNK) {
