@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::aligned::AlignedVec;
 use crate::dictionary::Dictionary;
 use crate::error::{Result, SparseCoderParamsError, SparseError};
-use crate::simd::{ByAtom, Isa, PANEL};
+use crate::simd::{ByAtom, Kernels, PANEL};
 
 /// Parameters of [`SparseCoder`], checked by [`SparseCoderParams::check`] into
 /// [`SparseCoderValidParams`].
@@ -304,7 +304,7 @@ pub trait DictionaryLearner: Encoder {
 /// Workspaces (not persisted: rebuilt on the first encode after deserialisation).
 #[derive(Clone, Debug, Default)]
 struct Workspace {
-    isa: Isa,
+    isa: Kernels,
     /// `C = D^T X` (K x P, column stride [`corr_stride`]: every column starts on a cache line),
     /// after the pursuit `D^T R`, in `learn` overwritten by `E = (eta/P) C + (eta/P)^2 / 2 V^T`.
     corr: AlignedVec,
@@ -315,7 +315,7 @@ struct Workspace {
     rtr: AlignedVec,
     /// 16 columns of `V = W Coef^T` (P x K) at a time (16 x P).
     v: AlignedVec,
-    /// One panel of [`PANEL`] atoms packed for [`Isa::corr`] (`PANEL x n`).
+    /// One panel of [`PANEL`] atoms packed for [`Kernels::corr`] (`PANEL x n`).
     panel: AlignedVec,
     /// Per-atom weights of the Gram update's second pass (1/2 for unused atoms).
     weight: Vec<f32>,
@@ -492,7 +492,7 @@ fn corr_stride(k: usize) -> usize {
 
 /// Index of the first non-finite value: the whole slice is tested with `isa` (branch-free), and
 /// only when it holds a bad value is it scanned for the index.
-fn first_non_finite(isa: Isa, x: &[f32]) -> Option<usize> {
+fn first_non_finite(isa: Kernels, x: &[f32]) -> Option<usize> {
     if isa.all_finite(x) {
         None
     } else {
@@ -604,11 +604,11 @@ impl SparseCoder {
         self.steps_since_refresh = 0;
     }
 
-    /// Makes the kernels use `isa` instead of the detected level (tests only: to run every
-    /// level this CPU has against the portable path). Panics if the CPU cannot run `isa`.
+    /// Makes the coder use the kernels `isa` instead of the detected level's (tests only: to
+    /// run every level this CPU has against the portable path; `Kernels` runs here by
+    /// construction).
     #[cfg(test)]
-    pub(crate) fn force_isa(&mut self, isa: Isa) {
-        assert!(isa.is_supported(), "{isa:?} does not run on this CPU");
+    pub(crate) fn force_isa(&mut self, isa: Kernels) {
         // Sets up the per-coder part of the workspace (which detects once), then overrides it;
         // later encodes only grow the buffers.
         self.ensure_workspace(1);
@@ -619,7 +619,7 @@ impl SparseCoder {
         let (n, k) = (self.dictionary.dim(), self.dictionary.n_atoms());
         let ws = &mut self.ws;
         if ws.scale.len() != k {
-            ws.isa = Isa::detect();
+            ws.isa = Kernels::detected();
             ws.scale.resize(k, 0.0);
             ws.weight.resize(k, 0.0);
             ws.atom_start.resize(k + 1, 0);
@@ -929,7 +929,11 @@ mod tests {
     /// `steps` encode + learn steps of a seeded coder (`n x K` white-noise dictionary, batches
     /// of `p` random unit-norm patches) on the kernels of `isa`. Every level gets the same
     /// dictionary and batches.
-    fn run(isa: Isa, (n, k, p, refresh): (usize, usize, usize, usize), steps: usize) -> Vec<Step> {
+    fn run(
+        isa: Kernels,
+        (n, k, p, refresh): (usize, usize, usize, usize),
+        steps: usize,
+    ) -> Vec<Step> {
         let mut rng = ChaCha8Rng::seed_from_u64(0x5eed ^ (n * 1000 + k) as u64);
         let dictionary = Dictionary::white_noise(k, n, &mut rng).unwrap();
         let params = SparseCoderParams::new().gram_refresh_interval(refresh);
@@ -993,12 +997,16 @@ mod tests {
     /// none of those 40 seeds produced.
     #[test]
     fn every_isa_level_matches_the_portable_coder() {
-        let levels = Isa::levels_in_test("every_isa_level_matches_the_portable_coder");
-        assert_eq!(levels[0], Isa::Scalar);
+        let levels: Vec<Kernels> =
+            aec_simd::levels_in_test("every_isa_level_matches_the_portable_coder")
+                .into_iter()
+                .filter_map(Kernels::new)
+                .collect();
+        assert_eq!(levels[0], Kernels::PORTABLE);
         let mut worst = 0.0f32;
         for shape in [(256, 600, 49, 1000), (70, 75, 13, 3), (37, 40, 225, 5)] {
             let steps = 8;
-            let reference = run(Isa::Scalar, shape, steps);
+            let reference = run(Kernels::PORTABLE, shape, steps);
             assert!(reference.iter().any(|s| s.learn.gram_refreshed) == (shape.3 < steps));
             assert!(reference.iter().any(|s| !s.learn.gram_refreshed));
             for &isa in &levels {

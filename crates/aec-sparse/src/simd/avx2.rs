@@ -1,5 +1,5 @@
 //! The AVX2 + FMA kernels (8 `f32` lanes, `vmaskmovps` tails). Every function needs avx2 and
-//! fma at run time: the dispatch in [`super::Isa`] calls them only for `Isa::Avx2`.
+//! fma at run time: the dispatch in [`super::Kernels`] calls them only for `Level::Avx2`.
 
 use std::arch::x86_64::*;
 
@@ -563,7 +563,7 @@ pub(super) unsafe fn combine_transposed(
 }
 
 /// # Safety
-/// avx2 and fma; as [`super::Isa::pack_panel`]'s checks.
+/// avx2 and fma; as [`super::Kernels::pack_panel`]'s checks.
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn pack_panel(dst: &mut [f32], d: &[f32], (n, k): (usize, usize), panel: usize) {
     const P: usize = super::PANEL;
@@ -636,7 +636,7 @@ unsafe fn corr_block<const NJ: usize>(
 /// the panel) at a time over all patches.
 ///
 /// # Safety
-/// avx2 and fma; as [`super::Isa::corr`]'s checks, `panel` packed from panel
+/// avx2 and fma; as [`super::Kernels::corr`]'s checks, `panel` packed from panel
 /// `pi < k / PANEL`.
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn panel_corr(
@@ -673,10 +673,10 @@ pub(super) unsafe fn panel_corr(
     }
 }
 
-/// Pass 1 and 2 of [`super::Isa::gram_update`] (8 x 8 tiles in pass 2).
+/// Pass 1 and 2 of [`super::Kernels::gram_update`] (8 x 8 tiles in pass 2).
 ///
 /// # Safety
-/// avx2 and fma; as the checks of [`super::Isa::gram_update`].
+/// avx2 and fma; as the checks of [`super::Kernels::gram_update`].
 #[target_feature(enable = "avx2,fma")]
 pub(super) unsafe fn gram_update(
     (g, ldg): (&mut [f32], usize),

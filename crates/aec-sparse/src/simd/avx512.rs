@@ -1,5 +1,5 @@
 //! The AVX-512F kernels (16 `f32` lanes, masked tails). Every function needs avx512f at run
-//! time: the dispatch in [`super::Isa`] calls them only for `Isa::Avx512`.
+//! time: the dispatch in [`super::Kernels`] calls them only for `Level::Avx512`.
 
 use std::arch::x86_64::*;
 
@@ -550,7 +550,7 @@ pub(super) unsafe fn combine_transposed(
 }
 
 /// # Safety
-/// avx512f; as [`super::Isa::pack_panel`]'s checks.
+/// avx512f; as [`super::Kernels::pack_panel`]'s checks.
 #[target_feature(enable = "avx512f")]
 pub(super) unsafe fn pack_panel(dst: &mut [f32], d: &[f32], (n, k): (usize, usize), panel: usize) {
     const P: usize = super::PANEL;
@@ -620,7 +620,7 @@ const CORR_NJ: usize = 12;
 /// atoms into L1 or L2 meanwhile was measured slower.)
 ///
 /// # Safety
-/// avx512f; as [`super::Isa::corr`]'s checks, `panel` packed from panel `pi < k / PANEL`.
+/// avx512f; as [`super::Kernels::corr`]'s checks, `panel` packed from panel `pi < k / PANEL`.
 #[target_feature(enable = "avx512f")]
 pub(super) unsafe fn panel_corr(
     (c, ldc): (&mut [f32], usize),
@@ -689,7 +689,7 @@ pub(super) fn reduce16(v: &[__m512; 16]) -> __m512 {
     pair(pair(t[0], t[1]), pair(t[2], t[3]))
 }
 
-/// `W = R^T R` (see [`super::Isa::rtr`]): 4 x 4 blocks of column pairs `(i, j)`, `i >= j` by
+/// `W = R^T R` (see [`super::Kernels::rtr`]): 4 x 4 blocks of column pairs `(i, j)`, `i >= j` by
 /// blocks; a partial block repeats the last column (its extra results are not stored).
 ///
 /// # Safety
@@ -796,7 +796,7 @@ pub(super) fn transpose16(r: &mut [__m512; 16]) {
     }
 }
 
-/// Pass 1 and 2 of [`super::Isa::gram_update`].
+/// Pass 1 and 2 of [`super::Kernels::gram_update`].
 ///
 /// # Safety
 /// avx512f must be available; `g.len() == k * k`, `scale.len() == k`,

@@ -7,12 +7,13 @@
 //!
 //! # Layout
 //!
-//! This file holds the run-time choice of the instruction set ([`Isa`]), the shared types
-//! ([`ByAtom`], [`PANEL`]) and the crate's interface to the kernels: one method of [`Isa`] per
+//! This file holds the kernels of the level detected at run time ([`Kernels`]), the shared types
+//! ([`ByAtom`], [`PANEL`]) and the crate's interface to the kernels: one method of [`Kernels`] per
 //! operation, which checks the shapes and dispatches. Each instruction set's kernels are in
 //! their own file: `scalar.rs` (portable, the reference), `avx2.rs` (AVX2 + FMA) and
 //! `avx512.rs` (AVX-512F), all called only from here.
 
+use aec_simd::Level;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, MatMut, MatRef, Par};
 
@@ -27,23 +28,11 @@ mod avx512;
 #[cfg(test)]
 mod tests;
 
-/// Instruction set used by the kernels, detected once per coder.
-///
-/// The safety of the dispatch rests on one rule: a SIMD variant is only used after
-/// [`Isa::is_supported`] returned `true` for it on this CPU ([`Isa::detect`] and the tests'
-/// level lists check it).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub(crate) enum Isa {
-    /// Portable Rust (auto-vectorised by the compiler for the baseline target).
-    #[default]
-    Scalar,
-    /// AVX2 + FMA, 8 f32 lanes, `vmaskmovps` tails.
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    /// AVX-512F, 16 f32 lanes, masked tails.
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-}
+/// The kernels of one [`Level`] that this CPU runs: constructed only by [`Kernels::new`] (and
+/// [`Kernels::detected`]), which check the CPU, so that the dispatch below may call that level's
+/// `#[target_feature]` functions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Kernels(Level);
 
 /// A sparse code transposed to by-atom order (CSR): the entries `(patch, kappa)` of atom `a` are
 /// `entries[starts[a]..starts[a + 1]]`.
@@ -61,126 +50,45 @@ impl ByAtom<'_> {
     }
 }
 
-/// Atoms per panel of the packed dictionary of [`Isa::corr`] (two AVX-512 vectors).
+/// Atoms per panel of the packed dictionary of [`Self::corr`] (two AVX-512 vectors).
 pub(crate) const PANEL: usize = 32;
 
-/// Test support: which levels a test runs, and a visible note of the ones it cannot.
-#[cfg(test)]
-impl Isa {
-    /// Every level compiled for this target, narrowest first.
-    pub(crate) const ALL: &[Isa] = &[
-        Isa::Scalar,
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2,
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512,
-    ];
-
-    /// The level's name in `AEC_REQUIRE_SIMD` and in the test output.
-    pub(crate) fn name(self) -> &'static str {
-        match self {
-            Isa::Scalar => "scalar",
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => "avx2",
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => "avx512",
-        }
-    }
-
-    /// Whether `test` can run this level here. If not, says so on stderr (visible with
-    /// `cargo test -- --nocapture`), so that a skipped level is never reported as tested; and
-    /// if the environment variable `AEC_REQUIRE_SIMD` (comma-separated level names, e.g.
-    /// `avx2,avx512`) names it, panics instead (for a machine that must run it).
-    pub(crate) fn runs_in_test(self, test: &str) -> bool {
-        if self.is_supported() {
-            return true;
-        }
-        let needs = match self {
-            Isa::Scalar => "nothing",
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => "avx2 and fma",
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => "avx512f",
-        };
-        let message = format!(
-            "{test}: SKIPPED the {} kernels: this CPU lacks {needs}, so they are NOT tested here",
-            self.name()
-        );
-        assert!(
-            !required_in_test(self.name()),
-            "{message} (AEC_REQUIRE_SIMD requires them)"
-        );
-        eprintln!("{message}");
-        false
-    }
-
-    /// The levels of [`Self::ALL`] that `test` can run here (scalar included), after
-    /// [`Self::runs_in_test`] reported the others. On a target without x86-64 SIMD kernels it
-    /// says that too.
-    pub(crate) fn levels_in_test(test: &str) -> Vec<Isa> {
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            let message = format!(
-                "{test}: SKIPPED the avx2 and avx512 kernels: not compiled for this target"
-            );
-            assert!(
-                !(required_in_test("avx2") || required_in_test("avx512")),
-                "{message} (AEC_REQUIRE_SIMD requires them)"
-            );
-            eprintln!("{message}");
-        }
-        Isa::ALL
-            .iter()
-            .copied()
-            .filter(|isa| isa.runs_in_test(test))
-            .collect()
+impl Default for Kernels {
+    fn default() -> Self {
+        Self::PORTABLE
     }
 }
 
-/// Whether `AEC_REQUIRE_SIMD` names the level `name`.
-#[cfg(test)]
-fn required_in_test(name: &str) -> bool {
-    std::env::var("AEC_REQUIRE_SIMD")
-        .is_ok_and(|v| v.split(',').any(|s| s.trim().eq_ignore_ascii_case(name)))
-}
+impl Kernels {
+    /// The portable kernels (any CPU).
+    pub(crate) const PORTABLE: Kernels = Kernels(Level::Portable);
 
-impl Isa {
-    /// The best instruction set this CPU supports.
-    pub(crate) fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        for isa in [Isa::Avx512, Isa::Avx2] {
-            if isa.is_supported() {
-                return isa;
-            }
-        }
-        Isa::Scalar
+    /// The kernels of `level`, if this CPU runs it (tests only: the coder uses the detected
+    /// level).
+    #[cfg(test)]
+    pub(crate) fn new(level: Level) -> Option<Self> {
+        level.runs_here().then_some(Self(level))
     }
 
-    /// Whether this CPU runs the level's kernels (run-time detection). The dispatch below
-    /// relies on it: a SIMD level is only used after this returned `true` (by [`Self::detect`],
-    /// or the check of a forced level in the tests).
-    pub(crate) fn is_supported(self) -> bool {
-        match self {
-            Isa::Scalar => true,
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => {
-                std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma")
-            }
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
-        }
+    /// The kernels of the widest level this CPU runs.
+    pub(crate) fn detected() -> Self {
+        Self(Level::detected())
+    }
+
+    /// The level.
+    #[cfg(test)]
+    pub(crate) fn level(self) -> Level {
+        self.0
     }
 
     /// Index of the largest `|c_i|` (first on ties). `c` must be non-empty.
     #[inline]
     pub(crate) fn argmax_abs(self, c: &[f32]) -> usize {
-        match self {
-            Isa::Scalar => scalar::argmax_abs(c),
+        match self.0 {
             // SAFETY: `Avx2` is only constructed after run-time detection of avx2 and fma; `c`
             // is only read.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe {
+            Level::Avx2 => unsafe {
                 avx2::axpy_argmax_abs::<false, 1>(
                     [c.as_ptr().cast_mut()],
                     [0.0],
@@ -190,9 +98,11 @@ impl Isa {
             },
             // SAFETY: `Avx512` is only constructed after run-time detection of avx512f.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe {
+            Level::Avx512 => unsafe {
                 avx512::axpy_argmax_abs::<false>(c.as_ptr().cast_mut(), 0.0, c.as_ptr(), c.len())
             },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => scalar::argmax_abs(c),
         }
     }
 
@@ -201,19 +111,20 @@ impl Isa {
     #[inline]
     pub(crate) fn sub_scaled_argmax_abs(self, c: &mut [f32], a: f32, g: &[f32]) -> usize {
         assert_eq!(c.len(), g.len());
-        match self {
-            Isa::Scalar => scalar::sub_scaled_argmax_abs(c, a, g),
+        match self.0 {
             // SAFETY: avx2 and fma detected; lengths checked above; `c` and `g` do not alias.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe {
+            Level::Avx2 => unsafe {
                 avx2::axpy_argmax_abs::<true, 1>([c.as_mut_ptr()], [a], [g.as_ptr()], c.len())[0]
             },
             // SAFETY: avx512f detected; lengths checked above; `c` and `g` do not alias
             // (`&mut` and `&`).
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe {
+            Level::Avx512 => unsafe {
                 avx512::axpy_argmax_abs::<true>(c.as_mut_ptr(), a, g.as_ptr(), c.len())
             },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => scalar::sub_scaled_argmax_abs(c, a, g),
         }
     }
 
@@ -231,15 +142,11 @@ impl Isa {
     ) -> (usize, usize) {
         let n = c0.len();
         assert!(c1.len() == n && g0.len() == n && g1.len() == n);
-        match self {
-            Isa::Scalar => (
-                scalar::sub_scaled_argmax_abs(c0, a0, g0),
-                scalar::sub_scaled_argmax_abs(c1, a1, g1),
-            ),
+        match self.0 {
             // SAFETY: avx2 and fma detected; lengths checked above; the `&mut` columns alias
             // nothing.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => {
+            Level::Avx2 => {
                 let [i0, i1] = unsafe {
                     avx2::axpy_argmax_abs::<true, 2>(
                         [c0.as_mut_ptr(), c1.as_mut_ptr()],
@@ -252,7 +159,7 @@ impl Isa {
             }
             // SAFETY: avx512f detected; lengths checked above; the `&mut` columns alias nothing.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe {
+            Level::Avx512 => unsafe {
                 avx512::axpy_argmax_abs2(
                     [c0.as_mut_ptr(), c1.as_mut_ptr()],
                     [a0, a1],
@@ -260,6 +167,11 @@ impl Isa {
                     n,
                 )
             },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => (
+                scalar::sub_scaled_argmax_abs(c0, a0, g0),
+                scalar::sub_scaled_argmax_abs(c1, a1, g1),
+            ),
         }
     }
 
@@ -267,14 +179,15 @@ impl Isa {
     #[inline]
     pub(crate) fn axpy(self, y: &mut [f32], a: f32, x: &[f32]) {
         assert_eq!(y.len(), x.len());
-        match self {
-            Isa::Scalar => scalar::axpy(y, a, x),
+        match self.0 {
             // SAFETY: avx2 and fma detected; lengths checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { avx2::axpy(y, a, x) },
+            Level::Avx2 => unsafe { avx2::axpy(y, a, x) },
             // SAFETY: avx512f detected; lengths checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::axpy(y, a, x) },
+            Level::Avx512 => unsafe { avx512::axpy(y, a, x) },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => scalar::axpy(y, a, x),
         }
     }
 
@@ -295,16 +208,19 @@ impl Isa {
     ) {
         assert!(ab < k && k <= ld && p > 0 && e.len() >= ld * (p - 1) + k);
         assert!(vblk.len() >= (k - ab).min(16) * p);
-        match self {
-            Isa::Scalar => scalar::combine_transposed(e, (k, ld, p), ab, alpha, beta, vblk),
+        match self.0 {
             // SAFETY: avx2 and fma detected; bounds checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { avx2::combine_transposed(e, (k, ld, p), ab, alpha, beta, vblk) },
+            Level::Avx2 => unsafe {
+                avx2::combine_transposed(e, (k, ld, p), ab, alpha, beta, vblk)
+            },
             // SAFETY: avx512f detected; bounds checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe {
+            Level::Avx512 => unsafe {
                 avx512::combine_transposed(e, (k, ld, p), ab, alpha, beta, vblk)
             },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => scalar::combine_transposed(e, (k, ld, p), ab, alpha, beta, vblk),
         }
     }
 
@@ -338,23 +254,24 @@ impl Isa {
         }
         let used = &code.entries[..code.starts[k]];
         assert!(used.iter().all(|&(j, _)| j * ld + k <= e.len()));
-        match self {
-            Isa::Scalar => scalar::gram_update((g, ldg), k, scale, weight, (e, ld), code),
+        match self.0 {
             // SAFETY: avx2 and fma detected; shapes and every E column checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { avx2::gram_update((g, ldg), k, scale, weight, (e, ld), code) },
+            Level::Avx2 => unsafe { avx2::gram_update((g, ldg), k, scale, weight, (e, ld), code) },
             // SAFETY: avx512f detected; shapes and every E column checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe {
+            Level::Avx512 => unsafe {
                 avx512::gram_update((g, ldg), k, scale, weight, (e, ld), code)
             },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => scalar::gram_update((g, ldg), k, scale, weight, (e, ld), code),
         }
     }
 
     /// Whether [`Self::corr`] has its own kernel here (else the caller uses faer's GEMM).
     #[inline]
     pub(crate) fn has_corr(self) -> bool {
-        !matches!(self, Isa::Scalar)
+        self.0 != Level::Portable
     }
 
     /// Packs panel `panel` of the `n x k` column-major dictionary `d` into `dst` (`PANEL * n`
@@ -370,14 +287,15 @@ impl Isa {
     ) {
         assert!(n > 0 && d.len() == n * k && panel * PANEL < k);
         assert_eq!(dst.len(), PANEL * n);
-        match self {
-            Isa::Scalar => scalar::pack_panel(dst, d, (n, k), panel),
+        match self.0 {
             // SAFETY: avx2 and fma detected; shapes checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { avx2::pack_panel(dst, d, (n, k), panel) },
+            Level::Avx2 => unsafe { avx2::pack_panel(dst, d, (n, k), panel) },
             // SAFETY: avx512f detected; shapes checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::pack_panel(dst, d, (n, k), panel) },
+            Level::Avx512 => unsafe { avx512::pack_panel(dst, d, (n, k), panel) },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => scalar::pack_panel(dst, d, (n, k), panel),
         }
     }
 
@@ -405,14 +323,15 @@ impl Isa {
         assert!(c.len() >= ldc * (p - 1) + k);
         for pi in 0..k.div_ceil(PANEL) {
             self.pack_panel(panel, d, (n, k), pi);
-            match self {
-                Isa::Scalar => scalar::panel_corr((c, ldc), panel, x, (n, k, p), pi),
+            match self.0 {
                 // SAFETY: avx2 and fma detected; shapes checked above.
                 #[cfg(target_arch = "x86_64")]
-                Isa::Avx2 => unsafe { avx2::panel_corr((c, ldc), panel, x, (n, k, p), pi) },
+                Level::Avx2 => unsafe { avx2::panel_corr((c, ldc), panel, x, (n, k, p), pi) },
                 // SAFETY: avx512f detected; shapes checked above.
                 #[cfg(target_arch = "x86_64")]
-                Isa::Avx512 => unsafe { avx512::panel_corr((c, ldc), panel, x, (n, k, p), pi) },
+                Level::Avx512 => unsafe { avx512::panel_corr((c, ldc), panel, x, (n, k, p), pi) },
+                // The portable level (off x86-64 the only one in `Kernels`).
+                _ => scalar::panel_corr((c, ldc), panel, x, (n, k, p), pi),
             }
         }
     }
@@ -420,28 +339,30 @@ impl Isa {
     /// Whether every value of `x` is finite (no NaN, no infinity).
     #[inline]
     pub(crate) fn all_finite(self, x: &[f32]) -> bool {
-        match self {
-            Isa::Scalar => scalar::all_finite(x),
+        match self.0 {
             // SAFETY: avx2 and fma detected.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { avx2::all_finite(x) },
+            Level::Avx2 => unsafe { avx2::all_finite(x) },
             // SAFETY: avx512f detected.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::all_finite(x) },
+            Level::Avx512 => unsafe { avx512::all_finite(x) },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => scalar::all_finite(x),
         }
     }
 
     /// `x *= a`.
     #[inline]
     pub(crate) fn scale(self, x: &mut [f32], a: f32) {
-        match self {
-            Isa::Scalar => x.iter_mut().for_each(|v| *v *= a),
+        match self.0 {
             // SAFETY: avx2 and fma detected.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { avx2::scale(x, a) },
+            Level::Avx2 => unsafe { avx2::scale(x, a) },
             // SAFETY: avx512f detected.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::scale(x, a) },
+            Level::Avx512 => unsafe { avx512::scale(x, a) },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => x.iter_mut().for_each(|v| *v *= a),
         }
     }
 
@@ -456,10 +377,10 @@ impl Isa {
         assert!(n > 0 && p > 0);
         assert_eq!(w.len(), p * p);
         assert_eq!(r.len(), n * p);
-        match self {
+        match self.0 {
             // SAFETY: avx512f detected; shapes checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 if matches!(par, Par::Seq) => unsafe { avx512::rtr(w, r, n, p) },
+            Level::Avx512 if matches!(par, Par::Seq) => unsafe { avx512::rtr(w, r, n, p) },
             _ => {
                 let rm = MatRef::from_column_major_slice(r, n, p);
                 triangular::matmul(
@@ -483,14 +404,15 @@ impl Isa {
     #[inline]
     pub(crate) fn mirror_lower(self, w: &mut [f32], p: usize) {
         assert_eq!(w.len(), p * p);
-        match self {
-            Isa::Scalar => scalar::mirror_lower(w, p),
+        match self.0 {
             // SAFETY: avx2 and fma detected; shape checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { avx2::mirror_lower(w, p) },
+            Level::Avx2 => unsafe { avx2::mirror_lower(w, p) },
             // SAFETY: avx512f detected; shape checked above.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::mirror_lower(w, p) },
+            Level::Avx512 => unsafe { avx512::mirror_lower(w, p) },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => scalar::mirror_lower(w, p),
         }
     }
 
@@ -510,14 +432,15 @@ impl Isa {
         assert_eq!(out.len(), n);
         assert_eq!(atoms.len(), coefs.len());
         assert!(atoms.iter().all(|&a| (a + 1) * n <= dict.len()));
-        match self {
-            Isa::Scalar => scalar::residual(out, x, dict, atoms, coefs),
+        match self.0 {
             // SAFETY: avx2 and fma detected; every atom slice is in bounds (checked above).
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { avx2::residual(out, x, dict, atoms, coefs) },
+            Level::Avx2 => unsafe { avx2::residual(out, x, dict, atoms, coefs) },
             // SAFETY: avx512f detected; every atom slice is in bounds (checked above).
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::residual(out, x, dict, atoms, coefs) },
+            Level::Avx512 => unsafe { avx512::residual(out, x, dict, atoms, coefs) },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => scalar::residual(out, x, dict, atoms, coefs),
         }
     }
 
@@ -527,19 +450,20 @@ impl Isa {
     pub(crate) fn sparse_sum(self, out: &mut [f32], entries: &[(usize, f32)], cols: &[f32]) {
         let n = out.len();
         assert!(entries.iter().all(|&(j, _)| (j + 1) * n <= cols.len()));
-        match self {
-            Isa::Scalar => {
+        match self.0 {
+            // SAFETY: avx2 and fma detected; every column is in bounds (checked above).
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 => unsafe { avx2::sparse_sum(out, entries, cols) },
+            // SAFETY: avx512f detected; every column is in bounds (checked above).
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512 => unsafe { avx512::sparse_sum(out, entries, cols) },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => {
                 out.fill(0.0);
                 for &(j, kap) in entries {
                     scalar::axpy(out, kap, &cols[j * n..(j + 1) * n]);
                 }
             }
-            // SAFETY: avx2 and fma detected; every column is in bounds (checked above).
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { avx2::sparse_sum(out, entries, cols) },
-            // SAFETY: avx512f detected; every column is in bounds (checked above).
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::sparse_sum(out, entries, cols) },
         }
     }
 
@@ -555,14 +479,15 @@ impl Isa {
     ) -> f32 {
         let n = atom.len();
         assert!(entries.iter().all(|&(j, _)| (j + 1) * n <= residual.len()));
-        match self {
-            Isa::Scalar => scalar::update_atom(atom, s, entries, residual),
+        match self.0 {
             // SAFETY: avx2 and fma detected; every residual column is in bounds (checked above).
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { avx2::update_atom(atom, s, entries, residual) },
+            Level::Avx2 => unsafe { avx2::update_atom(atom, s, entries, residual) },
             // SAFETY: avx512f detected; every residual column is in bounds (checked above).
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { avx512::update_atom(atom, s, entries, residual) },
+            Level::Avx512 => unsafe { avx512::update_atom(atom, s, entries, residual) },
+            // The portable level (off x86-64 the only one in `Kernels`).
+            _ => scalar::update_atom(atom, s, entries, residual),
         }
     }
 }

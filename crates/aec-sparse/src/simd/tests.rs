@@ -9,33 +9,31 @@ fn random_vec(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
     (0..n).map(|_| rng.random_range(-1.0f32..1.0)).collect()
 }
 
-/// Every SIMD level this CPU runs; the tests below compare each with the portable path. The
-/// levels it cannot run are reported on stderr under the test's name.
-fn simd_levels(test: &str) -> Vec<Isa> {
-    Isa::levels_in_test(test)
+/// The kernels of every SIMD level this CPU runs; the tests below compare each with the
+/// portable ones. The levels it cannot run are reported on stderr under the test's name.
+fn simd_levels(test: &str) -> Vec<Kernels> {
+    aec_simd::levels_in_test(test)
         .into_iter()
-        .filter(|&isa| isa != Isa::Scalar)
+        .filter(|&l| l != Level::Portable)
+        .filter_map(Kernels::new)
         .collect()
 }
 
-/// The AVX2 kernels are tested (and used by the coder) wherever AVX2 + FMA is detected, and
-/// the coder takes the best level.
-#[cfg(target_arch = "x86_64")]
+/// Every level up to the detected one is tested here (the detection itself is tested in
+/// aec-simd), and the coder takes the detected one.
 #[test]
 fn every_detected_level_is_tested() {
-    use std::arch::is_x86_feature_detected as has;
-    let avx2 = has!("avx2") && has!("fma");
-    let levels = simd_levels("every_detected_level_is_tested");
-    assert_eq!(levels.contains(&Isa::Avx2), avx2);
-    assert_eq!(levels.contains(&Isa::Avx512), has!("avx512f"));
-    let best = if has!("avx512f") {
-        Isa::Avx512
-    } else if avx2 {
-        Isa::Avx2
-    } else {
-        Isa::Scalar
-    };
-    assert_eq!(Isa::detect(), best);
+    let levels: Vec<Level> = simd_levels("every_detected_level_is_tested")
+        .into_iter()
+        .map(Kernels::level)
+        .collect();
+    let expected: Vec<Level> = Level::ALL[1..]
+        .iter()
+        .copied()
+        .filter(|&l| l <= Level::detected())
+        .collect();
+    assert_eq!(levels, expected);
+    assert_eq!(Kernels::detected().level(), Level::detected());
 }
 
 /// The SIMD and scalar paths (argmax, fused update + argmax, axpy, scaling) agree on every
@@ -52,13 +50,13 @@ fn simd_matches_scalar() {
                 let a = rng.random_range(-2.0f32..2.0);
                 assert_eq!(
                     simd.argmax_abs(&c),
-                    Isa::Scalar.argmax_abs(&c),
+                    Kernels::PORTABLE.argmax_abs(&c),
                     "argmax n={n}"
                 );
 
                 let (mut c1, mut c2) = (c.clone(), c.clone());
                 let i1 = simd.sub_scaled_argmax_abs(&mut c1, a, &g);
-                let i2 = Isa::Scalar.sub_scaled_argmax_abs(&mut c2, a, &g);
+                let i2 = Kernels::PORTABLE.sub_scaled_argmax_abs(&mut c2, a, &g);
                 for (x, y) in c1.iter().zip(&c2) {
                     assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "update n={n}");
                 }
@@ -69,7 +67,7 @@ fn simd_matches_scalar() {
 
                 let (mut y1, mut y2) = (c.clone(), c.clone());
                 simd.axpy(&mut y1, a, &g);
-                Isa::Scalar.axpy(&mut y2, a, &g);
+                Kernels::PORTABLE.axpy(&mut y2, a, &g);
                 for (x, y) in y1.iter().zip(&y2) {
                     assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "axpy n={n}");
                 }
@@ -77,7 +75,7 @@ fn simd_matches_scalar() {
                 // One rounded product per value on every path: the same bits.
                 let (mut s1, mut s2) = (c.clone(), c.clone());
                 simd.scale(&mut s1, a);
-                Isa::Scalar.scale(&mut s2, a);
+                Kernels::PORTABLE.scale(&mut s2, a);
                 assert_eq!(s1, s2, "scale n={n}");
             }
         }
@@ -98,7 +96,7 @@ fn paired_pursuit_matches_single() {
                 rng.random_range(-2.0f32..2.0),
                 rng.random_range(-2.0f32..2.0),
             );
-            for isa in levels.iter().copied().chain([Isa::Scalar]) {
+            for isa in levels.iter().copied().chain([Kernels::PORTABLE]) {
                 let (mut p0, mut p1) = (c0.clone(), c1.clone());
                 let (i0, i1) = isa.sub_scaled_argmax_abs2(&mut p0, a0, &g0, &mut p1, a1, &g1);
                 let (mut s0, mut s1) = (c0.clone(), c1.clone());
@@ -127,7 +125,7 @@ fn sparse_combinations_match_scalar() {
                 let x = random_vec(&mut rng, n);
                 let (mut r1, mut r2) = (vec![0.0; n], vec![0.0; n]);
                 let (rr1, xx1) = simd.residual(&mut r1, &x, &dict, &atoms, &coefs);
-                let (rr2, xx2) = Isa::Scalar.residual(&mut r2, &x, &dict, &atoms, &coefs);
+                let (rr2, xx2) = Kernels::PORTABLE.residual(&mut r2, &x, &dict, &atoms, &coefs);
                 for (a, b) in r1.iter().zip(&r2) {
                     assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "residual n={n}");
                 }
@@ -137,7 +135,7 @@ fn sparse_combinations_match_scalar() {
                 let entries: Vec<(usize, f32)> = atoms.iter().copied().zip(coefs.clone()).collect();
                 let (mut d1, mut d2) = (x.clone(), x.clone());
                 let q1 = simd.update_atom(&mut d1, 0.7, &entries, &dict);
-                let q2 = Isa::Scalar.update_atom(&mut d2, 0.7, &entries, &dict);
+                let q2 = Kernels::PORTABLE.update_atom(&mut d2, 0.7, &entries, &dict);
                 for (a, b) in d1.iter().zip(&d2) {
                     assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "update n={n}");
                 }
@@ -146,7 +144,7 @@ fn sparse_combinations_match_scalar() {
                 // Garbage in `out` must not leak in (the sum starts from zero).
                 let (mut o1, mut o2) = (vec![f32::NAN; n], vec![f32::NAN; n]);
                 simd.sparse_sum(&mut o1, &entries, &dict);
-                Isa::Scalar.sparse_sum(&mut o2, &entries, &dict);
+                Kernels::PORTABLE.sparse_sum(&mut o2, &entries, &dict);
                 for (a, b) in o1.iter().zip(&o2) {
                     assert!((a - b).abs() <= 1e-5 * (1.0 + b.abs()), "sparse_sum n={n}");
                 }
@@ -164,7 +162,7 @@ fn mirror_lower_matches_scalar() {
             let w = random_vec(&mut rng, p * p);
             let (mut w1, mut w2) = (w.clone(), w.clone());
             simd.mirror_lower(&mut w1, p);
-            Isa::Scalar.mirror_lower(&mut w2, p);
+            Kernels::PORTABLE.mirror_lower(&mut w2, p);
             assert_eq!(w1, w2, "p={p}");
             for c in 0..p {
                 for r in 0..p {
@@ -186,7 +184,7 @@ fn rtr_matches_reference() {
     for n in [1usize, 5, 16, 17, 64, 256, 300] {
         for p in [1usize, 2, 3, 4, 5, 7, 16, 17, 49, 70] {
             let r = random_vec(&mut rng, n * p);
-            for isa in levels.iter().copied().chain([Isa::Scalar]) {
+            for isa in levels.iter().copied().chain([Kernels::PORTABLE]) {
                 let mut w = vec![f32::NAN; p * p];
                 isa.rtr(&mut w, &r, n, p, Par::Seq);
                 for i in 0..p {
@@ -225,7 +223,7 @@ fn corr_matches_reference() {
         let d = random_vec(&mut rng, n * k);
         for pi in 0..k.div_ceil(PANEL) {
             let (mut p1, mut p2) = (vec![f32::NAN; PANEL * n], vec![f32::NAN; PANEL * n]);
-            Isa::Scalar.pack_panel(&mut p2, &d, (n, k), pi);
+            Kernels::PORTABLE.pack_panel(&mut p2, &d, (n, k), pi);
             for &simd in &levels {
                 simd.pack_panel(&mut p1, &d, (n, k), pi);
                 assert_eq!(p1, p2, "{simd:?} pack n={n} k={k}");
@@ -234,7 +232,7 @@ fn corr_matches_reference() {
         for p in [1usize, 2, 11, 12, 13, 25, 49] {
             let x = random_vec(&mut rng, n * p);
             let ldc = k.next_multiple_of(16) + 16;
-            for isa in levels.iter().copied().chain([Isa::Scalar]) {
+            for isa in levels.iter().copied().chain([Kernels::PORTABLE]) {
                 let mut c = vec![f32::NAN; ldc * p];
                 let mut panel = vec![0.0; PANEL * n];
                 isa.corr((&mut c, ldc), &mut panel, &d, &x, (n, k, p));
@@ -266,13 +264,13 @@ fn all_finite_finds_every_bad_value() {
         for n in [0usize, 1, 15, 16, 17, 63, 64, 65, 200] {
             let x: Vec<f32> = (0..n).map(|i| (i as f32 - 50.0) * 1e36).collect();
             assert!(x.iter().all(|v| v.is_finite()));
-            assert!(simd.all_finite(&x) && Isa::Scalar.all_finite(&x));
+            assert!(simd.all_finite(&x) && Kernels::PORTABLE.all_finite(&x));
             for at in 0..n {
                 for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
                     let mut y = x.clone();
                     y[at] = bad;
                     assert!(!simd.all_finite(&y), "n={n} at={at}");
-                    assert!(!Isa::Scalar.all_finite(&y), "n={n} at={at}");
+                    assert!(!Kernels::PORTABLE.all_finite(&y), "n={n} at={at}");
                 }
             }
         }
@@ -283,7 +281,7 @@ fn all_finite_finds_every_bad_value() {
 #[cfg(target_arch = "x86_64")]
 #[test]
 fn reduce16_sums_each_vector() {
-    if !Isa::Avx512.runs_in_test("reduce16_sums_each_vector") {
+    if !Level::Avx512.runs_in_test("reduce16_sums_each_vector") {
         return;
     }
     use std::arch::x86_64::*;
@@ -313,7 +311,14 @@ fn combine_transposed_matches_scalar() {
                         let vblk = random_vec(&mut rng, (k - ab).min(16) * p);
                         let (mut e1, mut e2) = (e.clone(), e.clone());
                         simd.combine_transposed(&mut e1, (k, ld, p), ab, 0.3, -1.7, &vblk);
-                        Isa::Scalar.combine_transposed(&mut e2, (k, ld, p), ab, 0.3, -1.7, &vblk);
+                        Kernels::PORTABLE.combine_transposed(
+                            &mut e2,
+                            (k, ld, p),
+                            ab,
+                            0.3,
+                            -1.7,
+                            &vblk,
+                        );
                         for (x, y) in e1.iter().zip(&e2) {
                             assert!(
                                 (x - y).abs() <= 1e-6 * (1.0 + y.abs()),
@@ -373,7 +378,7 @@ fn gram_update_matches_scalar() {
                 let (mut g1, mut g2) = (g.clone(), g.clone());
                 let mut w = vec![0.0; k];
                 simd.gram_update((&mut g1, ldg), k, &sc, &mut w, (&e, ld), code);
-                Isa::Scalar.gram_update((&mut g2, ldg), k, &sc, &mut w, (&e, ld), code);
+                Kernels::PORTABLE.gram_update((&mut g2, ldg), k, &sc, &mut w, (&e, ld), code);
                 for (x, y) in g1.iter().zip(&g2) {
                     assert!((x - y).abs() <= 1e-5 * (1.0 + y.abs()), "k={k} p={p}");
                 }
@@ -407,7 +412,7 @@ fn gram_update_matches_scalar() {
 #[cfg(target_arch = "x86_64")]
 #[test]
 fn transpose16_transposes() {
-    if !Isa::Avx512.runs_in_test("transpose16_transposes") {
+    if !Level::Avx512.runs_in_test("transpose16_transposes") {
         return;
     }
     use std::arch::x86_64::*;
@@ -434,7 +439,7 @@ fn transpose16_transposes() {
 #[cfg(target_arch = "x86_64")]
 #[test]
 fn transpose8_transposes() {
-    if !Isa::Avx2.runs_in_test("transpose8_transposes") {
+    if !Level::Avx2.runs_in_test("transpose8_transposes") {
         return;
     }
     use std::arch::x86_64::*;
@@ -469,7 +474,7 @@ fn ties_pick_the_first_index() {
                     .filter(|(j, _)| j % 7 == 0)
                     .for_each(|(_, v)| *v = 1.0);
                 assert_eq!(simd.argmax_abs(&c), first);
-                assert_eq!(Isa::Scalar.argmax_abs(&c), first);
+                assert_eq!(Kernels::PORTABLE.argmax_abs(&c), first);
             }
             let zeros = vec![0.0f32; n];
             assert_eq!(simd.argmax_abs(&zeros), 0);
