@@ -224,25 +224,6 @@ pub(super) unsafe fn axpy_argmax_abs<const UPDATE: bool, const S: usize>(
     acc.map(|st| st.finish())
 }
 
-/// # Safety
-/// avx2 and fma; `y.len() == x.len()`.
-#[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
-    let n = y.len();
-    let va = _mm256_set1_ps(a);
-    let (yp, xp) = (y.as_mut_ptr(), x.as_ptr());
-    let mut p = 0;
-    while p < n {
-        let t = Tail::new((n - p).min(8));
-        // SAFETY: the tail's lanes p + lane < n.
-        unsafe {
-            let r = _mm256_fmadd_ps(va, t.load(xp.add(p)), t.load(yp.add(p)));
-            t.store(yp.add(p), r);
-        }
-        p += 8;
-    }
-}
-
 /// Vectors per register block of the sparse combinations (96 values: 12 accumulators, the
 /// broadcast coefficient and a load in the 16 ymm registers).
 const BLOCK_VECS: usize = 12;
@@ -402,59 +383,6 @@ pub(super) unsafe fn update_atom(
         }
     }
     hsum(sq)
-}
-
-/// A value is finite unless its exponent bits are all set; the tests of four vectors are
-/// or-ed and checked once per 32 values.
-///
-/// # Safety
-/// avx2 and fma.
-#[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn all_finite(x: &[f32]) -> bool {
-    let exp = _mm256_set1_epi32(0x7f80_0000);
-    let (n, xp) = (x.len(), x.as_ptr());
-    let bad = |b: __m256i| _mm256_cmpeq_epi32(_mm256_and_si256(b, exp), exp);
-    let mut p = 0;
-    // SAFETY (all loads): below n, or by a tail.
-    while p + 32 <= n {
-        let mut any = _mm256_setzero_si256();
-        for v in 0..4 {
-            let b = unsafe { _mm256_loadu_si256(xp.add(p + 8 * v).cast()) };
-            any = _mm256_or_si256(any, bad(b));
-        }
-        if _mm256_testz_si256(any, any) == 0 {
-            return false;
-        }
-        p += 32;
-    }
-    while p < n {
-        let t = Tail::new((n - p).min(8));
-        let b = _mm256_castps_si256(unsafe { t.load(xp.add(p)) });
-        // Masked-out lanes read as 0 (finite).
-        if _mm256_testz_si256(bad(b), bad(b)) == 0 {
-            return false;
-        }
-        p += 8;
-    }
-    true
-}
-
-/// # Safety
-/// avx2 and fma.
-#[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn scale(x: &mut [f32], a: f32) {
-    let va = _mm256_set1_ps(a);
-    let n = x.len();
-    let mut p = 0;
-    while p < n {
-        let t = Tail::new((n - p).min(8));
-        // SAFETY: the tail's lanes p + lane < n.
-        unsafe {
-            let ptr = x.as_mut_ptr().add(p);
-            t.store(ptr, _mm256_mul_ps(va, t.load(ptr)));
-        }
-        p += 8;
-    }
 }
 
 /// In-register transpose of an 8 x 8 tile (`r[i]` lane `l` becomes `r[l]` lane `i`).

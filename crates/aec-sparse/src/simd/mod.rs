@@ -18,6 +18,7 @@ use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, MatMut, MatRef, Par};
 
 mod scalar;
+mod streaming;
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
@@ -180,9 +181,7 @@ impl Kernels {
     pub(crate) fn axpy(self, y: &mut [f32], a: f32, x: &[f32]) {
         assert_eq!(y.len(), x.len());
         match self.0 {
-            // SAFETY: avx2 and fma detected; lengths checked above.
-            #[cfg(target_arch = "x86_64")]
-            Level::Avx2 => unsafe { avx2::axpy(y, a, x) },
+            Level::Avx2 => self.0.vectorize(streaming::Axpy { y, a, x }),
             // SAFETY: avx512f detected; lengths checked above.
             #[cfg(target_arch = "x86_64")]
             Level::Avx512 => unsafe { avx512::axpy(y, a, x) },
@@ -340,9 +339,7 @@ impl Kernels {
     #[inline]
     pub(crate) fn all_finite(self, x: &[f32]) -> bool {
         match self.0 {
-            // SAFETY: avx2 and fma detected.
-            #[cfg(target_arch = "x86_64")]
-            Level::Avx2 => unsafe { avx2::all_finite(x) },
+            Level::Avx2 => self.0.vectorize(streaming::AllFinite(x)),
             // SAFETY: avx512f detected.
             #[cfg(target_arch = "x86_64")]
             Level::Avx512 => unsafe { avx512::all_finite(x) },
@@ -355,9 +352,7 @@ impl Kernels {
     #[inline]
     pub(crate) fn scale(self, x: &mut [f32], a: f32) {
         match self.0 {
-            // SAFETY: avx2 and fma detected.
-            #[cfg(target_arch = "x86_64")]
-            Level::Avx2 => unsafe { avx2::scale(x, a) },
+            Level::Avx2 => self.0.vectorize(streaming::Scale { x, a }),
             // SAFETY: avx512f detected.
             #[cfg(target_arch = "x86_64")]
             Level::Avx512 => unsafe { avx512::scale(x, a) },

@@ -65,12 +65,11 @@ fn simd_matches_scalar() {
                     assert!((c2[i1].abs() - c2[i2].abs()).abs() <= 1e-6, "argmax n={n}");
                 }
 
-                let (mut y1, mut y2) = (c.clone(), c.clone());
+                // One fused multiply-add per value on every SIMD path: the bits of `mul_add`.
+                let mut y1 = c.clone();
                 simd.axpy(&mut y1, a, &g);
-                Kernels::PORTABLE.axpy(&mut y2, a, &g);
-                for (x, y) in y1.iter().zip(&y2) {
-                    assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "axpy n={n}");
-                }
+                let fused: Vec<f32> = c.iter().zip(&g).map(|(&y, &x)| a.mul_add(x, y)).collect();
+                assert_eq!(y1, fused, "axpy n={n}");
 
                 // One rounded product per value on every path: the same bits.
                 let (mut s1, mut s2) = (c.clone(), c.clone());
