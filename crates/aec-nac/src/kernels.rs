@@ -2,8 +2,9 @@
 //! (independent lanes, fixed reduction order, no fused multiply-add) and so that the result is the
 //! same bit pattern on every machine and build.
 //!
-//! The two reductions also have a pulp version, run at the [`Level`] detected once per process
-//! (AVX2 on x86-64; see aec-simd). Each lane does the same IEEE operations in the same order
+//! The two reductions also have an AVX2-width version, run at the [`Level`] detected once per
+//! process (see aec-simd): the dot product a pulp kernel, the fused actor row hand-written
+//! intrinsics (its pulp version ran more instructions). Each lane does the same IEEE operations in the same order
 //! whatever the vector width (16 independent accumulators, a fixed final tree, separate
 //! multiply and add), so every path gives the same bits; a test checks it on every level this
 //! CPU runs.
@@ -177,8 +178,7 @@ fn spill<S: Simd>(acc: &[S::f32s]) -> [f32; LANES] {
     lanes
 }
 
-/// The arguments of [`advantage_actor_row`]; also its pulp kernel, which keeps the portable
-/// code's lanes and operation order as [`Dot`] does.
+/// The arguments of [`advantage_actor_row`].
 struct ActorRow<'a> {
     w: &'a mut [f32],
     theta: &'a mut [f32],
@@ -193,29 +193,6 @@ impl ActorRow<'_> {
     /// The row at `level`.
     #[inline]
     fn at(self, level: Level) -> f32 {
-        match level {
-            Level::Portable => {
-                let Self {
-                    w,
-                    theta,
-                    s_old,
-                    s_new,
-                    g,
-                    eta,
-                    keep,
-                } = self;
-                advantage_actor_row_portable(w, theta, s_old, s_new, g, eta, keep)
-            }
-            _ => level.vectorize(self),
-        }
-    }
-}
-
-impl WithSimd for ActorRow<'_> {
-    type Output = f32;
-
-    #[inline(always)]
-    fn with_simd<S: Simd>(self, simd: S) -> f32 {
         let Self {
             w,
             theta,
@@ -225,32 +202,88 @@ impl WithSimd for ActorRow<'_> {
             eta,
             keep,
         } = self;
+        match level {
+            // SAFETY: the level, hence AVX2, runs on this CPU (checked in the guard).
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 | Level::Avx512 if level.runs_here() => unsafe {
+                x86::advantage_actor_row_avx2(w, theta, s_old, s_new, g, eta, keep)
+            },
+            _ => advantage_actor_row_portable(w, theta, s_old, s_new, g, eta, keep),
+        }
+    }
+}
+
+/// The AVX2 version of [`advantage_actor_row`], hand-written: lanes `0..8` and `8..16` of the
+/// portable code's 16 accumulators are two 256-bit registers, with the same separate multiply
+/// and add per lane, the same final tree and the same scalar tail, hence the same bits. A pulp
+/// version (the same operations through `Level::vectorize`) gave the same bits but ran ~10 %
+/// more instructions per row (callgrind, bench profile, 1200 features: 1764 against 1608; one
+/// more instruction per 16 values and a longer entry), so this one stays.
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::arch::x86_64::{
+        __m256, _mm256_add_ps, _mm256_loadu_ps, _mm256_mul_ps, _mm256_set1_ps, _mm256_setzero_ps,
+        _mm256_storeu_ps,
+    };
+
+    use super::{LANES, reduce};
+
+    /// Spills two 8-lane accumulators into the portable layout.
+    #[target_feature(enable = "avx2")]
+    fn spill(lo: __m256, hi: __m256) -> [f32; LANES] {
+        let mut acc = [0.0f32; LANES];
+        let (first, second) = acc.split_at_mut(8);
+        // SAFETY: each half holds exactly 8 f32 (unaligned stores are allowed).
+        unsafe {
+            _mm256_storeu_ps(first.as_mut_ptr(), lo);
+            _mm256_storeu_ps(second.as_mut_ptr(), hi);
+        }
+        acc
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn advantage_actor_row_avx2(
+        w: &mut [f32],
+        theta: &mut [f32],
+        s_old: &[f32],
+        s_new: &[f32],
+        g: f32,
+        eta: f32,
+        keep: f32,
+    ) -> f32 {
         let n = w.len().min(theta.len()).min(s_old.len()).min(s_new.len());
         let (w_chunks, w_tail) = w[..n].as_chunks_mut::<LANES>();
         let (theta_chunks, theta_tail) = theta[..n].as_chunks_mut::<LANES>();
         let (old_chunks, old_tail) = s_old[..n].as_chunks::<LANES>();
         let (new_chunks, new_tail) = s_new[..n].as_chunks::<LANES>();
-        let (gv, etav, keepv) = (
-            simd.splat_f32s(g),
-            simd.splat_f32s(eta),
-            simd.splat_f32s(keep),
-        );
-        let mut acc = [simd.splat_f32s(0.0); LANES];
-        let acc = &mut acc[..LANES / S::F32_LANES];
+        let (gv, etav, keepv) = (_mm256_set1_ps(g), _mm256_set1_ps(eta), _mm256_set1_ps(keep));
+        let mut acc = [_mm256_setzero_ps(), _mm256_setzero_ps()];
         for (((wb, tb), ob), nb) in w_chunks
             .iter_mut()
             .zip(theta_chunks.iter_mut())
             .zip(old_chunks)
             .zip(new_chunks)
         {
-            let (wb, _) = S::as_mut_simd_f32s(wb);
-            let (tb, _) = S::as_mut_simd_f32s(tb);
-            let (ob, _) = S::as_simd_f32s(ob);
-            let (nb, _) = S::as_simd_f32s(nb);
-            for ((((acc, wv), tv), &ov), &nv) in acc.iter_mut().zip(wb).zip(tb).zip(ob).zip(nb) {
-                *wv = simd.add_f32s(*wv, simd.mul_f32s(gv, ov));
-                *tv = simd.add_f32s(simd.mul_f32s(*tv, keepv), simd.mul_f32s(etav, *wv));
-                *acc = simd.add_f32s(*acc, simd.mul_f32s(*tv, nv));
+            for (half, acc) in acc.iter_mut().enumerate() {
+                let k = 8 * half;
+                // SAFETY: every chunk holds exactly 16 f32; `k + 8 <= 16`. Unaligned loads and
+                // stores are allowed, and `wb`, `tb` are distinct `&mut` chunks.
+                unsafe {
+                    let wp = wb.as_mut_ptr().add(k);
+                    let tp = tb.as_mut_ptr().add(k);
+                    let wv = _mm256_add_ps(
+                        _mm256_loadu_ps(wp),
+                        _mm256_mul_ps(gv, _mm256_loadu_ps(ob.as_ptr().add(k))),
+                    );
+                    _mm256_storeu_ps(wp, wv);
+                    let tv = _mm256_add_ps(
+                        _mm256_mul_ps(_mm256_loadu_ps(tp), keepv),
+                        _mm256_mul_ps(etav, wv),
+                    );
+                    _mm256_storeu_ps(tp, tv);
+                    *acc =
+                        _mm256_add_ps(*acc, _mm256_mul_ps(tv, _mm256_loadu_ps(nb.as_ptr().add(k))));
+                }
             }
         }
         let mut tail = 0.0f32;
@@ -264,7 +297,7 @@ impl WithSimd for ActorRow<'_> {
             *ti = *ti * keep + eta * *wi;
             tail += *ti * ni;
         }
-        reduce(spill::<S>(acc)) + tail
+        reduce(spill(acc[0], acc[1])) + tail
     }
 }
 

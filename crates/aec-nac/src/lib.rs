@@ -102,8 +102,9 @@
 //!
 //! A step allocates nothing and reads each actor weight and advantage parameter twice (once for
 //! `zeta^T w`, once for the fused update and the next logits): about 4 multiply-adds per weight.
-//! On x86-64 the two reductions run as pulp kernels of AVX2 width when the CPU has AVX2 and FMA
-//! (the level that aec-simd detects once per process; same bits as the portable code). Softmax probabilities below `1e-20` are set to exactly zero: no
+//! On x86-64 the two reductions run at AVX2 width when the CPU has AVX2 and FMA (the level that
+//! aec-simd detects once per process; the dot product a pulp kernel, the fused row hand-written;
+//! same bits as the portable code). Softmax probabilities below `1e-20` are set to exactly zero: no
 //! `f32` draw could pick such an action, and a near-deterministic policy would otherwise fill the
 //! update with slow subnormal numbers. For 3 actors x 13 actions x 1200 features a step takes
 //! about 16 us of CPU time (budget 50 us); see `docs/PERFORMANCE.md` and `benches/step.rs`.
