@@ -4,10 +4,10 @@
 //!
 //! The two reductions also have an AVX2-width version, run at the [`Level`] detected once per
 //! process (see aec-simd): the dot product a pulp kernel, the fused actor row hand-written
-//! intrinsics (its pulp version ran more instructions). Each lane does the same IEEE operations in the same order
-//! whatever the vector width (16 independent accumulators, a fixed final tree, separate
-//! multiply and add), so every path gives the same bits; a test checks it on every level this
-//! CPU runs.
+//! intrinsics (its pulp version ran more instructions). Each lane does the same IEEE operations
+//! in the same order whatever the vector width (16 independent accumulators, a fixed final tree,
+//! separate multiply and add), so every path gives the same bits; a test checks it on every
+//! level this CPU runs.
 
 use aec_simd::Level;
 use pulp::{Simd, WithSimd};
