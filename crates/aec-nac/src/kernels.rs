@@ -2,10 +2,15 @@
 //! (independent lanes, fixed reduction order, no fused multiply-add) and so that the result is the
 //! same bit pattern on every machine and build.
 //!
-//! On x86-64 the two reductions also have an AVX2 version, picked at run time.
-//! Each lane does the same IEEE operations in the same order whatever the vector width (16
-//! independent accumulators, a fixed final tree, separate multiply and add), so every path gives
-//! the same bits; a test checks it.
+//! The two reductions also have an AVX2-width version, run at the [`Level`] detected once per
+//! process (see aec-simd): the dot product a pulp kernel, the fused actor row hand-written
+//! intrinsics (its pulp version ran more instructions). Each lane does the same IEEE operations
+//! in the same order whatever the vector width (16 independent accumulators, a fixed final tree,
+//! separate multiply and add), so every path gives the same bits; a test checks it on every
+//! level this CPU runs.
+
+use aec_simd::Level;
+use pulp::{Simd, WithSimd};
 
 /// Number of independent accumulators (lanes) of the reductions.
 const LANES: usize = 16;
@@ -27,14 +32,16 @@ fn reduce(acc: [f32; LANES]) -> f32 {
 /// `<a, b>` over the common length.
 #[inline]
 pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { x86::dot_avx2(a, b) };
-        }
+    dot_at(Level::detected(), a, b)
+}
+
+/// [`dot`] at `level`.
+#[inline]
+fn dot_at(level: Level, a: &[f32], b: &[f32]) -> f32 {
+    match level {
+        Level::Portable => dot_portable(a, b),
+        _ => level.vectorize(Dot { a, b }),
     }
-    dot_portable(a, b)
 }
 
 /// The portable body of [`dot`].
@@ -75,14 +82,16 @@ pub(crate) fn advantage_actor_row(
     eta: f32,
     keep: f32,
 ) -> f32 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { x86::advantage_actor_row_avx2(w, theta, s_old, s_new, g, eta, keep) };
-        }
-    }
-    advantage_actor_row_portable(w, theta, s_old, s_new, g, eta, keep)
+    let row = ActorRow {
+        w,
+        theta,
+        s_old,
+        s_new,
+        g,
+        eta,
+        keep,
+    };
+    row.at(Level::detected())
 }
 
 /// The portable body of [`advantage_actor_row`].
@@ -130,9 +139,86 @@ fn advantage_actor_row_portable(
     reduce(acc) + tail
 }
 
-/// AVX2 versions of the reductions: lanes `0..8` and `8..16` of the portable code's 16
-/// accumulators are two 256-bit registers, with the same separate multiply and add per lane, the
-/// same final tree and the same scalar tail, hence the same bits.
+/// The pulp kernel of [`dot`]: the portable code's 16 accumulators are `16 / lanes` vectors,
+/// with the same separate multiply and add per lane, the same final tree and the same scalar
+/// tail, hence the same bits.
+struct Dot<'a> {
+    a: &'a [f32],
+    b: &'a [f32],
+}
+
+impl WithSimd for Dot<'_> {
+    type Output = f32;
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) -> f32 {
+        let n = self.a.len().min(self.b.len());
+        let (a_chunks, a_tail) = self.a[..n].as_chunks::<LANES>();
+        let (b_chunks, b_tail) = self.b[..n].as_chunks::<LANES>();
+        let mut acc = [simd.splat_f32s(0.0); LANES];
+        let acc = &mut acc[..LANES / S::F32_LANES];
+        for (x, y) in a_chunks.iter().zip(b_chunks) {
+            let (x, _) = S::as_simd_f32s(x);
+            let (y, _) = S::as_simd_f32s(y);
+            for ((acc, &x), &y) in acc.iter_mut().zip(x).zip(y) {
+                *acc = simd.add_f32s(*acc, simd.mul_f32s(x, y));
+            }
+        }
+        let tail: f32 = a_tail.iter().zip(b_tail).map(|(x, y)| x * y).sum();
+        reduce(spill::<S>(acc)) + tail
+    }
+}
+
+/// The vector accumulators of a pulp kernel in the portable layout (vector `j` holds lanes
+/// `j * lanes..`).
+#[inline(always)]
+fn spill<S: Simd>(acc: &[S::f32s]) -> [f32; LANES] {
+    let mut lanes = [0.0f32; LANES];
+    S::as_mut_simd_f32s(&mut lanes).0.copy_from_slice(acc);
+    lanes
+}
+
+/// The arguments of [`advantage_actor_row`].
+struct ActorRow<'a> {
+    w: &'a mut [f32],
+    theta: &'a mut [f32],
+    s_old: &'a [f32],
+    s_new: &'a [f32],
+    g: f32,
+    eta: f32,
+    keep: f32,
+}
+
+impl ActorRow<'_> {
+    /// The row at `level`.
+    #[inline]
+    fn at(self, level: Level) -> f32 {
+        let Self {
+            w,
+            theta,
+            s_old,
+            s_new,
+            g,
+            eta,
+            keep,
+        } = self;
+        match level {
+            // SAFETY: the level, hence AVX2, runs on this CPU (checked in the guard).
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 | Level::Avx512 if level.runs_here() => unsafe {
+                x86::advantage_actor_row_avx2(w, theta, s_old, s_new, g, eta, keep)
+            },
+            _ => advantage_actor_row_portable(w, theta, s_old, s_new, g, eta, keep),
+        }
+    }
+}
+
+/// The AVX2 version of [`advantage_actor_row`], hand-written: lanes `0..8` and `8..16` of the
+/// portable code's 16 accumulators are two 256-bit registers, with the same separate multiply
+/// and add per lane, the same final tree and the same scalar tail, hence the same bits. A pulp
+/// version (the same operations through `Level::vectorize`) gave the same bits but ran ~10 %
+/// more instructions per row (callgrind, bench profile, 1200 features: 1764 against 1608; one
+/// more instruction per 16 values and a longer entry), so this one stays.
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::{
@@ -153,28 +239,6 @@ mod x86 {
             _mm256_storeu_ps(second.as_mut_ptr(), hi);
         }
         acc
-    }
-
-    #[target_feature(enable = "avx2")]
-    pub(super) fn dot_avx2(a: &[f32], b: &[f32]) -> f32 {
-        let n = a.len().min(b.len());
-        let (a_chunks, a_tail) = a[..n].as_chunks::<LANES>();
-        let (b_chunks, b_tail) = b[..n].as_chunks::<LANES>();
-        let (mut lo, mut hi) = (_mm256_setzero_ps(), _mm256_setzero_ps());
-        for (x, y) in a_chunks.iter().zip(b_chunks) {
-            // SAFETY: every chunk holds exactly 16 f32, read as two unaligned halves of 8.
-            unsafe {
-                let p = _mm256_mul_ps(_mm256_loadu_ps(x.as_ptr()), _mm256_loadu_ps(y.as_ptr()));
-                lo = _mm256_add_ps(lo, p);
-                let p = _mm256_mul_ps(
-                    _mm256_loadu_ps(x.as_ptr().add(8)),
-                    _mm256_loadu_ps(y.as_ptr().add(8)),
-                );
-                hi = _mm256_add_ps(hi, p);
-            }
-        }
-        let tail: f32 = a_tail.iter().zip(b_tail).map(|(x, y)| x * y).sum();
-        reduce(spill(lo, hi)) + tail
     }
 
     #[target_feature(enable = "avx2")]
@@ -315,20 +379,32 @@ mod tests {
         }
     }
 
-    /// Every vector width gives the same bits as the portable code.
+    /// Every level this CPU runs gives the same bits as the portable code.
     #[test]
-    fn dispatched_kernels_are_bit_identical_to_portable_ones() {
-        for n in [1usize, 7, 16, 33, 1200] {
-            let a: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin() * 1e-3).collect();
-            let b: Vec<f32> = (0..n).map(|i| (i as f32 * 0.11).cos()).collect();
-            assert_eq!(dot(&a, &b).to_bits(), dot_portable(&a, &b).to_bits());
-            let (mut w1, mut t1) = (b.clone(), a.clone());
-            let (mut w2, mut t2) = (b.clone(), a.clone());
-            let z1 = advantage_actor_row(&mut w1, &mut t1, &a, &b, 0.3, 0.4, 0.99);
-            let z2 = advantage_actor_row_portable(&mut w2, &mut t2, &a, &b, 0.3, 0.4, 0.99);
-            assert_eq!(z1.to_bits(), z2.to_bits());
-            assert_eq!(w1, w2);
-            assert_eq!(t1, t2);
+    fn every_level_is_bit_identical_to_the_portable_code() {
+        for level in aec_simd::levels_in_test("every_level_is_bit_identical_to_the_portable_code") {
+            for n in [1usize, 7, 16, 33, 1200] {
+                let a: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin() * 1e-3).collect();
+                let b: Vec<f32> = (0..n).map(|i| (i as f32 * 0.11).cos()).collect();
+                let d = dot_at(level, &a, &b);
+                assert_eq!(d.to_bits(), dot_portable(&a, &b).to_bits(), "{level}");
+                let (mut w1, mut t1) = (b.clone(), a.clone());
+                let (mut w2, mut t2) = (b.clone(), a.clone());
+                let row = ActorRow {
+                    w: &mut w1,
+                    theta: &mut t1,
+                    s_old: &a,
+                    s_new: &b,
+                    g: 0.3,
+                    eta: 0.4,
+                    keep: 0.99,
+                };
+                let z1 = row.at(level);
+                let z2 = advantage_actor_row_portable(&mut w2, &mut t2, &a, &b, 0.3, 0.4, 0.99);
+                assert_eq!(z1.to_bits(), z2.to_bits(), "{level}");
+                assert_eq!(w1, w2, "{level}");
+                assert_eq!(t1, t2, "{level}");
+            }
         }
     }
 
