@@ -82,16 +82,7 @@ pub(crate) fn advantage_actor_row(
     eta: f32,
     keep: f32,
 ) -> f32 {
-    let row = ActorRow {
-        w,
-        theta,
-        s_old,
-        s_new,
-        g,
-        eta,
-        keep,
-    };
-    row.at(Level::detected())
+    advantage_actor_row_at(Level::detected(), w, theta, s_old, s_new, g, eta, keep)
 }
 
 /// The portable body of [`advantage_actor_row`].
@@ -178,38 +169,27 @@ fn spill<S: Simd>(acc: &[S::f32s]) -> [f32; LANES] {
     lanes
 }
 
-/// The arguments of [`advantage_actor_row`].
-struct ActorRow<'a> {
-    w: &'a mut [f32],
-    theta: &'a mut [f32],
-    s_old: &'a [f32],
-    s_new: &'a [f32],
+/// [`advantage_actor_row`] with the kernels of `level` (the portable ones for a level this CPU
+/// does not run).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn advantage_actor_row_at(
+    level: Level,
+    w: &mut [f32],
+    theta: &mut [f32],
+    s_old: &[f32],
+    s_new: &[f32],
     g: f32,
     eta: f32,
     keep: f32,
-}
-
-impl ActorRow<'_> {
-    /// The row at `level`.
-    #[inline]
-    fn at(self, level: Level) -> f32 {
-        let Self {
-            w,
-            theta,
-            s_old,
-            s_new,
-            g,
-            eta,
-            keep,
-        } = self;
-        match level {
-            // SAFETY: the level, hence AVX2, runs on this CPU (checked in the guard).
-            #[cfg(target_arch = "x86_64")]
-            Level::Avx2 | Level::Avx512 if level.runs_here() => unsafe {
-                x86::advantage_actor_row_avx2(w, theta, s_old, s_new, g, eta, keep)
-            },
-            _ => advantage_actor_row_portable(w, theta, s_old, s_new, g, eta, keep),
-        }
+) -> f32 {
+    match level {
+        // SAFETY: the level, hence AVX2, runs on this CPU (checked in the guard).
+        #[cfg(target_arch = "x86_64")]
+        Level::Avx2 | Level::Avx512 if level.runs_here() => unsafe {
+            x86::advantage_actor_row_avx2(w, theta, s_old, s_new, g, eta, keep)
+        },
+        _ => advantage_actor_row_portable(w, theta, s_old, s_new, g, eta, keep),
     }
 }
 
@@ -390,16 +370,7 @@ mod tests {
                 assert_eq!(d.to_bits(), dot_portable(&a, &b).to_bits(), "{level}");
                 let (mut w1, mut t1) = (b.clone(), a.clone());
                 let (mut w2, mut t2) = (b.clone(), a.clone());
-                let row = ActorRow {
-                    w: &mut w1,
-                    theta: &mut t1,
-                    s_old: &a,
-                    s_new: &b,
-                    g: 0.3,
-                    eta: 0.4,
-                    keep: 0.99,
-                };
-                let z1 = row.at(level);
+                let z1 = advantage_actor_row_at(level, &mut w1, &mut t1, &a, &b, 0.3, 0.4, 0.99);
                 let z2 = advantage_actor_row_portable(&mut w2, &mut t2, &a, &b, 0.3, 0.4, 0.99);
                 assert_eq!(z1.to_bits(), z2.to_bits(), "{level}");
                 assert_eq!(w1, w2, "{level}");
