@@ -6,7 +6,7 @@
 #
 #   scripts/kill-campaign.sh [--aec PATH] [--seed N] [--run-seed N] [--kills N] [--tries N]
 #                            [--skip KINDS] [--work DIR] [--keep]
-#   scripts/kill-campaign.sh --print-config
+#   scripts/kill-campaign.sh [--aec PATH] --print-config
 #
 #   --aec PATH      the aec binary (default: $AEC_BIN, else `cargo build --release` here)
 #   --seed N        seed of the plan: signals, moments (bash $RANDOM; default 15)
@@ -19,7 +19,7 @@
 #                   others hold
 #   --work DIR      working directory (default: a new one under $TMPDIR); kept on failure
 #   --keep          keep the working directory after a success too
-#   --print-config  print the run's configuration (TOML) and exit
+#   --print-config  print the run's configuration (TOML, by `aec config`) and exit
 #
 # Every kill is placed by an event the run reports, never by a delay: a line of its log (stderr
 # is a file: plain progress lines) or a file appearing in the run directory. The moment kinds:
@@ -60,50 +60,16 @@
 set -euo pipefail
 shopt -s nullglob
 
-# The configuration: ExperimentConfig::tiny() made longer, as tests/it/kill_resume.rs runs it.
+# The configuration: ExperimentConfig::tiny() (`aec config --preset tiny`, its one definition)
+# made longer, with test points at 0, MID_TEST and ITERATIONS and centred features, as
+# tests/it/kill_resume.rs runs it (tests/it/kill_campaign.rs checks that the two agree).
 readonly ITERATIONS=1200 CHECKPOINT_EVERY=100 TEST_POINTS=2
 readonly MID_TEST=$((ITERATIONS / TEST_POINTS))
 
 print_config() {
-    cat <<EOF
-# ExperimentConfig::tiny() with ${ITERATIONS} iterations, a checkpoint every ${CHECKPOINT_EVERY},
-# test points at 0, ${MID_TEST} and ${ITERATIONS} and centred features, as tests/it/kill_resume.rs
-# runs it (tests/it/kill_campaign.rs checks that the two agree). Every other key: the paper's value.
-[training]
-iterations = ${ITERATIONS}
-interval = 20
-metrics_window = 20
-checkpoint_every = ${CHECKPOINT_EVERY}
-test_points = ${TEST_POINTS}
-
-[testing]
-velocity_fractions = [1.0]
-iterations = 3
-
-[textures]
-train = 3
-test = 1
-size = 128
-
-[[scales]]
-name = "coarse"
-window = 128
-reductions = 2
-patch = 8
-stride = 4
-atoms = 40
-
-[[scales]]
-name = "fine"
-window = 64
-reductions = 0
-patch = 8
-stride = 4
-atoms = 40
-
-[agent]
-feature_centering = 0.01
-EOF
+    "$AEC" config --preset tiny --set "training.iterations=${ITERATIONS}" \
+        --set "training.checkpoint_every=${CHECKPOINT_EVERY}" \
+        --set "training.test_points=${TEST_POINTS}" --set agent.feature_centering=0.01
 }
 
 usage() {
@@ -125,6 +91,7 @@ TRIES=3
 SKIP=","
 WORK=""
 KEEP=0
+PRINT_CONFIG=0
 while (($#)); do
     case $1 in
     --aec) AEC=${2:?--aec needs a path}; shift 2 ;;
@@ -135,7 +102,7 @@ while (($#)); do
     --skip) SKIP=",${2:?--skip needs kinds},"; shift 2 ;;
     --work) WORK=${2:?--work needs a directory}; shift 2 ;;
     --keep) KEEP=1; shift ;;
-    --print-config) print_config; exit 0 ;;
+    --print-config) PRINT_CONFIG=1; shift ;;
     -h | --help) usage 0 ;;
     *) echo "kill-campaign: unknown argument $1" >&2; usage 2 >&2 ;;
     esac
@@ -163,6 +130,10 @@ if [[ -z $AEC ]]; then
 fi
 [[ -x $AEC ]] || die "$AEC is not an executable"
 AEC=$(cd "$(dirname "$AEC")" && pwd)/$(basename "$AEC")
+if ((PRINT_CONFIG)); then
+    print_config
+    exit 0
+fi
 
 if [[ -z $WORK ]]; then
     WORK=$(mktemp -d "${TMPDIR:-/tmp}/aec-kill-campaign.XXXXXX")

@@ -32,6 +32,20 @@ export AEC_REFERENCE_STEPS="$target/debug/examples/reference_steps"
 wheels="$target/wheels-ci"
 rm -rf "$wheels"
 (cd crates/aec-py && "$PWD/../../$venv/bin/maturin" build --quiet --out "$wheels")
+# The source distribution (`pip install aec-*.tar.gz` builds it with cargo): it must carry every
+# crate the module needs and a lock file that resolves without the network (cargo drops the
+# lock's entries of the workspace crates the module does not need, so no `--locked`). Building
+# the module from it is a full build (minutes): CONTRIBUTING.md "Releases" has that command.
+(cd crates/aec-py && "$PWD/../../$venv/bin/maturin" sdist --out "$wheels" >/dev/null)
+unpacked="$target/sdist-ci"
+rm -rf "$unpacked"
+mkdir -p "$unpacked"
+tar -xzf "$wheels"/aec-*.tar.gz -C "$unpacked"
+(cd "$unpacked"/aec-*/ && cargo metadata --offline --format-version 1 >/dev/null &&
+  test -f pyproject.toml -a -f python/aec/__init__.py) ||
+  { echo "the sdist $(ls "$wheels"/aec-*.tar.gz) does not resolve offline" >&2; exit 1; }
+echo "the sdist of aec resolves offline with every crate it needs"
+
 fresh="$target/pyenv-wheel"
 rm -rf "$fresh"
 python3 -m venv "$fresh"

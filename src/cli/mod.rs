@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod analysis;
+mod config;
 mod r#continue;
 mod drive;
 mod evaluate;
@@ -76,6 +77,10 @@ enum Command {
     /// errors and actions over the trial; --compare puts the untrained agent or another run
     /// beside it.
     Replay(replay::Args),
+    /// Print a complete configuration as TOML, checked: the paper's defaults, a preset
+    /// (`--preset tiny`) or a file, with `--set key=value` changes; every key is written out,
+    /// with the value a run of it uses.
+    Config(config::Args),
 }
 
 impl Command {
@@ -90,6 +95,7 @@ impl Command {
             Self::Study(args) => study::exec(args, global),
             Self::Export(args) => export::exec(args, global),
             Self::Replay(args) => replay::exec(args, global),
+            Self::Config(args) => config::exec(args, global),
         }
     }
 }

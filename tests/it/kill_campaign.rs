@@ -29,10 +29,11 @@ fn expected_config() -> ExperimentConfig {
 
 #[test]
 fn the_scripts_configuration_is_the_rust_tests_one() {
-    // The script writes its TOML by hand: it must be the configuration the Rust tests use.
+    // The script derives its TOML from the `tiny` preset with `aec config --set`: the result
+    // must be the configuration the Rust tests use.
     let out = Command::new("bash")
         .arg(script())
-        .arg("--print-config")
+        .args(["--aec", AEC, "--print-config"])
         .output()
         .expect("run bash");
     assert!(

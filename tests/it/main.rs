@@ -3,6 +3,7 @@
 //! `cargo test --test it cli_study::`, an ignored learning test with
 //! `cargo test --release --test it tracking_learning -- --ignored`.
 
+mod cli_config;
 mod cli_reliability;
 mod cli_study;
 mod full_agent_learning;

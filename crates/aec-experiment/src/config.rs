@@ -537,6 +537,43 @@ impl ExperimentConfig {
         config
     }
 
+    /// The names [`ExperimentConfig::preset`] knows.
+    pub const PRESETS: [&'static str; 2] = ["paper", "tiny"];
+
+    /// A configuration built into the library by name: `paper` (every value the paper's
+    /// default) or `tiny` ([`ExperimentConfig::tiny`]). `aec config --preset NAME` prints one.
+    ///
+    /// # Errors
+    /// [`ConfigError::UnknownPreset`].
+    pub fn preset(name: &str) -> Result<Self, ConfigError> {
+        match name {
+            "paper" => Ok(Self::default()),
+            "tiny" => Ok(Self::tiny()),
+            _ => Err(ConfigError::UnknownPreset {
+                name: name.to_owned(),
+            }),
+        }
+    }
+
+    /// This configuration with `key=value` changes laid over it in order (see
+    /// [`assignment_layer`]), checked: what `aec config --set`, `aec study run --set` and the
+    /// Python environment's overrides do. `origin` names the changes in errors.
+    ///
+    /// # Errors
+    /// [`ConfigError::Assignment`] for a change that is not `key=value`, the errors of
+    /// [`ExperimentConfig::from_table`] for a key that does not exist or a value out of range.
+    pub fn with_assignments<S: AsRef<str>>(
+        &self,
+        assignments: &[S],
+        origin: &str,
+    ) -> Result<ValidConfig, ConfigError> {
+        let mut table = self.to_table()?;
+        for assignment in assignments {
+            merge_layer(&mut table, &assignment_layer(assignment.as_ref())?);
+        }
+        Self::from_table(table, origin)
+    }
+
     /// The number of actions of each actor, in the order of `agent.joints`.
     pub fn actions_per_actor(&self) -> Vec<usize> {
         self.agent
@@ -1184,6 +1221,40 @@ pub(crate) fn first_outside<'a>(changed: &'a [String], allowed: &[&str]) -> Opti
             .iter()
             .any(|a| key.as_str() == *a || key.starts_with(&format!("{a}.")))
     })
+}
+
+/// `key=value` as a layer for [`merge_layer`]: a dotted key and a TOML value (a bare word is a
+/// string), e.g. `training.iterations=1200` gives `{ training = { iterations = 1200 } }`.
+///
+/// # Errors
+/// [`ConfigError::Assignment`] for a missing `=` or an empty part of the key.
+pub fn assignment_layer(assignment: &str) -> Result<toml::Table, ConfigError> {
+    let problem = |problem| ConfigError::Assignment {
+        assignment: assignment.to_owned(),
+        problem,
+    };
+    let Some((key, value)) = assignment.split_once('=') else {
+        return Err(problem("expected key=value, e.g. training.iterations=1200"));
+    };
+    let key = key.trim();
+    if key.is_empty() || key.split('.').any(str::is_empty) {
+        return Err(problem("expected a dotted key, e.g. training.iterations"));
+    }
+    let value = value.trim();
+    let value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_owned()));
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts.pop().unwrap_or(key);
+    let mut layer = toml::Table::new();
+    layer.insert(last.to_owned(), value);
+    for part in parts.into_iter().rev() {
+        let mut outer = toml::Table::new();
+        outer.insert(part.to_owned(), toml::Value::Table(layer));
+        layer = outer;
+    }
+    Ok(layer)
 }
 
 /// Lays `over` onto `base`: tables merge key by key, any other value replaces (an array too:

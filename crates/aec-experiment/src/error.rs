@@ -44,6 +44,20 @@ pub enum ConfigError {
         #[source]
         reason: InvalidValue,
     },
+    /// No built-in configuration has this name ([`crate::ExperimentConfig::preset`]).
+    #[error("no preset named `{name}` (the presets: {})", crate::ExperimentConfig::PRESETS.join(", "))]
+    UnknownPreset {
+        /// The name asked for.
+        name: String,
+    },
+    /// A `key=value` change ([`crate::config::assignment_layer`]) that is not one.
+    #[error("`{assignment}`: {problem}")]
+    Assignment {
+        /// The text given.
+        assignment: String,
+        /// What is wrong with it.
+        problem: &'static str,
+    },
     /// The configuration could not be written as TOML.
     #[error("cannot write config as TOML: {source}")]
     Serialize {

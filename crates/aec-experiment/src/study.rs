@@ -49,7 +49,7 @@ use std::sync::atomic::AtomicBool;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ExperimentConfig, ValidConfig, merge_layer, read_layer};
+use crate::config::{ExperimentConfig, ValidConfig, assignment_layer, merge_layer, read_layer};
 use crate::continuation;
 use crate::error::{ConfigError, ExperimentError};
 use crate::evaluation::{self, EvaluationEnd};
@@ -199,31 +199,13 @@ impl StudyOptions {
     /// # Errors
     /// [`StudyError::Option`] for a missing `=`, an empty key or a value that is not TOML.
     pub fn set_key(&mut self, assignment: &str) -> Result<(), StudyError> {
-        let option = |message: &str| StudyError::Option {
+        let layer = assignment_layer(assignment).map_err(|e| StudyError::Option {
             option: format!("--set {assignment}"),
-            message: message.to_owned(),
-        };
-        let Some((key, value)) = assignment.split_once('=') else {
-            return Err(option("expected key=value, e.g. testing.max_textures=10"));
-        };
-        let key = key.trim();
-        if key.is_empty() || key.split('.').any(str::is_empty) {
-            return Err(option("expected a dotted key, e.g. testing.max_textures"));
-        }
-        let value = value.trim();
-        let value = toml::from_str::<toml::Table>(&format!("v = {value}"))
-            .ok()
-            .and_then(|mut t| t.remove("v"))
-            .unwrap_or_else(|| toml::Value::String(value.to_owned()));
-        let mut parts: Vec<&str> = key.split('.').collect();
-        let last = parts.pop().unwrap_or(key);
-        let mut layer = toml::Table::new();
-        layer.insert(last.to_owned(), value);
-        for part in parts.into_iter().rev() {
-            let mut outer = toml::Table::new();
-            outer.insert(part.to_owned(), toml::Value::Table(layer));
-            layer = outer;
-        }
+            message: match e {
+                ConfigError::Assignment { problem, .. } => problem.to_owned(),
+                other => other.to_string(),
+            },
+        })?;
         merge_layer(&mut self.set, &layer);
         Ok(())
     }

@@ -12,7 +12,6 @@ use aec_experiment::environment::{
 };
 use aec_experiment::run_data::{RunResults, TrainedRun};
 use aec_experiment::seed::{RunRng, names, stream};
-use aec_experiment::study::StudyOptions;
 use aec_experiment::textures::TextureSet;
 use aec_experiment::{Agent, Environment, ExperimentConfig, Mode, ValidConfig};
 use aec_icub::{EyeCommand, GroundTruth, IntervalSetup};
@@ -24,17 +23,18 @@ use rayon::prelude::*;
 
 use crate::error::{describe, value_error};
 
-/// The configuration a world runs: the file at `path` (or the paper's defaults, or the
-/// configuration of the trained run `run`), then every `key=value` of `overrides` (as
-/// `aec study run --set`), checked. Returns its TOML.
+/// The configuration a world runs: the file at `path` (or the built-in `preset`, `"paper"` or
+/// `"tiny"`; or the configuration of the trained run `run`; else the paper's defaults), then
+/// every `key=value` of `overrides` (as `aec study run --set`), checked. Returns its TOML.
 #[pyfunction]
-#[pyo3(signature = (path=None, overrides=Vec::new(), run=None))]
+#[pyo3(signature = (path=None, overrides=Vec::new(), run=None, preset=None))]
 pub fn resolve_config(
     path: Option<PathBuf>,
     overrides: Vec<String>,
     run: Option<PathBuf>,
+    preset: Option<String>,
 ) -> PyResult<String> {
-    config_of(path, &overrides, run.as_deref())?
+    config_of(path, &overrides, run.as_deref(), preset.as_deref())?
         .config()
         .to_toml()
         .map_err(value_error)
@@ -44,28 +44,28 @@ fn config_of(
     path: Option<PathBuf>,
     overrides: &[String],
     run: Option<&std::path::Path>,
+    preset: Option<&str>,
 ) -> PyResult<ValidConfig> {
-    let base = match (path, run) {
-        (Some(_), Some(_)) => {
+    let base = match (path, run, preset) {
+        (Some(path), None, None) => ExperimentConfig::load(&path).map_err(value_error)?,
+        (None, Some(run), None) => RunResults::open(run).map_err(value_error)?.config,
+        (None, None, Some(name)) => ExperimentConfig::preset(name)
+            .and_then(|c| c.check())
+            .map_err(value_error)?,
+        (None, None, None) => ExperimentConfig::default().check().map_err(value_error)?,
+        _ => {
             return Err(PyValueError::new_err(
-                "give a configuration file or a trained run, not both (a run brings its own \
-                 configuration; change it with overrides)",
+                "give one of a configuration file, a trained run or a preset (a run brings its \
+                 own configuration; change any of them with overrides)",
             ));
         }
-        (Some(path), None) => ExperimentConfig::load(&path).map_err(value_error)?,
-        (None, Some(run)) => RunResults::open(run).map_err(value_error)?.config,
-        (None, None) => ExperimentConfig::default().check().map_err(value_error)?,
     };
     if overrides.is_empty() {
         return Ok(base);
     }
-    let mut options = StudyOptions::default();
-    for assignment in overrides {
-        options.set_key(assignment).map_err(value_error)?;
-    }
-    let mut table = base.config().to_table().map_err(value_error)?;
-    aec_experiment::config::merge_layer(&mut table, &options.set);
-    ExperimentConfig::from_table(table, "the environment's overrides").map_err(value_error)
+    base.config()
+        .with_assignments(overrides, "the environment's overrides")
+        .map_err(value_error)
 }
 
 /// The textures of the configuration `config_toml` (from `resolve_config`): a dict with

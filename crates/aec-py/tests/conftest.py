@@ -6,42 +6,13 @@ import subprocess
 
 import pytest
 
+import aec
+
 REPO = pathlib.Path(__file__).resolve().parents[3]
 
-# A model that trains in seconds (studies/smoke.toml's): 128 px textures, 40 atoms per scale.
-TINY_CONFIG = """
-[training]
-iterations = 160
-interval = 20
-metrics_window = 20
-checkpoint_every = 40
-test_points = 2
-
-[testing]
-velocity_fractions = [1.0]
-iterations = 3
-
-[textures]
-train = 3
-test = 1
-size = 128
-
-[[scales]]
-name = "coarse"
-window = 128
-reductions = 2
-patch = 8
-stride = 4
-atoms = 40
-
-[[scales]]
-name = "fine"
-window = 64
-reductions = 0
-patch = 8
-stride = 4
-atoms = 40
-"""
+# A model that trains in seconds: the library's `tiny` preset (ExperimentConfig::tiny(), `aec
+# config --preset tiny`) with a test point in the middle of its 160 iterations.
+TINY_CONFIG = aec.config_toml(preset="tiny", overrides={"training.test_points": 2})
 
 
 def rust(variable, cargo_args, *args):

@@ -271,3 +271,57 @@ fn the_trial_count_is_the_number_of_trials_drawn() {
         );
     }
 }
+
+#[test]
+fn assignments_change_dotted_keys_in_order_and_presets_are_named() {
+    let layer = aec_experiment::config::assignment_layer("world.optics.right.inward_deg = 3")
+        .expect("layer");
+    assert_eq!(
+        layer["world"]["optics"]["right"]["inward_deg"].as_integer(),
+        Some(3)
+    );
+    // A bare word is a string (a TOML string would need quotes on a command line).
+    let layer = aec_experiment::config::assignment_layer("agent.policy=random").expect("layer");
+    assert_eq!(layer["agent"]["policy"].as_str(), Some("random"));
+    for bad in ["training.iterations", "=3", "a..b=1", ".a=1"] {
+        let err = aec_experiment::config::assignment_layer(bad).unwrap_err();
+        assert!(
+            matches!(err, ConfigError::Assignment { .. }),
+            "{bad}: {err}"
+        );
+        assert!(
+            err.to_string().contains(bad),
+            "the error quotes `{bad}`: {err}"
+        );
+    }
+
+    let tiny = ExperimentConfig::preset("tiny").expect("tiny");
+    assert_eq!(tiny, ExperimentConfig::tiny());
+    assert_eq!(
+        ExperimentConfig::preset("paper").expect("paper"),
+        ExperimentConfig::default()
+    );
+    let err = ExperimentConfig::preset("huge").unwrap_err();
+    assert!(
+        matches!(&err, ConfigError::UnknownPreset { name } if name == "huge"),
+        "{err}"
+    );
+    assert!(err.to_string().contains("paper, tiny"), "{err}");
+
+    // Later assignments win; the result is checked.
+    let changed = tiny
+        .with_assignments(
+            &["training.iterations=400", "training.iterations=1200"],
+            "test",
+        )
+        .expect("valid");
+    assert_eq!(changed.config().training.iterations, 1200);
+    let err = tiny
+        .with_assignments(&["training.interval=0"], "test")
+        .unwrap_err();
+    assert!(err.to_string().contains("training.interval"), "{err}");
+    let err = tiny
+        .with_assignments(&["training.iterationz=5"], "test")
+        .unwrap_err();
+    assert!(matches!(err, ConfigError::Parse { .. }), "{err}");
+}

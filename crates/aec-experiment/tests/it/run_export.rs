@@ -11,8 +11,6 @@ use aec_experiment::run_dir::RunDirError;
 use aec_experiment::training::Trainer;
 use aec_experiment::{ExperimentConfig, Model};
 
-/// The tiny configuration with 2 training textures, 24 atoms and 80 iterations: two test points
-/// of 8 trials (one texture, velocity fractions {+-1}^3).
 /// The error opening `dir` gives; a run that opens fails the test without printing it (its
 /// Debug form is megabytes).
 fn refusal(dir: &Path, what: &str) -> RunDataError {
@@ -22,29 +20,20 @@ fn refusal(dir: &Path, what: &str) -> RunDataError {
     }
 }
 
-fn tiny_config() -> ExperimentConfig {
-    let mut config = ExperimentConfig::tiny();
-    config.textures.train = 2;
-    for scale in &mut config.scales {
-        scale.atoms = 24;
-    }
-    config.training.iterations = 80;
-    config
-}
-
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("aec-run-export-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }
 
-/// The tiny run, trained once for all tests of this file.
+/// A run of [`ExperimentConfig::tiny`] (40 atoms per scale, 160 iterations, test points at 0
+/// and 160), trained once for all tests of this file.
 fn tiny_run() -> &'static Path {
     static RUN: OnceLock<PathBuf> = OnceLock::new();
     RUN.get_or_init(|| {
         let dir = temp("run");
-        let mut trainer =
-            Trainer::start(&dir, tiny_config().check().expect("valid"), 3).expect("start");
+        let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 3)
+            .expect("start");
         trainer.run(None, &mut |_| {}).expect("train");
         dir
     })
@@ -89,8 +78,8 @@ fn export_writes_npy_files_that_hold_the_run_exactly() {
                 std::fs::read(out.join(format!("dictionary_{scale}_{stage}.npy"))).expect("npy");
             let (descr, fortran, shape, offset) = parse_npy_header(&bytes);
             assert_eq!((descr.as_str(), fortran), ("<f4", false));
-            assert_eq!(shape, vec![24, 256]);
-            assert_eq!(bytes.len(), offset + 24 * 256 * 4);
+            assert_eq!(shape, vec![40, 256]);
+            assert_eq!(bytes.len(), offset + 40 * 256 * 4);
             let values: Vec<f32> = bytes[offset..]
                 .chunks_exact(4)
                 .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
@@ -119,7 +108,8 @@ fn export_writes_npy_files_that_hold_the_run_exactly() {
     assert_eq!(first[10], row.vergence_error);
     let bytes = std::fs::read(out.join("metrics.npy")).expect("metrics.npy");
     let (_, _, shape, _) = parse_npy_header(&bytes);
-    assert_eq!(shape, vec![4, run.metrics.columns.len()]);
+    // A metrics row per window: 160 iterations / 20.
+    assert_eq!(shape, vec![8, run.metrics.columns.len()]);
     let manifest = std::fs::read_to_string(out.join("manifest.json")).expect("manifest");
     assert!(manifest.contains("vergence_error") && manifest.contains("dictionary_fine_init.npy"));
 }
@@ -166,16 +156,16 @@ fn damaged_run_directories_give_errors_naming_the_file() {
     std::fs::write(dir.join("metrics.csv"), format!("{header}\noops,{rest}")).expect("write");
     let err = refusal(&dir, "an edited metrics.csv is refused");
     assert!(
-        matches!(&err, RunDataError::RunDir(RunDirError::RowsChanged { path, iteration: 80, .. })
+        matches!(&err, RunDataError::RunDir(RunDirError::RowsChanged { path, iteration: 160, .. })
             if path.ends_with("metrics.csv")),
         "{err}"
     );
     // What follows the rows the checkpoint covers is what a writer appends before its next
     // checkpoint (here a half-written row): the run reads as it was at its checkpoint.
     let dir = copy_run("appended-metrics");
-    std::fs::write(dir.join("metrics.csv"), format!("{metrics}100,3")).expect("write");
+    std::fs::write(dir.join("metrics.csv"), format!("{metrics}180,3")).expect("write");
     let run = TrainedRun::open(&dir).expect("rows past the checkpoint are not read");
-    assert_eq!(run.metrics.rows.len(), 4);
+    assert_eq!(run.metrics.rows.len(), 8);
 
     let dir = copy_run("bad-checkpoint");
     let bytes = std::fs::read(dir.join("checkpoint.bin")).expect("read");

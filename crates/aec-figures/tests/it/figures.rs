@@ -17,31 +17,20 @@ use aec_figures::{
     FigureError, FigureOptions, draw_comparison, draw_run_figures, each_run, pool_by_config,
 };
 
-/// The tiny configuration with 2 training textures, 24 atoms and 80 iterations: two test points
-/// of 8 trials (one texture, velocity fractions {+-1}^3).
-fn tiny_config() -> ExperimentConfig {
-    let mut config = ExperimentConfig::tiny();
-    config.textures.train = 2;
-    for scale in &mut config.scales {
-        scale.atoms = 24;
-    }
-    config.training.iterations = 80;
-    config
-}
-
 pub(crate) fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("aec-figures-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }
 
-/// The tiny run, trained once for all tests of this file.
+/// A run of [`ExperimentConfig::tiny`] (40 atoms per scale, 160 iterations, test points at 0
+/// and 160), trained once for all tests of this file.
 pub(crate) fn tiny_run() -> &'static Path {
     static RUN: OnceLock<PathBuf> = OnceLock::new();
     RUN.get_or_init(|| {
         let dir = temp("run");
-        let mut trainer =
-            Trainer::start(&dir, tiny_config().check().expect("valid"), 3).expect("start");
+        let mut trainer = Trainer::start(&dir, ExperimentConfig::tiny().check().expect("valid"), 3)
+            .expect("start");
         trainer.run(None, &mut |_| {}).expect("train");
         dir
     })
@@ -87,7 +76,7 @@ fn quick_options() -> FigureOptions {
 #[test]
 fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
     let run = TrainedRun::open(tiny_run()).expect("open");
-    assert_eq!(run.tests.iterations(), vec![0, 80]);
+    assert_eq!(run.tests.iterations(), vec![0, 160]);
     let out = temp("out");
     let mut stages = Vec::new();
     let files = draw_run_figures(&run, Some(&run), &out, &quick_options(), &mut |p| {
@@ -134,7 +123,7 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
     // Header + coarse/fine x initial/trained.
     assert_eq!(csv.lines().count(), 5, "{csv}");
     let atoms = std::fs::read_to_string(out.join("atoms_coarse_trained.csv")).expect("atoms");
-    assert_eq!(atoms.lines().count(), 1 + 24);
+    assert_eq!(atoms.lines().count(), 1 + 40);
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("tuning.json")).expect("json"))
             .expect("parse");
@@ -155,7 +144,7 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
                 let all = counts.iter().map(count).sum::<u64>()
                     + count(&h["excluded"])
                     + count(&h["undefined"]);
-                assert_eq!(all, 24, "{stage} {form}");
+                assert_eq!(all, 40, "{stage} {form}");
             }
         }
     }
@@ -181,8 +170,8 @@ fn run_figures_are_pngs_of_the_expected_size_with_their_numbers() {
     for (row, (iteration, scale, stage)) in rows.iter().zip([
         ("0", 0, "initial"),
         ("0", 1, "initial"),
-        ("80", 0, "trained"),
-        ("80", 1, "trained"),
+        ("160", 0, "trained"),
+        ("160", 1, "trained"),
     ]) {
         assert_eq!(row[2], iteration);
         let want = json["scales"][scale][stage]["residual_mean"]

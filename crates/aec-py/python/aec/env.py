@@ -49,11 +49,13 @@ def config_toml(
     overrides: Optional[Mapping[str, Any]] = None,
     run: Optional[os.PathLike | str] = None,
     textures: Optional[os.PathLike | str] = None,
+    preset: Optional[str] = None,
 ) -> str:
     """The checked configuration (TOML) an environment of these arguments runs.
 
     `config` is a configuration file (default: the paper's values), or `run` a trained run
-    directory (its configuration); `overrides` maps dotted keys to values, as `aec study run
+    directory (its configuration), or `preset` a configuration built into the library
+    (``"paper"``, ``"tiny"``: trains in a second, as `aec config --preset tiny`); `overrides` maps dotted keys to values, as `aec study run
     --set` (``{"training.interval": 20}``); `textures` a folder of photographs (default: the
     embedded procedural textures).
     """
@@ -69,6 +71,7 @@ def config_toml(
         None if config is None else os.fspath(config),
         assignments,
         None if run is None else os.fspath(run),
+        preset,
     )
 
 
