@@ -215,3 +215,16 @@ def test_bad_reset_options_of_the_vector_env_are_value_errors_and_it_goes_on(opt
         vector.reset(seed=7, options=options)
     again, _ = vector.reset(seed=7)
     assert np.array_equal(before["left"], again["left"])
+
+
+def test_config_toml_gives_the_librarys_presets_and_refuses_unknown_ones():
+    import tomllib
+
+    tiny = tomllib.loads(aec.config_toml(preset="tiny", overrides={"training.iterations": 320}))
+    assert tiny["training"]["iterations"] == 320
+    assert [s["atoms"] for s in tiny["scales"]] == [40, 40]
+    assert aec.config_toml(preset="paper") == aec.config_toml()
+    with pytest.raises(ValueError, match="no preset named `huge`"):
+        aec.config_toml(preset="huge")
+    with pytest.raises(ValueError, match="give one of"):
+        aec.config_toml(config="configs/paper.toml", preset="tiny")
