@@ -15,6 +15,7 @@ are listed with their vergence error.
 """
 
 import argparse
+import csv
 import json
 import pathlib
 import subprocess
@@ -45,10 +46,60 @@ def binocularity(scale):
     return binocular, mean
 
 
+def quantile(sorted_values, q):
+    """Linear interpolation between the order statistics (numpy's default)."""
+    if not sorted_values:
+        return float("nan")
+    x = q * (len(sorted_values) - 1)
+    i = int(x)
+    j = min(i + 1, len(sorted_values) - 1)
+    return sorted_values[i] + (x - i) * (sorted_values[j] - sorted_values[i])
+
+
+def disparity_tuning(figures, scale):
+    """Claim 5: the atoms of `scale` ("coarse", "fine") whose two halves are both fitted
+    (each leaves <= 0.2 of its energy unexplained) and binocular (|b| < 0.5, eq. 11): their share
+    of all atoms, and the median and interquartile range of their preferred horizontal
+    disparity in degrees (the left and right fits' offset along the Gabor's axis)."""
+    tuning = json.loads((figures / "tuning.json").read_text())
+    deg_per_px = next(s["deg_per_px"] for s in tuning["scales"] if s["scale"] == scale)
+    rows = list(csv.DictReader((figures / f"atoms_{scale}_trained.csv").open()))
+    tuned = [
+        float(r["disparity_t_px"]) * deg_per_px
+        for r in rows
+        if r["binocularity_t"] not in ("", "nan")
+        and float(r["unexplained_left_t"]) <= 0.2
+        and float(r["unexplained_right_t"]) <= 0.2
+        and abs(float(r["binocularity_t"])) < 0.5
+        and r["disparity_t_px"] not in ("", "nan")
+    ]
+    tuned.sort()
+    median = quantile(tuned, 0.5)
+    iqr = quantile(tuned, 0.75) - quantile(tuned, 0.25)
+    return len(tuned) / max(len(rows), 1), median, iqr
+
+
+def print_disparity_table(study_dir, study):
+    print()
+    print("| member | disparity-tuned coarse / fine | median disparity deg coarse / fine "
+          "| IQR deg coarse / fine |")
+    print("| --- | --- | --- | --- |")
+    for m in study["members"]:
+        member = study_dir / m["condition"] / f"seed-{m['seed']}"
+        figures = member / "figures"
+        if not (figures / "atoms_fine_trained.csv").exists():
+            continue
+        c, f = disparity_tuning(figures, "coarse"), disparity_tuning(figures, "fine")
+        print(f"| {m['condition']}/seed-{m['seed']} | {c[0]:.2f} / {f[0]:.2f} "
+              f"| {c[1]:+.2f} / {f[1]:+.2f} | {c[2]:.2f} / {f[2]:.2f} |")
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("study_dir", type=pathlib.Path)
     parser.add_argument("--aec", default="target/debug/aec")
+    parser.add_argument("--disparity", action="store_true",
+                        help="also print the disparity table of claim 5 (from the figures)")
     args = parser.parse_args()
     study = json.loads((args.study_dir / "study.json").read_text())
     print("| member | vergence deg (first -> last) | landscape depth | binocular coarse / fine "
@@ -81,6 +132,8 @@ def main():
         print(f"| {m['condition']}/seed-{m['seed']} | {first:.3f} -> {last:.3f} | {depth:.3f} "
               f"| {b[0][0]:.2f} / {b[1][0]:.2f} | {b[0][1]:+.2f} / {b[1][1]:+.2f} "
               f"| {o[0] / total:.2f} / {o[i90] / total:.2f} |")
+    if args.disparity:
+        print_disparity_table(args.study_dir, study)
 
 
 if __name__ == "__main__":
