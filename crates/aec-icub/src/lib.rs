@@ -118,7 +118,7 @@ pub use bounds::Bounds;
 pub use error::{IcubError, IcubParamsError, Result};
 pub use ground_truth::GroundTruth;
 pub use optics::{
-    BlurSchedule, EyeOptics, GaussianBlur, MAGNIFICATION_RANGE, MAX_BLUR_SIGMA_PX,
+    BlurSchedule, EyeOptics, GaussianBlur, MAGNIFICATION_RANGE, MAX_BLUR_SIGMA_PX, MAX_CONTRAST,
     MAX_DEVIATION_DEG, MIN_EFFECTIVE_SIGMA_PX, OpticsParams, RECURSIVE_FROM_SIGMA_PX, unit_draw,
 };
 pub use protocol::{IntervalSetup, TrainingDrawParams, TrainingDrawValidParams};

@@ -16,6 +16,8 @@ pub const MAX_BLUR_SIGMA_PX: f64 = 256.0;
 pub const MAX_DEVIATION_DEG: f64 = 30.0;
 /// Smallest and largest image magnification.
 pub const MAGNIFICATION_RANGE: (f64, f64) = (0.5, 2.0);
+/// Largest contrast gain ([`EyeOptics::contrast`]); 0 leaves a uniform mid-gray.
+pub const MAX_CONTRAST: f64 = 16.0;
 /// Below this standard deviation (px) an axis does not blur: the neighbour weight
 /// `exp(-1 / (2 sigma^2))` is then below `2^-24` of the centre weight, under `f32` resolution
 /// (so the paper's "normal" 0.1 px is exactly 0).
@@ -52,6 +54,16 @@ pub struct EyeOptics {
     /// 1.25 of the right eye), made by a focal length `magnification` times longer, so the
     /// render itself is magnified. Default 1.
     pub magnification: f64,
+    /// Gain of the eye's image about mid-gray, `0.5 + contrast (v - 0.5)`, after the render
+    /// and the blur: 2 doubles the contrast (the paper's recovery variant with the weak eye's
+    /// contrast doubled), 0 leaves a uniform gray. In `[0, 16]`; default 1 (not written to a
+    /// configuration then, so the files of earlier runs stay as they were).
+    #[serde(skip_serializing_if = "is_unit_gain")]
+    pub contrast: f64,
+}
+
+fn is_unit_gain(contrast: &f64) -> bool {
+    *contrast == 1.0
 }
 
 impl Default for EyeOptics {
@@ -63,6 +75,7 @@ impl Default for EyeOptics {
             inward_deg: 0.0,
             upward_deg: 0.0,
             magnification: 1.0,
+            contrast: 1.0,
         }
     }
 }
@@ -78,6 +91,11 @@ impl EyeOptics {
         self.inward_deg != 0.0 || self.upward_deg != 0.0 || self.magnification != 1.0
     }
 
+    /// Whether the image's contrast is changed ([`EyeOptics::contrast`] other than 1).
+    pub fn changes_contrast(&self) -> bool {
+        self.contrast != 1.0
+    }
+
     fn check(&self, eye: &'static str, alternating: bool) -> Result<(), IcubParamsError> {
         let name = |key: &'static str| -> &'static str {
             match (eye, key) {
@@ -87,6 +105,8 @@ impl EyeOptics {
                 ("left", "in") => "optics.left.inward_deg",
                 ("left", "up") => "optics.left.upward_deg",
                 ("left", "m") => "optics.left.magnification",
+                ("left", "c") => "optics.left.contrast",
+                ("right", "c") => "optics.right.contrast",
                 ("right", "x") => "optics.right.blur_sigma_x_px",
                 ("right", "y") => "optics.right.blur_sigma_y_px",
                 ("right", "p") => "optics.right.blur_probability",
@@ -103,6 +123,7 @@ impl EyeOptics {
             ("in", self.inward_deg, -MAX_DEVIATION_DEG, MAX_DEVIATION_DEG),
             ("up", self.upward_deg, -MAX_DEVIATION_DEG, MAX_DEVIATION_DEG),
             ("m", self.magnification, lo, hi),
+            ("c", self.contrast, 0.0, MAX_CONTRAST),
         ] {
             let name = name(key);
             if !value.is_finite() {
@@ -163,11 +184,11 @@ impl OpticsParams {
         *self == Self::default()
     }
 
-    /// Whether any eye blurs, deviates or is magnified.
+    /// Whether any eye blurs, deviates, is magnified or has its contrast changed.
     pub fn is_active(&self) -> bool {
         [&self.left, &self.right]
             .iter()
-            .any(|e| e.blurs() || e.deviates_or_magnifies())
+            .any(|e| e.blurs() || e.deviates_or_magnifies() || e.changes_contrast())
     }
 
     /// The optics of one eye.
@@ -183,7 +204,8 @@ impl OpticsParams {
     /// # Errors
     /// [`IcubParamsError`] naming the key: a sigma outside `[0, 256]` px, a probability outside
     /// `[0, 1]` (or other than 1 under the alternating schedule), a deviation outside
-    /// `[-30, 30]` deg, a magnification outside `[0.5, 2]`, or anything not finite.
+    /// `[-30, 30]` deg, a magnification outside `[0.5, 2]`, a contrast outside `[0, 16]`, or
+    /// anything not finite.
     pub fn check(&self) -> Result<(), IcubParamsError> {
         let alternating = self.schedule == BlurSchedule::Alternating;
         self.left.check("left", alternating)?;

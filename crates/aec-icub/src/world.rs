@@ -255,6 +255,8 @@ struct EyeOpticsState {
     /// The magnified focal length (px).
     focal_px: f64,
     blur: GaussianBlur,
+    /// The contrast gain about mid-gray ([`EyeOptics::contrast`]).
+    contrast: f32,
     /// The render with the blur's margins.
     render: Vec<f32>,
 }
@@ -312,6 +314,7 @@ impl World {
                 camera,
                 focal_px,
                 blur: GaussianBlur::new(o.blur_sigma_x_px, o.blur_sigma_y_px),
+                contrast: o.contrast as f32,
                 render: Vec::new(),
             })
         };
@@ -601,10 +604,30 @@ fn eye_index(eye: Eye) -> usize {
     }
 }
 
+/// Renders `roi` of one eye through `camera` into `out` ([`render_eye_blurred`]), then applies
+/// the eye's contrast gain about mid-gray (none at the default 1: the pixels stay as rendered).
+fn render_eye(
+    scene: &Scene,
+    camera: &Camera,
+    roi: Roi,
+    out: &mut [f32],
+    eye: &mut EyeOpticsState,
+    blur_on: bool,
+) -> Result<(), IcubError> {
+    render_eye_blurred(scene, camera, roi, out, eye, blur_on)?;
+    let gain = eye.contrast;
+    if gain != 1.0 {
+        for v in out.iter_mut() {
+            *v = 0.5 + gain * (*v - 0.5);
+        }
+    }
+    Ok(())
+}
+
 /// Renders `roi` of one eye through `camera` into `out`; with `blur_on` (and a blur that
 /// blurs), a larger region, the blur's margins beyond `roi` on each side, rendered by a camera of
 /// the same focal length and a frame larger by the margins, then blurred back to `roi`.
-fn render_eye(
+fn render_eye_blurred(
     scene: &Scene,
     camera: &Camera,
     roi: Roi,

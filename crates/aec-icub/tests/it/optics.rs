@@ -463,6 +463,61 @@ fn magnification_scales_the_image_about_its_centre() {
 }
 
 #[test]
+fn contrast_scales_the_image_about_mid_gray_and_one_changes_nothing() {
+    let texture = crate::common::noise_texture(11, 256, 4);
+    let roi = Roi::new(100, 80, 96, 64);
+    let render = |optics: OpticsParams| {
+        let mut world = world_with(optics, Arc::clone(&texture), 1.0);
+        let (mut left, mut right) = (vec![0.0; roi.len()], vec![0.0; roi.len()]);
+        world
+            .render_roi(&mut left, &mut right, roi)
+            .expect("render");
+        (left, right)
+    };
+    let (plain_left, plain_right) = render(OpticsParams::default());
+    let unit = render(right(EyeOptics {
+        contrast: 1.0,
+        ..EyeOptics::default()
+    }));
+    assert_eq!(
+        (&unit.0, &unit.1),
+        (&plain_left, &plain_right),
+        "contrast 1 is no change"
+    );
+    for gain in [0.0_f32, 0.5, 2.0] {
+        let (left, right_eye) = render(right(EyeOptics {
+            contrast: f64::from(gain),
+            ..EyeOptics::default()
+        }));
+        assert_eq!(left, plain_left, "the other eye is untouched");
+        for (&v, &p) in right_eye.iter().zip(&plain_right) {
+            assert_eq!(v, 0.5 + gain * (p - 0.5), "gain {gain}");
+        }
+    }
+    // After the blur, not before: the blurred image's contrast is scaled.
+    let blurred = EyeOptics {
+        blur_sigma_x_px: 3.0,
+        blur_sigma_y_px: 3.0,
+        ..EyeOptics::default()
+    };
+    let (_, soft) = render(right(blurred.clone()));
+    let (_, strong) = render(right(EyeOptics {
+        contrast: 2.0,
+        ..blurred
+    }));
+    for (&v, &p) in strong.iter().zip(&soft) {
+        assert_eq!(v, 0.5 + 2.0 * (p - 0.5));
+    }
+    assert!(
+        right(EyeOptics {
+            contrast: 2.0,
+            ..EyeOptics::default()
+        })
+        .is_active()
+    );
+}
+
+#[test]
 fn bad_optics_values_are_typed_errors_naming_the_key() {
     let check = |optics: OpticsParams| {
         WorldParams {
@@ -514,6 +569,20 @@ fn bad_optics_values_are_typed_errors_naming_the_key() {
                 ..EyeOptics::default()
             }),
             "optics.right.inward_deg",
+        ),
+        (
+            right(EyeOptics {
+                contrast: -1.0,
+                ..EyeOptics::default()
+            }),
+            "optics.right.contrast",
+        ),
+        (
+            both(EyeOptics {
+                contrast: f64::NAN,
+                ..EyeOptics::default()
+            }),
+            "optics.left.contrast",
         ),
         (
             right(EyeOptics {
