@@ -255,10 +255,23 @@ struct EyeOpticsState {
     /// The magnified focal length (px).
     focal_px: f64,
     blur: GaussianBlur,
-    /// The contrast gain about mid-gray ([`EyeOptics::contrast`]).
+    /// The contrast gain about mid-gray ([`crate::EyeOptics::contrast`]).
     contrast: f32,
     /// The render with the blur's margins.
     render: Vec<f32>,
+}
+
+impl EyeOpticsState {
+    /// The contrast gain about mid-gray on a rendered image ([`crate::EyeOptics::contrast`]); at the
+    /// default 1 the pixels stay as rendered.
+    fn apply_contrast(&self, image: &mut [f32]) {
+        let gain = self.contrast;
+        if gain != 1.0 {
+            for v in image.iter_mut() {
+                *v = 0.5 + gain * (*v - 0.5);
+            }
+        }
+    }
 }
 
 /// Camera-to-head rotation `R_x(elevation) R_y(azimuth)` as a quaternion (angles in degrees).
@@ -548,6 +561,8 @@ impl World {
             render_eye(scene, &left_camera, roi, left, left_eye, left_on)?;
             render_eye(scene, &right_camera, roi, right, right_eye, right_on)?;
         }
+        left_eye.apply_contrast(left);
+        right_eye.apply_contrast(right);
         Ok(())
     }
 
@@ -604,30 +619,10 @@ fn eye_index(eye: Eye) -> usize {
     }
 }
 
-/// Renders `roi` of one eye through `camera` into `out` ([`render_eye_blurred`]), then applies
-/// the eye's contrast gain about mid-gray (none at the default 1: the pixels stay as rendered).
-fn render_eye(
-    scene: &Scene,
-    camera: &Camera,
-    roi: Roi,
-    out: &mut [f32],
-    eye: &mut EyeOpticsState,
-    blur_on: bool,
-) -> Result<(), IcubError> {
-    render_eye_blurred(scene, camera, roi, out, eye, blur_on)?;
-    let gain = eye.contrast;
-    if gain != 1.0 {
-        for v in out.iter_mut() {
-            *v = 0.5 + gain * (*v - 0.5);
-        }
-    }
-    Ok(())
-}
-
 /// Renders `roi` of one eye through `camera` into `out`; with `blur_on` (and a blur that
 /// blurs), a larger region, the blur's margins beyond `roi` on each side, rendered by a camera of
 /// the same focal length and a frame larger by the margins, then blurred back to `roi`.
-fn render_eye_blurred(
+fn render_eye(
     scene: &Scene,
     camera: &Camera,
     roi: Roi,

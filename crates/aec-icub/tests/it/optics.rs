@@ -494,7 +494,7 @@ fn contrast_scales_the_image_about_mid_gray_and_one_changes_nothing() {
             assert_eq!(v, 0.5 + gain * (p - 0.5), "gain {gain}");
         }
     }
-    // After the blur, not before: the blurred image's contrast is scaled.
+    // With a blur the gain applies to the blurred pixels, exactly.
     let blurred = EyeOptics {
         blur_sigma_x_px: 3.0,
         blur_sigma_y_px: 3.0,
