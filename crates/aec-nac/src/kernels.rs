@@ -116,18 +116,28 @@ fn advantage_actor_row_portable(
         }
         (*wb, *tb) = (wv, tv);
     }
-    let mut tail = 0.0f32;
-    for (((wi, ti), oi), ni) in w_tail
-        .iter_mut()
-        .zip(theta_tail.iter_mut())
-        .zip(old_tail)
-        .zip(new_tail)
-    {
+    reduce(acc) + advantage_actor_row_scalar(w_tail, theta_tail, old_tail, new_tail, g, eta, keep)
+}
+
+/// [`advantage_actor_row`] one element at a time: the tail after the vector chunks of every
+/// level, its sum in element order.
+#[inline(always)]
+fn advantage_actor_row_scalar(
+    w: &mut [f32],
+    theta: &mut [f32],
+    s_old: &[f32],
+    s_new: &[f32],
+    g: f32,
+    eta: f32,
+    keep: f32,
+) -> f32 {
+    let mut sum = 0.0f32;
+    for (((wi, ti), oi), ni) in w.iter_mut().zip(theta.iter_mut()).zip(s_old).zip(s_new) {
         *wi += g * oi;
         *ti = *ti * keep + eta * *wi;
-        tail += *ti * ni;
+        sum += *ti * ni;
     }
-    reduce(acc) + tail
+    sum
 }
 
 /// The pulp kernel of [`dot`]: the portable code's 16 accumulators are `16 / lanes` vectors,
@@ -206,7 +216,7 @@ mod x86 {
         _mm256_storeu_ps,
     };
 
-    use super::{LANES, reduce};
+    use super::{LANES, advantage_actor_row_scalar, reduce};
 
     /// Spills two 8-lane accumulators into the portable layout.
     #[target_feature(enable = "avx2")]
@@ -266,18 +276,8 @@ mod x86 {
                 }
             }
         }
-        let mut tail = 0.0f32;
-        for (((wi, ti), oi), ni) in w_tail
-            .iter_mut()
-            .zip(theta_tail.iter_mut())
-            .zip(old_tail)
-            .zip(new_tail)
-        {
-            *wi += g * oi;
-            *ti = *ti * keep + eta * *wi;
-            tail += *ti * ni;
-        }
-        reduce(spill(acc[0], acc[1])) + tail
+        reduce(spill(acc[0], acc[1]))
+            + advantage_actor_row_scalar(w_tail, theta_tail, old_tail, new_tail, g, eta, keep)
     }
 }
 
