@@ -28,6 +28,37 @@ pub enum AgentPolicy {
 }
 
 impl AgentPolicy {
+    /// A new policy for `config` over `n_features` features: the learner's weights from the
+    /// stream `learner/init` of `seed`.
+    ///
+    /// # Errors
+    /// Learner parameters or action sets the learner refuses.
+    pub fn new(valid: &ValidConfig, n_features: usize, seed: u64) -> Result<Self> {
+        let config = valid.config();
+        let actions = config.actions_per_actor();
+        Ok(match config.agent.policy {
+            PolicyKind::Nac => {
+                let params = valid.learner();
+                let delays: Vec<usize> = config
+                    .agent
+                    .joints
+                    .iter()
+                    .map(|&j| config.agent.actor_delays.of(j, params.update_delay()))
+                    .collect();
+                AgentPolicy::Nac(Box::new(NaturalActorCritic::with_actor_delays(
+                    params,
+                    n_features,
+                    &actions,
+                    &delays,
+                    &mut stream(seed, names::LEARNER_INIT),
+                )?))
+            }
+            PolicyKind::Random => {
+                AgentPolicy::Random(UniformRandomPolicy::new(n_features, &actions)?)
+            }
+        })
+    }
+
     fn learner(&mut self) -> &mut dyn Learner {
         match self {
             AgentPolicy::Nac(nac) => nac.as_mut(),
@@ -166,28 +197,7 @@ impl Model {
             coders.push(SparseCoder::new(dictionary, valid.sparse())?);
         }
         let n_features = coders.iter().map(|c| c.n_features()).sum();
-        let actions = config.actions_per_actor();
-        let policy = match config.agent.policy {
-            PolicyKind::Nac => {
-                let params = valid.learner();
-                let delays: Vec<usize> = config
-                    .agent
-                    .joints
-                    .iter()
-                    .map(|&j| config.agent.actor_delays.of(j, params.update_delay()))
-                    .collect();
-                AgentPolicy::Nac(Box::new(NaturalActorCritic::with_actor_delays(
-                    params,
-                    n_features,
-                    &actions,
-                    &delays,
-                    &mut stream(seed, names::LEARNER_INIT),
-                )?))
-            }
-            PolicyKind::Random => {
-                AgentPolicy::Random(UniformRandomPolicy::new(n_features, &actions)?)
-            }
-        };
+        let policy = AgentPolicy::new(valid, n_features, seed)?;
         let feature_mean = if config.agent.feature_centering > 0.0 {
             vec![0.0; n_features]
         } else {

@@ -103,6 +103,13 @@ pub struct TrainingConfig {
     /// Lowers the learner's rates late in training (ours; `None`, the default, keeps the
     /// paper's constant rates).
     pub learner_annealing: Option<LearnerAnnealing>,
+    /// Whether a continued run ([`crate::continuation`]) starts with a new learner (weights
+    /// from `learner/init` of the run's seed, as a new run draws them) instead of the source's:
+    /// the dictionaries and the feature mean still come from the source. Ours, for the recovery
+    /// experiment of Klimmasch et al. (2021), which does not say whether its RL weights were
+    /// reset. No effect on a run that is not continued. Default `false`, then not written.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub fresh_learner: bool,
 }
 
 /// A linear annealing schedule of the learner's critic, natural-gradient and actor rates
@@ -140,6 +147,7 @@ impl Default for TrainingConfig {
             checkpoint_every: 10_000,
             metrics_window: 1_000,
             learner_annealing: None,
+            fresh_learner: false,
         }
     }
 }

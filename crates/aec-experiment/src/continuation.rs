@@ -5,8 +5,9 @@
 //! frozen (`dictionary.frozen`).
 //!
 //! What carries over is the model: the sparse coders (dictionaries, Gram matrices, refresh
-//! counters), the learner (weights, advantage parameters, average reward) and the running mean
-//! of the features. The continued run's `[sparse]` and `[learner]` values replace those the
+//! counters), the learner (weights, advantage parameters, average reward; with
+//! `training.fresh_learner` a new one instead, drawn as a new run draws it) and the running
+//! mean of the features. The continued run's `[sparse]` and `[learner]` values replace those the
 //! model was trained with. Everything else starts as in a new run: the iteration counter at 0,
 //! the test points (the first, before any continued training, tests the source's model in the
 //! new configuration), the metrics, the world, and every random stream, drawn from the
@@ -25,6 +26,7 @@
 
 use std::path::{Path, PathBuf};
 
+use aec_sparse::Encoder;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::{AgentPolicy, Model};
@@ -141,8 +143,8 @@ pub fn continuation_config(
 }
 
 /// The model of the latest checkpoint of the run in `source`, fitted to `config` (its
-/// `[sparse]` and `[learner]` values replace the model's), and the record of where it came
-/// from.
+/// `[sparse]` and `[learner]` values replace the model's; with `training.fresh_learner` the
+/// learner is a new one of `seed`), and the record of where it came from.
 ///
 /// # Errors
 /// [`ExperimentError::ContinuationSource`] for a source without a checkpoint; a model that does
@@ -151,6 +153,7 @@ pub(crate) fn source_model(
     source: &Path,
     out: &Path,
     config: &ValidConfig,
+    seed: u64,
 ) -> Result<(Model, ContinuedFrom)> {
     let run = RunDir::open(source)?;
     if !run.checkpoint().exists() {
@@ -176,7 +179,10 @@ pub(crate) fn source_model(
     for coder in &mut model.coders {
         coder.set_params(config.sparse())?;
     }
-    if let AgentPolicy::Nac(nac) = &mut model.policy {
+    if config.config().training.fresh_learner {
+        let n_features = model.coders.iter().map(|c| c.n_features()).sum();
+        model.policy = AgentPolicy::new(config, n_features, seed)?;
+    } else if let AgentPolicy::Nac(nac) = &mut model.policy {
         nac.set_params(config.learner())?;
     }
     Ok((model, record))
@@ -192,8 +198,9 @@ pub(crate) fn restart_model(
     dir: &Path,
     record: &ContinuedFrom,
     config: &ValidConfig,
+    seed: u64,
 ) -> Result<Model> {
-    let (model, now) = source_model(&record.source, dir, config)?;
+    let (model, now) = source_model(&record.source, dir, config, seed)?;
     if now != *record {
         return Err(ExperimentError::ContinuationSource {
             path: dir.to_path_buf(),

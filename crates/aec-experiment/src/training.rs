@@ -589,7 +589,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
     ) -> Result<Self> {
         RunDir::check_free(root)?;
         config.check_memory()?;
-        let (model, record) = continuation::source_model(source, root, &config)?;
+        let (model, record) = continuation::source_model(source, root, &config, seed)?;
         let textures = TextureSet::load(&config)?;
         let state = TrainingState::starting(model, seed, RunIdentity::of(&config, &textures)?);
         let parts = Parts::build(&config, &state, textures, factory)?;
@@ -630,7 +630,7 @@ impl<F: EnvironmentFactory> Trainer<F> {
                 }
             }
             let model = match continuation::read_record(run.root())? {
-                Some(record) => continuation::restart_model(run.root(), &record, &config)?,
+                Some(record) => continuation::restart_model(run.root(), &record, &config, seed)?,
                 None => Model::new(&config, seed)?,
             };
             let state = TrainingState::starting(model, seed, identity);

@@ -1,7 +1,7 @@
 //! Continued training (issue 30, the recovery experiment of Klimmasch et al. 2021): a continued
 //! run starts from its source's final model, records where it came from, resumes exactly like
-//! any run, refuses keys that shape the model, and with `dictionary.frozen` leaves the
-//! dictionaries as they were.
+//! any run, refuses keys that shape the model, with `dictionary.frozen` leaves the
+//! dictionaries as they were, and with `training.fresh_learner` keeps only them.
 
 use std::path::PathBuf;
 
@@ -155,6 +155,47 @@ fn frozen_dictionaries_stay_as_the_source_left_them_while_the_learner_learns() {
     trainer.run(None, &mut quiet).expect("run");
     assert_eq!(dictionaries(&trainer), before, "a frozen dictionary moved");
     assert!(model_bytes(&trainer) != policy_before, "nothing learned");
+    std::fs::remove_dir_all(&src).ok();
+    std::fs::remove_dir_all(&out).ok();
+}
+
+/// `training.fresh_learner`: the source's dictionaries and a new learner, the one a new run of
+/// the same configuration and seed starts with; resumed, it stays that run.
+#[test]
+fn a_fresh_learner_keeps_the_dictionaries_and_draws_the_learner_of_a_new_run() {
+    use aec_experiment::agent::Model;
+    let (src, _) = source("fresh");
+    let config = continuation_config(
+        &ExperimentConfig::tiny().check().expect("valid"),
+        &overrides("[training]\niterations = 80\nfresh_learner = true\n"),
+        "test",
+    )
+    .expect("config");
+    let policy_bytes = |model: &Model| {
+        bincode::serde::encode_to_vec(&model.policy, bincode::config::standard()).expect("encode")
+    };
+    let out = fresh_dir("fresh-out");
+    let trainer = Trainer::continue_from(&src, &out, config.clone(), 3).expect("start");
+    let source = Trainer::resume(&src).expect("source");
+    assert_eq!(
+        dictionaries(&trainer),
+        dictionaries(&source),
+        "not the source's dictionaries"
+    );
+    let new = Model::new(&config, 3).expect("new model");
+    assert!(
+        policy_bytes(trainer.agent().model()) == policy_bytes(&new),
+        "not a new run's learner"
+    );
+    assert!(
+        policy_bytes(trainer.agent().model()) != policy_bytes(source.agent().model()),
+        "the source's learner"
+    );
+    drop(source);
+    // Killed before its first checkpoint, it starts again with the same new learner.
+    drop(trainer);
+    let again = Trainer::resume(&out).expect("restart");
+    assert!(policy_bytes(again.agent().model()) == policy_bytes(&new));
     std::fs::remove_dir_all(&src).ok();
     std::fs::remove_dir_all(&out).ok();
 }
