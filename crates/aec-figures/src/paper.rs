@@ -42,6 +42,7 @@ use aec_analysis::{
     AtomTuning, BinocularLayout, GaborFitValidParams, LEFT_ORIENTATION_BINS, RearingSummary,
     RearingValidParams, TuningSummary, atom_tuning, fit_dictionary, rearing_summary, summarize,
 };
+use aec_experiment::ExperimentError;
 use aec_experiment::agent::Model;
 use aec_experiment::config::{Joint, ValidConfig};
 use aec_experiment::run_data::{RunResults, TestRow, TrainedRun};
@@ -665,6 +666,33 @@ pub fn figure_4(rec: &Reconstructions, config: &ValidConfig, iteration: u64) -> 
     }
 }
 
+/// The model `run` started training with, for its figures and fits "at initialisation": a new
+/// model of its configuration and seed whose dictionaries are those of its snapshot at test
+/// point 0 when it has one. That is what a continued run started from (its source's
+/// dictionaries, which a new model's are not); of any other run it is the new model's. Only the
+/// coders are the start's: the policy is a new one.
+///
+/// # Errors
+/// [`FigureError::TrainedRun`] for an unreadable snapshot; [`FigureError::Experiment`].
+pub fn initial_model(run: &TrainedRun) -> Result<Model> {
+    let mut model = Model::new(&run.config, run.seed)?;
+    let Some(start) = run
+        .dictionary_snapshots()?
+        .into_iter()
+        .find(|s| s.iteration == 0)
+    else {
+        return Ok(model);
+    };
+    for (coder, atoms) in model.coders.iter_mut().zip(start.dictionaries) {
+        let (dim, n_atoms) = (coder.dictionary().dim(), coder.dictionary().n_atoms());
+        let dictionary = aec_sparse::Dictionary::from_column_major(dim, n_atoms, atoms)
+            .map_err(ExperimentError::from)?;
+        *coder = aec_sparse::SparseCoder::new(dictionary, run.config.sparse())
+            .map_err(ExperimentError::from)?;
+    }
+    Ok(model)
+}
+
 /// Fits every scale's dictionary at initialisation and in the checkpoint, reporting progress
 /// every 16 atoms.
 ///
@@ -1211,7 +1239,7 @@ pub fn draw_run_figures(
         source,
     })?;
     let mut files = Vec::new();
-    let initial = Model::new(&run.config, run.seed)?;
+    let initial = initial_model(run)?;
 
     if run.evaluation.is_some() {
         // An evaluation has no training of its own: its test errors are one test point.

@@ -20,7 +20,6 @@ use aec_analysis::{
     BinocularityHistogram, GaborFitValidParams, JointSummary, LEFT_ORIENTATION_BINS,
     RearingSummary, RearingValidParams, TuningSummary,
 };
-use aec_experiment::agent::Model;
 use aec_experiment::config::{Joint, PolicyKind};
 use aec_experiment::run_data::{RunResults, TrainedRun};
 use aec_experiment::study::{Member, MemberState, Study};
@@ -80,14 +79,16 @@ fn member_tuning(
     progress: &mut dyn FnMut(FigureProgress),
 ) -> Result<Vec<ScaleTuning>> {
     let cache = run.dir.figures().join("tuning-scales.json");
-    let key = format!("{}:{:?}", run.state.iteration, fit);
+    // "start": the initial fits are those of the dictionaries the run started with
+    // (`initial_model`), which a cache written before it did not know for a continued run.
+    let key = format!("{}:{:?}:start", run.state.iteration, fit);
     if let Ok(text) = fs::read_to_string(&cache)
         && let Ok((stored, scales)) = serde_json::from_str::<(String, Vec<ScaleTuning>)>(&text)
         && stored == key
     {
         return Ok(scales);
     }
-    let initial = Model::new(&run.config, run.seed)?;
+    let initial = crate::paper::initial_model(run)?;
     let scales = tune_scales(run, &initial, fit, progress)?;
     fs::create_dir_all(run.dir.figures()).map_err(io_err(&cache))?;
     let text = serde_json::to_string(&(key, &scales)).map_err(|e| FigureError::NoData {

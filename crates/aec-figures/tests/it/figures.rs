@@ -362,3 +362,52 @@ fn the_cores_quartiles_are_the_analysis_quantiles() {
         assert_eq!([q.q1, q.median, q.q3], want, "n = {n}");
     }
 }
+
+/// "At initialisation" is the dictionaries a run started with: a new model's for a trained
+/// run, its source's final ones for a continued run (not the new model its seed would draw).
+#[test]
+fn the_initial_model_of_a_continued_run_has_its_sources_final_dictionaries() {
+    use aec_experiment::agent::Model;
+    use aec_experiment::config::assignment_layer;
+    use aec_experiment::continuation::continuation_config;
+    use aec_figures::paper::initial_model;
+    let atoms = |model: &Model| -> Vec<Vec<f32>> {
+        model
+            .coders
+            .iter()
+            .map(|c| c.dictionary().as_slice().to_vec())
+            .collect()
+    };
+    let close = |a: &[Vec<f32>], b: &[Vec<f32>]| {
+        a.len() == b.len()
+            && a.iter().zip(b).all(|(a, b)| {
+                a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-6)
+            })
+    };
+    let source = TrainedRun::open(tiny_run()).expect("source");
+    let fresh = Model::new(&source.config, source.seed).expect("new model");
+    assert!(close(
+        &atoms(&initial_model(&source).expect("initial")),
+        &atoms(&fresh)
+    ));
+
+    let out = temp("continued");
+    let config = continuation_config(
+        &source.config,
+        &assignment_layer("training.iterations=40").expect("assignment"),
+        "test",
+    )
+    .expect("config");
+    Trainer::continue_from(tiny_run(), &out, config, 3)
+        .expect("continue")
+        .run(None, &mut |_| {})
+        .expect("run");
+    let continued = TrainedRun::open(&out).expect("continued");
+    let start = atoms(&initial_model(&continued).expect("initial"));
+    assert!(
+        close(&start, &atoms(&source.state.model)),
+        "not the source's"
+    );
+    assert!(!close(&start, &atoms(&fresh)), "a new model's");
+    std::fs::remove_dir_all(&out).ok();
+}
