@@ -33,7 +33,10 @@
 //! its own `config`, the study options' `--set` keys and the length; tables merge key by key,
 //! arrays (`[[scales]]`) are replaced whole. Every member's configuration is built and checked
 //! when the study is loaded, so a bad preset or key is reported, naming the file and the
-//! condition, before anything runs. Conditions of the same name in included studies must be the
+//! condition, before anything runs. A test-only (`evaluate`) or continued (`continue`)
+//! condition lays its presets and `config` on its source's configuration instead of the base:
+//! what the source changed stays changed unless the condition sets it back (a recovery from
+//! monocular deprivation must take the blur off). Conditions of the same name in included studies must be the
 //! same experiment; their seeds are pooled, so a union of studies runs every member once.
 //!
 //! A study directory holds `study.json` (the resolved members, written before anything runs)

@@ -66,6 +66,39 @@ fn every_study_of_the_repository_loads_with_checked_members() {
     }
 }
 
+/// The recovery conditions of the rearing studies train MD's model on with normal input. A
+/// continued condition's keys are laid on its source's configuration, so each must take MD's
+/// blur off itself: the first recovery runs did not and trained on under MD.
+#[test]
+fn the_rearing_recovery_conditions_train_on_with_normal_input() {
+    for file in ["rearing.toml", "rearing-vergence-only.toml"] {
+        let study = Study::load(&studies().join(file), &StudyOptions::default())
+            .unwrap_or_else(|e| panic!("{file}: {e}"));
+        let optics = |condition: &str| {
+            study
+                .members
+                .iter()
+                .find(|m| m.condition == condition)
+                .map(|m| m.config.config().world.optics.clone())
+                .unwrap_or_else(|| panic!("{file}: no condition {condition}"))
+        };
+        let (normal, md) = (optics("normal"), optics("MD"));
+        assert_ne!(normal, md);
+        let mut recovery = 0;
+        for m in &study.members {
+            if !m.condition.starts_with("MD-then-normal") {
+                continue;
+            }
+            assert!(matches!(m.kind, MemberKind::Continue { ref source } if source == "MD"));
+            let mut seen = m.config.config().world.optics.clone();
+            seen.right.contrast = 1.0; // the contrast variant's one change
+            assert_eq!(seen, normal, "{file}: {} {}", m.condition, m.seed);
+            recovery += 1;
+        }
+        assert_eq!(recovery, 4 * 3, "{file}: 4 recovery conditions x 3 seeds");
+    }
+}
+
 /// The investigations' files (`lab/`) are run by hand, not by CI: every study file there (one
 /// with `[[conditions]]`) must still load as a study and every other TOML file as a
 /// configuration, so that a renamed or removed key shows here and not months later.
