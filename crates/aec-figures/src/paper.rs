@@ -45,6 +45,7 @@ use aec_analysis::{
 use aec_experiment::ExperimentError;
 use aec_experiment::agent::Model;
 use aec_experiment::config::{Joint, ValidConfig};
+use aec_experiment::continuation;
 use aec_experiment::run_data::{RunResults, TestRow, TrainedRun};
 use aec_experiment::summary::{self, Quartiles};
 use aec_experiment::textures::TextureSet;
@@ -344,7 +345,8 @@ pub fn figure_5a(run: &TrainedRun) -> Result<Figure> {
 /// [`FigureError::NoData`] for a group without test points; [`FigureError::Stats`].
 pub fn figure_5a_groups(groups: &[RunGroup<'_>], title: String) -> Result<Figure> {
     let mut panels = Vec::new();
-    for (i, joint) in Joint::ALL.into_iter().enumerate() {
+    let joints = moved_joints(groups);
+    for (i, &joint) in joints.iter().enumerate() {
         let mut series = Vec::new();
         for (g, group) in groups.iter().enumerate() {
             let Some(first) = group.runs.first() else {
@@ -667,15 +669,17 @@ pub fn figure_4(rec: &Reconstructions, config: &ValidConfig, iteration: u64) -> 
 }
 
 /// The model `run` started training with, for its figures and fits "at initialisation": a new
-/// model of its configuration and seed whose dictionaries are those of its snapshot at test
-/// point 0 when it has one. That is what a continued run started from (its source's
-/// dictionaries, which a new model's are not); of any other run it is the new model's. Only the
-/// coders are the start's: the policy is a new one.
+/// model of its configuration and seed; of a continued run (or an evaluation of one) with the
+/// dictionaries of its snapshot at test point 0, those of its source, which a new model's are
+/// not (the policy stays the new one).
 ///
 /// # Errors
 /// [`FigureError::TrainedRun`] for an unreadable snapshot; [`FigureError::Experiment`].
 pub fn initial_model(run: &TrainedRun) -> Result<Model> {
     let mut model = Model::new(&run.config, run.seed)?;
+    if continuation::read_record(run.model_dir.root())?.is_none() {
+        return Ok(model);
+    }
     let Some(start) = run
         .dictionary_snapshots()?
         .into_iter()
@@ -1416,6 +1420,27 @@ pub struct RunGroup<'a> {
     pub runs: Vec<&'a RunResults>,
 }
 
+/// The joints, in the order of [`Joint::ALL`], that some run of `groups` moves
+/// (`agent.joints`). The error of a joint no run moves is the stimulus's own motion (or zero,
+/// for static stimuli) and says nothing about the agents, so figures and tables leave it out.
+#[must_use]
+pub fn moved_joints(groups: &[RunGroup<'_>]) -> Vec<Joint> {
+    let moved: Vec<Joint> = Joint::ALL
+        .into_iter()
+        .filter(|j| {
+            groups
+                .iter()
+                .flat_map(|g| &g.runs)
+                .any(|r| r.config.config().agent.joints.contains(j))
+        })
+        .collect();
+    if moved.is_empty() {
+        Joint::ALL.to_vec()
+    } else {
+        moved
+    }
+}
+
 /// One group per run, labelled by the run's name.
 #[must_use]
 pub fn each_run(runs: &[RunResults]) -> Vec<RunGroup<'_>> {
@@ -1588,7 +1613,8 @@ pub fn draw_comparison(groups: &[RunGroup<'_>], out: &Path) -> Result<Vec<PathBu
         "group,runs,seeds,config,iteration,joint,unit,trials,median,q1,q3,t_vs_first,df,p_vs_first,cohens_d_vs_first\n",
     );
     let mut panels = Vec::new();
-    for joint in Joint::ALL {
+    let joints = moved_joints(groups);
+    for &joint in &joints {
         let mut boxes = Vec::new();
         for row in rows.iter().filter(|r| r.joint == joint) {
             let group = &groups[row.group];
@@ -1629,14 +1655,14 @@ pub fn draw_comparison(groups: &[RunGroup<'_>], out: &Path) -> Result<Vec<PathBu
         }));
     }
     let mut files = Vec::new();
-    let width = (560 + 40 * groups.len() as u32).min(1000) * 3;
+    let width = (560 + 40 * groups.len() as u32).min(1000) * joints.len() as u32;
     save(
         out.join("comparison.png"),
         &Figure {
             width,
             height: 560,
             rows: 1,
-            columns: 3,
+            columns: joints.len(),
             title: format!(
                 "Final test errors (median, IQR box); t-test and Cohen's d vs {} in comparison.csv",
                 groups[0].label

@@ -29,7 +29,8 @@ use crate::development::{
 };
 use crate::error::{FigureError, Result};
 use crate::paper::{
-    RunGroup, ScaleTuning, compare_groups, figure_3a, figure_5a_groups, tune_scales,
+    RunGroup, ScaleTuning, compare_groups, error_unit, figure_3a, figure_5a_groups, moved_joints,
+    tune_scales,
 };
 use crate::plot::save_png;
 use crate::progress::FigureProgress;
@@ -265,9 +266,18 @@ pub fn write_study_report(
                 runs: c.finished.iter().collect(),
             })
             .collect();
+        // Vergence first, then pan and tilt, of the joints some member moves.
+        let mut joints = moved_joints(&groups);
+        joints.sort_by_key(|j| *j != Joint::Vergence);
+        let heads: Vec<String> = joints
+            .iter()
+            .map(|&j| format!(" {} ({}) |", j.name(), error_unit(j)))
+            .collect();
         let _ = writeln!(
             md,
-            "| condition | seeds finished | trials | vergence (deg) | pan (deg/s) | tilt (deg/s) |\n| --- | --- | --- | --- | --- | --- |"
+            "| condition | seeds finished | trials |{}\n| --- | --- | --- |{}",
+            heads.concat(),
+            " --- |".repeat(joints.len())
         );
         if groups.is_empty() {
             let _ = writeln!(md, "\nNo member of this section has finished.\n");
@@ -277,7 +287,13 @@ pub fn write_study_report(
         let mut g = 0;
         for c in &conditions {
             if c.finished.is_empty() {
-                let _ = writeln!(md, "| {} | 0 of {} | | | | |", c.label, c.members);
+                let _ = writeln!(
+                    md,
+                    "| {} | 0 of {} | |{}",
+                    c.label,
+                    c.members,
+                    " |".repeat(joints.len())
+                );
                 continue;
             }
             let cell = |joint: Joint| {
@@ -290,24 +306,28 @@ pub fn write_study_report(
             };
             let trials = rows.iter().find(|r| r.group == g).map_or(0, |r| r.trials);
             let seeds: Vec<String> = c.finished.iter().map(|r| r.seed.to_string()).collect();
+            let cells: Vec<String> = joints.iter().map(|&j| format!(" {} |", cell(j))).collect();
             let _ = writeln!(
                 md,
-                "| {} | {} of {} ({}) | {trials} | {} | {} | {} |",
+                "| {} | {} of {} ({}) | {trials} |{}",
                 c.label,
                 c.finished.len(),
                 c.members,
                 seeds.join(", "),
-                cell(Joint::Vergence),
-                cell(Joint::Pan),
-                cell(Joint::Tilt)
+                cells.concat()
             );
             g += 1;
         }
         if groups.len() > 1 {
             let _ = writeln!(
                 md,
-                "\nAgainst {} (Student's t-test on the pooled trials: p, Cohen's d):\n\n| condition | vergence | pan | tilt |\n| --- | --- | --- | --- |",
-                groups[0].label
+                "\nAgainst {} (Student's t-test on the pooled trials: p, Cohen's d):\n\n| condition |{}\n| --- |{}",
+                groups[0].label,
+                joints
+                    .iter()
+                    .map(|j| format!(" {} |", j.name()))
+                    .collect::<String>(),
+                " --- |".repeat(joints.len())
             );
             for (i, group) in groups.iter().enumerate().skip(1) {
                 let cell = |joint: Joint| {
@@ -319,14 +339,9 @@ pub fn write_study_report(
                             |(t, d)| format!("p {}, d {d:+.3}", p_value(t.p_value)),
                         )
                 };
-                let _ = writeln!(
-                    md,
-                    "| {} | {} | {} | {} |",
-                    group.label,
-                    cell(Joint::Vergence),
-                    cell(Joint::Pan),
-                    cell(Joint::Tilt)
-                );
+                let cells: Vec<String> =
+                    joints.iter().map(|&j| format!(" {} |", cell(j))).collect();
+                let _ = writeln!(md, "| {} |{}", group.label, cells.concat());
             }
         }
         let dir = image_dir.join(&section.study);

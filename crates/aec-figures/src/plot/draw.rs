@@ -194,12 +194,28 @@ fn chart_with_labels<'a, 'b>(
     x: (f64, f64),
     y: (f64, f64),
     fs: f64,
+    labels: (usize, usize),
+) -> Result<Chart<'a, 'b>, PlotError> {
+    chart_with_x_area(area, title, x_label, y_label, x, y, fs, labels, fs * 2.8)
+}
+
+/// [`chart_with_labels`] with `x_area` pixels below the x axis for its labels.
+#[allow(clippy::too_many_arguments)]
+fn chart_with_x_area<'a, 'b>(
+    area: &'a Area<'b>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x: (f64, f64),
+    y: (f64, f64),
+    fs: f64,
     (x_labels, y_labels): (usize, usize),
+    x_area: f64,
 ) -> Result<Chart<'a, 'b>, PlotError> {
     let mut chart = ChartBuilder::on(area)
         .caption(title, font(fs * 1.15))
         .margin(fs * 0.8)
-        .x_label_area_size(fs * 2.8)
+        .x_label_area_size(x_area)
         .y_label_area_size(fs * 4.2)
         .build_cartesian_2d(x.0..x.1, y.0..y.1)
         .map_err(draw_err)?;
@@ -629,7 +645,23 @@ fn categories(area: &Area, p: &CategoryPlot) -> Result<(), PlotError> {
     let n = p.boxes.len() as f64;
     let hi = p.boxes.iter().fold(0.0f64, |m, b| m.max(b.q3));
     let y = (0.0, if hi > 0.0 { hi * 1.12 } else { 1.0 });
-    let mut ch = chart_with_labels(area, &p.title, "", &p.y_label, (0.0, n), y, fs, (0, 6))?;
+    // Labels wider than their box's slot are written downwards (about 0.55 em per character).
+    let label_px = |b: &super::CategoryBox| b.label.chars().count() as f64 * fs * 0.8 * 0.55;
+    let widest = p.boxes.iter().map(label_px).fold(0.0f64, f64::max);
+    let slot = f64::from(area.dim_in_pixel().0) * 0.8 / n;
+    let rotate = widest > slot * 0.95;
+    let x_area = if rotate { widest + fs * 1.2 } else { fs * 2.8 };
+    let mut ch = chart_with_x_area(
+        area,
+        &p.title,
+        "",
+        &p.y_label,
+        (0.0, n),
+        y,
+        fs,
+        (0, 6),
+        x_area,
+    )?;
     let width = (fs / 6.0).round().max(2.0) as u32;
     for (i, b) in p.boxes.iter().enumerate() {
         let c = color(b.color, i);
@@ -646,10 +678,14 @@ fn categories(area: &Area, p: &CategoryPlot) -> Result<(), PlotError> {
         .map_err(draw_err)?;
     }
     let base = area.get_base_pixel();
-    let style = font(fs * 0.8).pos(plotters::style::text_anchor::Pos::new(
-        plotters::style::text_anchor::HPos::Center,
-        plotters::style::text_anchor::VPos::Top,
-    ));
+    use plotters::style::text_anchor::{HPos, Pos, VPos};
+    let style = if rotate {
+        font(fs * 0.8)
+            .transform(FontTransform::Rotate90)
+            .pos(Pos::new(HPos::Left, VPos::Center))
+    } else {
+        font(fs * 0.8).pos(Pos::new(HPos::Center, VPos::Top))
+    };
     for (i, b) in p.boxes.iter().enumerate() {
         let (px, py) = ch.backend_coord(&(i as f64 + 0.5, y.0));
         area.draw_text(

@@ -411,3 +411,39 @@ fn the_initial_model_of_a_continued_run_has_its_sources_final_dictionaries() {
     assert!(!close(&start, &atoms(&fresh)), "a new model's");
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// A joint no run moves (a vergence-only agent's pan and tilt) gets no panel and no rows: its
+/// error is the stimulus's own motion.
+#[test]
+fn a_comparison_of_vergence_only_runs_shows_vergence_alone() {
+    let dir = temp("vergence-only");
+    let config = ExperimentConfig::tiny()
+        .with_assignments(
+            &[
+                "agent.joints=[\"vergence\"]",
+                "training.iterations=40",
+                "training.test_points=1",
+            ],
+            "test",
+        )
+        .expect("valid");
+    Trainer::start(&dir, config, 3)
+        .expect("start")
+        .run(None, &mut |_| {})
+        .expect("train");
+    let runs = [RunResults::open(&dir).expect("open")];
+    let out = temp("vergence-only-compare");
+    draw_comparison(&each_run(&runs), &out).expect("compare");
+    let (w, _, _) = png_stats(&out.join("comparison.png"));
+    assert_eq!(w, 600, "one panel");
+    let csv = std::fs::read_to_string(out.join("comparison.csv")).expect("csv");
+    let joints: Vec<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(5).expect("joint"))
+        .collect();
+    assert_eq!(joints, ["vergence"], "{csv}");
+    for d in [&dir, &out] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
