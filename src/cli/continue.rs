@@ -15,9 +15,10 @@ use super::source::{SourceRun, overrides, set_key};
 pub struct Args {
     /// The run whose model the new run starts from.
     run: PathBuf,
-    /// A configuration file of overrides laid on RUN's configuration; it may not change
-    /// what shapes or initialises the model (scales, atoms, joints, actions, policy, update
-    /// delays, initialisations).
+    /// A configuration file of overrides laid on RUN's configuration, so what RUN changed
+    /// stays changed unless set back (normal input after monocular deprivation sets the blur
+    /// back to 0); it may not change what shapes or initialises the model (scales, atoms,
+    /// joints, actions, policy, update delays, initialisations).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Training iterations of the new run (default: RUN's `training.iterations`).
