@@ -10,13 +10,16 @@ prints a Markdown table: the vergence error at the first and the last test point
 that at |error| >= 2 deg: 0 is flat), the binocularity of the trained atoms at t (eq. 11 of
 Klimmasch et al. 2021: the share of the counted atoms with |b| < 0.5, and the mean b: negative
 is the left eye), per scale, and the left eye's orientations (share of the counted fits in the
-0 deg = vertical-stripe bin and in the 90 deg bin). Test-only members (induced aniseikonia)
-are listed with their vergence error.
+0 deg = vertical-stripe bin and in the 90 deg bin), and the share of the last test point's
+trials that end with the error they started with ("kept still": such an agent scores the
+median start error, 0.99 deg here, without verging at all). Test-only members (induced
+aniseikonia) are listed with their vergence error.
 """
 
 import argparse
 import csv
 import json
+import math
 import pathlib
 import subprocess
 
@@ -27,6 +30,28 @@ def finished(member):
         return None
     s = json.loads(summary.read_text())
     return s if s["iterations_done"] >= s["iterations_total"] else None
+
+
+def kept_still(member):
+    """The share of the last test point's trials that end with the vergence error they started
+    with (within 0.05 deg): an agent that keeps its eyes still scores the trials' median start
+    error, 0.99 deg on the vergence-only preset's 80 trials, which is no vergence at all."""
+    baseline = None
+    for line in (member / "config.toml").read_text().splitlines():
+        if line.startswith("baseline"):
+            baseline = float(line.split("=")[1])
+    rows = list(csv.DictReader((member / "tests.csv").open()))
+    if baseline is None or not rows:
+        return float("nan")
+    last = max(int(r["iteration"]) for r in rows)
+    rows = [r for r in rows if int(r["iteration"]) == last]
+
+    def start_error(r):
+        angle = lambda d: math.degrees(2 * math.atan(baseline / 2 / float(d)))
+        return abs(angle(r["stimulus_distance"]) - angle(r["fixation_distance"]))
+
+    still = sum(1 for r in rows if abs(abs(float(r["vergence_error"])) - start_error(r)) < 0.05)
+    return still / len(rows)
 
 
 def landscape_depth(path):
@@ -102,9 +127,9 @@ def main():
                         help="also print the disparity table of claim 5 (from the figures)")
     args = parser.parse_args()
     study = json.loads((args.study_dir / "study.json").read_text())
-    print("| member | vergence deg (first -> last) | landscape depth | binocular coarse / fine "
-          "| mean b coarse / fine | left 0 / 90 deg |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| member | vergence deg (first -> last) | kept still | landscape depth "
+          "| binocular coarse / fine | mean b coarse / fine | left 0 / 90 deg |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for m in study["members"]:
         member = args.study_dir / m["condition"] / f"seed-{m['seed']}"
         kind = m["kind"] if isinstance(m["kind"], str) else next(iter(m["kind"]))
@@ -112,7 +137,8 @@ def main():
             record = member / "evaluation.json"
             if record.exists():
                 v = json.loads(record.read_text())["summary"]["vergence"]["median"]
-                print(f"| {m['condition']}/seed-{m['seed']} (test only) | {v:.3f} | | | | |")
+                print(f"| {m['condition']}/seed-{m['seed']} (test only) | {v:.3f} "
+                      f"| {kept_still(member):.2f} | | | | |")
             continue
         s = finished(member)
         if s is None:
@@ -129,7 +155,8 @@ def main():
         o = tuning["orientation_left_pooled"]["trained"]
         total = max(sum(o), 1)
         i90 = tuning["orientation_left_pooled"]["bin_centres_deg"].index(90.0)
-        print(f"| {m['condition']}/seed-{m['seed']} | {first:.3f} -> {last:.3f} | {depth:.3f} "
+        print(f"| {m['condition']}/seed-{m['seed']} | {first:.3f} -> {last:.3f} "
+              f"| {kept_still(member):.2f} | {depth:.3f} "
               f"| {b[0][0]:.2f} / {b[1][0]:.2f} | {b[0][1]:+.2f} / {b[1][1]:+.2f} "
               f"| {o[0] / total:.2f} / {o[i90] / total:.2f} |")
     if args.disparity:

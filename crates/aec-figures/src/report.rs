@@ -192,8 +192,7 @@ pub fn write_study_report(
     } else {
         // `+ 0.0`: an empty sum of floats is -0.0.
         format!(
-            " The members' wall times sum to {:.1} h (two members run side by side on this \
-             machine).",
+            " The members' wall times sum to {:.1} h (how many ran at a time is not recorded).",
             wall / 3600.0 + 0.0
         )
     };
