@@ -316,6 +316,37 @@ fn evaluate_tests_a_trained_run_under_overrides() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// `--only` runs the members named and those they start from, and nothing else; the exit
+/// code is that of the members run. A pattern that matches nothing is refused before any work.
+#[test]
+fn study_run_only_runs_the_members_named_and_their_sources() {
+    let out = fresh_dir("only");
+    let study = smoke();
+    let only = |pattern: &str| {
+        let args = ["study", "run", path(&study), "--out", path(&out)];
+        output(&[&args[..], &["--jobs", "2", "--only", pattern]].concat())
+    };
+    let task = only("sphere/seed-2");
+    assert!(
+        task.status.success(),
+        "{}",
+        String::from_utf8_lossy(&task.stderr)
+    );
+    for member in MEMBERS {
+        let ran = out.join(member).join("tests.csv").exists();
+        let asked = matches!(member, "sphere/seed-2" | "STD/seed-2");
+        assert_eq!(ran, asked, "{member}");
+    }
+    let refused = only("STD/seed-7");
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        stderr.contains("STD/seed-7") && stderr.contains("matches"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&out).ok();
+}
+
 #[test]
 fn slurm_scripts_quote_what_sbatch_and_bash_would_split_and_refuse_control_characters() {
     // A study file and an output folder with a space, `#` and `$` in their names: every

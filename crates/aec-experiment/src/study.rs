@@ -164,6 +164,16 @@ pub enum StudyError {
         /// The name or index asked for.
         member: String,
     },
+    /// A member pattern (`aec study run --only`) that no member matches.
+    #[error(
+        "no member of the study matches `{pattern}` (members are named condition/seed-n, e.g. {example}; `*` matches any characters)"
+    )]
+    NoMatchingMember {
+        /// The pattern.
+        pattern: String,
+        /// The first member's name.
+        example: String,
+    },
     /// A test-only member whose trained member has not finished.
     #[error("member {member} tests {source_member}, which has not finished training")]
     SourceNotFinished {
@@ -374,6 +384,26 @@ fn set_length(table: &mut toml::Table, length: u64) -> Result<(), StudyError> {
 
 fn member_id(condition: &str, seed: u64) -> String {
     format!("{condition}/seed-{seed}")
+}
+
+/// Whether `text` matches `pattern`, in which `*` stands for any run of characters (none too).
+fn matches_glob(pattern: &str, text: &str) -> bool {
+    let mut parts = pattern.split('*');
+    let first = parts.next().unwrap_or_default();
+    let Some(mut rest) = text.strip_prefix(first) else {
+        return false;
+    };
+    let parts: Vec<&str> = parts.collect();
+    let Some((last, middle)) = parts.split_last() else {
+        return rest.is_empty();
+    };
+    for part in middle {
+        match rest.find(part) {
+            Some(at) => rest = &rest[at + part.len()..],
+            None => return false,
+        }
+    }
+    rest.ends_with(last)
 }
 
 /// Where a member is.
@@ -884,6 +914,57 @@ impl Study {
     /// The member `condition/seed-n`.
     pub fn member(&self, id: &str) -> Option<&Member> {
         self.members.iter().find(|m| m.id() == id)
+    }
+
+    /// The members whose `condition/seed-n` matches one of `patterns` (`*` stands for any run
+    /// of characters: `strabismus-*/seed-2`, `normal/*`), with the members they start from (a
+    /// continued member's source, a test-only member's trained member), in the order of the
+    /// study.
+    ///
+    /// # Errors
+    /// [`StudyError::NoMatchingMember`] for a pattern no member matches.
+    pub fn select(&self, patterns: &[String]) -> Result<Vec<&Member>, StudyError> {
+        let mut chosen = vec![false; self.members.len()];
+        for pattern in patterns {
+            let mut any = false;
+            for (i, m) in self.members.iter().enumerate() {
+                if matches_glob(pattern, &m.id()) {
+                    chosen[i] = true;
+                    any = true;
+                }
+            }
+            if !any {
+                return Err(StudyError::NoMatchingMember {
+                    pattern: pattern.clone(),
+                    example: self.members.first().map(Member::id).unwrap_or_default(),
+                });
+            }
+        }
+        // Sources of sources: a continued member's source may itself be continued.
+        loop {
+            let mut grew = false;
+            for i in 0..self.members.len() {
+                if !chosen[i] {
+                    continue;
+                }
+                if let Some(source) = self.members[i].source_id()
+                    && let Some(j) = self.members.iter().position(|m| m.id() == source)
+                    && !chosen[j]
+                {
+                    chosen[j] = true;
+                    grew = true;
+                }
+            }
+            if !grew {
+                break;
+            }
+        }
+        Ok(self
+            .members
+            .iter()
+            .zip(chosen)
+            .filter_map(|(m, c)| c.then_some(m))
+            .collect())
     }
 
     /// The members trained from scratch (`first`), or those that start from one of them

@@ -34,6 +34,10 @@ pub struct Args {
     /// condition).
     #[arg(long, value_enum, default_value_t = Order::Study)]
     order: Order,
+    /// Run only the members that match (`condition/seed-n`, `*` for any characters:
+    /// `--only 'strabismus-*/seed-2'`), with the members they start from; repeatable.
+    #[arg(long, value_name = "PATTERN")]
+    only: Vec<String>,
     #[command(flatten)]
     short: ShortForm,
 }
@@ -44,7 +48,14 @@ pub fn exec(args: Args, global: &Global) -> anyhow::Result<ExitCode> {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         .max(1);
+    let only: Option<Vec<String>> = (!args.only.is_empty())
+        .then(|| study.select(&args.only))
+        .transpose()?
+        .map(|members| members.iter().map(|m| m.id()).collect());
     let mut runner = Runner::new(study, args.out, jobs, global.quiet)?;
+    if let Some(ids) = &only {
+        runner.only(ids);
+    }
     if args.order == Order::Seeds {
         runner.order_by_seed();
     }

@@ -30,6 +30,9 @@ pub struct Runner {
     pending: VecDeque<usize>,
     /// Members found finished (now or before this process).
     finished: Vec<bool>,
+    /// Members this process is about (all but those `--only` leaves out): the counts, the
+    /// study's progress bar and the exit code are theirs.
+    counted: Vec<bool>,
     failed: Vec<(usize, String)>,
     busy: Vec<usize>,
     interrupted: Vec<usize>,
@@ -91,6 +94,7 @@ impl Runner {
             exe,
             pending,
             finished,
+            counted: vec![true; n],
             failed: Vec::new(),
             busy: Vec::new(),
             interrupted: Vec::new(),
@@ -112,13 +116,38 @@ impl Runner {
             .sort_by_key(|&i| (members[i].seed, i));
     }
 
+    /// Runs only the members with these ids (and leaves the rest as they are).
+    pub fn only(&mut self, ids: &[String]) {
+        let members = &self.study.members;
+        self.counted = members.iter().map(|m| ids.contains(&m.id())).collect();
+        let counted = &self.counted;
+        self.pending.retain(|&i| counted[i]);
+        self.work_total = self.counted_sum(|i| self.cost[i].total());
+        self.work_at_start = self.counted_sum(|i| self.progress[i]);
+    }
+
+    /// The sum of `f` over the counted members.
+    fn counted_sum(&self, f: impl Fn(usize) -> u64) -> u64 {
+        (0..self.counted.len())
+            .filter(|&i| self.counted[i])
+            .map(f)
+            .sum()
+    }
+
+    /// The counted members that are finished.
+    fn counted_done(&self) -> usize {
+        (0..self.counted.len())
+            .filter(|&i| self.counted[i] && self.finished[i])
+            .count()
+    }
+
     /// Runs the members to their ends, or until a signal stops them all with a checkpoint.
     pub fn run(mut self, signals: &Signals) -> anyhow::Result<ExitCode> {
         let display = ProgressDisplay::new(self.quiet);
         let total_bar = display.bar(Bar::Study, self.work_total.max(1))?;
         total_bar.set_position(self.work_at_start);
-        let n = self.study.members.len();
-        let done_before = self.finished.iter().filter(|&&f| f).count();
+        let n = self.counted.iter().filter(|&&c| c).count();
+        let done_before = self.counted_done();
         display.say(format!(
             "aec study: {} members of {} ({} finished already), {} at a time -> {}",
             n,
@@ -176,8 +205,8 @@ impl Runner {
                 let line = self.ended(&r, exit, stopping);
                 display.say(line);
             }
-            let done = self.finished.iter().filter(|&&f| f).count();
-            let position = self.progress.iter().sum::<u64>().min(self.work_total);
+            let done = self.counted_done();
+            let position = self.counted_sum(|i| self.progress[i]).min(self.work_total);
             total_bar.set_position(position);
             let eta = self.time_left(&running, Instant::now());
             let summary = format!(
@@ -192,7 +221,7 @@ impl Runner {
             }
         }
         display.remove(&total_bar);
-        let done = self.finished.iter().filter(|&&f| f).count();
+        let done = self.counted_done();
         display.say(format!(
             "study {}: {done}/{n} members finished in {} ({} failed, {} stopped, {} run \
              elsewhere, {} not started)",

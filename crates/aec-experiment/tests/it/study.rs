@@ -99,6 +99,58 @@ fn the_rearing_recovery_conditions_train_on_with_normal_input() {
     }
 }
 
+/// `aec study run --only`: patterns pick members by `condition/seed-n`, and a continued or
+/// test-only member brings the member it starts from; a pattern that matches nothing is an
+/// error naming it.
+#[test]
+fn a_selection_of_members_brings_the_members_they_start_from() {
+    let study = Study::load(
+        &studies().join("rearing-vergence-only.toml"),
+        &StudyOptions::default(),
+    )
+    .expect("load");
+    let ids = |patterns: &[&str]| -> Vec<String> {
+        let patterns: Vec<String> = patterns.iter().map(|p| (*p).to_owned()).collect();
+        let mut ids: Vec<String> = study
+            .select(&patterns)
+            .expect("matches")
+            .iter()
+            .map(|m| m.id())
+            .collect();
+        ids.sort();
+        ids
+    };
+    assert_eq!(
+        ids(&["MD-then-normal*/seed-2"]),
+        [
+            "MD-then-normal-contrast/seed-2",
+            "MD-then-normal-fresh-learner/seed-2",
+            "MD-then-normal-frozen/seed-2",
+            "MD-then-normal/seed-2",
+            "MD/seed-2",
+        ]
+    );
+    assert_eq!(
+        ids(&["strabismus-10/seed-3", "aniseikonia-2*/seed-1"]),
+        ["aniseikonia-25/seed-1", "strabismus-10/seed-3"]
+    );
+    assert_eq!(ids(&["normal-aniseikonia-*/seed-3"]).len(), 6 + 1);
+    assert!(ids(&["normal-aniseikonia-*/seed-3"]).contains(&"normal/seed-3".to_owned()));
+    assert_eq!(ids(&["*"]).len(), study.members.len());
+    assert_eq!(
+        ids(&["normal/*"]),
+        ["normal/seed-1", "normal/seed-2", "normal/seed-3"]
+    );
+    for bad in ["normal/seed-4", "normal", "*/seed-9"] {
+        match study.select(&[bad.to_owned()]) {
+            Err(e @ StudyError::NoMatchingMember { .. }) => {
+                assert!(e.to_string().contains(bad), "{e}");
+            }
+            other => panic!("{bad}: {other:?}"),
+        }
+    }
+}
+
 /// The investigations' files (`lab/`) are run by hand, not by CI: every study file there (one
 /// with `[[conditions]]`) must still load as a study and every other TOML file as a
 /// configuration, so that a renamed or removed key shows here and not months later.
