@@ -3,13 +3,11 @@
 //! `cargo test --test it cli_study::`, an ignored learning test with
 //! `cargo test --release --test it tracking_learning -- --ignored`.
 
+mod agent_learning;
 mod cli_config;
 mod cli_reliability;
 mod cli_study;
-mod full_agent_learning;
 mod kill_campaign;
 mod kill_resume;
 mod slurm_study;
 mod support;
-mod tracking_learning;
-mod vergence_learning;
