@@ -421,63 +421,97 @@ impl Axis {
                 }
             }
             Axis::Recursive { b, a, pad, .. } => {
-                let b = *b;
                 let total = rows_in + pad;
-                // Rows 0..ORDER: the history before source row 0 (the steady state of a
-                // constant row 0); ORDER..ORDER + total: the forward pass; then ORDER rows of
-                // the backward pass's future (the steady state of the last forward row).
-                let len = (total + 2 * ORDER) * width;
+                // Column strips of at most STRIP_COLUMNS: each column is filtered on its own, so
+                // a strip gives the same bits as the whole width, and its work rows (forward
+                // pass, then backward in place) stay in the core's cache.
+                let strip = width.min(STRIP_COLUMNS);
+                let len = (total + 2 * ORDER) * strip;
                 if work.len() < len {
                     work.resize(len, 0.0);
                 }
-                let work = &mut work[..len];
-                for h in work[..ORDER * width].chunks_exact_mut(width) {
-                    for (h, &x) in h.iter_mut().zip(row(0)) {
-                        *h = f64::from(x);
-                    }
-                }
-                for n in 0..total {
-                    let x = row(n.min(rows_in - 1));
-                    let (done, rest) = work.split_at_mut((n + ORDER) * width);
-                    let cur = &mut rest[..width];
-                    let back = |k: usize| &done[(n + ORDER - k) * width..][..width];
-                    let (p1, p2, p3, p4, p5) = (back(1), back(2), back(3), back(4), back(5));
-                    for j in 0..width {
-                        cur[j] = b * f64::from(x[j])
-                            - a[0] * p1[j]
-                            - a[1] * p2[j]
-                            - a[2] * p3[j]
-                            - a[3] * p4[j]
-                            - a[4] * p5[j];
-                    }
-                }
-                let (body, future) = work.split_at_mut((total + ORDER) * width);
-                let last = &body[(total + ORDER - 1) * width..];
-                for f in future.chunks_exact_mut(width) {
-                    f.copy_from_slice(last);
-                }
-                // Backwards, in place: row n of the forward pass becomes row n of the output.
-                for n in (margin..total).rev() {
-                    let h = n + ORDER;
-                    let (head, tail) = work.split_at_mut((h + 1) * width);
-                    let cur = &mut head[h * width..];
-                    let ahead = |k: usize| &tail[(k - 1) * width..][..width];
-                    let (f1, f2, f3, f4, f5) = (ahead(1), ahead(2), ahead(3), ahead(4), ahead(5));
-                    for j in 0..width {
-                        cur[j] = b * cur[j]
-                            - a[0] * f1[j]
-                            - a[1] * f2[j]
-                            - a[2] * f3[j]
-                            - a[3] * f4[j]
-                            - a[4] * f5[j];
-                    }
-                }
-                let filtered = &work[(margin + ORDER) * width..(margin + ORDER + rows_out) * width];
-                for (o, &v) in out[..rows_out * width].iter_mut().zip(filtered) {
-                    *o = v as f32;
+                for c0 in (0..width).step_by(strip) {
+                    let cols = strip.min(width - c0);
+                    let work = &mut work[..(total + 2 * ORDER) * cols];
+                    recursive_strip(
+                        (*b, a),
+                        |n| &src[n.min(rows_in - 1) * width + c0..][..cols],
+                        (total, margin, rows_out),
+                        cols,
+                        work,
+                        |i, filtered| {
+                            for (o, &v) in out[i * width + c0..][..cols].iter_mut().zip(filtered) {
+                                *o = v as f32;
+                            }
+                        },
+                    );
                 }
             }
         }
+    }
+}
+
+/// Columns of the recursive filter's work at a time ([`Axis::filter_rows`]): 64 columns of
+/// `f64` over the ~460 rows of a 33-px blur of the 160-px view are 240 KB.
+const STRIP_COLUMNS: usize = 64;
+
+/// The recursive filter of `(b, a)` down `cols` columns: `row(n)` is source row `n` of them
+/// (`n < total`, the replicated rows included), `(total, margin, rows_out)` the rows run, the
+/// first output row's index and the outputs; `work` holds `total + 2 ORDER` rows of `cols`.
+/// Rows 0..ORDER are the history before source row 0 (the steady state of a constant row 0),
+/// ORDER..ORDER + total the forward pass, then ORDER rows of the backward pass's future (the
+/// steady state of the last forward row); `emit(i, row)` takes output row `i`.
+fn recursive_strip<'s>(
+    (b, a): (f64, &[f64; ORDER]),
+    row: impl Fn(usize) -> &'s [f32],
+    (total, margin, rows_out): (usize, usize, usize),
+    cols: usize,
+    work: &mut [f64],
+    mut emit: impl FnMut(usize, &[f64]),
+) {
+    for h in work[..ORDER * cols].chunks_exact_mut(cols) {
+        for (h, &x) in h.iter_mut().zip(row(0)) {
+            *h = f64::from(x);
+        }
+    }
+    for n in 0..total {
+        let x = row(n);
+        let (done, rest) = work.split_at_mut((n + ORDER) * cols);
+        let cur = &mut rest[..cols];
+        let back = |k: usize| &done[(n + ORDER - k) * cols..][..cols];
+        let (p1, p2, p3, p4, p5) = (back(1), back(2), back(3), back(4), back(5));
+        for j in 0..cols {
+            cur[j] = b * f64::from(x[j])
+                - a[0] * p1[j]
+                - a[1] * p2[j]
+                - a[2] * p3[j]
+                - a[3] * p4[j]
+                - a[4] * p5[j];
+        }
+    }
+    let (body, future) = work.split_at_mut((total + ORDER) * cols);
+    let last = &body[(total + ORDER - 1) * cols..];
+    for f in future.chunks_exact_mut(cols) {
+        f.copy_from_slice(last);
+    }
+    // Backwards, in place: row n of the forward pass becomes row n of the output.
+    for n in (margin..total).rev() {
+        let h = n + ORDER;
+        let (head, tail) = work.split_at_mut((h + 1) * cols);
+        let cur = &mut head[h * cols..];
+        let ahead = |k: usize| &tail[(k - 1) * cols..][..cols];
+        let (f1, f2, f3, f4, f5) = (ahead(1), ahead(2), ahead(3), ahead(4), ahead(5));
+        for j in 0..cols {
+            cur[j] = b * cur[j]
+                - a[0] * f1[j]
+                - a[1] * f2[j]
+                - a[2] * f3[j]
+                - a[3] * f4[j]
+                - a[4] * f5[j];
+        }
+    }
+    for i in 0..rows_out {
+        emit(i, &work[(margin + i + ORDER) * cols..][..cols]);
     }
 }
 
