@@ -4,29 +4,10 @@
 //! when the learning stops.
 
 use aec::experiment::ExperimentConfig;
+use aec::experiment::run_data::RunResults;
 use aec::experiment::training::{Progress, Trainer};
 
 const ITERATIONS: u64 = 10_000;
-
-/// The columns `names` of every metrics window of a run.
-fn columns(run: &std::path::Path, names: &[&str]) -> Vec<Vec<f64>> {
-    let metrics = std::fs::read_to_string(run.join("metrics.csv")).expect("metrics.csv");
-    let mut lines = metrics.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let index: Vec<usize> = names
-        .iter()
-        .map(|n| header.iter().position(|c| c == n).expect("column"))
-        .collect();
-    lines
-        .map(|l| {
-            let cells: Vec<&str> = l.split(',').collect();
-            index
-                .iter()
-                .map(|&i| cells[i].parse().expect("number"))
-                .collect()
-        })
-        .collect()
-}
 
 #[test]
 fn full_agent_verges_without_resetting() {
@@ -41,10 +22,15 @@ fn full_agent_verges_without_resetting() {
     let mut trainer = Trainer::start(&run, config.check().expect("valid"), 1).expect("start");
     trainer.run(None, &mut |_: Progress| {}).expect("train");
 
-    let windows = columns(&run, &["vergence_error", "gaze_resets"]);
-    assert_eq!(windows.len() as u64, ITERATIONS / 1000);
-    eprintln!("per 1000 iterations, mean |vergence error| (deg) and gaze resets: {windows:.3?}");
-    let (first, last) = (&windows[0], &windows[windows.len() - 1]);
+    // Per metrics window (1000 iterations): mean |vergence error| (deg) and gaze resets.
+    let metrics = RunResults::open(&run).expect("the run").metrics;
+    let column = |name: &str| metrics.column(name).expect(name);
+    let (vergence, resets) = (column("vergence_error"), column("gaze_resets"));
+    assert_eq!(vergence.len() as u64, ITERATIONS / 1000);
+    eprintln!(
+        "per 1000 iterations, mean |vergence error| (deg) {vergence:.3?}, gaze resets {resets:?}"
+    );
+    let last = vergence.len() - 1;
     // Measured with seed 1: 5.19 deg and 68 resets in the first 1000 iterations, 0.85 deg and
     // 39 resets in the tenth. With `agent.vergence_mask = false` (the paper's rule): 3.61 deg /
     // 264 resets, then 1.05 deg / 296 resets, which fails the second bound; seed 1 is one of the
@@ -52,15 +38,15 @@ fn full_agent_verges_without_resetting() {
     // The first window is high with the mask because no reset re-draws a fixation near the
     // stimulus range.
     assert!(
-        last[0] <= 0.5 * first[0],
+        vergence[last] <= 0.5 * vergence[0],
         "mean |vergence error| went from {:.3} to {:.3} deg: not learning",
-        first[0],
-        last[0]
+        vergence[0],
+        vergence[last]
     );
     assert!(
-        last[1] <= 100.0,
+        resets[last] <= 100.0,
         "{} gaze resets in the last 1000 iterations: the agent resets instead of verging",
-        last[1]
+        resets[last]
     );
     let _ = std::fs::remove_dir_all(&run);
 }

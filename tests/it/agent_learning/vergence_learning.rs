@@ -4,29 +4,10 @@
 //! stops following it, or when the agent stops acting on it.
 
 use aec::experiment::ExperimentConfig;
+use aec::experiment::run_data::RunResults;
 use aec::experiment::training::{Progress, Trainer};
 
 const ITERATIONS: u64 = 10_000;
-
-/// Mean |vergence error| (deg) of each metrics window of a run.
-fn vergence_windows(run: &std::path::Path) -> Vec<f64> {
-    let metrics = std::fs::read_to_string(run.join("metrics.csv")).expect("metrics.csv");
-    let mut lines = metrics.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let column = header
-        .iter()
-        .position(|&c| c == "vergence_error")
-        .expect("vergence_error column");
-    lines
-        .map(|l| {
-            l.split(',')
-                .nth(column)
-                .expect("cell")
-                .parse()
-                .expect("number")
-        })
-        .collect()
-}
 
 #[test]
 fn vergence_only_agent_reduces_its_vergence_error() {
@@ -40,7 +21,12 @@ fn vergence_only_agent_reduces_its_vergence_error() {
     let mut trainer = Trainer::start(&run, config.check().expect("valid"), 1).expect("start");
     trainer.run(None, &mut |_: Progress| {}).expect("train");
 
-    let windows = vergence_windows(&run);
+    // Mean |vergence error| (deg) of each metrics window.
+    let windows = RunResults::open(&run)
+        .expect("the run")
+        .metrics
+        .column("vergence_error")
+        .expect("vergence_error column");
     assert_eq!(windows.len() as u64, ITERATIONS / 1000);
     let (first, last) = (windows[0], windows[windows.len() - 1]);
     eprintln!("mean |vergence error| per 1000 iterations: {windows:.3?}");
