@@ -940,23 +940,13 @@ impl Study {
                 });
             }
         }
-        // Sources of sources: a continued member's source may itself be continued.
-        loop {
-            let mut grew = false;
-            for i in 0..self.members.len() {
-                if !chosen[i] {
-                    continue;
-                }
-                if let Some(source) = self.members[i].source_id()
-                    && let Some(j) = self.members.iter().position(|m| m.id() == source)
-                    && !chosen[j]
-                {
-                    chosen[j] = true;
-                    grew = true;
-                }
-            }
-            if !grew {
-                break;
+        // A source is trained from scratch (a study refuses chains), so one pass brings all.
+        for i in 0..chosen.len() {
+            if chosen[i]
+                && let Some(source) = self.members[i].source_id()
+                && let Some(j) = self.members.iter().position(|m| m.id() == source)
+            {
+                chosen[j] = true;
             }
         }
         Ok(self
